@@ -1,0 +1,71 @@
+//! Command-line front end: argument definitions and dispatch. Each subcommand lives in its own module and turns
+//! library results into JSON or text; all errors carry their context up to `main`.
+
+mod kinematics;
+mod parse;
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(name = "wholearm", version, about = "Whole-arm planning and control for multisection continuum robots")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Forward kinematics: actuator values or section shapes → shapes, tip pose and backbone (JSON).
+    Fk(FkArgs),
+    /// Inverse actuation: section shapes → actuator values (JSON).
+    Ik(IkArgs),
+}
+
+/// Arguments of `wholearm fk`.
+#[derive(Args)]
+pub struct FkArgs {
+    /// Robot file (TOML), e.g. scenarios/robots/air-octor.toml.
+    #[arg(long)]
+    pub robot: PathBuf,
+    #[command(flatten)]
+    pub input: FkInput,
+    /// Backbone points per section in the output.
+    #[arg(long, default_value_t = 10)]
+    pub samples: usize,
+}
+
+/// The state to evaluate: exactly one of the three.
+#[derive(Args)]
+#[group(required = true, multiple = false)]
+pub struct FkInput {
+    /// Motor-side cable lengths, m, section-major: "l1,l2,l3,l4,l5,l6".
+    #[arg(long, allow_hyphen_values = true)]
+    pub lengths: Option<String>,
+    /// Actuator pressures, Pa, section-major: "p1,p2,p3,...".
+    #[arg(long, allow_hyphen_values = true)]
+    pub pressures: Option<String>,
+    /// Section shapes "s,kappa,phi;s,kappa,phi;..." (m, 1/m, rad), base first.
+    #[arg(long, allow_hyphen_values = true)]
+    pub shape: Option<String>,
+}
+
+/// Arguments of `wholearm ik`.
+#[derive(Args)]
+pub struct IkArgs {
+    /// Robot file (TOML).
+    #[arg(long)]
+    pub robot: PathBuf,
+    /// Section shapes "s,kappa,phi;s,kappa,phi;..." (m, 1/m, rad), base first.
+    #[arg(long, allow_hyphen_values = true)]
+    pub shape: String,
+}
+
+/// Parses the command line and runs the subcommand.
+pub fn run() -> anyhow::Result<()> {
+    match Cli::parse().command {
+        Command::Fk(args) => kinematics::fk(&args),
+        Command::Ik(args) => kinematics::ik(&args),
+    }
+}

@@ -1,0 +1,51 @@
+//! wholearm plans and controls the whole shape of multisection continuum robots: elephant-trunk and octopus-arm
+//! manipulators whose sections bend and extend, driven by cables or pneumatic muscles.
+//!
+//! # The pipeline
+//!
+//! A robot file goes through one module per step:
+//!
+//! ```text
+//! robot file ──robot──▶ Robot { sections, drive, limits }
+//! actuator values q ──actuation (f2)──▶ section shapes (s, κx, κy) ──kinematics (f1, chain)──▶ poses, Jacobians
+//! ```
+//!
+//! * [`robot`]: loads and validates a robot file; [`robot::ArmState`] evaluates the whole chain at one state.
+//! * [`actuation`]: actuator values ↔ section shapes, for cables ([`actuation::TendonDrive`], with distal cables
+//!   routed through proximal sections) and McKibben actuators ([`actuation::PneumaticDrive`]).
+//! * [`kinematics`]: constant-curvature sections, their composition, the 6 × 3n Jacobian of any backbone point,
+//!   and sampling of the body into capsules.
+//!
+//! The kinematics follow Jones & Walker, "Kinematics for Multisection Continuum Robots" (IEEE T-RO 2006), rewritten
+//! in curvature components so that every formula and derivative is exact and finite through the straight
+//! configuration, where the paper's expressions divide by zero.
+//!
+//! # Example
+//!
+//! ```
+//! use wholearm::kinematics::{BackbonePoint, Shape};
+//! use wholearm::robot::{ArmState, Robot};
+//!
+//! let robot = Robot::from_file("scenarios/robots/air-octor.toml")?;
+//! let mut state = ArmState::new(&robot)?;
+//! // Bend the first section toward +x, the second toward +y.
+//! state.set_shapes(&robot, &[Shape::from_polar(0.35, 2.0, 0.0), Shape::from_polar(0.35, 2.0, 1.57)])?;
+//! let cables = state.actuators().to_vec(); // motor-side cable lengths, m
+//! let mut jacobian = nalgebra::Matrix6xX::zeros(0);
+//! let tip = state.point_jacobian(BackbonePoint::tip(2), &mut jacobian); // 6 × 6: tip twist per cable rate
+//! assert_eq!((cables.len(), jacobian.ncols()), (6, 6));
+//! assert!(tip.translation.vector.x > 0.0);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+//!
+//! # Conventions
+//!
+//! SI units (m, rad, s, Pa), f64, right-handed frames. Each section's base frame has z along the backbone; φ is the
+//! direction in its xy-plane toward which the section bends; tip frames are torsion-free
+//! (R = Rz(φ) Ry(κs) Rz(−φ)); the three cables or actuators of a section sit at 90°, 210°, 330° plus the section's
+//! offset. Jacobian rows are linear then angular velocity in the arm's base frame.
+#![deny(missing_docs)]
+
+pub mod actuation;
+pub mod kinematics;
+pub mod robot;

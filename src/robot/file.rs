@@ -1,0 +1,452 @@
+//! Robot files: TOML describing one arm, parsed with serde and validated once, with errors that name the file, the
+//! field and the bad value.
+//!
+//! ```toml
+//! name = "example"
+//! actuation = "tendon"          # or "pneumatic"
+//!
+//! [[sections]]                  # one table per section, base first
+//! length = [0.25, 0.45]         # m, range of the arc length s
+//! max_curvature = 6.0           # 1/m
+//! body_radius = 0.05            # m, outer radius of the body
+//! # tendon sections
+//! cable_radius = 0.04           # m, radius d of this section's cables
+//! guides = 8                    # cable guides (straight cable segments) in this section
+//! cable_offset_deg = 0.0        # deg, offset of the cables from 90°/210°/330°
+//! cable_length = [0.20, 0.50]   # m, travel of the motor-side (paid-out) length of this section's cables
+//! cable_rate = 0.1              # m/s, largest cable length rate
+//! # pneumatic sections instead
+//! # actuator_radius = 0.025     # m
+//! # actuator_offset_deg = 0.0   # deg
+//! # pressure = [0.0, 5.5e5]     # Pa, travel of the actuator pressures
+//! # pressure_rate = 3.0e5       # Pa/s
+//! # length_polynomial = [c0, c1, c2, c3]     # l(p) = c0 + c1 p + c2 p² + c3 p³, m with p in Pa
+//! # actuator_polynomials = [[..], [..], [..]] # instead: one polynomial per actuator
+//! # polynomial_range = [0.0, 6.0e5]           # Pa where the fit holds (default: the pressure travel)
+//! ```
+//!
+//! Sections are numbered from 0 in messages (`sections[1].guides`).
+
+use serde::Deserialize;
+
+use super::{ActuatorLimits, Drive, Range, Robot, SectionSpec};
+use crate::actuation::{
+    LengthPolynomial, PneumaticDrive, PneumaticSection, TendonDrive, TendonSection, geometry::Segments,
+};
+
+/// Most sections a robot may have.
+pub const MAX_SECTIONS: usize = 8;
+
+/// Why a robot file could not be loaded.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum RobotFileError {
+    /// The file could not be read.
+    #[error("{path}: cannot read the file")]
+    Io {
+        /// The file.
+        path: String,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// The text is not valid TOML or does not have the schema's fields and types.
+    #[error("{path}:{line}:{column}: {message}")]
+    Syntax {
+        /// The file.
+        path: String,
+        /// 1-based line of the error.
+        line: usize,
+        /// 1-based column of the error.
+        column: usize,
+        /// What the parser says.
+        message: String,
+    },
+    /// A field has a value the robot cannot have.
+    #[error("{path}: {field} = {value}: {reason}")]
+    Invalid {
+        /// The file.
+        path: String,
+        /// The field, e.g. `sections[1].cable_length`.
+        field: String,
+        /// The value found.
+        value: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+}
+
+#[derive(Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+enum Actuation {
+    Tendon,
+    Pneumatic,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRobot {
+    name: String,
+    actuation: Actuation,
+    sections: Vec<RawSection>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSection {
+    length: [f64; 2],
+    max_curvature: f64,
+    body_radius: f64,
+    cable_radius: Option<f64>,
+    guides: Option<u32>,
+    cable_offset_deg: Option<f64>,
+    cable_length: Option<[f64; 2]>,
+    cable_rate: Option<f64>,
+    actuator_radius: Option<f64>,
+    actuator_offset_deg: Option<f64>,
+    pressure: Option<[f64; 2]>,
+    pressure_rate: Option<f64>,
+    length_polynomial: Option<[f64; 4]>,
+    actuator_polynomials: Option<[[f64; 4]; 3]>,
+    polynomial_range: Option<[f64; 2]>,
+}
+
+/// Reads and validates the robot file at `path`.
+pub fn load(path: &std::path::Path) -> Result<Robot, RobotFileError> {
+    let origin = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|source| RobotFileError::Io { path: origin.clone(), source })?;
+    parse(&text, &origin)
+}
+
+/// 1-based line and column of a byte offset in `text`.
+pub(crate) fn line_column(text: &str, offset: usize) -> (usize, usize) {
+    let before = &text[..offset.min(text.len())];
+    let line = before.matches('\n').count() + 1;
+    let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    (line, column)
+}
+
+/// Parses and validates robot TOML; `origin` names the text in errors.
+pub fn parse(text: &str, origin: &str) -> Result<Robot, RobotFileError> {
+    let raw: RawRobot = toml::from_str(text).map_err(|e| {
+        let (line, column) = e.span().map_or((1, 1), |s| line_column(text, s.start));
+        RobotFileError::Syntax { path: origin.to_string(), line, column, message: e.message().trim().to_string() }
+    })?;
+    Validator { path: origin }.robot(raw)
+}
+
+struct Validator<'a> {
+    path: &'a str,
+}
+
+impl Validator<'_> {
+    fn invalid(&self, field: String, value: impl std::fmt::Debug, reason: impl Into<String>) -> RobotFileError {
+        RobotFileError::Invalid {
+            path: self.path.to_string(),
+            field,
+            value: format!("{value:?}"),
+            reason: reason.into(),
+        }
+    }
+
+    /// A finite value in (0, max].
+    fn positive(&self, field: String, v: f64, max: f64, unit: &str) -> Result<f64, RobotFileError> {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(self.invalid(field, v, "must be a positive, finite number"));
+        }
+        if v > max {
+            return Err(self.invalid(field, v, format!("is implausibly large (at most {max} {unit} allowed)")));
+        }
+        Ok(v)
+    }
+
+    /// A [min, max] pair with finite min < max, both in [lowest, highest].
+    fn range(&self, field: String, r: [f64; 2], lowest: f64, highest: f64) -> Result<Range, RobotFileError> {
+        let [min, max] = r;
+        if !(min.is_finite() && max.is_finite()) {
+            return Err(self.invalid(field, r, "bounds must be finite"));
+        }
+        if min >= max {
+            return Err(self.invalid(field, r, "min must be less than max"));
+        }
+        if min < lowest || max > highest {
+            return Err(self.invalid(field, r, format!("bounds must lie within [{lowest}, {highest}]")));
+        }
+        Ok(Range { min, max })
+    }
+
+    fn required<T>(&self, field: String, v: Option<T>, kind: Actuation) -> Result<T, RobotFileError> {
+        v.ok_or_else(|| {
+            let kind = if kind == Actuation::Tendon { "tendon" } else { "pneumatic" };
+            self.invalid(field, "missing", format!("is required for {kind} sections"))
+        })
+    }
+
+    fn robot(&self, raw: RawRobot) -> Result<Robot, RobotFileError> {
+        if raw.name.trim().is_empty() {
+            return Err(self.invalid("name".into(), raw.name, "must not be empty"));
+        }
+        let n = raw.sections.len();
+        if n == 0 || n > MAX_SECTIONS {
+            return Err(self.invalid("sections".into(), n, format!("a robot has 1 to {MAX_SECTIONS} sections")));
+        }
+        let mut specs = Vec::with_capacity(n);
+        for (i, s) in raw.sections.iter().enumerate() {
+            let f = |name: &str| format!("sections[{i}].{name}");
+            specs.push(SectionSpec {
+                length: self.range(f("length"), s.length, f64::MIN_POSITIVE, 10.0)?,
+                max_curvature: self.positive(f("max_curvature"), s.max_curvature, 1000.0, "1/m")?,
+                body_radius: self.positive(f("body_radius"), s.body_radius, 1.0, "m")?,
+            });
+            self.unused_fields(i, s, raw.actuation)?;
+        }
+        let (drive, limits) = match raw.actuation {
+            Actuation::Tendon => self.tendon(&raw.sections, &specs)?,
+            Actuation::Pneumatic => self.pneumatic(&raw.sections, &specs)?,
+        };
+        Ok(Robot { name: raw.name, sections: specs, drive, limits })
+    }
+
+    /// Rejects fields of the other actuation kind, which would otherwise be silently ignored.
+    fn unused_fields(&self, i: usize, s: &RawSection, kind: Actuation) -> Result<(), RobotFileError> {
+        let tendon = [
+            ("cable_radius", s.cable_radius.is_some()),
+            ("guides", s.guides.is_some()),
+            ("cable_offset_deg", s.cable_offset_deg.is_some()),
+            ("cable_length", s.cable_length.is_some()),
+            ("cable_rate", s.cable_rate.is_some()),
+        ];
+        let pneumatic = [
+            ("actuator_radius", s.actuator_radius.is_some()),
+            ("actuator_offset_deg", s.actuator_offset_deg.is_some()),
+            ("pressure", s.pressure.is_some()),
+            ("pressure_rate", s.pressure_rate.is_some()),
+            ("length_polynomial", s.length_polynomial.is_some()),
+            ("actuator_polynomials", s.actuator_polynomials.is_some()),
+            ("polynomial_range", s.polynomial_range.is_some()),
+        ];
+        let (other, name) = match kind {
+            Actuation::Tendon => (&pneumatic[..], "tendon"),
+            Actuation::Pneumatic => (&tendon[..], "pneumatic"),
+        };
+        match other.iter().find(|(_, present)| *present) {
+            Some((field, _)) => Err(self.invalid(
+                format!("sections[{i}].{field}"),
+                "present",
+                format!("does not apply to a {name} robot"),
+            )),
+            None => Ok(()),
+        }
+    }
+
+    fn tendon(&self, raw: &[RawSection], specs: &[SectionSpec]) -> Result<(Drive, ActuatorLimits), RobotFileError> {
+        let kind = Actuation::Tendon;
+        let mut sections = Vec::new();
+        let mut limits = ActuatorLimits { travel: Vec::new(), max_rate: Vec::new() };
+        for (i, s) in raw.iter().enumerate() {
+            let f = |name: &str| format!("sections[{i}].{name}");
+            let cable_radius =
+                self.positive(f("cable_radius"), self.required(f("cable_radius"), s.cable_radius, kind)?, 1.0, "m")?;
+            let guides = self.required(f("guides"), s.guides, kind)?;
+            if !(1..=1000).contains(&guides) {
+                return Err(self.invalid(f("guides"), guides, "must be between 1 and 1000"));
+            }
+            let offset = s.cable_offset_deg.unwrap_or(0.0);
+            if !offset.is_finite() {
+                return Err(self.invalid(f("cable_offset_deg"), offset, "must be finite"));
+            }
+            let travel = self.range(
+                f("cable_length"),
+                self.required(f("cable_length"), s.cable_length, kind)?,
+                f64::MIN_POSITIVE,
+                100.0,
+            )?;
+            let rate =
+                self.positive(f("cable_rate"), self.required(f("cable_rate"), s.cable_rate, kind)?, 100.0, "m/s")?;
+            sections.push(TendonSection { cable_radius, guides, offset: offset.to_radians() });
+            limits.travel.extend([travel; 3]);
+            limits.max_rate.extend([rate; 3]);
+        }
+        // Every shape within the limits must be valid for this section's cables and every distal cable crossing it.
+        for (k, spec) in specs.iter().enumerate() {
+            for crossing in &sections[k..] {
+                self.curvature_fits(k, spec, Segments::Guides(sections[k].guides), crossing.cable_radius)?;
+            }
+        }
+        Ok((Drive::Tendon(TendonDrive::new(sections)), limits))
+    }
+
+    fn pneumatic(&self, raw: &[RawSection], specs: &[SectionSpec]) -> Result<(Drive, ActuatorLimits), RobotFileError> {
+        let kind = Actuation::Pneumatic;
+        let mut sections = Vec::new();
+        let mut limits = ActuatorLimits { travel: Vec::new(), max_rate: Vec::new() };
+        for (i, (s, spec)) in raw.iter().zip(specs).enumerate() {
+            let f = |name: &str| format!("sections[{i}].{name}");
+            let radius = self.positive(
+                f("actuator_radius"),
+                self.required(f("actuator_radius"), s.actuator_radius, kind)?,
+                1.0,
+                "m",
+            )?;
+            let offset = s.actuator_offset_deg.unwrap_or(0.0);
+            if !offset.is_finite() {
+                return Err(self.invalid(f("actuator_offset_deg"), offset, "must be finite"));
+            }
+            let travel = self.range(f("pressure"), self.required(f("pressure"), s.pressure, kind)?, -1.0e7, 1.0e8)?;
+            let rate = self.positive(
+                f("pressure_rate"),
+                self.required(f("pressure_rate"), s.pressure_rate, kind)?,
+                1.0e9,
+                "Pa/s",
+            )?;
+            let fit = match s.polynomial_range {
+                Some(r) => self.range(f("polynomial_range"), r, -1.0e7, 1.0e8)?,
+                None => travel,
+            };
+            if travel.min < fit.min || travel.max > fit.max {
+                return Err(self.invalid(
+                    f("pressure"),
+                    [travel.min, travel.max],
+                    format!("must lie within polynomial_range [{}, {}]", fit.min, fit.max),
+                ));
+            }
+            let (field, coefficients) = match (s.length_polynomial, s.actuator_polynomials) {
+                (Some(c), None) => (f("length_polynomial"), [c; 3]),
+                (None, Some(cs)) => (f("actuator_polynomials"), cs),
+                (Some(_), Some(_)) => {
+                    return Err(self.invalid(
+                        f("actuator_polynomials"),
+                        "present",
+                        "give length_polynomial or actuator_polynomials, not both",
+                    ));
+                }
+                (None, None) => {
+                    return Err(self.invalid(
+                        f("length_polynomial"),
+                        "missing",
+                        "is required for pneumatic sections (or actuator_polynomials)",
+                    ));
+                }
+            };
+            let mut polys = Vec::with_capacity(3);
+            for c in coefficients {
+                let poly = LengthPolynomial::new(c, fit.min, fit.max)
+                    .map_err(|e| self.invalid(field.clone(), c, format!("{e}")))?;
+                polys.push(poly);
+            }
+            let polynomials: [LengthPolynomial; 3] = [polys[0], polys[1], polys[2]];
+            // The straight section at any pressure must be a valid shape, and bending within max_curvature too.
+            self.curvature_fits(i, spec, Segments::Continuous, radius)?;
+            sections.push(PneumaticSection { actuator_radius: radius, offset: offset.to_radians(), polynomials });
+            limits.travel.extend([travel; 3]);
+            limits.max_rate.extend([rate; 3]);
+        }
+        Ok((Drive::Pneumatic(PneumaticDrive::new(sections)), limits))
+    }
+
+    /// The largest allowed curvature must keep lines at radius `d` inside the centre of curvature (κ d < 1) and, for
+    /// guided cables, every segment below a half circle at the longest length.
+    fn curvature_fits(&self, i: usize, spec: &SectionSpec, seg: Segments, d: f64) -> Result<(), RobotFileError> {
+        let field = format!("sections[{i}].max_curvature");
+        if spec.max_curvature * d >= 1.0 {
+            return Err(self.invalid(
+                field,
+                spec.max_curvature,
+                format!("times the line radius {d} m must be below 1 (a cable or actuator would cross the centre of curvature)"),
+            ));
+        }
+        if let Segments::Guides(n) = seg {
+            let half = spec.max_curvature * spec.length.max / (2.0 * f64::from(n));
+            if half >= std::f64::consts::FRAC_PI_2 {
+                return Err(self.invalid(
+                    field,
+                    spec.max_curvature,
+                    format!("bends each of the {n} cable segments by a half circle or more at the longest length"),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const TENDON: &str = r#"
+name = "t"
+actuation = "tendon"
+[[sections]]
+length = [0.2, 0.4]
+max_curvature = 5.0
+body_radius = 0.04
+cable_radius = 0.03
+guides = 8
+cable_length = [0.15, 0.45]
+cable_rate = 0.1
+"#;
+
+    fn err(text: &str) -> String {
+        parse(text, "x.toml").unwrap_err().to_string()
+    }
+
+    #[test]
+    fn parses_minimal_tendon_robot() {
+        let r = parse(TENDON, "x.toml").unwrap();
+        assert_eq!(r.section_count(), 1);
+        assert_eq!(r.limits.travel.len(), 3);
+    }
+
+    #[test]
+    fn errors_name_file_field_and_value() {
+        let e = err(&TENDON.replace("length = [0.2, 0.4]", "length = [0.4, 0.2]"));
+        assert_eq!(e, "x.toml: sections[0].length = [0.4, 0.2]: min must be less than max");
+        let e = err(&TENDON.replace("guides = 8", "guides = 0"));
+        assert!(e.starts_with("x.toml: sections[0].guides = 0:"), "{e}");
+        let e = err(&TENDON.replace("body_radius = 0.04", "body_radius = -0.04"));
+        assert!(e.contains("sections[0].body_radius = -0.04"), "{e}");
+        let e = err(&TENDON.replace("max_curvature = 5.0", "max_curvature = 40.0"));
+        assert!(e.contains("sections[0].max_curvature = 40.0") && e.contains("centre of curvature"), "{e}");
+        let e = err(&TENDON.replace("cable_rate = 0.1\n", ""));
+        assert!(e.contains("sections[0].cable_rate") && e.contains("required"), "{e}");
+        let e = err(&format!("{TENDON}pressure = [0.0, 1.0]\n"));
+        assert!(e.contains("sections[0].pressure") && e.contains("does not apply"), "{e}");
+    }
+
+    #[test]
+    fn syntax_errors_give_line_and_column() {
+        let e = err(&TENDON.replace("guides = 8", "guides = \"eight\""));
+        assert!(e.starts_with("x.toml:9:"), "{e}");
+        assert!(!e.contains('\n'), "one line: {e}");
+        let e = err(&TENDON.replace("guides = 8", "guide = 8"));
+        assert!(e.contains("unknown field") && e.contains("guide"), "{e}");
+    }
+
+    #[test]
+    fn pneumatic_polynomial_is_checked() {
+        let text = r#"
+name = "p"
+actuation = "pneumatic"
+[[sections]]
+length = [0.2, 0.5]
+max_curvature = 5.0
+body_radius = 0.04
+actuator_radius = 0.03
+pressure = [0.0, 8.0e5]
+pressure_rate = 1.0e5
+length_polynomial = [0.3, 4.0e-7, -4.0e-13, 0.0]
+"#;
+        let e = err(text);
+        assert!(e.contains("sections[0].length_polynomial") && e.contains("not monotonic"), "{e}");
+        let ok = text.replace("8.0e5", "4.0e5");
+        assert!(parse(&ok, "p.toml").is_ok());
+        let e =
+            err(&ok.replace("pressure = [0.0, 4.0e5]", "pressure = [0.0, 4.0e5]\npolynomial_range = [1.0e5, 4.0e5]"));
+        assert!(e.contains("must lie within polynomial_range"), "{e}");
+    }
+
+    #[test]
+    fn line_column_counts_from_one() {
+        assert_eq!(line_column("ab\ncd", 4), (2, 2));
+        assert_eq!(line_column("ab", 0), (1, 1));
+    }
+}

@@ -1,0 +1,8 @@
+//! Integration tests, one binary with a module per claim family (shared helpers in `common`).
+
+mod actuation;
+mod cli;
+mod common;
+mod jacobians;
+mod poses;
+mod robot_files;
