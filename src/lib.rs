@@ -7,7 +7,8 @@
 //!
 //! ```text
 //! robot file ──robot──▶ Robot { sections, drive, limits }
-//! actuator values q ──actuation (f2)──▶ section shapes (s, κx, κy) ──kinematics (f1, chain)──▶ poses, Jacobians
+//! measured q ──actuation (f2)──▶ shapes (s, κx, κy) ──kinematics (f1, chain)──▶ poses, Jacobians
+//!            ──control (QP: tasks, limits, collisions vs world)──▶ safe actuator rates q̇
 //! ```
 //!
 //! * [`robot`]: loads and validates a robot file; [`robot::ArmState`] evaluates the whole chain at one state.
@@ -15,6 +16,10 @@
 //!   routed through proximal sections) and McKibben actuators ([`actuation::PneumaticDrive`]).
 //! * [`kinematics`]: constant-curvature sections, their composition, the 6 × 3n Jacobian of any backbone point,
 //!   and sampling of the body into capsules.
+//! * [`world`]: obstacles and the signed distances between them and the arm's capsules (parry).
+//! * [`control`]: the per-tick quadratic program over actuator rates, solved by Clarabel, with task ingredients,
+//!   travel, rate and shape limits, singularity damping, collision constraints and a safe fallback.
+//! * [`bench`]: the benchmark workloads behind `wholearm bench` and the criterion benches.
 //!
 //! The kinematics follow Jones & Walker, "Kinematics for Multisection Continuum Robots" (IEEE T-RO 2006), rewritten
 //! in curvature components so that every formula and derivative is exact and finite through the straight
@@ -38,6 +43,27 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 //!
+//! A control loop builds a [`control::Controller`] once and calls `tick` every period:
+//!
+//! ```
+//! use wholearm::control::{Command, Controller, ControllerConfig, Input, PositionTarget, TipCommand};
+//! use wholearm::robot::{ArmState, Robot};
+//! use wholearm::world::ObstacleSet;
+//!
+//! let robot = Robot::from_file("scenarios/robots/octarm.toml")?;
+//! let mut q = ArmState::new(&robot)?.actuators().to_vec(); // measured pressures, Pa
+//! let mut controller = Controller::new(robot, ControllerConfig::default())?;
+//! let mut out = controller.output();
+//! let command = Command::tip(TipCommand::Position(PositionTarget::new(nalgebra::Vector3::new(0.2, 0.0, 0.9))));
+//! let obstacles = ObstacleSet::new();
+//! for _ in 0..500 {
+//!     controller.tick(&Input { actuators: &q, dt: 0.002, command: &command, obstacles: &obstacles }, &mut out);
+//!     q.iter_mut().zip(&out.rates).for_each(|(q, r)| *q += r * 0.002); // the plant
+//! }
+//! assert!(out.diagnostics.errors.position < 0.2);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+//!
 //! # Conventions
 //!
 //! SI units (m, rad, s, Pa), f64, right-handed frames. Each section's base frame has z along the backbone; φ is the
@@ -47,5 +73,8 @@
 #![deny(missing_docs)]
 
 pub mod actuation;
+pub mod bench;
+pub mod control;
 pub mod kinematics;
 pub mod robot;
+pub mod world;

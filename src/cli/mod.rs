@@ -1,6 +1,7 @@
 //! Command-line front end: argument definitions and dispatch. Each subcommand lives in its own module and turns
 //! library results into JSON or text; all errors carry their context up to `main`.
 
+mod bench;
 mod kinematics;
 mod parse;
 
@@ -21,6 +22,8 @@ enum Command {
     Fk(FkArgs),
     /// Inverse actuation: section shapes → actuator values (JSON).
     Ik(IkArgs),
+    /// Controller tick latency on the benchmark workloads (JSON percentiles in µs).
+    Bench(bench::BenchArgs),
 }
 
 /// Arguments of `wholearm fk`.
@@ -67,5 +70,6 @@ pub fn run() -> anyhow::Result<()> {
     match Cli::parse().command {
         Command::Fk(args) => kinematics::fk(&args),
         Command::Ik(args) => kinematics::ik(&args),
+        Command::Bench(args) => bench::bench(&args),
     }
 }

@@ -7,6 +7,7 @@
 pub mod arc;
 pub mod backbone;
 pub mod chain;
+pub mod rotation;
 pub mod section;
 
 pub use backbone::Capsule;

@@ -94,7 +94,17 @@ impl ArmState {
         if out.ncols() != self.actuators.len() {
             *out = Matrix6xX::zeros(self.actuators.len());
         }
-        self.point_shape_jacobian.mul_to(&self.jacobians.shape_jacobian, out);
+        // A plain triple loop: nalgebra's dynamic GEMM may allocate packing buffers, and the sizes are tiny.
+        let (js, jf2) = (&self.point_shape_jacobian, &self.jacobians.shape_jacobian);
+        for c in 0..out.ncols() {
+            for r in 0..6 {
+                let mut acc = 0.0;
+                for k in 0..js.ncols() {
+                    acc += js[(r, k)] * jf2[(k, c)];
+                }
+                out[(r, c)] = acc;
+            }
+        }
         pose
     }
 }

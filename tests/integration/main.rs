@@ -3,6 +3,7 @@
 mod actuation;
 mod cli;
 mod common;
+mod control;
 mod jacobians;
 mod poses;
 mod robot_files;

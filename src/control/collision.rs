@@ -1,0 +1,166 @@
+//! Collision constraints: which backbone capsules are near which obstacles this tick, and their velocity-damper
+//! rows.
+//!
+//! For a capsule–obstacle pair at signed distance d < d_influence, with a the closest point on the capsule's axis,
+//! n the unit direction that increases d, and J_a the linear Jacobian of the backbone point at a:
+//!
+//! ```text
+//! −nᵀ J_a diag(r) x ≤ min(v_reach (d − d_safe)/(d_influence − d_safe), γ (d − d_safe)/dt)   when d ≥ d_safe
+//! −nᵀ J_a diag(r) x ≤ −min(γ (d_safe − d)/dt, v_rec)                                        when d < d_safe
+//! ```
+//!
+//! ([`super::limits::damper_bound`]): the classical velocity damper (approach speed falling linearly to zero at
+//! d_safe, v_reach the fastest approach the rates allow) capped by Drake's per-tick form (the next tick closes at
+//! most the fraction γ of the remaining margin, d + dt·nᵀJ_a u ≥ d_safe + (1 − γ)(d − d_safe)); inside d_safe a
+//! bounded separation speed is demanded. Pairs are pruned by bounding boxes before the exact query; if more pairs are near
+//! than the largest solver has rows, the closest are kept.
+
+use nalgebra::{DMatrix, Matrix6xX, Vector3};
+
+use super::MAX_ACTUATORS;
+use super::config::CollisionConfig;
+use super::limits::{damper_bound, write_row};
+use crate::kinematics::{BackbonePoint, Capsule, backbone};
+use crate::robot::ArmState;
+use crate::world::{ObstacleSet, ProximityQuery};
+
+/// One nearby pair.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NearPair {
+    /// Signed distance, m.
+    pub distance: f64,
+    /// The backbone point closest to the obstacle.
+    pub at: BackbonePoint,
+    /// Its position, base frame.
+    pub point: Vector3<f64>,
+    /// Unit direction increasing the distance.
+    pub normal: Vector3<f64>,
+    /// Index of the obstacle in the set.
+    pub obstacle: usize,
+}
+
+/// Buffers and scratch for the collision stage, allocated once.
+pub struct Collisions {
+    capsules: Vec<Capsule>,
+    pairs: Vec<NearPair>,
+    capacity: usize,
+    query: ProximityQuery,
+    jacobian: Matrix6xX<f64>,
+    /// Smallest signed clearance among the pairs queried this tick (∞ if none within the influence distance).
+    pub min_clearance: f64,
+    /// Number of pairs within the influence distance this tick (may exceed the rows used).
+    pub near: usize,
+    /// Exact proximity queries run this tick.
+    pub queries: usize,
+}
+
+fn aabb_gap(a: &(Vector3<f64>, Vector3<f64>), b: &(Vector3<f64>, Vector3<f64>)) -> f64 {
+    let mut gap2 = 0.0;
+    for k in 0..3 {
+        let g = (a.0[k] - b.1[k]).max(b.0[k] - a.1[k]).max(0.0);
+        gap2 += g * g;
+    }
+    gap2.sqrt()
+}
+
+impl Collisions {
+    /// Buffers for `sections` sections and at most `capacity` rows.
+    pub fn new(sections: usize, cfg: &CollisionConfig, capacity: usize) -> Self {
+        Collisions {
+            capsules: Vec::with_capacity(sections * cfg.capsules_per_section),
+            pairs: Vec::with_capacity(capacity),
+            capacity,
+            query: ProximityQuery::new(),
+            jacobian: Matrix6xX::zeros(3 * sections),
+            min_clearance: f64::INFINITY,
+            near: 0,
+            queries: 0,
+        }
+    }
+
+    /// The capsules of the last tick.
+    pub fn capsules(&self) -> &[Capsule] {
+        &self.capsules
+    }
+
+    /// The pairs kept for rows this tick, in no particular order.
+    pub fn pairs(&self) -> &[NearPair] {
+        &self.pairs
+    }
+
+    /// Finds the nearby pairs at the current state, keeping the `capacity` closest.
+    pub fn gather(&mut self, state: &ArmState, radii: &[f64], obstacles: &ObstacleSet, cfg: &CollisionConfig) {
+        backbone::capsules(state.chain(), radii, cfg.capsules_per_section, &mut self.capsules);
+        self.pairs.clear();
+        self.min_clearance = f64::INFINITY;
+        self.near = 0;
+        self.queries = 0;
+        for cap in &self.capsules {
+            let box_ = (cap.a.inf(&cap.b).add_scalar(-cap.radius), cap.a.sup(&cap.b).add_scalar(cap.radius));
+            for (index, entry) in obstacles.entries().iter().enumerate() {
+                if aabb_gap(&box_, &entry.aabb) > cfg.influence_distance {
+                    continue;
+                }
+                self.queries += 1;
+                let Some(p) = self.query.capsule(&cap.a, &cap.b, cap.radius, entry, cfg.influence_distance) else {
+                    continue;
+                };
+                self.near += 1;
+                self.min_clearance = self.min_clearance.min(p.distance);
+                let fraction = cap.start.fraction + p.t * (cap.end.fraction - cap.start.fraction);
+                let pair = NearPair {
+                    distance: p.distance,
+                    at: BackbonePoint { section: cap.section, fraction },
+                    point: p.arm_point,
+                    normal: p.normal,
+                    obstacle: index,
+                };
+                if self.pairs.len() < self.capacity {
+                    self.pairs.push(pair);
+                } else if let Some((worst, far)) =
+                    self.pairs.iter().enumerate().max_by(|a, b| a.1.distance.total_cmp(&b.1.distance))
+                    && pair.distance < far.distance
+                {
+                    self.pairs[worst] = pair;
+                }
+            }
+        }
+    }
+
+    /// Writes the rows of the kept pairs that can bind, closest first and at most `max_rows`, into consecutive rows
+    /// of the dense block from `offset`; returns the number written.
+    #[allow(clippy::too_many_arguments)]
+    pub fn rows(
+        &mut self,
+        state: &mut ArmState,
+        scale: &[f64],
+        dt: f64,
+        cfg: &CollisionConfig,
+        dense_a: &mut DMatrix<f64>,
+        dense_b: &mut [f64],
+        offset: usize,
+        max_rows: usize,
+    ) -> usize {
+        let m = scale.len();
+        self.pairs.sort_unstable_by(|a, b| a.distance.total_cmp(&b.distance));
+        let mut written = 0;
+        for pair in &self.pairs {
+            if written == max_rows {
+                break;
+            }
+            state.point_jacobian(pair.at, &mut self.jacobian);
+            let mut a = [0.0; MAX_ACTUATORS];
+            for (j, v) in a.iter_mut().enumerate().take(m) {
+                let col = self.jacobian.fixed_view::<3, 1>(0, j);
+                *v = -pair.normal.dot(&col) * scale[j];
+            }
+            let gap = pair.distance - cfg.safe_distance;
+            let margin = cfg.influence_distance - cfg.safe_distance;
+            let bound = |reach| damper_bound(gap, reach, margin, cfg.gain, dt, cfg.max_recovery_speed);
+            if write_row(dense_a, dense_b, offset + written, &a[..m], bound) {
+                written += 1;
+            }
+        }
+        written
+    }
+}

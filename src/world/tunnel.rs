@@ -1,0 +1,153 @@
+//! Tunnels and holes: a solid block with a round passage along a polyline centreline.
+//!
+//! An open triangle mesh has no inside, so a hole is described by its geometry instead: the solid is the block
+//! minus the tube of radius R around the centreline. Its signed distance is taken as
+//!
+//! ```text
+//! sd(p) = max(sd_block(p), R − dist(p, centreline))
+//! ```
+//!
+//! (the intersection of the block with the outside of the tube). Outside the solid this never exceeds the true
+//! distance, so clearances computed from it are conservative; its gradient is the active term's (the block's
+//! outward normal, or the direction toward the centreline inside the passage). A centreline that ends inside the
+//! block makes a blind hole with a round bottom. "Inside the tunnel" is well defined: within R of the centreline and
+//! inside the block's extent.
+
+use nalgebra::Vector3;
+
+/// Geometry of a tunnel in its own frame (the obstacle's pose places it in the world).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Tunnel {
+    /// Half extents of the block the passage is cut through, m.
+    pub block_half_extents: Vector3<f64>,
+    /// Centreline of the passage, at least two points, in the tunnel's frame, m.
+    pub centreline: Vec<Vector3<f64>>,
+    /// Radius of the passage, m.
+    pub radius: f64,
+}
+
+/// Closest point on segment [a, b] to p, and its parameter in [0, 1].
+pub fn closest_on_segment(p: &Vector3<f64>, a: &Vector3<f64>, b: &Vector3<f64>) -> (Vector3<f64>, f64) {
+    let ab = b - a;
+    let len2 = ab.norm_squared();
+    let t = if len2 > 0.0 { ((p - a).dot(&ab) / len2).clamp(0.0, 1.0) } else { 0.0 };
+    (a + t * ab, t)
+}
+
+/// Signed distance from p to an axis-aligned box centred at the origin, and its gradient.
+pub fn box_signed_distance(p: &Vector3<f64>, half: &Vector3<f64>) -> (f64, Vector3<f64>) {
+    let q = p.abs() - half;
+    let outside = q.map(|v| v.max(0.0));
+    let out_norm = outside.norm();
+    if out_norm > 0.0 {
+        let g = outside.component_mul(&p.map(|v| if v < 0.0 { -1.0 } else { 1.0 })) / out_norm;
+        return (out_norm, g);
+    }
+    // Inside: the nearest face.
+    let (axis, depth) = (0..3).map(|i| (i, q[i])).fold((0, f64::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a });
+    let mut g = Vector3::zeros();
+    g[axis] = if p[axis] < 0.0 { -1.0 } else { 1.0 };
+    (depth, g)
+}
+
+impl Tunnel {
+    /// Closest point of the centreline to p and the distance to it.
+    pub fn closest_on_centreline(&self, p: &Vector3<f64>) -> (Vector3<f64>, f64) {
+        let mut best = (self.centreline[0], f64::INFINITY);
+        for w in self.centreline.windows(2) {
+            let (c, _) = closest_on_segment(p, &w[0], &w[1]);
+            let d = (p - c).norm();
+            if d < best.1 {
+                best = (c, d);
+            }
+        }
+        best
+    }
+
+    /// Signed distance from p (tunnel frame) to the solid and the direction in which it grows.
+    pub fn signed_distance(&self, p: &Vector3<f64>) -> (f64, Vector3<f64>) {
+        let (sd_box, g_box) = box_signed_distance(p, &self.block_half_extents);
+        let (c, dist) = self.closest_on_centreline(p);
+        let sd_tube = self.radius - dist;
+        if sd_box >= sd_tube {
+            (sd_box, g_box)
+        } else {
+            let g = if dist > 0.0 { (c - p) / dist } else { Vector3::zeros() };
+            (sd_tube, g)
+        }
+    }
+
+    /// True if p (tunnel frame) lies inside the passage: within the radius of the centreline and within the block.
+    pub fn contains(&self, p: &Vector3<f64>) -> bool {
+        let (sd_box, _) = box_signed_distance(p, &self.block_half_extents);
+        sd_box <= 0.0 && self.closest_on_centreline(p).1 <= self.radius
+    }
+
+    /// Depth of p along the passage: arc length along the centreline from its first point to p's closest point.
+    pub fn depth_along(&self, p: &Vector3<f64>) -> f64 {
+        let (mut best, mut best_d, mut walked) = (0.0, f64::INFINITY, 0.0);
+        for w in self.centreline.windows(2) {
+            let (c, t) = closest_on_segment(p, &w[0], &w[1]);
+            let d = (p - c).norm();
+            let len = (w[1] - w[0]).norm();
+            if d < best_d {
+                best_d = d;
+                best = walked + t * len;
+            }
+            walked += len;
+        }
+        best
+    }
+
+    /// Unit direction of the centreline at the point closest to p.
+    pub fn direction_at(&self, p: &Vector3<f64>) -> Vector3<f64> {
+        let mut best = (Vector3::z(), f64::INFINITY);
+        for w in self.centreline.windows(2) {
+            let (c, _) = closest_on_segment(p, &w[0], &w[1]);
+            let d = (p - c).norm();
+            if d < best.1 {
+                best = ((w[1] - w[0]).normalize(), d);
+            }
+        }
+        best.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn straight() -> Tunnel {
+        Tunnel {
+            block_half_extents: Vector3::new(0.2, 0.2, 0.1),
+            centreline: vec![Vector3::new(0.0, 0.0, -0.2), Vector3::new(0.0, 0.0, 0.2)],
+            radius: 0.05,
+        }
+    }
+
+    #[test]
+    fn distances_inside_outside_and_in_the_wall() {
+        let t = straight();
+        // On the axis inside the passage: the wall is R away, gradient zero only exactly on the axis.
+        let (d, _) = t.signed_distance(&Vector3::new(0.0, 0.0, 0.0));
+        assert!((d - 0.05).abs() < 1e-15);
+        let (d, g) = t.signed_distance(&Vector3::new(0.03, 0.0, 0.0));
+        assert!((d - 0.02).abs() < 1e-15 && (g - Vector3::new(-1.0, 0.0, 0.0)).norm() < 1e-15);
+        // In front of the block away from the hole: distance to the face.
+        let (d, g) = t.signed_distance(&Vector3::new(0.15, 0.0, 0.13));
+        assert!((d - 0.03).abs() < 1e-15 && (g - Vector3::z()).norm() < 1e-15);
+        // Inside the solid wall: negative.
+        let (d, _) = t.signed_distance(&Vector3::new(0.1, 0.0, 0.0));
+        assert!(d < 0.0);
+        assert!(t.contains(&Vector3::new(0.01, 0.01, 0.05)) && !t.contains(&Vector3::new(0.0, 0.0, 0.15)));
+        assert!((t.depth_along(&Vector3::new(0.0, 0.01, 0.05)) - 0.25).abs() < 1e-12);
+    }
+
+    #[test]
+    fn box_distance() {
+        let (d, g) = box_signed_distance(&Vector3::new(2.0, 2.0, 0.0), &Vector3::new(1.0, 1.0, 1.0));
+        assert!((d - 2f64.sqrt()).abs() < 1e-15 && (g.norm() - 1.0).abs() < 1e-15);
+        let (d, g) = box_signed_distance(&Vector3::new(0.0, 0.0, 0.9), &Vector3::new(1.0, 1.0, 1.0));
+        assert!((d + 0.1).abs() < 1e-15 && g == Vector3::z());
+    }
+}

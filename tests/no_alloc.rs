@@ -1,0 +1,146 @@
+//! Claim: after construction (and the output buffer), `Controller::tick` performs no heap allocation: checked with
+//! a counting global allocator over ticks that exercise every stage (a pose target, obstacles of every kind near
+//! the arm and one penetrating it, the QP with collision rows, a relaxed re-solve, and the fallback path).
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use nalgebra::Vector3;
+use wholearm::control::*;
+use wholearm::robot::{ArmState, Robot};
+use wholearm::world::convert::to_isometry;
+use wholearm::world::obstacle::at;
+use wholearm::world::{Obstacle, ObstacleSet, ObstacleShape, Tunnel};
+
+struct Counting;
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+thread_local! {
+    /// Only the test thread's allocations between the two marks count (the harness has threads of its own).
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
+
+fn counting() -> bool {
+    COUNTING.try_with(|c| c.get()).unwrap_or(false)
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if counting() {
+            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        }
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if counting() {
+            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        }
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn obstacles_around(tip: Vector3<f64>) -> ObstacleSet {
+    let o = |name: &str, shape, pose| Obstacle { name: name.into(), shape, pose };
+    ObstacleSet::from_obstacles([
+        o("sphere", ObstacleShape::Sphere { radius: 0.05 }, at(tip.x + 0.09, tip.y, tip.z)),
+        o("box", ObstacleShape::Box { half_extents: Vector3::new(0.05, 0.05, 0.3) }, at(-0.12, 0.0, 0.5)),
+        o("cylinder", ObstacleShape::Cylinder { radius: 0.03, half_length: 0.3 }, at(0.0, 0.1, 0.4)),
+        o("capsule", ObstacleShape::Capsule { radius: 0.03, half_length: 0.2 }, at(0.0, -0.1, 0.7)),
+        o(
+            "hull",
+            ObstacleShape::ConvexMesh {
+                points: vec![
+                    Vector3::new(0.1, 0.0, 0.2),
+                    Vector3::new(0.2, 0.1, 0.2),
+                    Vector3::new(0.2, -0.1, 0.2),
+                    Vector3::new(0.15, 0.0, 0.35),
+                ],
+            },
+            at(0.0, 0.0, 0.0),
+        ),
+        o(
+            "wall",
+            ObstacleShape::TriMesh {
+                vertices: vec![
+                    Vector3::new(-0.1, -0.5, 0.0),
+                    Vector3::new(-0.1, 0.5, 0.0),
+                    Vector3::new(-0.1, 0.0, 1.2),
+                ],
+                triangles: vec![[0, 1, 2]],
+            },
+            at(0.0, 0.0, 0.0),
+        ),
+        o(
+            "tunnel",
+            ObstacleShape::Tunnel(Tunnel {
+                block_half_extents: Vector3::new(0.2, 0.2, 0.05),
+                centreline: vec![Vector3::new(0.0, 0.0, -0.1), Vector3::new(0.0, 0.0, 0.1)],
+                radius: 0.08,
+            }),
+            at(0.0, 0.0, 0.15),
+        ),
+        // Overlaps the base section: a penetrating query (EPA) every tick.
+        o("inside", ObstacleShape::Box { half_extents: Vector3::new(0.04, 0.04, 0.04) }, at(0.03, 0.0, 0.1)),
+    ])
+    .unwrap()
+}
+
+#[test]
+fn tick_does_not_allocate() {
+    for path in ["scenarios/robots/octarm.toml", "scenarios/robots/air-octor.toml"] {
+        let robot = Robot::from_file(path).unwrap();
+        let home = ArmState::new(&robot).unwrap();
+        let mut q = home.actuators().to_vec();
+        let tip = home.chain().tip().translation.vector;
+        let obstacles = obstacles_around(tip);
+        let target = to_isometry(home.chain().tip()) * nalgebra::Isometry3::translation(0.1, 0.05, -0.1);
+        let command = Command {
+            tip: TipCommand::Pose(PoseTarget::new(target)),
+            shapes: vec![ShapeTarget::new(0).curvature(1.0, 0.5)],
+            points: vec![],
+            posture: None,
+        };
+        // No wall-clock limit: an unoptimised test build under load would otherwise fall back on time.
+        let config = ControllerConfig {
+            solver: SolverConfig { time_limit: f64::INFINITY, ..SolverConfig::default() },
+            ..ControllerConfig::default()
+        };
+        let mut controller = Controller::new(robot.clone(), config).unwrap();
+        let mut out = controller.output();
+        let mut statuses = std::collections::BTreeSet::new();
+        let mut total_rows = 0;
+        let mut outside = q.clone();
+        outside[0] = robot.limits.travel[0].max * 1.5;
+        for k in 0..400 {
+            // Every 50th tick: a measurement outside the travel, and one that is not finite.
+            let measured = match k % 50 {
+                10 => outside.as_slice(),
+                20 => &[f64::NAN; 1][..],
+                _ => q.as_slice(),
+            };
+            ALLOCATIONS.store(0, Ordering::Relaxed);
+            COUNTING.with(|c| c.set(true));
+            let status = controller
+                .tick(&Input { actuators: measured, dt: 0.002, command: &command, obstacles: &obstacles }, &mut out);
+            COUNTING.with(|c| c.set(false));
+            let n = ALLOCATIONS.load(Ordering::Relaxed);
+            assert_eq!(n, 0, "{path}: tick {k} ({status:?}) allocated {n} times");
+            statuses.insert(status.name());
+            total_rows += out.diagnostics.collision_rows;
+            if measured.len() == q.len() && measured[0] == q[0] {
+                for (qi, r) in q.iter_mut().zip(&out.rates) {
+                    *qi += r * 0.002;
+                }
+            }
+        }
+        assert!(total_rows > 0, "{path}: no collision rows were exercised");
+        assert!(statuses.contains("invalid_input"), "{path}: {statuses:?}");
+    }
+}
