@@ -9,6 +9,8 @@
 //! robot file ──robot──▶ Robot { sections, drive, limits }
 //! measured q ──actuation (f2)──▶ shapes (s, κx, κy) ──kinematics (f1, chain)──▶ poses, Jacobians
 //!            ──control (QP: tasks, limits, collisions vs world)──▶ safe actuator rates q̇
+//! scenario file ──scenario──▶ plan (phases → commands) ─┐
+//!                      world ──▶ scene (rapier check) ◀──run──┴──▶ summary, sweep
 //! ```
 //!
 //! * [`robot`]: loads and validates a robot file; [`robot::ArmState`] evaluates the whole chain at one state.
@@ -19,7 +21,12 @@
 //! * [`world`]: obstacles and the signed distances between them and the arm's capsules (parry).
 //! * [`control`]: the per-tick quadratic program over actuator rates, solved by Clarabel, with task ingredients,
 //!   travel, rate and shape limits, singularity damping, collision constraints and a safe fallback.
+//! * [`scenario`]: scenario files (robot, base, start, obstacles, graspable objects, task, criteria, families).
+//! * [`plan`]: each task as phases of controller commands (reach; explore a hole; approach, wrap, lift, hold).
+//! * [`scene`]: the rapier scene that checks a run: fixed obstacles, dynamic objects, the arm as kinematic capsules.
+//! * [`run`]: an offline run of a scenario and its [`run::Summary`]; [`sweep`]: many runs, shards and merges.
 //! * [`bench`]: the benchmark workloads behind `wholearm bench` and the criterion benches.
+//! * [`file`]: the input-file error every loader returns (file, line, field, value).
 //!
 //! The kinematics follow Jones & Walker, "Kinematics for Multisection Continuum Robots" (IEEE T-RO 2006), rewritten
 //! in curvature components so that every formula and derivative is exact and finite through the straight
@@ -75,6 +82,12 @@
 pub mod actuation;
 pub mod bench;
 pub mod control;
+pub mod file;
 pub mod kinematics;
+pub mod plan;
 pub mod robot;
+pub mod run;
+pub mod scenario;
+pub mod scene;
+pub mod sweep;
 pub mod world;

@@ -1,5 +1,6 @@
 //! The `wholearm` command-line tool. Exit codes: 0 success, 1 an error in the inputs or the run (printed as one
-//! line on stderr), 2 a usage error (unknown flag, missing argument; printed by clap).
+//! line on stderr), 2 a usage error (unknown flag, missing argument; printed by clap), 3 a run or sweep whose
+//! verdict was unexpected (a failure of a scenario expected to pass, or the reverse).
 
 mod cli;
 
@@ -7,7 +8,8 @@ use std::process::ExitCode;
 
 fn main() -> ExitCode {
     match cli::run() {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(cli::Outcome::Ok) => ExitCode::SUCCESS,
+        Ok(cli::Outcome::Unexpected) => ExitCode::from(3),
         Err(e) => {
             eprintln!("error: {e:#}");
             ExitCode::from(1)

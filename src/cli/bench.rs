@@ -135,6 +135,6 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
         active_set_reference: HAS_ACTIVE_SET_REFERENCE,
         rows,
     };
-    println!("{}", serde_json::to_string_pretty(&report)?);
+    super::emit(&serde_json::to_string_pretty(&report)?)?;
     Ok(())
 }

@@ -137,7 +137,7 @@ pub fn fk(args: &FkArgs) -> anyhow::Result<()> {
         kind: kind.name(),
         limits_violated: violations(&robot, &state),
     };
-    println!("{}", serde_json::to_string_pretty(&out)?);
+    super::emit(&serde_json::to_string_pretty(&out)?)?;
     Ok(())
 }
 
@@ -150,6 +150,6 @@ pub fn ik(args: &IkArgs) -> anyhow::Result<()> {
         kind: robot.drive.kind().name(),
         limits_violated: violations(&robot, &state),
     };
-    println!("{}", serde_json::to_string_pretty(&out)?);
+    super::emit(&serde_json::to_string_pretty(&out)?)?;
     Ok(())
 }

@@ -4,6 +4,8 @@
 mod bench;
 mod kinematics;
 mod parse;
+mod run;
+mod sweep;
 
 use std::path::PathBuf;
 
@@ -24,6 +26,12 @@ enum Command {
     Ik(IkArgs),
     /// Controller tick latency on the benchmark workloads (JSON percentiles in µs).
     Bench(bench::BenchArgs),
+    /// Run one scenario, checked in the physics scene (exit code 3 if its verdict is unexpected).
+    Run(run::RunArgs),
+    /// Run every scenario of a directory on all cores (exit code 3 on an unexpected verdict).
+    Sweep(sweep::SweepArgs),
+    /// Merge shard reports of a sweep into one (exit code 3 on an unexpected verdict).
+    Merge(sweep::MergeArgs),
 }
 
 /// Arguments of `wholearm fk`.
@@ -65,11 +73,34 @@ pub struct IkArgs {
     pub shape: String,
 }
 
+/// Writes `text` and a newline to stdout. A closed pipe (`wholearm ... | head`) ends the output quietly; any other
+/// write error is returned.
+pub fn emit(text: &str) -> anyhow::Result<()> {
+    use std::io::Write;
+    match writeln!(std::io::stdout(), "{text}") {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        r => Ok(r?),
+    }
+}
+
+/// How a successful command ended.
+pub enum Outcome {
+    /// Everything as expected.
+    Ok,
+    /// A run or sweep had an unexpected verdict (exit code 3).
+    Unexpected,
+}
+
 /// Parses the command line and runs the subcommand.
-pub fn run() -> anyhow::Result<()> {
+pub fn run() -> anyhow::Result<Outcome> {
+    let ok = |r: anyhow::Result<()>| r.map(|_| Outcome::Ok);
+    let verdict = |fine: bool| if fine { Outcome::Ok } else { Outcome::Unexpected };
     match Cli::parse().command {
-        Command::Fk(args) => kinematics::fk(&args),
-        Command::Ik(args) => kinematics::ik(&args),
-        Command::Bench(args) => bench::bench(&args),
+        Command::Fk(args) => ok(kinematics::fk(&args)),
+        Command::Ik(args) => ok(kinematics::ik(&args)),
+        Command::Bench(args) => ok(bench::bench(&args)),
+        Command::Run(args) => run::run_command(&args).map(verdict),
+        Command::Sweep(args) => sweep::sweep(&args).map(verdict),
+        Command::Merge(args) => sweep::merge(&args).map(verdict),
     }
 }

@@ -29,6 +29,8 @@
 
 use serde::Deserialize;
 
+use crate::file::{self, FileError};
+
 use super::{ActuatorLimits, Drive, Range, Robot, SectionSpec};
 use crate::actuation::{
     LengthPolynomial, PneumaticDrive, PneumaticSection, TendonDrive, TendonSection, geometry::Segments,
@@ -37,43 +39,8 @@ use crate::actuation::{
 /// Most sections a robot may have.
 pub const MAX_SECTIONS: usize = 8;
 
-/// Why a robot file could not be loaded.
-#[derive(Debug, thiserror::Error)]
-#[non_exhaustive]
-pub enum RobotFileError {
-    /// The file could not be read.
-    #[error("{path}: cannot read the file")]
-    Io {
-        /// The file.
-        path: String,
-        /// The OS error.
-        source: std::io::Error,
-    },
-    /// The text is not valid TOML or does not have the schema's fields and types.
-    #[error("{path}:{line}:{column}: {message}")]
-    Syntax {
-        /// The file.
-        path: String,
-        /// 1-based line of the error.
-        line: usize,
-        /// 1-based column of the error.
-        column: usize,
-        /// What the parser says.
-        message: String,
-    },
-    /// A field has a value the robot cannot have.
-    #[error("{path}: {field} = {value}: {reason}")]
-    Invalid {
-        /// The file.
-        path: String,
-        /// The field, e.g. `sections[1].cable_length`.
-        field: String,
-        /// The value found.
-        value: String,
-        /// What is wrong with it.
-        reason: String,
-    },
-}
+/// Why a robot file could not be loaded (the shared input-file error).
+pub type RobotFileError = FileError;
 
 #[derive(Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
 #[serde(rename_all = "lowercase")]
@@ -112,51 +79,32 @@ struct RawSection {
 
 /// Reads and validates the robot file at `path`.
 pub fn load(path: &std::path::Path) -> Result<Robot, RobotFileError> {
-    let origin = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| RobotFileError::Io { path: origin.clone(), source })?;
-    parse(&text, &origin)
-}
-
-/// 1-based line and column of a byte offset in `text`.
-pub(crate) fn line_column(text: &str, offset: usize) -> (usize, usize) {
-    let before = &text[..offset.min(text.len())];
-    let line = before.matches('\n').count() + 1;
-    let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
-    (line, column)
+    parse(&file::read(path)?, &path.display().to_string())
 }
 
 /// Parses and validates robot TOML; `origin` names the text in errors.
 pub fn parse(text: &str, origin: &str) -> Result<Robot, RobotFileError> {
-    let raw: RawRobot = toml::from_str(text).map_err(|e| {
-        let (line, column) = e.span().map_or((1, 1), |s| line_column(text, s.start));
-        RobotFileError::Syntax { path: origin.to_string(), line, column, message: e.message().trim().to_string() }
-    })?;
-    Validator { path: origin }.robot(raw)
+    let raw: RawRobot = file::parse(text, origin)?;
+    Validator { path: origin, text }.robot(raw)
 }
 
 struct Validator<'a> {
     path: &'a str,
+    text: &'a str,
 }
 
 impl Validator<'_> {
+    fn fields(&self) -> file::Fields<'_> {
+        file::Fields { origin: self.path, text: self.text }
+    }
+
     fn invalid(&self, field: String, value: impl std::fmt::Debug, reason: impl Into<String>) -> RobotFileError {
-        RobotFileError::Invalid {
-            path: self.path.to_string(),
-            field,
-            value: format!("{value:?}"),
-            reason: reason.into(),
-        }
+        self.fields().invalid(&field, value, reason)
     }
 
     /// A finite value in (0, max].
     fn positive(&self, field: String, v: f64, max: f64, unit: &str) -> Result<f64, RobotFileError> {
-        if !(v.is_finite() && v > 0.0) {
-            return Err(self.invalid(field, v, "must be a positive, finite number"));
-        }
-        if v > max {
-            return Err(self.invalid(field, v, format!("is implausibly large (at most {max} {unit} allowed)")));
-        }
-        Ok(v)
+        self.fields().positive(&field, v, max, unit)
     }
 
     /// A [min, max] pair with finite min < max, both in [lowest, highest].
@@ -175,10 +123,8 @@ impl Validator<'_> {
     }
 
     fn required<T>(&self, field: String, v: Option<T>, kind: Actuation) -> Result<T, RobotFileError> {
-        v.ok_or_else(|| {
-            let kind = if kind == Actuation::Tendon { "tendon" } else { "pneumatic" };
-            self.invalid(field, "missing", format!("is required for {kind} sections"))
-        })
+        let kind = if kind == Actuation::Tendon { "tendon" } else { "pneumatic" };
+        self.fields().required(&field, v, &format!("for {kind} sections"))
     }
 
     fn robot(&self, raw: RawRobot) -> Result<Robot, RobotFileError> {
@@ -228,14 +174,7 @@ impl Validator<'_> {
             Actuation::Tendon => (&pneumatic[..], "tendon"),
             Actuation::Pneumatic => (&tendon[..], "pneumatic"),
         };
-        match other.iter().find(|(_, present)| *present) {
-            Some((field, _)) => Err(self.invalid(
-                format!("sections[{i}].{field}"),
-                "present",
-                format!("does not apply to a {name} robot"),
-            )),
-            None => Ok(()),
-        }
+        self.fields().absent(&format!("sections[{i}]"), other, &format!("a {name} robot"))
     }
 
     fn tendon(&self, raw: &[RawSection], specs: &[SectionSpec]) -> Result<(Drive, ActuatorLimits), RobotFileError> {
@@ -399,9 +338,9 @@ cable_rate = 0.1
     #[test]
     fn errors_name_file_field_and_value() {
         let e = err(&TENDON.replace("length = [0.2, 0.4]", "length = [0.4, 0.2]"));
-        assert_eq!(e, "x.toml: sections[0].length = [0.4, 0.2]: min must be less than max");
+        assert_eq!(e, "x.toml:5: sections[0].length = [0.4, 0.2]: min must be less than max");
         let e = err(&TENDON.replace("guides = 8", "guides = 0"));
-        assert!(e.starts_with("x.toml: sections[0].guides = 0:"), "{e}");
+        assert!(e.starts_with("x.toml:9: sections[0].guides = 0:"), "{e}");
         let e = err(&TENDON.replace("body_radius = 0.04", "body_radius = -0.04"));
         assert!(e.contains("sections[0].body_radius = -0.04"), "{e}");
         let e = err(&TENDON.replace("max_curvature = 5.0", "max_curvature = 40.0"));
@@ -442,11 +381,5 @@ length_polynomial = [0.3, 4.0e-7, -4.0e-13, 0.0]
         let e =
             err(&ok.replace("pressure = [0.0, 4.0e5]", "pressure = [0.0, 4.0e5]\npolynomial_range = [1.0e5, 4.0e5]"));
         assert!(e.contains("must lie within polynomial_range"), "{e}");
-    }
-
-    #[test]
-    fn line_column_counts_from_one() {
-        assert_eq!(line_column("ab\ncd", 4), (2, 2));
-        assert_eq!(line_column("ab", 0), (1, 1));
     }
 }

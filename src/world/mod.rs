@@ -5,6 +5,7 @@
 //! wholearm's nalgebra types ([`convert`]).
 
 pub mod convert;
+pub mod mesh;
 pub mod obstacle;
 pub mod proximity;
 pub mod tunnel;

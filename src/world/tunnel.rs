@@ -50,7 +50,61 @@ pub fn box_signed_distance(p: &Vector3<f64>, half: &Vector3<f64>) -> (f64, Vecto
     (depth, g)
 }
 
+/// Where a segment p + t (q − p), t ∈ [0, 1], is inside an axis-aligned box of half extents `half`: (t_in, t_out).
+pub fn clip_segment(p: &Vector3<f64>, q: &Vector3<f64>, half: &Vector3<f64>) -> Option<(f64, f64)> {
+    let d = q - p;
+    let (mut t0, mut t1) = (0.0_f64, 1.0_f64);
+    for k in 0..3 {
+        if d[k].abs() < 1e-15 {
+            if p[k].abs() > half[k] {
+                return None;
+            }
+            continue;
+        }
+        let (a, b) = ((-half[k] - p[k]) / d[k], (half[k] - p[k]) / d[k]);
+        t0 = t0.max(a.min(b));
+        t1 = t1.min(a.max(b));
+    }
+    (t0 < t1).then_some((t0, t1))
+}
+
 impl Tunnel {
+    /// Arc length along the centreline (from its first point) at which it enters the block, if it does.
+    pub fn entrance_arc_length(&self) -> Option<f64> {
+        let mut walked = 0.0;
+        for w in self.centreline.windows(2) {
+            let len = (w[1] - w[0]).norm();
+            if let Some((t0, _)) = clip_segment(&w[0], &w[1], &self.block_half_extents) {
+                return Some(walked + t0 * len);
+            }
+            walked += len;
+        }
+        None
+    }
+
+    /// The point and unit tangent of the centreline at arc length `s` from its first point (extended straight
+    /// beyond both ends).
+    pub fn point_at(&self, s: f64) -> (Vector3<f64>, Vector3<f64>) {
+        let c = &self.centreline;
+        let mut walked = 0.0;
+        for (i, w) in c.windows(2).enumerate() {
+            let len = (w[1] - w[0]).norm();
+            let dir = (w[1] - w[0]) / len;
+            let last = i + 2 == c.len();
+            if s <= walked + len || last {
+                let t = if i == 0 { s - walked } else { (s - walked).max(0.0) };
+                return (w[0] + dir * t, dir);
+            }
+            walked += len;
+        }
+        (c[0], Vector3::z())
+    }
+
+    /// Total arc length of the centreline.
+    pub fn length(&self) -> f64 {
+        self.centreline.windows(2).map(|w| (w[1] - w[0]).norm()).sum()
+    }
+
     /// Closest point of the centreline to p and the distance to it.
     pub fn closest_on_centreline(&self, p: &Vector3<f64>) -> (Vector3<f64>, f64) {
         let mut best = (self.centreline[0], f64::INFINITY);

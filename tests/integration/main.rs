@@ -7,3 +7,4 @@ mod control;
 mod jacobians;
 mod poses;
 mod robot_files;
+mod scenarios;

@@ -73,7 +73,7 @@ fn bad_files_name_file_field_and_value() {
     for (from, to, expected) in cases {
         assert!(text.contains(from), "{from}");
         let e = Robot::from_toml(&text.replacen(from, to, 1), "bad.toml").unwrap_err().to_string();
-        assert!(e.starts_with("bad.toml: ") && e.contains(expected), "{e}\nexpected {expected}");
+        assert!(e.starts_with("bad.toml:") && e.contains(expected), "{e}\nexpected {expected}");
     }
     let e = Robot::from_toml(&text.replace("actuation = \"pneumatic\"", "actuation = \"hydraulic\""), "bad.toml");
     let e = e.unwrap_err().to_string();

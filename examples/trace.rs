@@ -1,0 +1,67 @@
+//! Prints a scenario run as it goes: every N ticks the phase, the tip, each section's (s, κ, φ), the controller's
+//! status and task errors, the smallest clearance, the rows, the first object's position and the physics scene's
+//! penetration; then the verdict. For looking into a run before the logs of the review tools.
+//!
+//! `cargo run --release --example trace -- scenarios/grasp-cylinder.toml [every_n_ticks]`
+
+use wholearm::run::run_with;
+use wholearm::scenario::Scenario;
+
+fn main() {
+    let mut args = std::env::args().skip(1);
+    let Some(path) = args.next() else {
+        eprintln!("usage: trace SCENARIO [every_n_ticks]");
+        std::process::exit(2);
+    };
+    let every: usize = args.next().and_then(|s| s.parse().ok()).unwrap_or(250);
+    let scenario = match Scenario::from_file(&path) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("error: {e}");
+            std::process::exit(1);
+        }
+    };
+    let mut k = 0;
+    let result = run_with(&scenario, |v| {
+        if k % every == 0 {
+            let shapes: Vec<String> = v
+                .state
+                .shapes()
+                .iter()
+                .map(|s| {
+                    let p = s.to_polar();
+                    format!("({:.3}, {:.2}, {:.2})", p.s, p.kappa, p.phi)
+                })
+                .collect();
+            let tip = v.state.chain().tip().translation.vector;
+            let d = &v.output.diagnostics;
+            let object = v.objects.first().map(|p| p.translation.vector);
+            println!(
+                "t {:6.2} {:8} tip ({:.3}, {:.3}, {:.3}) sections {} | {} pos {:.4} point {:.4} curv {:.3} | \
+                 clearance {:.4} rows {} | object {:?} | penetration {:.4}",
+                v.t,
+                v.phase,
+                tip.x,
+                tip.y,
+                tip.z,
+                shapes.join(" "),
+                v.output.status.name(),
+                d.errors.position,
+                d.errors.point,
+                d.errors.curvature,
+                d.min_clearance,
+                d.collision_rows,
+                object.map(|o| [o.x, o.y, o.z]),
+                v.penetration
+            );
+        }
+        k += 1;
+    });
+    match result {
+        Ok(s) => println!("{}: {}", s.scenario, s.verdict),
+        Err(e) => {
+            eprintln!("error: {e}");
+            std::process::exit(1);
+        }
+    }
+}

@@ -1,0 +1,86 @@
+//! `wholearm run`: one scenario, checked in the physics scene, with a human summary on stdout and `summary.json`
+//! in the output directory.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use wholearm::run::{Summary, run};
+use wholearm::scenario::Scenario;
+
+/// Arguments of `wholearm run`.
+#[derive(clap::Args)]
+pub struct RunArgs {
+    /// Scenario file (TOML), e.g. scenarios/grasp-cylinder.toml.
+    pub scenario: PathBuf,
+    /// Output directory (default: results/runs/<scenario name>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// The default output directory of a scenario's run.
+pub fn default_out(name: &str) -> PathBuf {
+    Path::new("results/runs").join(name.replace(['#', '/', ' '], "_"))
+}
+
+/// The human summary of a run.
+pub fn summary_text(s: &Summary) -> String {
+    use std::fmt::Write;
+    let mut o = String::new();
+    macro_rules! line { ($($t:tt)*) => { let _ = writeln!(o, $($t)*); } }
+    line!("{} ({} task, robot {}): {}", s.scenario, s.task, s.robot, s.verdict);
+    for c in &s.criteria {
+        line!(
+            "  [{}] {:<24} {:>12.6} {} {:<12.6} ({})",
+            if c.pass { "pass" } else { "FAIL" },
+            c.name,
+            c.value,
+            c.comparison,
+            c.limit,
+            c.kind
+        );
+    }
+    let clearance = s.min_clearance.map_or("none within influence".to_string(), |c| format!("{:.4} m", c));
+    line!("  smallest clearance        {clearance}");
+    let pen = match &s.penetrated {
+        Some(o) => format!("{:.5} m (into {o})", s.max_penetration),
+        None => format!("{:.5} m", s.max_penetration),
+    };
+    line!("  deepest penetration       {pen}");
+    if let Some(e) = s.final_tip_error {
+        line!("  final tip error           {e:.5} m");
+    }
+    if let Some(d) = s.max_depth {
+        line!("  deepest tip depth         {d:.4} m");
+    }
+    if let (Some(r), Some(h)) = (s.object_rise, s.held_for) {
+        line!("  object rise               {r:.4} m, held for {h:.2} s");
+    }
+    let phases: Vec<String> = s.phases.iter().map(|p| format!("{} {:.2}–{:.2} s", p.name, p.start, p.end)).collect();
+    line!("  phases                    {}", phases.join(", "));
+    line!(
+        "  tick time                 p50 {:.1} µs, p99 {:.1} µs (physics step p50 {:.1} µs)",
+        s.tick_us.p50,
+        s.tick_us.p99,
+        s.physics_us.p50
+    );
+    line!(
+        "  wall time                 {:.2} s for {:.1} s simulated: {:.1}× real time",
+        s.wall_time,
+        s.sim_time,
+        s.speedup
+    );
+    o
+}
+
+pub fn run_command(args: &RunArgs) -> anyhow::Result<bool> {
+    let scenario = Scenario::from_file(&args.scenario)?;
+    let summary = run(&scenario).with_context(|| format!("running {}", args.scenario.display()))?;
+    super::emit(summary_text(&summary).trim_end())?;
+    let out = args.out.clone().unwrap_or_else(|| default_out(&summary.scenario));
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let path = out.join("summary.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&summary)?)
+        .with_context(|| format!("writing {}", path.display()))?;
+    super::emit(&format!("  summary                   {}", path.display()))?;
+    Ok(!summary.unexpected)
+}

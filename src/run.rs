@@ -1,0 +1,383 @@
+//! Offline runs: a scenario's plan, the controller and an ideal plant (the actuators follow the commanded rates)
+//! ticking at the control rate, checked every tick by the physics scene, ending in a [`Summary`] of pass/fail
+//! criteria and measurements.
+
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+use nalgebra::{Isometry3, Point3};
+use serde::Serialize;
+
+use crate::bench::percentiles;
+use crate::control::{Command, Controller, ControllerError, Input, Output, Status};
+use crate::kinematics::BackbonePoint;
+use crate::plan::Plan;
+use crate::robot::{ArmState, Robot};
+use crate::scenario::{Expect, Scenario, Task};
+use crate::scene::{Scene, SceneError};
+use crate::world::tunnel::box_signed_distance;
+use crate::world::{ObstacleError, ObstacleId, ObstacleShape, convert::to_isometry};
+
+/// Capsules per section in the physics scene.
+pub const SCENE_PIECES: usize = 6;
+
+/// Why a run could not be carried out (a run that fails its criteria is not an error).
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum RunError {
+    /// The controller could not be built.
+    #[error("{0}")]
+    Controller(#[from] ControllerError),
+    /// An obstacle is not valid for the controller.
+    #[error("{0}")]
+    Obstacle(#[from] ObstacleError),
+    /// The physics scene could not be built.
+    #[error("{0}")]
+    Scene(#[from] SceneError),
+    /// The start state is not physical.
+    #[error("start state: {0}")]
+    Start(#[from] crate::actuation::ActuationError),
+}
+
+/// One criterion's result.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct Criterion {
+    /// What is checked.
+    pub name: &'static str,
+    /// "safety" (must hold even when the goal is expected to fail) or "goal".
+    pub kind: &'static str,
+    /// The measured value.
+    pub value: f64,
+    /// The threshold.
+    pub limit: f64,
+    /// "<=" or ">=": how value must compare to limit.
+    pub comparison: &'static str,
+    /// Whether it holds.
+    pub pass: bool,
+}
+
+impl Criterion {
+    fn at_most(name: &'static str, kind: &'static str, value: f64, limit: f64) -> Self {
+        Criterion { name, kind, value, limit, comparison: "<=", pass: value <= limit }
+    }
+    fn at_least(name: &'static str, kind: &'static str, value: f64, limit: f64) -> Self {
+        Criterion { name, kind, value, limit, comparison: ">=", pass: value >= limit }
+    }
+}
+
+/// When a phase began and ended.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct PhaseSpan {
+    /// Phase name.
+    pub name: &'static str,
+    /// Start, s.
+    pub start: f64,
+    /// End, s.
+    pub end: f64,
+}
+
+/// Latency percentiles, µs.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct Latency {
+    /// Median.
+    pub p50: f64,
+    /// 99th percentile.
+    pub p99: f64,
+    /// Largest.
+    pub max: f64,
+}
+
+impl Latency {
+    fn of(samples: &mut [f64]) -> Latency {
+        let [p50, p99, _, max] = percentiles(samples).map(|v| if v.is_finite() { v * 1e6 } else { 0.0 });
+        Latency { p50, p99, max }
+    }
+}
+
+/// Everything a run measured, and its verdict.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct Summary {
+    /// Scenario name.
+    pub scenario: String,
+    /// Scenario file.
+    pub file: String,
+    /// Robot name.
+    pub robot: String,
+    /// Task kind.
+    pub task: &'static str,
+    /// "pass" or "fail": what the scenario expects.
+    pub expect: &'static str,
+    /// "pass" or "fail": whether every criterion held.
+    pub outcome: &'static str,
+    /// "pass", "expected failure", "UNEXPECTED FAILURE" or "UNEXPECTED PASS".
+    pub verdict: &'static str,
+    /// True for the two unexpected verdicts.
+    pub unexpected: bool,
+    /// Per criterion.
+    pub criteria: Vec<Criterion>,
+    /// Smallest clearance between the arm's capsules and any obstacle the controller saw, m (None: never within
+    /// its influence distance).
+    pub min_clearance: Option<f64>,
+    /// Deepest penetration of the arm into a static obstacle reported by the physics scene, m.
+    pub max_penetration: f64,
+    /// The obstacle of that penetration.
+    pub penetrated: Option<String>,
+    /// Reach: final tip position error, m.
+    pub final_tip_error: Option<f64>,
+    /// Explore: deepest tip depth along the centreline, m.
+    pub max_depth: Option<f64>,
+    /// Grasp: highest rise of the object's centre, m, and the longest time it stayed above the criterion, s.
+    pub object_rise: Option<f64>,
+    /// Grasp: longest time the object stayed lifted, s.
+    pub held_for: Option<f64>,
+    /// Ticks whose rates broke a rate or travel limit (the controller guarantees 0).
+    pub limit_violations: usize,
+    /// Ticks with a non-finite rate (the controller guarantees 0).
+    pub non_finite: usize,
+    /// Ticks per controller status.
+    pub statuses: BTreeMap<&'static str, usize>,
+    /// Phases with their times.
+    pub phases: Vec<PhaseSpan>,
+    /// Control ticks.
+    pub ticks: usize,
+    /// Simulated time, s.
+    pub sim_time: f64,
+    /// Wall-clock time of the run, s.
+    pub wall_time: f64,
+    /// Simulated time over wall time.
+    pub speedup: f64,
+    /// Controller tick latency.
+    pub tick_us: Latency,
+    /// Physics step latency.
+    pub physics_us: Latency,
+}
+
+/// True if the rates break a rate limit, or take an actuator inside its travel outside, or one outside further out.
+pub fn violates_limits(robot: &Robot, q: &[f64], rates: &[f64], dt: f64) -> bool {
+    q.iter().zip(rates).enumerate().any(|(i, (&qi, &ri))| {
+        let travel = robot.limits.travel[i];
+        let tol = 1e-12 * (travel.max - travel.min);
+        let next = qi + dt * ri;
+        ri.abs() > robot.limits.max_rate[i] * (1.0 + 1e-12)
+            || (travel.contains(qi) && (next < travel.min - tol || next > travel.max + tol))
+            || (qi > travel.max && ri > 0.0)
+            || (qi < travel.min && ri < 0.0)
+    })
+}
+
+/// Runs a scenario to its end.
+pub fn run(s: &Scenario) -> Result<Summary, RunError> {
+    run_with(s, |_| {})
+}
+
+/// Everything the run loop knows at the end of a tick, for observers (logs).
+pub struct TickView<'a> {
+    /// Simulated time at the end of the tick, s.
+    pub t: f64,
+    /// The current phase.
+    pub phase: &'static str,
+    /// The controller's output.
+    pub output: &'a Output,
+    /// The arm's state after the plant moved (base frame).
+    pub state: &'a ArmState,
+    /// The objects' world poses.
+    pub objects: &'a [Isometry3<f64>],
+    /// The command of this tick.
+    pub command: &'a Command,
+    /// The physics step's deepest static penetration, m.
+    pub penetration: f64,
+}
+
+/// Runs a scenario, calling `observe` at the end of every tick.
+pub fn run_with(s: &Scenario, mut observe: impl FnMut(&TickView)) -> Result<Summary, RunError> {
+    let wall = Instant::now();
+    let robot = &s.robot;
+    let dt = 1.0 / s.rate;
+    let ticks = (s.duration * s.rate).round() as usize;
+    let mut controller = Controller::new(robot.clone(), s.controller.clone())?;
+    let mut out = controller.output();
+    let mut state = ArmState::new(robot)?;
+    state.set_actuators(robot, &s.start)?;
+    let mut with_objects = s.obstacle_set(true)?;
+    let without_objects = s.obstacle_set(false)?;
+    let radii = robot.body_radii();
+    let step_dt = dt * s.ticks_per_step as f64;
+    let mut scene = Scene::new(&s.obstacles, &s.objects, s.base, state.chain(), &radii, SCENE_PIECES, step_dt)?;
+    let mut report = crate::scene::StepReport::default();
+    let mut plan = Plan::new(s);
+    let mut command = Command::default();
+    let mut q = s.start.clone();
+    let base_inv = s.base.inverse();
+    let mut object_poses: Vec<Isometry3<f64>> = s.objects.iter().map(|o| o.body.pose).collect();
+    let object_rest: Vec<f64> = object_poses.iter().map(|p| p.translation.vector.z).collect();
+
+    let (mut tick_times, mut physics_times) = (Vec::with_capacity(ticks), Vec::with_capacity(ticks));
+    let mut statuses: BTreeMap<&'static str, usize> = BTreeMap::new();
+    let (mut violations, mut non_finite) = (0, 0);
+    let mut min_clearance = f64::INFINITY;
+    let (mut max_penetration, mut penetrated) = (0.0_f64, None);
+    let mut phases: Vec<PhaseSpan> = Vec::new();
+    let (mut max_depth, mut outside_passage) = (f64::NEG_INFINITY, 0usize);
+    let (mut max_rise, mut held, mut best_held) = (f64::NEG_INFINITY, 0.0_f64, 0.0_f64);
+    let explore = match &s.task {
+        Task::Explore { tunnel, .. } => match &s.obstacles[*tunnel].shape {
+            ObstacleShape::Tunnel(t) => Some((t.clone(), s.obstacles[*tunnel].pose.inverse())),
+            _ => None,
+        },
+        _ => None,
+    };
+    let grasped = match s.task {
+        Task::Grasp { object, .. } => Some(object),
+        _ => None,
+    };
+
+    for k in 0..ticks {
+        let t = k as f64 * dt;
+        let step = plan.update(t, &state, &object_poses, &mut command);
+        match phases.last_mut() {
+            Some(p) if p.name == step.phase => p.end = t + dt,
+            _ => phases.push(PhaseSpan { name: step.phase, start: t, end: t + dt }),
+        }
+        if !s.ignore_obstacles {
+            for (j, pose) in object_poses.iter().enumerate() {
+                let _ = with_objects.set_pose(ObstacleId(s.obstacles.len() + j), base_inv * pose);
+            }
+        }
+        let obstacles = if step.objects_are_obstacles { &with_objects } else { &without_objects };
+        let status = controller.tick(&Input { actuators: &q, dt, command: &command, obstacles }, &mut out);
+        tick_times.push(out.diagnostics.tick_time);
+        *statuses.entry(status.name()).or_insert(0) += 1;
+        if !matches!(status, Status::InvalidInput(_)) {
+            min_clearance = min_clearance.min(out.diagnostics.min_clearance);
+        }
+        if out.rates.iter().any(|r| !r.is_finite()) {
+            non_finite += 1;
+        } else if violates_limits(robot, &q, &out.rates, dt) {
+            violations += 1;
+        }
+        for (qi, ri) in q.iter_mut().zip(&out.rates) {
+            if ri.is_finite() {
+                *qi += ri * dt;
+            }
+        }
+        // A plant state with no physical shape keeps the last one (the controller reports it next tick).
+        let _ = state.set_actuators(robot, &q);
+        if (k + 1) % s.ticks_per_step == 0 {
+            let physics = Instant::now();
+            report = scene.step(state.chain());
+            physics_times.push(physics.elapsed().as_secs_f64());
+        }
+        if report.penetration > max_penetration {
+            max_penetration = report.penetration;
+            penetrated = report.penetrated.map(|i| s.obstacles[i].name.clone());
+        }
+        for (j, pose) in object_poses.iter_mut().enumerate() {
+            *pose = scene.object_pose(j);
+        }
+        if let Some((tunnel, inv)) = &explore {
+            let tip_world = s.base * Point3::from(state.chain().tip().translation.vector);
+            if let Some(d) = plan.tunnel_depth(&tip_world.coords) {
+                max_depth = max_depth.max(d);
+            }
+            // Every backbone sample inside the block's extent must be inside the passage.
+            for section in 0..robot.section_count() {
+                for i in 0..=10 {
+                    let at = BackbonePoint { section, fraction: i as f64 / 10.0 };
+                    let p = inv * (s.base * Point3::from(state.chain().point(at).translation.vector));
+                    if box_signed_distance(&p.coords, &tunnel.block_half_extents).0 <= 0.0
+                        && !tunnel.contains(&p.coords)
+                    {
+                        outside_passage += 1;
+                    }
+                }
+            }
+        }
+        if let (Some(o), Task::Grasp { .. }) = (grasped, &s.task) {
+            let rise = object_poses[o].translation.vector.z - object_rest[o];
+            max_rise = max_rise.max(rise);
+            if rise >= s.criteria.lift {
+                held += dt;
+                best_held = best_held.max(held);
+            } else {
+                held = 0.0;
+            }
+        }
+        observe(&TickView {
+            t: t + dt,
+            phase: step.phase,
+            output: &out,
+            state: &state,
+            objects: &object_poses,
+            command: &command,
+            penetration: report.penetration,
+        });
+    }
+
+    let c = &s.criteria;
+    let mut criteria = vec![
+        Criterion::at_most("limit_violations", "safety", violations as f64, 0.0),
+        Criterion::at_most("non_finite_rates", "safety", non_finite as f64, 0.0),
+        Criterion::at_most("max_penetration", "safety", max_penetration, c.max_penetration),
+    ];
+    let tip = s.base * to_isometry(state.chain().tip());
+    let mut final_tip_error = None;
+    match &s.task {
+        Task::Reach { position, rotation } => {
+            let e = (tip.translation.vector - position).norm();
+            final_tip_error = Some(e);
+            criteria.push(Criterion::at_most("final_position_error", "goal", e, c.position_tolerance));
+            if let Some(r) = rotation {
+                let a = (tip.rotation.inverse() * r).angle();
+                criteria.push(Criterion::at_most("final_orientation_error", "goal", a, c.orientation_tolerance));
+            }
+        }
+        Task::Explore { depth, .. } => {
+            criteria.push(Criterion::at_least("max_depth", "goal", max_depth, depth - c.depth_tolerance));
+            criteria.push(Criterion::at_most("samples_outside_passage", "goal", outside_passage as f64, 0.0));
+            criteria.push(Criterion::at_least("min_clearance", "goal", min_clearance, c.min_clearance));
+        }
+        Task::Grasp { .. } => {
+            criteria.push(Criterion::at_least("object_rise", "goal", max_rise, c.lift));
+            criteria.push(Criterion::at_least("held_for", "goal", best_held, c.hold));
+        }
+    }
+    let all = criteria.iter().all(|c| c.pass);
+    let safe = criteria.iter().filter(|c| c.kind == "safety").all(|c| c.pass);
+    let (verdict, unexpected) = match (s.expect, all, safe) {
+        (Expect::Pass, true, _) => ("pass", false),
+        (Expect::Pass, false, _) => ("UNEXPECTED FAILURE", true),
+        (Expect::Fail, false, true) => ("expected failure", false),
+        (Expect::Fail, false, false) => ("UNEXPECTED FAILURE", true),
+        (Expect::Fail, true, _) => ("UNEXPECTED PASS", true),
+    };
+    let wall_time = wall.elapsed().as_secs_f64();
+    let sim_time = ticks as f64 * dt;
+    Ok(Summary {
+        scenario: s.name.clone(),
+        file: s.path.display().to_string(),
+        robot: robot.name.clone(),
+        task: s.task.kind(),
+        expect: if s.expect == Expect::Pass { "pass" } else { "fail" },
+        outcome: if all { "pass" } else { "fail" },
+        verdict,
+        unexpected,
+        criteria,
+        min_clearance: min_clearance.is_finite().then_some(min_clearance),
+        max_penetration,
+        penetrated,
+        final_tip_error,
+        max_depth: max_depth.is_finite().then_some(max_depth),
+        object_rise: max_rise.is_finite().then_some(max_rise),
+        held_for: grasped.map(|_| best_held),
+        limit_violations: violations,
+        non_finite,
+        statuses,
+        phases,
+        ticks,
+        sim_time,
+        wall_time,
+        speedup: sim_time / wall_time,
+        tick_us: Latency::of(&mut tick_times),
+        physics_us: Latency::of(&mut physics_times),
+    })
+}

@@ -1,0 +1,111 @@
+//! The scenario file's schema as serde reads it, before validation. Every shape-specific field is optional here
+//! and checked against the shape kind in [`super::load`], so that a misplaced field is an error that names it.
+
+use serde::Deserialize;
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawScenario {
+    pub name: String,
+    pub description: Option<String>,
+    pub robot: String,
+    pub duration: f64,
+    pub rate: f64,
+    pub physics_rate: Option<f64>,
+    pub expect: Option<String>,
+    pub base: Option<RawPose>,
+    pub start: RawStart,
+    #[serde(default)]
+    pub obstacles: Vec<RawShape>,
+    #[serde(default)]
+    pub objects: Vec<RawShape>,
+    pub task: RawTask,
+    pub criteria: Option<RawCriteria>,
+    pub controller: Option<RawController>,
+    pub family: Option<RawFamily>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawPose {
+    pub position: Option<[f64; 3]>,
+    pub rotation_deg: Option<[f64; 3]>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawStart {
+    pub shapes: Option<Vec<[f64; 3]>>,
+    pub actuators: Option<Vec<f64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawShape {
+    pub name: String,
+    pub shape: String,
+    pub position: Option<[f64; 3]>,
+    pub rotation_deg: Option<[f64; 3]>,
+    pub radius: Option<f64>,
+    pub half_extents: Option<[f64; 3]>,
+    pub half_length: Option<f64>,
+    pub points: Option<Vec<[f64; 3]>>,
+    pub vertices: Option<Vec<[f64; 3]>>,
+    pub triangles: Option<Vec<[u32; 3]>>,
+    pub centreline: Option<Vec<[f64; 3]>>,
+    pub block_half_extents: Option<[f64; 3]>,
+    // Graspable objects only.
+    pub mass: Option<f64>,
+    pub friction: Option<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawTask {
+    pub kind: String,
+    // reach
+    pub position: Option<[f64; 3]>,
+    pub rotation_deg: Option<[f64; 3]>,
+    // explore
+    pub tunnel: Option<String>,
+    pub depth: Option<f64>,
+    pub speed: Option<f64>,
+    pub standoff: Option<f64>,
+    // grasp
+    pub object: Option<String>,
+    pub sections: Option<usize>,
+    pub squeeze: Option<f64>,
+    pub lift: Option<f64>,
+    pub hold: Option<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawCriteria {
+    pub max_penetration: Option<f64>,
+    pub position_tolerance: Option<f64>,
+    pub orientation_tolerance_deg: Option<f64>,
+    pub min_clearance: Option<f64>,
+    pub depth_tolerance: Option<f64>,
+    pub lift: Option<f64>,
+    pub hold: Option<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawController {
+    pub safe_distance: Option<f64>,
+    pub influence_distance: Option<f64>,
+    pub capsules_per_section: Option<usize>,
+    pub max_speed: Option<f64>,
+    pub ignore_obstacles: Option<bool>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawFamily {
+    pub count: usize,
+    pub seed: u64,
+    pub min_success: Option<f64>,
+    pub vary: toml::Table,
+}
