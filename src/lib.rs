@@ -11,6 +11,7 @@
 //!            ──control (QP: tasks, limits, collisions vs world)──▶ safe actuator rates q̇
 //! scenario file ──scenario──▶ plan (phases → commands) ─┐
 //!                      world ──▶ scene (rapier check) ◀──run──┴──▶ summary, sweep
+//!                                                        └──▶ log (MCAP) ──▶ review, Foxglove
 //! ```
 //!
 //! * [`robot`]: loads and validates a robot file; [`robot::ArmState`] evaluates the whole chain at one state.
@@ -25,6 +26,8 @@
 //! * [`plan`]: each task as phases of controller commands (reach; explore a hole; approach, wrap, lift, hold).
 //! * [`scene`]: the rapier scene that checks a run: fixed obstacles, dynamic objects, the arm as kinematic capsules.
 //! * [`run`]: an offline run of a scenario and its [`run::Summary`]; [`sweep`]: many runs, shards and merges.
+//! * [`log`]: MCAP logs of runs for Foxglove (written off the control thread), read back with their own schemas;
+//!   [`review`]: a run's summary, CSV and plots from its log alone.
 //! * [`bench`]: the benchmark workloads behind `wholearm bench` and the criterion benches.
 //! * [`file`]: the input-file error every loader returns (file, line, field, value).
 //!
@@ -84,7 +87,9 @@ pub mod bench;
 pub mod control;
 pub mod file;
 pub mod kinematics;
+pub mod log;
 pub mod plan;
+pub mod review;
 pub mod robot;
 pub mod run;
 pub mod scenario;

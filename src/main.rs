@@ -1,6 +1,7 @@
 //! The `wholearm` command-line tool. Exit codes: 0 success, 1 an error in the inputs or the run (printed as one
 //! line on stderr), 2 a usage error (unknown flag, missing argument; printed by clap), 3 a run or sweep whose
-//! verdict was unexpected (a failure of a scenario expected to pass, or the reverse).
+//! verdict was unexpected (a failure of a scenario expected to pass, or the reverse), 130 interrupted by Ctrl-C
+//! (runs stop at their next tick; logs and summaries are still written).
 
 mod cli;
 
@@ -10,6 +11,7 @@ fn main() -> ExitCode {
     match cli::run() {
         Ok(cli::Outcome::Ok) => ExitCode::SUCCESS,
         Ok(cli::Outcome::Unexpected) => ExitCode::from(3),
+        Ok(cli::Outcome::Interrupted) => ExitCode::from(130),
         Err(e) => {
             eprintln!("error: {e:#}");
             ExitCode::from(1)

@@ -37,6 +37,22 @@ pub enum RunError {
     /// The start state is not physical.
     #[error("start state: {0}")]
     Start(#[from] crate::actuation::ActuationError),
+    /// The log could not be written.
+    #[error("{0}")]
+    Log(#[from] crate::log::LogError),
+}
+
+static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Asks running runs to stop at their next tick (from a Ctrl-C handler): they end with the verdict "interrupted"
+/// and their logs are finished.
+pub fn request_stop() {
+    STOP.store(true, std::sync::atomic::Ordering::Relaxed);
+}
+
+/// Whether a stop was requested.
+pub fn stop_requested() -> bool {
+    STOP.load(std::sync::atomic::Ordering::Relaxed)
 }
 
 /// One criterion's result.
@@ -109,7 +125,7 @@ pub struct Summary {
     pub expect: &'static str,
     /// "pass" or "fail": whether every criterion held.
     pub outcome: &'static str,
-    /// "pass", "expected failure", "UNEXPECTED FAILURE" or "UNEXPECTED PASS".
+    /// "pass", "expected failure", "UNEXPECTED FAILURE", "UNEXPECTED PASS" or "interrupted".
     pub verdict: &'static str,
     /// True for the two unexpected verdicts.
     pub unexpected: bool,
@@ -168,6 +184,40 @@ pub fn violates_limits(robot: &Robot, q: &[f64], rates: &[f64], dt: f64) -> bool
 /// Runs a scenario to its end.
 pub fn run(s: &Scenario) -> Result<Summary, RunError> {
     run_with(s, |_| {})
+}
+
+/// Runs a scenario and writes its MCAP log to `log` (3-D scene at 50 Hz, controller channels every tick). The log is
+/// finished whatever happens: on success with the verdict, on an error or a panic without it.
+pub fn run_logged(s: &Scenario, log: &std::path::Path) -> Result<(Summary, crate::log::LogStats), RunError> {
+    run_logged_with(s, log, |_| {})
+}
+
+/// As [`run_logged`], also calling `observe` every tick (after the log has the tick).
+pub fn run_logged_with(
+    s: &Scenario,
+    log: &std::path::Path,
+    mut observe: impl FnMut(&TickView),
+) -> Result<(Summary, crate::log::LogStats), RunError> {
+    use crate::log::{Backpressure, LogSetup, Recorder, TickRecord};
+    let recorder = Recorder::start(LogSetup {
+        path: log.to_path_buf(),
+        scenario: s.name.clone(),
+        robot: s.robot.clone(),
+        base: s.base,
+        obstacles: s.obstacles.clone(),
+        objects: s.objects.clone(),
+        dt: 1.0 / s.rate,
+        scene_every: (s.rate / 50.0).round().max(1.0) as usize,
+        queue: 4096,
+        backpressure: Backpressure::Wait,
+    })?;
+    let base = s.base;
+    let summary = run_with(s, |v| {
+        recorder.record(&TickRecord::new(v, &base));
+        observe(v);
+    })?;
+    let stats = recorder.finish(Some(&summary))?;
+    Ok((summary, stats))
 }
 
 /// Everything the run loop knows at the end of a tick, for observers (logs).
@@ -231,7 +281,14 @@ pub fn run_with(s: &Scenario, mut observe: impl FnMut(&TickView)) -> Result<Summ
         _ => None,
     };
 
+    let mut interrupted = false;
+    let mut ticks_run = 0;
     for k in 0..ticks {
+        if stop_requested() {
+            interrupted = true;
+            break;
+        }
+        ticks_run = k + 1;
         let t = k as f64 * dt;
         let step = plan.update(t, &state, &object_poses, &mut command);
         match phases.last_mut() {
@@ -344,6 +401,7 @@ pub fn run_with(s: &Scenario, mut observe: impl FnMut(&TickView)) -> Result<Summ
     let all = criteria.iter().all(|c| c.pass);
     let safe = criteria.iter().filter(|c| c.kind == "safety").all(|c| c.pass);
     let (verdict, unexpected) = match (s.expect, all, safe) {
+        _ if interrupted => ("interrupted", true),
         (Expect::Pass, true, _) => ("pass", false),
         (Expect::Pass, false, _) => ("UNEXPECTED FAILURE", true),
         (Expect::Fail, false, true) => ("expected failure", false),
@@ -351,7 +409,7 @@ pub fn run_with(s: &Scenario, mut observe: impl FnMut(&TickView)) -> Result<Summ
         (Expect::Fail, true, _) => ("UNEXPECTED PASS", true),
     };
     let wall_time = wall.elapsed().as_secs_f64();
-    let sim_time = ticks as f64 * dt;
+    let sim_time = ticks_run as f64 * dt;
     Ok(Summary {
         scenario: s.name.clone(),
         file: s.path.display().to_string(),
@@ -373,7 +431,7 @@ pub fn run_with(s: &Scenario, mut observe: impl FnMut(&TickView)) -> Result<Summ
         non_finite,
         statuses,
         phases,
-        ticks,
+        ticks: ticks_run,
         sim_time,
         wall_time,
         speedup: sim_time / wall_time,

@@ -8,7 +8,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::file::FileError;
-use crate::run::{RunError, Summary, run};
+use crate::run::{RunError, Summary, run_logged};
 use crate::scenario::{Scenario, instances};
 
 /// One scenario run's line in a sweep report (the full summary is in the run's `summary.json`).
@@ -131,12 +131,16 @@ pub fn shard(jobs: Vec<Job>, k: usize, n: usize) -> Vec<Job> {
     jobs.into_iter().enumerate().filter(|(i, _)| i % n == k - 1).map(|(_, j)| j).collect()
 }
 
-/// Runs the jobs on all cores; `done` is called after each (for a progress bar). Returns each job's summary or
-/// error, in job order.
-pub fn run_all(jobs: &[Job], done: impl Fn() + Sync) -> Vec<Result<Summary, RunError>> {
+/// Runs the jobs on all cores, each writing its log to `log_path(job)`; `done` is called after each (for a
+/// progress bar). Returns each job's summary or error, in job order.
+pub fn run_all(
+    jobs: &[Job],
+    log_path: impl Fn(&Job) -> PathBuf + Sync,
+    done: impl Fn() + Sync,
+) -> Vec<Result<Summary, RunError>> {
     jobs.par_iter()
         .map(|job| {
-            let r = run(&job.scenario);
+            let r = run_logged(&job.scenario, &log_path(job)).map(|(s, _)| s);
             done();
             r
         })

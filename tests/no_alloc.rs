@@ -144,3 +144,39 @@ fn tick_does_not_allocate() {
         assert!(statuses.contains("invalid_input"), "{path}: {statuses:?}");
     }
 }
+
+/// Queueing a tick's record for the log (the real-time policy: drop when full) allocates nothing either.
+#[test]
+fn queueing_a_log_record_does_not_allocate() {
+    use wholearm::log::{Backpressure, LogSetup, Recorder, TickRecord};
+    use wholearm::run::run_with;
+    use wholearm::scenario::Scenario;
+    let mut s = Scenario::from_file("scenarios/reach-pillar.toml").unwrap();
+    s.duration = 0.1;
+    let mut records = Vec::new();
+    run_with(&s, |v| records.push(TickRecord::new(v, &s.base))).unwrap();
+    let path = std::env::temp_dir().join(format!("wholearm-noalloc-{}.mcap", std::process::id()));
+    let recorder = Recorder::start(LogSetup {
+        path: path.clone(),
+        scenario: s.name.clone(),
+        robot: s.robot.clone(),
+        base: s.base,
+        obstacles: s.obstacles.clone(),
+        objects: vec![],
+        dt: 0.002,
+        scene_every: 10,
+        queue: 64,
+        backpressure: Backpressure::Drop,
+    })
+    .unwrap();
+    for r in records.iter().cycle().take(2000) {
+        ALLOCATIONS.store(0, Ordering::Relaxed);
+        COUNTING.with(|c| c.set(true));
+        recorder.record(r);
+        COUNTING.with(|c| c.set(false));
+        assert_eq!(ALLOCATIONS.load(Ordering::Relaxed), 0);
+    }
+    let stats = recorder.finish(None).unwrap();
+    assert_eq!(stats.ticks + stats.dropped, 2000);
+    std::fs::remove_file(path).ok();
+}

@@ -4,6 +4,7 @@
 mod bench;
 mod kinematics;
 mod parse;
+mod review;
 mod run;
 mod sweep;
 
@@ -32,6 +33,8 @@ enum Command {
     Sweep(sweep::SweepArgs),
     /// Merge shard reports of a sweep into one (exit code 3 on an unexpected verdict).
     Merge(sweep::MergeArgs),
+    /// Summarise a run's log (log.mcap); export CSV, render plots.
+    Review(review::ReviewArgs),
 }
 
 /// Arguments of `wholearm fk`.
@@ -89,12 +92,24 @@ pub enum Outcome {
     Ok,
     /// A run or sweep had an unexpected verdict (exit code 3).
     Unexpected,
+    /// Interrupted by Ctrl-C (exit code 130).
+    Interrupted,
 }
 
 /// Parses the command line and runs the subcommand.
 pub fn run() -> anyhow::Result<Outcome> {
     let ok = |r: anyhow::Result<()>| r.map(|_| Outcome::Ok);
-    let verdict = |fine: bool| if fine { Outcome::Ok } else { Outcome::Unexpected };
+    let verdict = |fine: bool| {
+        if wholearm::run::stop_requested() {
+            Outcome::Interrupted
+        } else if fine {
+            Outcome::Ok
+        } else {
+            Outcome::Unexpected
+        }
+    };
+    // Ctrl-C ends runs at their next tick; their logs and summaries are still written.
+    let _ = ctrlc::set_handler(wholearm::run::request_stop);
     match Cli::parse().command {
         Command::Fk(args) => ok(kinematics::fk(&args)),
         Command::Ik(args) => ok(kinematics::ik(&args)),
@@ -102,5 +117,6 @@ pub fn run() -> anyhow::Result<Outcome> {
         Command::Run(args) => run::run_command(&args).map(verdict),
         Command::Sweep(args) => sweep::sweep(&args).map(verdict),
         Command::Merge(args) => sweep::merge(&args).map(verdict),
+        Command::Review(args) => ok(review::review(&args)),
     }
 }

@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use wholearm::run::{Summary, run};
+use wholearm::run::{Summary, run, run_logged};
 use wholearm::scenario::Scenario;
 
 /// Arguments of `wholearm run`.
@@ -15,6 +15,9 @@ pub struct RunArgs {
     /// Output directory (default: results/runs/<scenario name>).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Do not write log.mcap.
+    #[arg(long)]
+    pub no_log: bool,
 }
 
 /// The default output directory of a scenario's run.
@@ -74,10 +77,25 @@ pub fn summary_text(s: &Summary) -> String {
 
 pub fn run_command(args: &RunArgs) -> anyhow::Result<bool> {
     let scenario = Scenario::from_file(&args.scenario)?;
-    let summary = run(&scenario).with_context(|| format!("running {}", args.scenario.display()))?;
-    super::emit(summary_text(&summary).trim_end())?;
-    let out = args.out.clone().unwrap_or_else(|| default_out(&summary.scenario));
+    let out = args.out.clone().unwrap_or_else(|| default_out(&scenario.name));
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let context = || format!("running {}", args.scenario.display());
+    let (summary, log) = if args.no_log {
+        (run(&scenario).with_context(context)?, None)
+    } else {
+        let (s, stats) = run_logged(&scenario, &out.join("log.mcap")).with_context(context)?;
+        (s, Some(stats))
+    };
+    super::emit(summary_text(&summary).trim_end())?;
+    if let Some(stats) = log {
+        super::emit(&format!(
+            "  log                       {} ({:.0} kB, {:.1} kB per second of run, {} records dropped)",
+            out.join("log.mcap").display(),
+            stats.bytes as f64 / 1e3,
+            stats.bytes as f64 / 1e3 / summary.sim_time.max(1e-9),
+            stats.dropped
+        ))?;
+    }
     let path = out.join("summary.json");
     std::fs::write(&path, serde_json::to_string_pretty(&summary)?)
         .with_context(|| format!("writing {}", path.display()))?;

@@ -86,12 +86,21 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<bool> {
     bar.set_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} scenarios {elapsed_precise}").expect("valid template"),
     );
-    let results = sweep::run_all(&jobs, || bar.inc(1));
+    for job in &jobs {
+        let dir = default_out(&job.scenario.name);
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let results = sweep::run_all(&jobs, |job| default_out(&job.scenario.name).join("log.mcap"), || bar.inc(1));
     bar.finish_and_clear();
     for r in results.iter().flatten() {
         let dir = default_out(&r.scenario);
-        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
         std::fs::write(dir.join("summary.json"), serde_json::to_string_pretty(r)?)?;
+        // One overview plot per scenario: beside its log, and for stand-alone scenarios also in results/plots/.
+        let log = wholearm::log::read::read(&dir.join("log.mcap"))?;
+        wholearm::review::overview(&log, &dir.join("overview.png"))?;
+        if !r.scenario.contains('#') {
+            wholearm::review::overview(&log, &Path::new("results/plots").join(format!("{}.png", r.scenario)))?;
+        }
     }
     let (label, out) = match shard {
         Some((k, n)) => {

@@ -5,6 +5,7 @@ mod cli;
 mod common;
 mod control;
 mod jacobians;
+mod logs;
 mod poses;
 mod robot_files;
 mod scenarios;

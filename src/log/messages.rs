@@ -1,0 +1,110 @@
+//! wholearm's own log channels: plain structs whose protobuf schemas the Foxglove SDK derives and embeds in the
+//! file, so that any MCAP reader can decode them (and Foxglove can plot every field by name).
+
+/// One control tick: what the controller measured, commanded and reported.
+#[derive(foxglove::Encode, Clone, Debug, Default, PartialEq)]
+pub struct ControllerState {
+    /// Simulated time, s.
+    pub t: f64,
+    /// Task phase.
+    pub phase: String,
+    /// Controller status (`ok`, `limits_active`, `fallback_…`, `invalid_input`).
+    pub status: String,
+    /// Measured actuator values (m or Pa), section-major.
+    pub actuators: Vec<f64>,
+    /// Commanded actuator rates (m/s or Pa/s).
+    pub rates: Vec<f64>,
+    /// Section arc lengths, m.
+    pub s: Vec<f64>,
+    /// Section curvatures, 1/m.
+    pub kappa: Vec<f64>,
+    /// Section bending directions, rad.
+    pub phi: Vec<f64>,
+    /// Tip position error, m.
+    pub position_error: f64,
+    /// Tip orientation error, rad.
+    pub orientation_error: f64,
+    /// Largest backbone-point target error, m.
+    pub point_error: f64,
+    /// Largest shape-target curvature error, 1/m.
+    pub curvature_error: f64,
+    /// Smallest singular value of the weighted tip Jacobian (0 without a tip task).
+    pub sigma_min: f64,
+    /// Damping λ².
+    pub damping: f64,
+    /// QP iterations.
+    pub iterations: u32,
+    /// QP stage time, µs.
+    pub solve_time_us: f64,
+    /// Whole tick time, µs.
+    pub tick_time_us: f64,
+    /// Smallest clearance to an obstacle within the influence distance, m (meaningful if `near_pairs` > 0).
+    pub min_clearance: f64,
+    /// Capsule–obstacle pairs within the influence distance.
+    pub near_pairs: u32,
+    /// Collision rows in the QP.
+    pub collision_rows: u32,
+    /// Binding travel, rate, shape and collision constraints.
+    pub active_travel: u32,
+    /// See `active_travel`.
+    pub active_rate: u32,
+    /// See `active_travel`.
+    pub active_shape: u32,
+    /// See `active_travel`.
+    pub active_collision: u32,
+    /// Rows demanding a return were relaxed this tick.
+    pub relaxed: bool,
+    /// The tick took longer than its deadline.
+    pub deadline_exceeded: bool,
+    /// Deepest penetration of the arm into a static obstacle in the physics scene's last step, m.
+    pub penetration: f64,
+}
+
+/// The robot's actuator limits, logged once.
+#[derive(foxglove::Encode, Clone, Debug, Default, PartialEq)]
+pub struct ActuatorLimits {
+    /// "lengths" or "pressures".
+    pub kind: String,
+    /// "m" or "Pa".
+    pub unit: String,
+    /// Travel lower bounds.
+    pub min: Vec<f64>,
+    /// Travel upper bounds.
+    pub max: Vec<f64>,
+    /// Rate limits (per second).
+    pub max_rate: Vec<f64>,
+}
+
+/// The command of a tick, in the world frame.
+#[derive(foxglove::Encode, Clone, Debug, Default, PartialEq)]
+pub struct CommandState {
+    /// Simulated time, s.
+    pub t: f64,
+    /// "none", "pose", "position" or "twist".
+    pub tip: String,
+    /// Tip target position (x, y, z), m, when there is one.
+    pub tip_position: Vec<f64>,
+    /// Tip target orientation (x, y, z, w), for pose targets.
+    pub tip_orientation: Vec<f64>,
+    /// Backbone-point targets, flattened (x, y, z) triples, m.
+    pub points: Vec<f64>,
+    /// Shape targets: section indices.
+    pub shape_sections: Vec<u32>,
+    /// Shape targets: curvatures, 1/m (NaN: free).
+    pub shape_kappa: Vec<f64>,
+    /// Shape targets: bending directions, rad.
+    pub shape_phi: Vec<f64>,
+}
+
+/// The run's verdict, logged last.
+#[derive(foxglove::Encode, Clone, Debug, Default, PartialEq)]
+pub struct RunResult {
+    /// Scenario name.
+    pub scenario: String,
+    /// "pass", "expected failure", "UNEXPECTED FAILURE", "UNEXPECTED PASS" or "interrupted".
+    pub verdict: String,
+    /// Messages the writer dropped because its queue was full.
+    pub dropped: u64,
+    /// The whole summary, as JSON.
+    pub summary_json: String,
+}

@@ -1,0 +1,169 @@
+//! Reading logs back, independently of how they were written: the `mcap` crate reads the records, and every
+//! message is decoded with the schema embedded in the file (protobuf file descriptor sets, decoded by
+//! `prost-reflect`), never with wholearm's own types.
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use prost_reflect::{DescriptorPool, DynamicMessage, MessageDescriptor, ReflectMessage, Value};
+
+/// Why a log could not be read.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ReadError {
+    /// The file could not be read.
+    #[error("{path}: cannot read: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// The file is not MCAP, or a record could not be parsed.
+    #[error("{path}: not a readable MCAP file: {message}")]
+    Mcap {
+        /// The file.
+        path: String,
+        /// What the reader says.
+        message: String,
+    },
+    /// A message does not decode with its channel's schema.
+    #[error("{path}: message on {topic} does not decode with schema {schema}: {message}")]
+    Decode {
+        /// The file.
+        path: String,
+        /// The channel.
+        topic: String,
+        /// The schema's name.
+        schema: String,
+        /// What the decoder says.
+        message: String,
+    },
+}
+
+/// One decoded message.
+#[derive(Clone, Debug)]
+pub struct Decoded {
+    /// The channel's topic.
+    pub topic: String,
+    /// The schema's name.
+    pub schema: String,
+    /// The schema's encoding (e.g. `protobuf`).
+    pub schema_encoding: String,
+    /// The message encoding (e.g. `protobuf`).
+    pub message_encoding: String,
+    /// Log time, ns.
+    pub log_time: u64,
+    /// The decoded message.
+    pub message: DynamicMessage,
+}
+
+impl Decoded {
+    /// A field as f64 (numbers of any width), if present.
+    pub fn f64(&self, field: &str) -> Option<f64> {
+        number(&*self.message.get_field_by_name(field)?)
+    }
+
+    /// A string field, if present.
+    pub fn str(&self, field: &str) -> Option<String> {
+        self.message.get_field_by_name(field).and_then(|v| v.as_str().map(str::to_string))
+    }
+
+    /// A repeated number field as f64s.
+    pub fn f64s(&self, field: &str) -> Vec<f64> {
+        self.message
+            .get_field_by_name(field)
+            .and_then(|v| v.as_list().map(|l| l.iter().filter_map(number).collect()))
+            .unwrap_or_default()
+    }
+}
+
+fn number(v: &Value) -> Option<f64> {
+    match v {
+        Value::F64(x) => Some(*x),
+        Value::F32(x) => Some(f64::from(*x)),
+        Value::U32(x) => Some(f64::from(*x)),
+        Value::I32(x) => Some(f64::from(*x)),
+        Value::U64(x) => Some(*x as f64),
+        Value::I64(x) => Some(*x as f64),
+        Value::Bool(b) => Some(f64::from(u8::from(*b))),
+        _ => None,
+    }
+}
+
+/// A whole log, decoded.
+#[derive(Clone, Debug, Default)]
+pub struct Log {
+    /// Every message, in file order.
+    pub messages: Vec<Decoded>,
+    /// Whether the file had its summary section (it was finished); a killed writer leaves none.
+    pub finished: bool,
+    /// If reading stopped early (a truncated file), why.
+    pub truncated: Option<String>,
+    /// File size, bytes.
+    pub bytes: u64,
+}
+
+impl Log {
+    /// The messages of one topic.
+    pub fn topic<'a>(&'a self, topic: &'a str) -> impl Iterator<Item = &'a Decoded> + 'a {
+        self.messages.iter().filter(move |m| m.topic == topic)
+    }
+}
+
+/// Reads and decodes a log. A file cut short (a killed process) yields the messages before the cut, with
+/// `truncated` set; a file that is not MCAP at all is an error.
+pub fn read(path: &Path) -> Result<Log, ReadError> {
+    let p = path.display().to_string();
+    let data = std::fs::read(path).map_err(|source| ReadError::Io { path: p.clone(), source })?;
+    let finished = matches!(mcap::Summary::read(&data), Ok(Some(_)));
+    let stream =
+        mcap::MessageStream::new(&data).map_err(|e| ReadError::Mcap { path: p.clone(), message: e.to_string() })?;
+    let mut descriptors: HashMap<(u16, String), MessageDescriptor> = HashMap::new();
+    let mut messages = Vec::new();
+    let mut truncated = None;
+    for m in stream {
+        let m = match m {
+            Ok(m) => m,
+            Err(e) => {
+                truncated = Some(e.to_string());
+                break;
+            }
+        };
+        let Some(schema) = m.channel.schema.as_ref() else {
+            return Err(ReadError::Decode {
+                path: p,
+                topic: m.channel.topic.clone(),
+                schema: "(none)".into(),
+                message: "the channel has no schema".into(),
+            });
+        };
+        let err = |message: String| ReadError::Decode {
+            path: p.clone(),
+            topic: m.channel.topic.clone(),
+            schema: schema.name.clone(),
+            message,
+        };
+        if schema.encoding != "protobuf" || m.channel.message_encoding != "protobuf" {
+            return Err(err(format!("unexpected encodings {} / {}", schema.encoding, m.channel.message_encoding)));
+        }
+        let key = (schema.id, schema.name.clone());
+        if !descriptors.contains_key(&key) {
+            let pool = DescriptorPool::decode(schema.data.as_ref()).map_err(|e| err(e.to_string()))?;
+            let desc = pool.get_message_by_name(&schema.name).ok_or_else(|| err("schema names no message".into()))?;
+            descriptors.insert(key.clone(), desc);
+        }
+        let desc = descriptors[&key].clone();
+        let message = DynamicMessage::decode(desc, m.data.as_ref()).map_err(|e| err(e.to_string()))?;
+        debug_assert_eq!(message.descriptor().full_name(), schema.name);
+        messages.push(Decoded {
+            topic: m.channel.topic.clone(),
+            schema: schema.name.clone(),
+            schema_encoding: schema.encoding.clone(),
+            message_encoding: m.channel.message_encoding.clone(),
+            log_time: m.log_time,
+            message,
+        });
+    }
+    Ok(Log { messages, finished, truncated, bytes: data.len() as u64 })
+}

@@ -1,0 +1,175 @@
+//! Claims about the MCAP log of a run: it opens in an independent reader (the `mcap` crate) with the documented
+//! channels, schemas and encodings; every message decodes with the schema embedded in the file; its values agree
+//! with the run's summary; it is finished when the run ends in a panic or on Ctrl-C, and still readable up to the
+//! cut when the process is killed outright.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use wholearm::log::read::read;
+use wholearm::run::{run_logged, run_logged_with};
+use wholearm::scenario::Scenario;
+
+fn temp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("wholearm-logs-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+#[test]
+fn log_has_the_channels_and_agrees_with_the_summary() {
+    let dir = temp("agree");
+    let path = dir.join("log.mcap");
+    let mut scenario = Scenario::from_file("scenarios/grasp-cylinder.toml").unwrap();
+    scenario.duration = 4.0; // approach, wrap, settle and the start of the lift
+    let (summary, stats) = run_logged(&scenario, &path).unwrap();
+    assert_eq!(stats.dropped, 0);
+
+    // An independent reader: the mcap crate, reading the raw records and the summary section.
+    let data = std::fs::read(&path).unwrap();
+    let mcap_summary = mcap::Summary::read(&data).unwrap().expect("a finished file has a summary section");
+    let mut channels: BTreeMap<String, (String, String, String)> = BTreeMap::new();
+    for ch in mcap_summary.channels.values() {
+        let schema = ch.schema.as_ref().expect("every channel has a schema");
+        channels.insert(ch.topic.clone(), (schema.name.clone(), schema.encoding.clone(), ch.message_encoding.clone()));
+    }
+    let expected = [
+        ("/controller/state", "controllerstate.ControllerState"),
+        ("/controller/command", "commandstate.CommandState"),
+        ("/robot/limits", "actuatorlimits.ActuatorLimits"),
+        ("/scene/obstacles", "foxglove.SceneUpdate"),
+        ("/scene/objects", "foxglove.SceneUpdate"),
+        ("/scene/arm", "foxglove.SceneUpdate"),
+        ("/scene/targets", "foxglove.SceneUpdate"),
+        ("/tf", "foxglove.FrameTransforms"),
+        ("/targets", "foxglove.PosesInFrame"),
+        ("/tip_path", "foxglove.PosesInFrame"),
+        ("/log", "foxglove.Log"),
+        ("/run/result", "runresult.RunResult"),
+    ];
+    for (topic, schema) in expected {
+        let got = channels.get(topic).unwrap_or_else(|| panic!("no channel {topic}: {channels:?}"));
+        assert_eq!((got.0.as_str(), got.1.as_str(), got.2.as_str()), (schema, "protobuf", "protobuf"), "{topic}");
+    }
+    let stats_counts = mcap_summary.stats.as_ref().unwrap();
+    assert!(stats_counts.message_count > 0);
+
+    // Every message decodes with its embedded schema.
+    let log = read(&path).unwrap();
+    assert!(log.finished && log.truncated.is_none());
+    assert_eq!(log.messages.len() as u64, stats_counts.message_count);
+
+    // Values against the summary.
+    let states: Vec<_> = log.topic("/controller/state").collect();
+    assert_eq!(states.len(), summary.ticks);
+    let max_pen = states.iter().filter_map(|m| m.f64("penetration")).fold(0.0, f64::max);
+    assert_eq!(max_pen, summary.max_penetration);
+    let min_clear = states
+        .iter()
+        .filter(|m| m.f64("near_pairs").unwrap() > 0.0)
+        .filter_map(|m| m.f64("min_clearance"))
+        .fold(f64::INFINITY, f64::min);
+    assert_eq!(Some(min_clear), summary.min_clearance);
+    let phases: Vec<String> = states.iter().filter_map(|m| m.str("phase")).fold(Vec::new(), |mut v, p| {
+        if v.last() != Some(&p) {
+            v.push(p);
+        }
+        v
+    });
+    let summary_phases: Vec<String> = summary.phases.iter().map(|p| p.name.to_string()).collect();
+    assert_eq!(phases, summary_phases);
+    let q_last = states.last().unwrap().f64s("actuators");
+    assert_eq!(q_last.len(), 9);
+    let result = log.topic("/run/result").last().unwrap();
+    assert_eq!(result.str("verdict").unwrap(), summary.verdict);
+    let json: serde_json::Value = serde_json::from_str(&result.str("summary_json").unwrap()).unwrap();
+    assert_eq!(json["ticks"], summary.ticks);
+    let logs: Vec<String> = log.topic("/log").filter_map(|m| m.str("message")).collect();
+    assert!(logs.iter().any(|l| l.contains("phase wrap")), "{logs:?}");
+    assert!(logs.iter().any(|l| l.starts_with("verdict:")), "{logs:?}");
+    // The arm is drawn: capsules and a backbone line.
+    let arm = log.topic("/scene/arm").next().unwrap();
+    let entities = arm.message.get_field_by_name("entities").unwrap();
+    assert_eq!(entities.as_list().unwrap().len(), 1);
+    let review = wholearm::review::review(&log);
+    assert_eq!(review.ticks, summary.ticks);
+    assert_eq!(review.verdict, summary.verdict);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_run_that_panics_leaves_a_finished_log() {
+    let dir = temp("panic");
+    let path = dir.join("log.mcap");
+    let scenario = Scenario::from_file("scenarios/reach-pillar.toml").unwrap();
+    let outcome = std::panic::catch_unwind(|| {
+        let mut k = 0;
+        run_logged_with(&scenario, &path, |_| {
+            k += 1;
+            if k == 300 {
+                panic!("a bug in the middle of the run");
+            }
+        })
+    });
+    assert!(outcome.is_err());
+    let log = read(&path).unwrap();
+    assert!(log.finished, "the log must be finished during unwinding");
+    assert_eq!(log.topic("/controller/state").count(), 300);
+    assert_eq!(log.topic("/run/result").last().unwrap().str("verdict").unwrap(), "interrupted");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+fn spawn_run(out: &std::path::Path) -> std::process::Child {
+    std::process::Command::new(env!("CARGO_BIN_EXE_wholearm"))
+        .args(["run", "scenarios/tunnel-bent.toml", "--out"])
+        .arg(out)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap()
+}
+
+/// Waits until the log has grown past its first flush, so the run is under way.
+fn wait_for_log(path: &std::path::Path) {
+    for _ in 0..200 {
+        if std::fs::metadata(path).map(|m| m.len() > 100_000).unwrap_or(false) {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    panic!("the run never wrote its log");
+}
+
+#[test]
+fn ctrl_c_ends_the_run_with_a_finished_log() {
+    let dir = temp("sigint");
+    let mut child = spawn_run(&dir);
+    wait_for_log(&dir.join("log.mcap"));
+    let pid = child.id().to_string();
+    assert!(std::process::Command::new("kill").args(["-INT", &pid]).status().unwrap().success());
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(130));
+    let log = read(&dir.join("log.mcap")).unwrap();
+    assert!(log.finished);
+    assert_eq!(log.topic("/run/result").last().unwrap().str("verdict").unwrap(), "interrupted");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["verdict"], "interrupted");
+    assert_eq!(summary["ticks"].as_u64().unwrap() as usize, log.topic("/controller/state").count());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_killed_run_leaves_a_log_readable_up_to_the_cut() {
+    let dir = temp("sigkill");
+    let mut child = spawn_run(&dir);
+    wait_for_log(&dir.join("log.mcap"));
+    child.kill().unwrap(); // SIGKILL: nothing runs in the process after this
+    child.wait().unwrap();
+    let log = read(&dir.join("log.mcap")).unwrap();
+    assert!(!log.finished);
+    let states = log.topic("/controller/state").count();
+    assert!(states > 100, "only {states} states before the cut");
+    std::fs::remove_dir_all(&dir).ok();
+}
