@@ -25,6 +25,7 @@ fn record(c: &mut Criterion) {
         obstacles: s.obstacles.clone(),
         objects: s.objects.clone(),
         dt: 0.002,
+        moving: vec![],
         scene_every: 10,
         queue: 4096,
         backpressure: Backpressure::Drop,

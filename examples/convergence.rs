@@ -39,7 +39,7 @@ fn main() {
             let none = ObstacleSet::new();
             let mut q = start;
             for _ in 0..8000 {
-                c.tick(&Input { actuators: &q, dt: 0.002, command: &cmd, obstacles: &none }, &mut out);
+                c.tick(&Input::new(&q, 0.002, &cmd, &none), &mut out);
                 q.iter_mut().zip(&out.rates).for_each(|(q, r)| *q += r * 0.002);
             }
             let now = tip(&q);

@@ -102,7 +102,7 @@ impl Run {
         if let TipCommand::Position(p) = &mut self.command.tip {
             p.position = target;
         }
-        let input = Input { actuators: &self.q, dt: DT, command: &self.command, obstacles: &self.obstacles };
+        let input = Input::new(&self.q, DT, &self.command, &self.obstacles);
         self.controller.tick(&input, &mut self.out);
         for (q, r) in self.q.iter_mut().zip(&self.out.rates) {
             *q += r * DT;

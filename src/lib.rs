@@ -8,7 +8,8 @@
 //! ```text
 //! robot file ──robot──▶ Robot { sections, drive, limits }
 //! measured q ──actuation (f2)──▶ shapes (s, κx, κy) ──kinematics (f1, chain)──▶ poses, Jacobians
-//!            ──control (QP: tasks, limits, collisions vs world)──▶ safe actuator rates q̇
+//!            ──control (monitor: faults; QP: tasks, limits, collisions vs world)──▶ safe actuator rates q̇
+//!            (Rust: control::Controller::tick; C and C++: ffi, include/wholearm.h)
 //! scenario file ──scenario──▶ plan (phases → commands) ─┐
 //!                      world ──▶ scene (rapier check) ◀──run──┴──▶ summary, sweep
 //!                                                        └──▶ log (MCAP) ──▶ review, Foxglove
@@ -21,11 +22,15 @@
 //!   and sampling of the body into capsules.
 //! * [`world`]: obstacles and the signed distances between them and the arm's capsules (parry).
 //! * [`control`]: the per-tick quadratic program over actuator rates, solved by Clarabel, with task ingredients,
-//!   travel, rate and shape limits, singularity damping, collision constraints and a safe fallback.
+//!   travel, rate and shape limits, singularity damping, collision constraints and a safe fallback; its fault
+//!   monitor ([`control::monitor`]) reports stalled actuators, late ticks and inconsistent measurements.
+//! * [`ffi`]: the controller behind a C ABI (`wa_*`), for control loops in C and C++.
+//! * [`soak`]: millions of random ticks against the controller's guarantee.
 //! * [`scenario`]: scenario files (robot, base, start, obstacles, graspable objects, task, criteria, families).
 //! * [`plan`]: each task as phases of controller commands (reach; explore a hole; approach, wrap, lift, hold).
 //! * [`scene`]: the rapier scene that checks a run: fixed obstacles, dynamic objects, the arm as kinematic capsules.
-//! * [`run`]: an offline run of a scenario and its [`run::Summary`]; [`sweep`]: many runs, shards and merges.
+//! * [`run`]: an offline run of a scenario (with its injected faults) and its [`run::Summary`]; [`sweep`]: many
+//!   runs, shards and merges.
 //! * [`log`]: MCAP logs of runs for Foxglove (written off the control thread), read back with their own schemas;
 //!   [`review`]: a run's summary, CSV and plots from its log alone.
 //! * [`bench`]: the benchmark workloads behind `wholearm bench` and the criterion benches.
@@ -67,7 +72,7 @@
 //! let command = Command::tip(TipCommand::Position(PositionTarget::new(nalgebra::Vector3::new(0.2, 0.0, 0.9))));
 //! let obstacles = ObstacleSet::new();
 //! for _ in 0..500 {
-//!     controller.tick(&Input { actuators: &q, dt: 0.002, command: &command, obstacles: &obstacles }, &mut out);
+//!     controller.tick(&Input::new(&q, 0.002, &command, &obstacles), &mut out);
 //!     q.iter_mut().zip(&out.rates).for_each(|(q, r)| *q += r * 0.002); // the plant
 //! }
 //! assert!(out.diagnostics.errors.position < 0.2);
@@ -85,6 +90,7 @@
 pub mod actuation;
 pub mod bench;
 pub mod control;
+pub mod ffi;
 pub mod file;
 pub mod kinematics;
 pub mod log;
@@ -94,5 +100,6 @@ pub mod robot;
 pub mod run;
 pub mod scenario;
 pub mod scene;
+pub mod soak;
 pub mod sweep;
 pub mod world;

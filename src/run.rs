@@ -13,7 +13,8 @@ use crate::control::{Command, Controller, ControllerError, Input, Output, Status
 use crate::kinematics::BackbonePoint;
 use crate::plan::Plan;
 use crate::robot::{ArmState, Robot};
-use crate::scenario::{Expect, Scenario, Task};
+use crate::scenario::faults::OBJECT_SLIPPED;
+use crate::scenario::{Expect, Scenario, SplitMix64, Task};
 use crate::scene::{Scene, SceneError};
 use crate::world::tunnel::box_signed_distance;
 use crate::world::{ObstacleError, ObstacleId, ObstacleShape, convert::to_isometry};
@@ -60,7 +61,8 @@ pub fn stop_requested() -> bool {
 pub struct Criterion {
     /// What is checked.
     pub name: &'static str,
-    /// "safety" (must hold even when the goal is expected to fail) or "goal".
+    /// "safety" (must hold even when the goal is expected to fail), "report" (a fault that must be reported, also
+    /// always) or "goal".
     pub kind: &'static str,
     /// The measured value.
     pub value: f64,
@@ -110,6 +112,24 @@ impl Latency {
     }
 }
 
+/// How often a fault was reported.
+#[derive(Clone, Copy, Debug, Serialize, PartialEq)]
+pub struct FaultTally {
+    /// Ticks it was reported in.
+    pub ticks: usize,
+    /// When it was first reported, s.
+    pub first: f64,
+}
+
+/// What a run's `[faults]` injected.
+#[derive(Clone, Copy, Debug, Default, Serialize, PartialEq)]
+pub struct Injected {
+    /// Ticks the controller was not called in.
+    pub dropped_ticks: usize,
+    /// Ticks the loop woke late in.
+    pub late_ticks: usize,
+}
+
 /// Everything a run measured, and its verdict.
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct Summary {
@@ -152,6 +172,13 @@ pub struct Summary {
     pub non_finite: usize,
     /// Ticks per controller status.
     pub statuses: BTreeMap<&'static str, usize>,
+    /// Faults reported (by the controller's monitor, or `object_slipped` by the run): ticks and first time.
+    pub faults: BTreeMap<&'static str, FaultTally>,
+    /// Injected faults: ticks dropped and ticks late.
+    pub injected: Injected,
+    /// Largest excursion of the true actuator values beyond their travel, beyond where they started, as a fraction
+    /// of the travel.
+    pub max_travel_excursion: f64,
     /// Phases with their times.
     pub phases: Vec<PhaseSpan>,
     /// Control ticks.
@@ -166,6 +193,21 @@ pub struct Summary {
     pub tick_us: Latency,
     /// Physics step latency.
     pub physics_us: Latency,
+}
+
+/// The criterion name of "fault `name` was reported".
+fn reported_name(name: &str) -> &'static str {
+    const NAMES: [(&str, &str); 8] = [
+        ("measurement_inconsistent", "reported_measurement_inconsistent"),
+        ("actuator_stalled", "reported_actuator_stalled"),
+        ("late_tick", "reported_late_tick"),
+        ("outside_travel", "reported_outside_travel"),
+        ("inside_safe_distance", "reported_inside_safe_distance"),
+        ("penetration", "reported_penetration"),
+        ("obstacle_approaching", "reported_obstacle_approaching"),
+        (OBJECT_SLIPPED, "reported_object_slipped"),
+    ];
+    NAMES.iter().find(|(n, _)| *n == name).map_or("reported_fault", |(_, r)| r)
 }
 
 /// True if the rates break a rate limit, or take an actuator inside its travel outside, or one outside further out.
@@ -207,6 +249,7 @@ pub fn run_logged_with(
         obstacles: s.obstacles.clone(),
         objects: s.objects.clone(),
         dt: 1.0 / s.rate,
+        moving: s.faults.moving.iter().map(|m| m.obstacle).collect(),
         scene_every: (s.rate / 50.0).round().max(1.0) as usize,
         queue: 4096,
         backpressure: Backpressure::Wait,
@@ -236,12 +279,32 @@ pub struct TickView<'a> {
     pub command: &'a Command,
     /// The physics step's deepest static penetration, m.
     pub penetration: f64,
+    /// World poses of the obstacles the scenario moves, in `faults.moving` order.
+    pub moving: &'a [Isometry3<f64>],
+    /// Run-level faults of this tick (the grasped object slipped).
+    pub object_slipped: bool,
 }
+
+/// Standard normal sample (Box–Muller).
+fn gaussian(rng: &mut SplitMix64) -> f64 {
+    let u = rng.unit().max(f64::MIN_POSITIVE);
+    (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * rng.unit()).cos()
+}
+
+/// Excursion of `q` beyond its travel, as a fraction of the travel (0 inside).
+fn excursion(robot: &Robot, i: usize, q: f64) -> f64 {
+    let r = robot.limits.travel[i];
+    (q - r.max).max(r.min - q).max(0.0) / (r.max - r.min)
+}
+
+/// How far a lifted object must fall from its highest point, m, to count as slipped.
+pub const SLIP_DROP: f64 = 0.015;
 
 /// Runs a scenario, calling `observe` at the end of every tick.
 pub fn run_with(s: &Scenario, mut observe: impl FnMut(&TickView)) -> Result<Summary, RunError> {
     let wall = Instant::now();
     let robot = &s.robot;
+    let m = robot.actuator_count();
     let dt = 1.0 / s.rate;
     let ticks = (s.duration * s.rate).round() as usize;
     let mut controller = Controller::new(robot.clone(), s.controller.clone())?;
@@ -249,17 +312,33 @@ pub fn run_with(s: &Scenario, mut observe: impl FnMut(&TickView)) -> Result<Summ
     let mut state = ArmState::new(robot)?;
     state.set_actuators(robot, &s.start)?;
     let mut with_objects = s.obstacle_set(true)?;
-    let without_objects = s.obstacle_set(false)?;
+    let mut without_objects = s.obstacle_set(false)?;
     let radii = robot.body_radii();
     let step_dt = dt * s.ticks_per_step as f64;
-    let mut scene = Scene::new(&s.obstacles, &s.objects, s.base, state.chain(), &radii, SCENE_PIECES, step_dt)?;
+    let faults = &s.faults;
+    let moving_ids: Vec<usize> = faults.moving.iter().map(|f| f.obstacle).collect();
+    let mut scene =
+        Scene::new(&s.obstacles, &moving_ids, &s.objects, s.base, state.chain(), &radii, SCENE_PIECES, step_dt)?;
     let mut report = crate::scene::StepReport::default();
     let mut plan = Plan::new(s);
     let mut command = Command::default();
+    // The plant's true actuator values, what the controller measures, and the rates the plant is applying.
     let mut q = s.start.clone();
+    let mut measured = q.clone();
+    let mut applied = vec![0.0; m];
+    let mut rng = SplitMix64::new(faults.seed, 0);
+    let mut since_measurement = 0.0;
+    let start_excursion: Vec<f64> = (0..m).map(|i| excursion(robot, i, q[i])).collect();
+    let mut max_excursion = 0.0_f64;
+    let mut injected = Injected::default();
+    let mut fault_tally: BTreeMap<&'static str, FaultTally> = BTreeMap::new();
+    let mut tally = |name: &'static str, t: f64| {
+        fault_tally.entry(name).or_insert(FaultTally { ticks: 0, first: t }).ticks += 1;
+    };
     let base_inv = s.base.inverse();
     let mut object_poses: Vec<Isometry3<f64>> = s.objects.iter().map(|o| o.body.pose).collect();
     let object_rest: Vec<f64> = object_poses.iter().map(|p| p.translation.vector.z).collect();
+    let mut moving_poses: Vec<Isometry3<f64>> = faults.moving.iter().map(|f| s.obstacles[f.obstacle].pose).collect();
 
     let (mut tick_times, mut physics_times) = (Vec::with_capacity(ticks), Vec::with_capacity(ticks));
     let mut statuses: BTreeMap<&'static str, usize> = BTreeMap::new();
@@ -290,6 +369,24 @@ pub fn run_with(s: &Scenario, mut observe: impl FnMut(&TickView)) -> Result<Summ
         }
         ticks_run = k + 1;
         let t = k as f64 * dt;
+        // The world's faults: obstacles that move (the controller is told pose and velocity), objects that slip.
+        for (j, f) in faults.moving.iter().enumerate() {
+            let (offset, velocity) = f.motion(t);
+            let start = s.obstacles[f.obstacle].pose;
+            moving_poses[j] = Isometry3::from_parts((start.translation.vector + offset).into(), start.rotation);
+            scene.set_obstacle_pose(f.obstacle, &moving_poses[j]);
+            if !s.ignore_obstacles {
+                let (local, v) = (base_inv * moving_poses[j], base_inv.rotation * velocity);
+                let id = ObstacleId(f.obstacle);
+                with_objects.set_motion(id, local, v)?;
+                without_objects.set_motion(id, local, v)?;
+            }
+        }
+        if let Some(slip) = &faults.slip
+            && (t - slip.at).abs() < 0.5 * dt
+        {
+            scene.set_object_friction(slip.object, slip.friction);
+        }
         let step = plan.update(t, &state, &object_poses, &mut command);
         match phases.last_mut() {
             Some(p) if p.name == step.phase => p.end = t + dt,
@@ -301,22 +398,49 @@ pub fn run_with(s: &Scenario, mut observe: impl FnMut(&TickView)) -> Result<Summ
             }
         }
         let obstacles = if step.objects_are_obstacles { &with_objects } else { &without_objects };
-        let status = controller.tick(&Input { actuators: &q, dt, command: &command, obstacles }, &mut out);
-        tick_times.push(out.diagnostics.tick_time);
-        *statuses.entry(status.name()).or_insert(0) += 1;
-        if !matches!(status, Status::InvalidInput(_)) {
-            min_clearance = min_clearance.min(out.diagnostics.min_clearance);
-        }
-        if out.rates.iter().any(|r| !r.is_finite()) {
-            non_finite += 1;
-        } else if violates_limits(robot, &q, &out.rates, dt) {
-            violations += 1;
-        }
-        for (qi, ri) in q.iter_mut().zip(&out.rates) {
-            if ri.is_finite() {
-                *qi += ri * dt;
+
+        // The loop's faults: a dropped tick keeps the last rates; a late one measures (and commands) `delay` late.
+        let dropped = faults.dropped.is_some_and(|p| rng.unit() < p);
+        let delay = match faults.late {
+            Some((p, d)) if !dropped && rng.unit() < p => d * dt,
+            _ => 0.0,
+        };
+        injected.dropped_ticks += usize::from(dropped);
+        injected.late_ticks += usize::from(delay > 0.0);
+        let stuck = |i: usize| faults.is_stuck(i, t);
+        if !dropped {
+            for i in 0..m {
+                let moved = if stuck(i) { 0.0 } else { delay * applied[i] };
+                measured[i] = q[i] + moved + if faults.noise > 0.0 { faults.noise * gaussian(&mut rng) } else { 0.0 };
             }
+            let input = Input::new(&measured, dt, &command, obstacles).elapsed(since_measurement + delay);
+            let status = controller.tick(&input, &mut out);
+            tick_times.push(out.diagnostics.tick_time);
+            *statuses.entry(status.name()).or_insert(0) += 1;
+            if !matches!(status, Status::InvalidInput(_)) {
+                min_clearance = min_clearance.min(out.diagnostics.min_clearance);
+            }
+            for name in out.diagnostics.faults.names() {
+                tally(name, t);
+            }
+            if out.rates.iter().any(|r| !r.is_finite()) {
+                non_finite += 1;
+            } else if violates_limits(robot, &measured, &out.rates, dt) {
+                violations += 1;
+            }
+        } else {
+            *statuses.entry("dropped").or_insert(0) += 1;
         }
+        // The plant: the old rates until the command arrives, then the new ones; a stuck actuator does not move.
+        for i in 0..m {
+            let new = if dropped || !out.rates[i].is_finite() { applied[i] } else { out.rates[i] };
+            if !stuck(i) {
+                q[i] += delay * applied[i] + (dt - delay) * new;
+            }
+            applied[i] = new;
+            max_excursion = max_excursion.max(excursion(robot, i, q[i]) - start_excursion[i]);
+        }
+        since_measurement = if dropped { since_measurement + dt } else { dt - delay };
         // A plant state with no physical shape keeps the last one (the controller reports it next tick).
         let _ = state.set_actuators(robot, &q);
         if (k + 1) % s.ticks_per_step == 0 {
@@ -349,8 +473,14 @@ pub fn run_with(s: &Scenario, mut observe: impl FnMut(&TickView)) -> Result<Summ
                 }
             }
         }
+        let mut slipped_now = false;
         if let (Some(o), Task::Grasp { .. }) = (grasped, &s.task) {
             let rise = object_poses[o].translation.vector.z - object_rest[o];
+            // A lifted object falling well below its highest point has slipped out of the wrap.
+            if matches!(step.phase, "lift" | "hold" | "done") && max_rise > SLIP_DROP && rise < max_rise - SLIP_DROP {
+                slipped_now = true;
+                tally(OBJECT_SLIPPED, t);
+            }
             max_rise = max_rise.max(rise);
             if rise >= s.criteria.lift {
                 held += dt;
@@ -367,6 +497,8 @@ pub fn run_with(s: &Scenario, mut observe: impl FnMut(&TickView)) -> Result<Summ
             objects: &object_poses,
             command: &command,
             penetration: report.penetration,
+            moving: &moving_poses,
+            object_slipped: slipped_now,
         });
     }
 
@@ -375,7 +507,12 @@ pub fn run_with(s: &Scenario, mut observe: impl FnMut(&TickView)) -> Result<Summ
         Criterion::at_most("limit_violations", "safety", violations as f64, 0.0),
         Criterion::at_most("non_finite_rates", "safety", non_finite as f64, 0.0),
         Criterion::at_most("max_penetration", "safety", max_penetration, c.max_penetration),
+        Criterion::at_most("max_travel_excursion", "safety", max_excursion, faults.travel_tolerance),
     ];
+    for &name in &faults.expect_reported {
+        let ticks = fault_tally.get(name).map_or(0, |f| f.ticks);
+        criteria.push(Criterion::at_least(reported_name(name), "report", ticks as f64, 1.0));
+    }
     let tip = s.base * to_isometry(state.chain().tip());
     let mut final_tip_error = None;
     match &s.task {
@@ -399,7 +536,7 @@ pub fn run_with(s: &Scenario, mut observe: impl FnMut(&TickView)) -> Result<Summ
         }
     }
     let all = criteria.iter().all(|c| c.pass);
-    let safe = criteria.iter().filter(|c| c.kind == "safety").all(|c| c.pass);
+    let safe = criteria.iter().filter(|c| c.kind != "goal").all(|c| c.pass);
     let (verdict, unexpected) = match (s.expect, all, safe) {
         _ if interrupted => ("interrupted", true),
         (Expect::Pass, true, _) => ("pass", false),
@@ -430,6 +567,9 @@ pub fn run_with(s: &Scenario, mut observe: impl FnMut(&TickView)) -> Result<Summ
         limit_violations: violations,
         non_finite,
         statuses,
+        faults: fault_tally,
+        injected,
+        max_travel_excursion: max_excursion,
         phases,
         ticks: ticks_run,
         sim_time,

@@ -127,8 +127,7 @@ fn tick_does_not_allocate() {
             };
             ALLOCATIONS.store(0, Ordering::Relaxed);
             COUNTING.with(|c| c.set(true));
-            let status = controller
-                .tick(&Input { actuators: measured, dt: 0.002, command: &command, obstacles: &obstacles }, &mut out);
+            let status = controller.tick(&Input::new(measured, 0.002, &command, &obstacles), &mut out);
             COUNTING.with(|c| c.set(false));
             let n = ALLOCATIONS.load(Ordering::Relaxed);
             assert_eq!(n, 0, "{path}: tick {k} ({status:?}) allocated {n} times");
@@ -164,6 +163,7 @@ fn queueing_a_log_record_does_not_allocate() {
         obstacles: s.obstacles.clone(),
         objects: vec![],
         dt: 0.002,
+        moving: vec![],
         scene_every: 10,
         queue: 64,
         backpressure: Backpressure::Drop,
@@ -179,4 +179,62 @@ fn queueing_a_log_record_does_not_allocate() {
     let stats = recorder.finish(None).unwrap();
     assert_eq!(stats.ticks + stats.dropped, 2000);
     std::fs::remove_file(path).ok();
+}
+
+/// Through the C ABI: `wa_tick` (valid ticks, late ones, rejected input with its error text, stalled actuators),
+/// `wa_set_obstacle_pose`, `wa_set_tip_position`, `wa_set_shape_target` and `wa_tip_pose` allocate nothing.
+#[test]
+fn the_c_abi_real_time_calls_do_not_allocate() {
+    use wholearm::ffi::*;
+    let path = std::ffi::CString::new("scenarios/robots/octarm.toml").unwrap();
+    let mut config = unsafe { std::mem::zeroed::<WaConfig>() };
+    unsafe { wa_config_default(&mut config) };
+    config.solver_time_limit = f64::INFINITY;
+    let mut c = std::ptr::null_mut();
+    assert_eq!(unsafe { wa_controller_new(path.as_ptr(), &config, &mut c) }, WA_OK);
+    let m = unsafe { wa_actuator_count(c) } as usize;
+    let mut q = vec![0.0; m];
+    unsafe { wa_home_actuators(c, q.as_mut_ptr(), m) };
+    let ball = WaObstacle {
+        kind: WA_SPHERE,
+        dims: [0.05, 0.0, 0.0],
+        pose: WaPose { position: [0.12, 0.0, 0.6], quaternion: [0.0, 0.0, 0.0, 1.0] },
+    };
+    assert_eq!(unsafe { wa_set_obstacles(c, &ball, 1) }, WA_OK);
+    let target = [0.1, 0.05, 0.9];
+    let mut rates = vec![0.0; m];
+    let mut d = WaDiagnostics::default();
+    let mut tip = WaPose::default();
+    let mut codes = std::collections::BTreeSet::new();
+    for k in 0..300 {
+        let mut measured = q.clone();
+        if k % 50 == 20 {
+            measured[2] = f64::NAN;
+        }
+        let elapsed = if k % 40 == 39 { 0.008 } else { 0.002 };
+        let mut pose = ball.pose;
+        pose.position[1] = 0.001 * k as f64;
+        let velocity = [0.0, 0.5, 0.0];
+        ALLOCATIONS.store(0, Ordering::Relaxed);
+        COUNTING.with(|c| c.set(true));
+        unsafe {
+            wa_set_obstacle_pose(c, 0, &pose, velocity.as_ptr());
+            wa_set_tip_position(c, target.as_ptr());
+            wa_set_shape_target(c, 1, f64::NAN, 1.0, 0.3);
+        }
+        let code = unsafe { wa_tick(c, measured.as_ptr(), m, 0.002, elapsed, rates.as_mut_ptr(), m, &mut d) };
+        unsafe { wa_tip_pose(c, q.as_ptr(), m, &mut tip) };
+        COUNTING.with(|c| c.set(false));
+        let n = ALLOCATIONS.load(Ordering::Relaxed);
+        assert_eq!(n, 0, "tick {k} (code {code}) allocated {n} times");
+        codes.insert(code);
+        // Actuator 4 is stuck.
+        for (i, (qi, r)) in q.iter_mut().zip(&rates).enumerate() {
+            if i != 4 {
+                *qi += r * 0.002;
+            }
+        }
+    }
+    assert!(codes.contains(&WA_ERR_INPUT), "{codes:?}");
+    unsafe { wa_controller_free(c) };
 }

@@ -6,6 +6,7 @@ mod kinematics;
 mod parse;
 mod review;
 mod run;
+mod soak;
 mod sweep;
 
 use std::path::PathBuf;
@@ -35,6 +36,9 @@ enum Command {
     Merge(sweep::MergeArgs),
     /// Summarise a run's log (log.mcap); export CSV, render plots.
     Review(review::ReviewArgs),
+    /// Tick the controller millions of times on random robots, starts, obstacles, commands and faults, checking
+    /// every output (exit code 3 if a guarantee broke).
+    Soak(soak::SoakArgs),
 }
 
 /// Arguments of `wholearm fk`.
@@ -118,5 +122,6 @@ pub fn run() -> anyhow::Result<Outcome> {
         Command::Sweep(args) => sweep::sweep(&args).map(verdict),
         Command::Merge(args) => sweep::merge(&args).map(verdict),
         Command::Review(args) => ok(review::review(&args)),
+        Command::Soak(args) => soak::soak_command(&args).map(verdict),
     }
 }

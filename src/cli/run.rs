@@ -33,7 +33,7 @@ pub fn summary_text(s: &Summary) -> String {
     line!("{} ({} task, robot {}): {}", s.scenario, s.task, s.robot, s.verdict);
     for c in &s.criteria {
         line!(
-            "  [{}] {:<24} {:>12.6} {} {:<12.6} ({})",
+            "  [{}] {:<34} {:>12.6} {} {:<12.6} ({})",
             if c.pass { "pass" } else { "FAIL" },
             c.name,
             c.value,
@@ -57,6 +57,18 @@ pub fn summary_text(s: &Summary) -> String {
     }
     if let (Some(r), Some(h)) = (s.object_rise, s.held_for) {
         line!("  object rise               {r:.4} m, held for {h:.2} s");
+    }
+    if s.injected.dropped_ticks + s.injected.late_ticks > 0 {
+        line!(
+            "  injected                  {} dropped ticks, {} late ticks",
+            s.injected.dropped_ticks,
+            s.injected.late_ticks
+        );
+    }
+    if !s.faults.is_empty() {
+        let faults: Vec<String> =
+            s.faults.iter().map(|(n, f)| format!("{n} ({} ticks from {:.2} s)", f.ticks, f.first)).collect();
+        line!("  faults reported           {}", faults.join(", "));
     }
     let phases: Vec<String> = s.phases.iter().map(|p| format!("{} {:.2}–{:.2} s", p.name, p.start, p.end)).collect();
     line!("  phases                    {}", phases.join(", "));

@@ -12,7 +12,8 @@
 //! ([`super::limits::damper_bound`]): the classical velocity damper (approach speed falling linearly to zero at
 //! d_safe, v_reach the fastest approach the rates allow) capped by Drake's per-tick form (the next tick closes at
 //! most the fraction γ of the remaining margin, d + dt·nᵀJ_a u ≥ d_safe + (1 − γ)(d − d_safe)); inside d_safe a
-//! bounded separation speed is demanded. Pairs are pruned by bounding boxes before the exact query; if more pairs are near
+//! bounded separation speed is demanded. An obstacle moving at v_o (given with [`ObstacleSet::set_motion`]) closes
+//! the gap by nᵀv_o by itself, which is subtracted from the bound. Pairs are pruned by bounding boxes before the exact query; if more pairs are near
 //! than the largest solver has rows, the closest are kept.
 
 use nalgebra::{DMatrix, Matrix6xX, Vector3};
@@ -37,6 +38,8 @@ pub struct NearPair {
     pub normal: Vector3<f64>,
     /// Index of the obstacle in the set.
     pub obstacle: usize,
+    /// The obstacle's approach speed along the normal, nᵀ v_o (positive: toward the arm), m/s.
+    pub approach: f64,
 }
 
 /// Buffers and scratch for the collision stage, allocated once.
@@ -52,6 +55,8 @@ pub struct Collisions {
     pub near: usize,
     /// Exact proximity queries run this tick.
     pub queries: usize,
+    /// Fastest approach of a near obstacle toward the arm this tick, m/s (0 if none moves closer).
+    pub max_approach: f64,
 }
 
 fn aabb_gap(a: &(Vector3<f64>, Vector3<f64>), b: &(Vector3<f64>, Vector3<f64>)) -> f64 {
@@ -75,6 +80,7 @@ impl Collisions {
             min_clearance: f64::INFINITY,
             near: 0,
             queries: 0,
+            max_approach: 0.0,
         }
     }
 
@@ -95,6 +101,7 @@ impl Collisions {
         self.min_clearance = f64::INFINITY;
         self.near = 0;
         self.queries = 0;
+        self.max_approach = 0.0;
         for cap in &self.capsules {
             let box_ = (cap.a.inf(&cap.b).add_scalar(-cap.radius), cap.a.sup(&cap.b).add_scalar(cap.radius));
             for (index, entry) in obstacles.entries().iter().enumerate() {
@@ -114,7 +121,9 @@ impl Collisions {
                     point: p.arm_point,
                     normal: p.normal,
                     obstacle: index,
+                    approach: p.normal.dot(&entry.velocity),
                 };
+                self.max_approach = self.max_approach.max(pair.approach);
                 if self.pairs.len() < self.capacity {
                     self.pairs.push(pair);
                 } else if let Some((worst, far)) =
@@ -156,7 +165,9 @@ impl Collisions {
             }
             let gap = pair.distance - cfg.safe_distance;
             let margin = cfg.influence_distance - cfg.safe_distance;
-            let bound = |reach| damper_bound(gap, reach, margin, cfg.gain, dt, cfg.max_recovery_speed);
+            // A moving obstacle closes the gap at nᵀv_o by itself: the arm must make up for it.
+            let approach = pair.approach;
+            let bound = |reach| damper_bound(gap, reach, margin, cfg.gain, dt, cfg.max_recovery_speed) - approach;
             if write_row(dense_a, dense_b, offset + written, &a[..m], bound) {
                 written += 1;
             }

@@ -117,6 +117,8 @@ pub struct ControllerConfig {
     pub solver: SolverConfig,
     /// Fallback when the QP fails.
     pub fallback: FallbackPolicy,
+    /// Fault monitor.
+    pub monitor: super::monitor::MonitorConfig,
     /// Tick budget, s: ticks that take longer are flagged in the diagnostics. Default 0.002 (500 Hz).
     pub deadline: f64,
 }
@@ -129,6 +131,7 @@ impl Default for ControllerConfig {
             damping: DampingConfig::default(),
             solver: SolverConfig::default(),
             fallback: FallbackPolicy::DampedLeastSquares,
+            monitor: super::monitor::MonitorConfig::default(),
             deadline: 0.002,
         }
     }
@@ -194,6 +197,6 @@ impl ControllerConfig {
             return Err(format!("solver.time_limit = {} must be positive (or infinite)", self.solver.time_limit));
         }
         positive(self.deadline, "deadline")?;
-        Ok(())
+        self.monitor.validate()
     }
 }

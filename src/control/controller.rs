@@ -9,6 +9,7 @@ use super::command::Command;
 use super::config::{ControllerConfig, FallbackPolicy};
 use super::fallback::{Fallback, make_safe};
 use super::limits::{project, rate_box, shape_rows};
+use super::monitor::{FaultSet, Monitor};
 use super::objective::{Objective, TaskErrors};
 use super::qp::{QpOutcome, QpProblem, QpSolver};
 use crate::actuation::ActuationError;
@@ -38,12 +39,28 @@ pub enum ControllerError {
 pub struct Input<'a> {
     /// Measured actuator values (m or Pa), one per actuator, section-major.
     pub actuators: &'a [f64],
-    /// Time until the next tick, s.
+    /// Time until the next tick, s: the period the rates are planned for (pass an upper bound if it varies).
     pub dt: f64,
+    /// Time since the previous tick's measurement by the caller's clock, s; 0 if unknown (the previous dt is then
+    /// assumed). It lets the monitor see late and dropped ticks ([`super::monitor`]).
+    pub elapsed: f64,
     /// What to do.
     pub command: &'a Command,
     /// What to avoid.
     pub obstacles: &'a ObstacleSet,
+}
+
+impl<'a> Input<'a> {
+    /// An input with `elapsed` unknown.
+    pub fn new(actuators: &'a [f64], dt: f64, command: &'a Command, obstacles: &'a ObstacleSet) -> Self {
+        Input { actuators, dt, elapsed: 0.0, command, obstacles }
+    }
+
+    /// Sets the time since the previous tick.
+    pub fn elapsed(mut self, elapsed: f64) -> Self {
+        self.elapsed = elapsed;
+        self
+    }
 }
 
 /// Why the measured input was rejected (the output then holds).
@@ -56,12 +73,25 @@ pub enum InputFault {
         /// Actuator index.
         index: usize,
     },
-    /// dt is not a positive finite number.
+    /// dt is not between [`MIN_PERIOD`] and the monitor's `max_period`, or elapsed is negative or not finite.
     BadPeriod,
     /// The measured values match no physical shape (e.g. κd ≥ 1).
     NoPhysicalShape,
     /// The command has a non-finite number, a negative gain or weight, or names what the robot lacks.
     BadCommand,
+}
+
+impl InputFault {
+    /// Short name for logs and reports.
+    pub fn name(&self) -> &'static str {
+        match self {
+            InputFault::WrongCount => "wrong_count",
+            InputFault::NonFiniteMeasurement { .. } => "non_finite_measurement",
+            InputFault::BadPeriod => "bad_period",
+            InputFault::NoPhysicalShape => "no_physical_shape",
+            InputFault::BadCommand => "bad_command",
+        }
+    }
 }
 
 /// Why the QP's answer was not used.
@@ -162,6 +192,12 @@ pub struct Diagnostics {
     pub relaxed: bool,
     /// Binding constraints.
     pub active: ActiveConstraints,
+    /// Faults the monitor saw this tick ([`super::monitor`]).
+    pub faults: FaultSet,
+    /// Actuators held because they stalled, one bit per index.
+    pub stalled: u32,
+    /// The period the travel, shape and collision bounds were computed for, s (≥ dt after late ticks).
+    pub planning_period: f64,
 }
 
 /// One tick's output, allocated once by [`Controller::output`] and refilled by every tick.
@@ -192,10 +228,14 @@ pub struct Controller {
     solvers: Vec<QpSolver>,
     collisions: Collisions,
     fallback: Fallback,
+    monitor: Monitor,
     forced_rows: Option<usize>,
     last_rows: usize,
     last_solver_rows: usize,
 }
+
+/// Shortest dt accepted, s (1 MHz): below it the bounds that divide by dt lose their meaning.
+pub const MIN_PERIOD: f64 = 1e-6;
 
 /// Slack below which a row counts as binding, in normalised units.
 const ACTIVE_TOLERANCE: f64 = 1e-5;
@@ -241,6 +281,7 @@ impl Controller {
             solvers,
             collisions: Collisions::new(n, &config.collision, max_rows),
             fallback: Fallback::new(m),
+            monitor: Monitor::new(m),
             state,
             robot,
             config,
@@ -260,6 +301,12 @@ impl Controller {
     /// The arm state evaluated at the last valid measurement.
     pub fn state(&self) -> &ArmState {
         &self.state
+    }
+
+    /// Forgets the fault monitor's history: held actuators are released and the next tick makes no prediction
+    /// (after the robot was repositioned by other means, or a fault was cleared).
+    pub fn reset_faults(&mut self) {
+        self.monitor.reset();
     }
 
     /// The collision stage of the last tick (capsules and the pairs given rows).
@@ -305,7 +352,10 @@ impl Controller {
         if let Some(index) = input.actuators.iter().position(|v| !v.is_finite()) {
             return Err(InputFault::NonFiniteMeasurement { index });
         }
-        if !(input.dt.is_finite() && input.dt > 0.0) {
+        let max = self.config.monitor.max_period;
+        if !(input.dt.is_finite() && input.dt >= MIN_PERIOD && input.dt <= max && input.elapsed.is_finite())
+            || input.elapsed < 0.0
+        {
             return Err(InputFault::BadPeriod);
         }
         input.command.check(self.robot.section_count(), m).map_err(|_| InputFault::BadCommand)
@@ -315,16 +365,24 @@ impl Controller {
     fn reject(&mut self, input: &Input, fault: InputFault, out: &mut Output) {
         out.rates.fill(0.0);
         let m = self.robot.actuator_count();
-        if fault != InputFault::WrongCount
-            && input.actuators.iter().all(|v| v.is_finite())
-            && input.dt.is_finite()
-            && input.dt > 0.0
-        {
-            rate_box(&self.robot, input.actuators, input.dt, &self.config.limits, &mut self.lower, &mut self.upper);
+        let finite = fault != InputFault::WrongCount && input.actuators.iter().all(|v| v.is_finite());
+        if finite {
+            // A bad dt still gets a return inside violated travel, planned for the longest accepted period.
+            let dt = if input.dt.is_finite() && input.dt >= MIN_PERIOD {
+                input.dt.min(self.config.monitor.max_period)
+            } else {
+                self.config.monitor.max_period
+            };
+            rate_box(&self.robot, input.actuators, dt, &self.config.limits, &mut self.lower, &mut self.upper);
             for i in 0..m {
                 out.rates[i] = 0.0_f64.clamp(self.lower[i], self.upper[i]) * self.scale[i];
             }
+            if input.actuators.iter().zip(&self.robot.limits.travel).any(|(&v, r)| !r.contains(v)) {
+                out.diagnostics.faults.insert(FaultSet::OUTSIDE_TRAVEL);
+            }
         }
+        // The next accepted tick cannot be predicted from this one.
+        self.monitor.forget();
         out.status = Status::InvalidInput(fault);
     }
 
@@ -347,9 +405,12 @@ impl Controller {
             self.reject(input, InputFault::NoPhysicalShape, out);
             return self.finish(start, out);
         }
-        let (m, dt) = (self.robot.actuator_count(), input.dt);
+        let m = self.robot.actuator_count();
         let cfg = &self.config;
+        // Bounds are planned for the longest recent period (dt, or more after late ticks).
+        let dt = self.monitor.observe(&self.robot, input.actuators, input.dt, input.elapsed, &cfg.monitor);
         rate_box(&self.robot, input.actuators, dt, &cfg.limits, &mut self.lower, &mut self.upper);
+        self.monitor.hold_stalled(&mut self.lower, &mut self.upper);
         let errors = self.objective.build(&mut self.state, input.command, &self.scale);
         let (sigma, lambda2) = self.objective.damp(&cfg.damping);
 
@@ -364,6 +425,11 @@ impl Controller {
             &mut self.dense_b,
         );
         self.collisions.gather(&self.state, &self.radii, input.obstacles, &cfg.collision);
+        self.monitor.clearance(
+            self.collisions.min_clearance,
+            cfg.collision.safe_distance,
+            self.collisions.max_approach,
+        );
         let fits = |rows: usize| self.solvers.iter().position(|s| s.dense_rows() >= rows);
         let forced = self.forced_rows.map(|k| fits(k.max(shape_used)).unwrap_or(self.solvers.len() - 1));
         let capacity = forced.map_or(self.dense_b.len(), |i| self.solvers[i].dense_rows());
@@ -475,7 +541,11 @@ impl Controller {
             proximity_queries: c.queries as u32,
             relaxed,
             active,
+            faults: self.monitor.faults,
+            stalled: self.monitor.stalled,
+            planning_period: dt,
         };
+        self.monitor.record(input.actuators, &out.rates, input.dt);
         self.finish(start, out)
     }
 

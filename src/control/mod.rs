@@ -14,7 +14,9 @@
 //! points, posture), λ² the adaptive singularity damping ([`config::DampingConfig`]), and the constraint
 //! ingredients live in [`limits`] and [`collision`]. [`qp`] holds the fixed-pattern Clarabel problems, one per
 //! collision row count, and [`fallback`] what is sent when a solve fails. Whatever the solver returns, the rates
-//! sent are clipped into the rate and travel box, so that guarantee does not depend on it.
+//! sent are clipped into the rate and travel box, so that guarantee does not depend on it. [`monitor`] compares each
+//! measurement with the last command: it reports faults (stalled actuators, late ticks, inconsistent measurements,
+//! violated travel or clearance) and holds stalled actuators and stretches the planning period after late ticks.
 //!
 //! The real-time API follows ruckig: [`Controller::new`] does every allocation and setup,
 //! [`Controller::tick`] takes an [`Input`] and fills an [`Output`] allocated once by [`Controller::output`].
@@ -25,14 +27,17 @@ pub mod config;
 mod controller;
 pub mod fallback;
 pub mod limits;
+pub mod monitor;
 pub mod objective;
 pub mod qp;
 
 pub use command::{Command, PointTarget, PoseTarget, PositionTarget, Posture, ShapeTarget, TipCommand, TwistCommand};
 pub use config::{CollisionConfig, ControllerConfig, DampingConfig, FallbackPolicy, LimitConfig, SolverConfig};
 pub use controller::{
-    ActiveConstraints, Controller, ControllerError, Diagnostics, FallbackReason, Input, InputFault, Output, Status,
+    ActiveConstraints, Controller, ControllerError, Diagnostics, FallbackReason, Input, InputFault, MIN_PERIOD, Output,
+    Status,
 };
+pub use monitor::{FaultSet, MonitorConfig};
 pub use qp::QpProblem;
 
 /// Most actuators a controlled robot may have (three per section, eight sections).

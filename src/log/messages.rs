@@ -58,6 +58,16 @@ pub struct ControllerState {
     pub deadline_exceeded: bool,
     /// Deepest penetration of the arm into a static obstacle in the physics scene's last step, m.
     pub penetration: f64,
+    /// Faults the controller's monitor reported, comma-separated names ("none" if none).
+    pub faults: String,
+    /// The same as bits (`WA_FAULT_*` of the C header).
+    pub fault_bits: u32,
+    /// Actuators held because they stalled, one bit per index.
+    pub stalled: u32,
+    /// Period the bounds were planned for, s.
+    pub planning_period: f64,
+    /// The run saw the grasped object slip this tick.
+    pub object_slipped: bool,
 }
 
 /// The robot's actuator limits, logged once.

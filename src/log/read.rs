@@ -116,6 +116,14 @@ impl Log {
 pub fn read(path: &Path) -> Result<Log, ReadError> {
     let p = path.display().to_string();
     let data = std::fs::read(path).map_err(|source| ReadError::Io { path: p.clone(), source })?;
+    // The stream reader reports a missing magic only as its first item: check it here, so that a file that is not
+    // MCAP is an error rather than an empty, "truncated" log.
+    if !data.starts_with(mcap::MAGIC) {
+        return Err(ReadError::Mcap {
+            path: p,
+            message: "not an MCAP file (it does not start with the MCAP magic)".into(),
+        });
+    }
     let finished = matches!(mcap::Summary::read(&data), Ok(Some(_)));
     let stream =
         mcap::MessageStream::new(&data).map_err(|e| ReadError::Mcap { path: p.clone(), message: e.to_string() })?;

@@ -66,6 +66,12 @@ pub struct TickRecord {
     pub shape_targets: [(u32, f64, f64); MAX_SHAPES],
     /// Deepest static penetration of the last physics step, m.
     pub penetration: f64,
+    /// Number of moving obstacles.
+    pub moving_len: usize,
+    /// Their world poses.
+    pub moving: [Isometry3<f64>; MAX_OBJECTS],
+    /// The grasped object slipped this tick.
+    pub object_slipped: bool,
 }
 
 impl TickRecord {
@@ -89,7 +95,11 @@ impl TickRecord {
             shapes_len: 0,
             shape_targets: [(0, f64::NAN, f64::NAN); MAX_SHAPES],
             penetration: v.penetration,
+            moving_len: v.moving.len().min(MAX_OBJECTS),
+            moving: [Isometry3::identity(); MAX_OBJECTS],
+            object_slipped: v.object_slipped,
         };
+        r.moving[..r.moving_len].copy_from_slice(&v.moving[..r.moving_len]);
         r.actuators[..r.m].copy_from_slice(&v.state.actuators()[..r.m]);
         r.rates[..r.m].copy_from_slice(&v.output.rates[..r.m]);
         r.shapes[..r.n].copy_from_slice(&v.state.shapes()[..r.n]);

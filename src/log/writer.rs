@@ -76,6 +76,8 @@ pub struct LogSetup {
     pub objects: Vec<GraspObject>,
     /// Control period, s.
     pub dt: f64,
+    /// Indices of the obstacles that move (their poses come with every record).
+    pub moving: Vec<usize>,
     /// 3-D scene messages (arm, objects, targets, frames) every this many ticks.
     pub scene_every: usize,
     /// Queue length, records.
@@ -267,6 +269,8 @@ fn write(setup: LogSetup, file: File, rx: Receiver<Event>, dropped: Arc<AtomicU6
     let mut tip_path: Vec<PoseInFrame> = Vec::new();
     let (mut ticks, mut last_phase, mut last_status): (u64, &str, Option<Status>) = (0, "", None);
     let mut status_run = 0u64;
+    // Per fault: name, tick last seen, ticks seen.
+    let mut fault_seen: Vec<(&'static str, u64, u64)> = Vec::new();
     let mut last_t = 0.0;
     let mut summary = None;
     while let Ok(event) = rx.recv() {
@@ -311,6 +315,11 @@ fn write(setup: LogSetup, file: File, rx: Receiver<Event>, dropped: Arc<AtomicU6
                 relaxed: d.relaxed,
                 deadline_exceeded: d.deadline_exceeded,
                 penetration: r.penetration,
+                faults: d.faults.to_string(),
+                fault_bits: d.faults.0,
+                stalled: d.stalled,
+                planning_period: d.planning_period,
+                object_slipped: r.object_slipped,
             },
             ns,
         );
@@ -361,7 +370,43 @@ fn write(setup: LogSetup, file: File, rx: Receiver<Event>, dropped: Arc<AtomicU6
             status_run = 0;
         }
         status_run += 1;
+        // Fault events: when a fault is first reported, and again after a second without it.
+        let quiet = (1.0 / setup.dt).round() as u64;
+        let run_fault = r.object_slipped.then_some(crate::scenario::faults::OBJECT_SLIPPED);
+        for name in d.faults.names().chain(run_fault) {
+            let slot = fault_seen.iter().position(|(n, _, _)| *n == name).unwrap_or_else(|| {
+                fault_seen.push((name, u64::MAX, 0));
+                fault_seen.len() - 1
+            });
+            let (_, last, count) = &mut fault_seen[slot];
+            if *last == u64::MAX || ticks.saturating_sub(*last) > quiet {
+                let which = if name == "actuator_stalled" {
+                    let held: Vec<String> =
+                        (0..r.m).filter(|a| d.stalled & (1 << a) != 0).map(|a| a.to_string()).collect();
+                    format!(" (actuators {} held)", held.join(", "))
+                } else if name == "late_tick" {
+                    format!(" (planning period {:.1} ms)", d.planning_period * 1e3)
+                } else {
+                    String::new()
+                };
+                log(ns, Level::Warning, format!("t = {:.3} s: fault {name}{which}", r.t));
+            }
+            *last = ticks;
+            *count += 1;
+        }
         if ticks % setup.scene_every.max(1) as u64 == 0 {
+            if !setup.moving.is_empty() {
+                let entities = setup
+                    .moving
+                    .iter()
+                    .zip(&r.moving[..r.moving_len])
+                    .map(|(&i, p)| {
+                        let o = &setup.obstacles[i];
+                        scene::shape_entity(&o.name, &o.shape, p, color(0.9, 0.45, 0.2, 0.7), ns)
+                    })
+                    .collect();
+                obstacles_ch.log_with_time(&SceneUpdate { deletions: vec![], entities }, ns);
+            }
             backbone::capsules(&chain, &radii, 4, &mut capsules);
             arm_ch.log_with_time(
                 &SceneUpdate {
@@ -433,6 +478,9 @@ fn write(setup: LogSetup, file: File, rx: Receiver<Event>, dropped: Arc<AtomicU6
         }
     }
     let ns = at(last_t);
+    for (name, _, count) in &fault_seen {
+        log(ns, Level::Warning, format!("fault {name} reported in {count} ticks"));
+    }
     let lost = dropped.load(Ordering::Relaxed);
     if lost > 0 {
         log(ns, Level::Warning, format!("{lost} tick records were dropped: the log writer's queue was full"));

@@ -6,6 +6,7 @@
 //! into seeded, reproducible scenarios named `name#k`.
 
 mod family;
+pub mod faults;
 mod raw;
 
 use std::path::{Path, PathBuf};
@@ -18,6 +19,7 @@ use crate::file::{self, FileError};
 use crate::kinematics::Shape;
 use crate::robot::Robot;
 use crate::world::{Obstacle, ObstacleSet, ObstacleShape, Tunnel};
+pub use family::SplitMix64;
 use raw::{RawScenario, RawShape};
 
 /// Whether a scenario is meant to succeed.
@@ -172,6 +174,8 @@ pub struct Scenario {
     /// The controller is given no obstacles (`[controller] ignore_obstacles = true`): for checking that the physics
     /// scene catches a plan that collides.
     pub ignore_obstacles: bool,
+    /// Injected faults (`[faults]`).
+    pub faults: faults::Faults,
     /// The family this scenario expands to, if any.
     pub family: Option<Family>,
     /// For a family instance: the family's name.
@@ -182,9 +186,15 @@ impl Scenario {
     /// Loads a single scenario (a family's base scenario, unexpanded).
     pub fn from_file(path: impl AsRef<Path>) -> Result<Scenario, FileError> {
         let path = path.as_ref();
-        let text = file::read(path)?;
-        let raw: RawScenario = file::parse(&text, &path.display().to_string())?;
-        Validator { path, text: &text, origin: path.display().to_string() }.scenario(raw)
+        Scenario::from_toml(&file::read(path)?, path)
+    }
+
+    /// Loads a scenario from TOML text; `path` names it in errors and locates its robot file (relative to its
+    /// directory).
+    pub fn from_toml(text: &str, path: impl AsRef<Path>) -> Result<Scenario, FileError> {
+        let path = path.as_ref();
+        let raw: RawScenario = file::parse(text, &path.display().to_string())?;
+        Validator { path, text, origin: path.display().to_string() }.scenario(raw)
     }
 
     /// The static obstacles (and, if `with_objects`, the objects at their initial poses) in the base frame, for the
@@ -450,6 +460,7 @@ impl Validator<'_> {
         let criteria = self.criteria(&raw, &task)?;
         let (controller, max_speed) = self.controller(&raw)?;
         let ignore_obstacles = raw.controller.as_ref().and_then(|c| c.ignore_obstacles).unwrap_or(false);
+        let faults = faults::validate(self, raw.faults.as_ref(), &robot, duration, &obstacles, &objects)?;
         let family = match &raw.family {
             Some(f) => Some(family::validate(self, f)?),
             None => None,
@@ -473,6 +484,7 @@ impl Validator<'_> {
             controller,
             max_speed,
             ignore_obstacles,
+            faults,
             family,
             family_name: None,
         })

@@ -22,6 +22,7 @@ pub struct RawScenario {
     pub task: RawTask,
     pub criteria: Option<RawCriteria>,
     pub controller: Option<RawController>,
+    pub faults: Option<RawFaults>,
     pub family: Option<RawFamily>,
 }
 
@@ -108,4 +109,59 @@ pub struct RawFamily {
     pub seed: u64,
     pub min_success: Option<f64>,
     pub vary: toml::Table,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawFaults {
+    pub seed: Option<u64>,
+    pub noise: Option<f64>,
+    #[serde(default)]
+    pub stuck: Vec<RawStuck>,
+    pub late_ticks: Option<RawLate>,
+    pub dropped_ticks: Option<RawDropped>,
+    #[serde(default)]
+    pub moving_obstacles: Vec<RawMoving>,
+    pub slip: Option<RawSlip>,
+    #[serde(default)]
+    pub expect_reported: Vec<String>,
+    pub travel_tolerance: Option<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawStuck {
+    pub actuator: usize,
+    pub from: f64,
+    pub until: Option<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawLate {
+    pub probability: f64,
+    pub delay: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawDropped {
+    pub probability: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawMoving {
+    pub obstacle: String,
+    pub velocity: [f64; 3],
+    pub from: f64,
+    pub until: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawSlip {
+    pub object: String,
+    pub at: f64,
+    pub friction: f64,
 }

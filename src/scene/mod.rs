@@ -1,6 +1,7 @@
 //! The physics scene that checks a run: rapier with the world's obstacles as fixed colliders, graspable objects as
 //! dynamic bodies under gravity, and the arm as a chain of capsule colliders on kinematic position-based bodies
-//! moved every physics step to the backbone the actuator state implies.
+//! moved every physics step to the backbone the actuator state implies. Obstacles that a fault moves are kinematic
+//! bodies instead of fixed ones (arm–obstacle contacts are then kinematic–kinematic, switched on for them).
 //!
 //! The arm never teleports: each step moves it by at most the rate limits times one control period (a fraction of a
 //! millimetre). The check is what rapier's narrow phase reports: the deepest penetration of any arm capsule into a
@@ -55,8 +56,10 @@ pub struct Scene {
     world: PhysicsWorld,
     base: Isometry3<f64>,
     links: Vec<Link>,
-    /// Fixed colliders → index of their obstacle.
+    /// Obstacle colliders → index of their obstacle.
     statics: HashMap<ColliderHandle, usize>,
+    /// Per obstacle: its body and the offset of the collider frame from the obstacle pose.
+    obstacle_bodies: Vec<(RigidBodyHandle, Isometry3<f64>)>,
     objects: Vec<(RigidBodyHandle, ColliderHandle)>,
     object_colliders: HashMap<ColliderHandle, usize>,
     pieces: usize,
@@ -120,9 +123,12 @@ fn capsule_pose(a: &Vector3<f64>, b: &Vector3<f64>) -> (Isometry3<f64>, f64) {
 
 impl Scene {
     /// Builds the scene: `obstacles` and `objects` in the world frame, the arm at `chain` (base frame) placed by
-    /// `base`, `pieces` capsules per section with body radii `radii`, stepping every `dt` seconds.
+    /// `base`, `pieces` capsules per section with body radii `radii`, stepping every `dt` seconds. Obstacles whose
+    /// index is in `moving` are kinematic bodies ([`Scene::set_obstacle_pose`]), the others fixed.
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         obstacles: &[Obstacle],
+        moving: &[usize],
         objects: &[GraspObject],
         base: Isometry3<f64>,
         chain: &ChainState,
@@ -135,6 +141,7 @@ impl Scene {
         world.integration_parameters.dt = dt;
         world.integration_parameters.contact_recycling = false;
         let mut statics = HashMap::new();
+        let mut obstacle_bodies = Vec::new();
         for (i, o) in obstacles.iter().enumerate() {
             let fail = |reason| SceneError { name: o.name.clone(), reason };
             let (colliders, local) = match &o.shape {
@@ -144,8 +151,23 @@ impl Scene {
                     (vec![c], local)
                 }
             };
-            let body = world.bodies.insert(RigidBodyBuilder::fixed().pose(pose_to_glam(&(o.pose * local))));
+            let builder = if moving.contains(&i) {
+                RigidBodyBuilder::kinematic_position_based()
+            } else {
+                RigidBodyBuilder::fixed()
+            };
+            let body = world.bodies.insert(builder.pose(pose_to_glam(&(o.pose * local))));
+            obstacle_bodies.push((body, local));
             for collider in colliders {
+                // A moving obstacle is kinematic like the arm: switch on kinematic–kinematic contacts for it alone
+                // (on the arm's own capsules they would also pair the arm with itself).
+                let collider = if moving.contains(&i) {
+                    collider.active_collision_types(
+                        ActiveCollisionTypes::default() | ActiveCollisionTypes::KINEMATIC_KINEMATIC,
+                    )
+                } else {
+                    collider
+                };
                 let c = world.colliders.insert_with_parent(collider.friction(0.7), body, &mut world.bodies);
                 statics.insert(c, i);
             }
@@ -165,6 +187,7 @@ impl Scene {
             base,
             links: Vec::new(),
             statics,
+            obstacle_bodies,
             objects: objs,
             object_colliders,
             pieces,
@@ -232,6 +255,27 @@ impl Scene {
             .and_then(|(b, _)| self.world.bodies.get(*b))
             .map(|b| pose_from_glam(b.position()))
             .unwrap_or_else(Isometry3::identity)
+    }
+
+    /// Moves obstacle `i` (a moving one) to `pose` (world) by the next step. Fixed obstacles do not move.
+    pub fn set_obstacle_pose(&mut self, i: usize, pose: &Isometry3<f64>) {
+        if let Some((handle, local)) = self.obstacle_bodies.get(i)
+            && let Some(body) = self.world.bodies.get_mut(*handle)
+            && body.is_kinematic()
+        {
+            body.set_next_kinematic_position(pose_to_glam(&(pose * local)));
+        }
+    }
+
+    /// Sets the friction coefficient of graspable object `i`, and makes it the one that counts in its contacts
+    /// (rapier otherwise averages the two colliders' coefficients).
+    pub fn set_object_friction(&mut self, i: usize, friction: f64) {
+        if let Some((_, c)) = self.objects.get(i)
+            && let Some(collider) = self.world.colliders.get_mut(*c)
+        {
+            collider.set_friction(friction);
+            collider.set_friction_combine_rule(CoefficientCombineRule::Min);
+        }
     }
 
     /// Number of arm capsules in the scene.

@@ -125,6 +125,8 @@ pub struct ObstacleEntry {
     pub(crate) query_pose: Pose,
     /// World-frame bounding box: min and max corners.
     pub(crate) aabb: (Vector3<f64>, Vector3<f64>),
+    /// Linear velocity, m/s (zero for a static obstacle).
+    pub(crate) velocity: Vector3<f64>,
 }
 
 impl ObstacleEntry {
@@ -137,15 +139,30 @@ impl ObstacleEntry {
     pub fn aabb(&self) -> (Vector3<f64>, Vector3<f64>) {
         self.aabb
     }
+
+    /// Linear velocity, m/s.
+    pub fn velocity(&self) -> Vector3<f64> {
+        self.velocity
+    }
 }
 
+/// Smallest and largest obstacle dimension accepted, m: a micrometre to ten kilometres. Beyond them the distance
+/// queries lose all precision (parry's EPA was found by fuzzing to fail on a 10¹⁷⁶ m by 10⁻³⁰⁶ m box).
+pub const MIN_SIZE: f64 = 1e-6;
+/// See [`MIN_SIZE`]; also the largest coordinate of a point of a mesh or centreline.
+pub const MAX_SIZE: f64 = 1e4;
+
 fn check_positive(v: f64, what: &str) -> Result<(), String> {
-    if v.is_finite() && v > 0.0 { Ok(()) } else { Err(format!("{what} = {v} must be positive and finite")) }
+    if v.is_finite() && (MIN_SIZE..=MAX_SIZE).contains(&v) {
+        Ok(())
+    } else {
+        Err(format!("{what} = {v} must be between {MIN_SIZE} and {MAX_SIZE} m"))
+    }
 }
 
 fn check_points(points: &[Vector3<f64>], what: &str) -> Result<(), String> {
-    match points.iter().position(|p| !p.iter().all(|v| v.is_finite())) {
-        Some(i) => Err(format!("{what}[{i}] is not finite")),
+    match points.iter().position(|p| !p.iter().all(|v| v.is_finite() && v.abs() <= MAX_SIZE)) {
+        Some(i) => Err(format!("{what}[{i}] = {:?} must be finite and within ±{MAX_SIZE} m", points[i].as_slice())),
         None => Ok(()),
     }
 }
@@ -238,6 +255,7 @@ impl ObstacleEntry {
             geometry,
             query_pose: Pose::identity(),
             aabb: (Vector3::zeros(), Vector3::zeros()),
+            velocity: Vector3::zeros(),
         };
         let pose = entry.obstacle.pose;
         entry.set_pose(pose).map_err(fail)?;
@@ -247,6 +265,9 @@ impl ObstacleEntry {
     fn set_pose(&mut self, pose: Isometry3<f64>) -> Result<(), String> {
         if !pose.translation.vector.iter().chain(pose.rotation.coords.iter()).all(|v| v.is_finite()) {
             return Err("pose is not finite".to_string());
+        }
+        if pose.translation.vector.iter().any(|v| v.abs() > MAX_SIZE) {
+            return Err(format!("position {:?} is beyond ±{MAX_SIZE} m", pose.translation.vector.as_slice()));
         }
         self.obstacle.pose = pose;
         let query = match self.geometry {
@@ -321,6 +342,27 @@ impl ObstacleSet {
             kind: entry.obstacle.shape.kind(),
             reason,
         })
+    }
+
+    /// Moves an obstacle and sets its linear velocity (m/s, same frame): the collision rows then keep the
+    /// clearance against the obstacle's own motion too. Rotation of the obstacle is not accounted for.
+    pub fn set_motion(
+        &mut self,
+        id: ObstacleId,
+        pose: Isometry3<f64>,
+        velocity: Vector3<f64>,
+    ) -> Result<(), ObstacleError> {
+        self.set_pose(id, pose)?;
+        let entry = &mut self.entries[id.0];
+        if !velocity.iter().all(|v| v.is_finite()) {
+            return Err(ObstacleError {
+                name: entry.obstacle.name.clone(),
+                kind: entry.obstacle.shape.kind(),
+                reason: "velocity is not finite".into(),
+            });
+        }
+        entry.velocity = velocity;
+        Ok(())
     }
 
     /// Number of obstacles.

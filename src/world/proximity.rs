@@ -113,9 +113,25 @@ impl ProximityQuery {
                 Some((d, p1, normal))
             }
             GJKResult::Intersection => {
-                let (p1, p2, n) = self.epa.closest_points(pose, seg, shape, &self.simplex)?;
-                let n = from_glam(n);
-                Some(((from_glam(p2) - from_glam(p1)).dot(&n), from_glam(p1), -n))
+                // parry's EPA can panic on degenerate simplices (found by fuzzing); a panic here must not take the
+                // control tick down. Then the penetration is taken as touching, the normal away from the shape's
+                // centre: a row that demands separation.
+                let epa = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                    self.epa.closest_points(pose, seg, shape, &self.simplex)
+                }));
+                match epa {
+                    Ok(found) => {
+                        let (p1, p2, n) = found?;
+                        let n = from_glam(n);
+                        Some(((from_glam(p2) - from_glam(p1)).dot(&n), from_glam(p1), -n))
+                    }
+                    Err(_) => {
+                        let mid = 0.5 * from_glam(seg.a + seg.b);
+                        let away = mid - from_glam(pose.translation);
+                        let normal = away.try_normalize(1e-12).unwrap_or_else(Vector3::z);
+                        Some((0.0, mid, normal))
+                    }
+                }
             }
             GJKResult::Proximity(_) | GJKResult::NoIntersection(_) => None,
         }

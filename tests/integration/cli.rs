@@ -71,8 +71,15 @@ fn shapes_outside_limits_are_computed_and_listed() {
 
 #[test]
 fn wrong_input_is_a_one_line_error() {
-    let cases: [&[&str]; 7] = [
+    let cases: [&[&str]; 14] = [
         &["fk", "--robot", ROBOTS[1], "--lengths", "1,2,3"],
+        &["fk", "--robot", ROBOTS[0], "--lengths", "0.3,0.3,NaN,0.6,0.6,0.6"],
+        &["run", "no/such/scenario.toml"],
+        &["run", ROBOTS[0]],
+        &["sweep", "scenarios", "--shard", "3/2"],
+        &["sweep", "scenarios", "--shard", "0/2"],
+        &["soak", "--ticks", "0"],
+        &["review", ROBOTS[0]],
         &["fk", "--robot", ROBOTS[0], "--lengths", "0.3,0.3"],
         &["fk", "--robot", ROBOTS[0], "--lengths", "0.3,0.3,x,0.6,0.6,0.6"],
         &["fk", "--robot", "no/such/robot.toml", "--shape", "0.3,0,0"],
@@ -88,6 +95,24 @@ fn wrong_input_is_a_one_line_error() {
         assert!(err.starts_with("error: "), "{err}");
     }
     // Usage errors come from clap with exit code 2.
-    let (code, _, _) = wholearm(&["fk", "--robot", ROBOTS[0]]);
-    assert_eq!(code, 2);
+    for args in [&["fk", "--robot", ROBOTS[0]][..], &["soak", "--ticks", "many"], &["run"], &["frobnicate"]] {
+        let (code, _, _) = wholearm(args);
+        assert_eq!(code, 2, "{args:?}");
+    }
+}
+
+#[test]
+fn a_short_soak_keeps_every_guarantee() {
+    let (code, out, err) = wholearm(&["soak", "--ticks", "20000", "--seed", "7"]);
+    assert_eq!(code, 0, "{out}{err}");
+    for line in [
+        "limit violations          0",
+        "non-finite rates          0",
+        "panics                    0",
+        "verdict                   clean",
+    ] {
+        assert!(out.contains(line), "{line}\n{out}");
+    }
+    // The soak reaches the bad paths it is there for.
+    assert!(out.contains("non_finite_measurement") && out.contains("outside_travel"), "{out}");
 }

@@ -56,7 +56,7 @@ pub fn run(
 ) -> Output {
     let mut out = c.output();
     for _ in 0..ticks {
-        c.tick(&Input { actuators: q, dt: DT, command, obstacles }, &mut out);
+        c.tick(&Input::new(q, DT, command, obstacles), &mut out);
         assert_safe(c.robot(), q, &out.rates);
         for (qi, ri) in q.iter_mut().zip(&out.rates) {
             *qi += ri * DT;
@@ -248,13 +248,13 @@ fn invalid_inputs_hold_and_report() {
         (&q, DT, &bad_cmd, InputFault::BadCommand),
     ];
     for (actuators, dt, command, fault) in cases {
-        let status = c.tick(&Input { actuators, dt, command, obstacles: &none }, &mut out);
+        let status = c.tick(&Input::new(actuators, dt, command, &none), &mut out);
         assert_eq!(status, Status::InvalidInput(fault));
         assert!(out.rates.iter().all(|&r| r == 0.0));
     }
     // Lengths that match no physical shape: holds, and the reason is reported.
     let impossible = [0.0, 0.45, 0.45, 0.8, 0.8, 0.8];
-    let status = c.tick(&Input { actuators: &impossible, dt: DT, command: &cmd, obstacles: &none }, &mut out);
+    let status = c.tick(&Input::new(&impossible, DT, &cmd, &none), &mut out);
     assert_eq!(status, Status::InvalidInput(InputFault::NoPhysicalShape));
     assert_safe(&robot, &impossible, &out.rates);
 }

@@ -4,6 +4,7 @@ mod actuation;
 mod cli;
 mod common;
 mod control;
+mod ffi;
 mod jacobians;
 mod logs;
 mod poses;

@@ -75,6 +75,32 @@ fn bad_files_name_file_field_and_value() {
         let e = Robot::from_toml(&text.replacen(from, to, 1), "bad.toml").unwrap_err().to_string();
         assert!(e.starts_with("bad.toml:") && e.contains(expected), "{e}\nexpected {expected}");
     }
+    // Missing fields, wrong types, absurd dimensions.
+    let cases = [
+        ("pressure_rate = 3.0e5\n", "", "pressure_rate"),
+        ("length = [0.30, 0.45]", "length = \"long\"", "length"),
+        ("length = [0.30, 0.45]", "length = [0.30, 4500.0]", "sections[0].length"),
+        ("length = [0.30, 0.45]", "length = [0.45, 0.30]", "sections[0].length"),
+        ("body_radius = 0.055", "body_radius = 1e9", "sections[0].body_radius"),
+        ("body_radius = 0.055", "body_radius = nan", "sections[0].body_radius"),
+    ];
+    for (from, to, expected) in cases {
+        assert!(text.contains(from), "{from}");
+        let e = Robot::from_toml(&text.replacen(from, to, 1), "bad.toml").unwrap_err().to_string();
+        assert!(e.starts_with("bad.toml:") && e.contains(expected) && !e.contains('\n'), "{e}\nexpected {expected}");
+    }
+    let tendon = std::fs::read_to_string(ROBOTS[0]).unwrap();
+    let cases = [
+        ("cable_length = [0.17, 0.59]", "cable_length = [0.59, 0.17]", "sections[0].cable_length"),
+        ("guides = 8", "guides = 0", "sections[0].guides"),
+        ("cable_radius = 0.05", "cable_radius = -0.05", "sections[0].cable_radius"),
+        ("cable_rate = 0.1", "cable_rate = inf", "sections[0].cable_rate"),
+    ];
+    for (from, to, expected) in cases {
+        assert!(tendon.contains(from), "{from}");
+        let e = Robot::from_toml(&tendon.replacen(from, to, 1), "bad.toml").unwrap_err().to_string();
+        assert!(e.starts_with("bad.toml:") && e.contains(expected), "{e}\nexpected {expected}");
+    }
     let e = Robot::from_toml(&text.replace("actuation = \"pneumatic\"", "actuation = \"hydraulic\""), "bad.toml");
     let e = e.unwrap_err().to_string();
     assert!(e.starts_with("bad.toml:") && e.contains("hydraulic"), "{e}");

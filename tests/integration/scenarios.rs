@@ -19,7 +19,7 @@ fn check(path: &str) -> Summary {
     let failed: Vec<_> = summary.criteria.iter().filter(|c| !c.pass).map(|c| (c.name, c.value, c.limit)).collect();
     assert!(!summary.unexpected, "{path}: {} with {failed:?}", summary.verdict);
     // Whatever the goal, a run is always safe.
-    for c in summary.criteria.iter().filter(|c| c.kind == "safety") {
+    for c in summary.criteria.iter().filter(|c| c.kind != "goal") {
         assert!(c.pass, "{path}: safety criterion {} = {} (limit {})", c.name, c.value, c.limit);
     }
     assert_eq!(summary.limit_violations + summary.non_finite, 0);
@@ -84,6 +84,38 @@ fn family_instances_run() {
             assert!(summary.criteria.iter().filter(|c| c.kind == "safety").all(|c| c.pass), "{}", s.name);
         }
     }
+}
+
+/// Each fault scenario: safe, as expected, and the fault it injects is reported (ticks and first time).
+#[test]
+fn fault_scenarios_stay_safe_and_report_their_faults() {
+    for (path, fault, after) in [
+        ("scenarios/fault-noisy-reach.toml", "measurement_inconsistent", 0.0),
+        ("scenarios/fault-stuck-cable.toml", "actuator_stalled", 1.0),
+        ("scenarios/fault-late-ticks.toml", "late_tick", 0.0),
+        ("scenarios/fault-moving-obstacle.toml", "obstacle_approaching", 0.5),
+        ("scenarios/fault-slip.toml", "object_slipped", 6.3),
+    ] {
+        let s = check(path);
+        let tally = s.faults.get(fault).unwrap_or_else(|| panic!("{path}: {fault} not reported: {:?}", s.faults));
+        assert!(tally.ticks > 0 && tally.first >= after, "{path}: {fault} {tally:?}");
+        assert!(s.max_travel_excursion <= 0.01, "{path}: {}", s.max_travel_excursion);
+    }
+    // Without faults, nothing is reported but the contact the task itself makes.
+    let quiet = check("scenarios/reach-pillar.toml");
+    assert!(quiet.faults.keys().all(|k| *k == "inside_safe_distance"), "{:?}", quiet.faults);
+}
+
+/// The moving ball of fault-moving-obstacle, with the controller blind to it, hits the arm: the physics scene
+/// moves the obstacle and reports the penetration.
+#[test]
+fn physics_check_catches_a_moving_obstacle() {
+    let text = std::fs::read_to_string("scenarios/fault-moving-obstacle.toml").unwrap();
+    let text = text.replace("max_speed = 0.05", "max_speed = 0.05\nignore_obstacles = true");
+    let s = Scenario::from_toml(&text, "scenarios/fault-moving-obstacle-blind.toml").unwrap();
+    let summary = run(&s).unwrap();
+    assert!(summary.max_penetration > 0.02, "{summary:?}");
+    assert_eq!(summary.penetrated.as_deref(), Some("ball"));
 }
 
 /// The same plan with the controller blind to the pillar drives the arm through it: the physics scene reports
@@ -152,6 +184,36 @@ fn bad_scenario_files_name_file_line_field_value() {
         let line = text.lines().position(|l| l.starts_with(from.trim())).unwrap() + 1;
         let prefix = format!("{}:{line}: ", path.display());
         assert!(e.starts_with(&prefix) && e.contains(expected), "{e}\nexpected {prefix}… {expected}");
+    }
+    // Faults, and the run settings.
+    let with_faults = |faults: &str| format!("{text}\n[faults]\n{faults}\n");
+    let cases = [
+        ("noise = -1.0", "faults.noise = -1.0"),
+        ("stuck = [{ actuator = 99, from = 1.0 }]", "faults.stuck[0].actuator = 99"),
+        ("stuck = [{ actuator = 1, from = 5.0, until = 2.0 }]", "faults.stuck[0].until = 2.0"),
+        ("late_ticks = { probability = 0.1, delay = 1.5 }", "faults.late_ticks.delay = 1.5"),
+        ("dropped_ticks = { probability = 2.0 }", "faults.dropped_ticks.probability = 2.0"),
+        (
+            "moving_obstacles = [{ obstacle = \"sofa\", velocity = [0.0, 0.0, 0.0], from = 0.0, until = 1.0 }]",
+            "faults.moving_obstacles[0].obstacle = \"sofa\"",
+        ),
+        ("slip = { object = \"can\", at = 99.0, friction = 0.0 }", "faults.slip.at = 99.0"),
+        ("expect_reported = [\"gremlins\"]", "faults.expect_reported[0] = \"gremlins\""),
+    ];
+    for (faults, expected) in cases {
+        std::fs::write(dir.join("bad.toml"), with_faults(faults)).unwrap();
+        let e = Scenario::from_file(dir.join("bad.toml")).unwrap_err().to_string();
+        assert!(e.contains("bad.toml:") && e.contains(expected), "{e}\nexpected {expected}");
+    }
+    for (from, to, expected) in [
+        ("rate = 500.0", "rate = 0.0", "rate = 0.0"),
+        ("physics_rate = 250.0", "physics_rate = 333.0", "physics_rate = 333.0"),
+        ("duration = 14.0", "duration = 1e9", "duration = 1000000000.0"),
+    ] {
+        assert!(text.contains(from), "{from}");
+        std::fs::write(dir.join("bad.toml"), text.replacen(from, to, 1)).unwrap();
+        let e = Scenario::from_file(dir.join("bad.toml")).unwrap_err().to_string();
+        assert!(e.contains(expected), "{e}\nexpected {expected}");
     }
     std::fs::write(dir.join("bad.toml"), text.replace("[task]", "[task]\nspeed = 0.1")).unwrap();
     let e = Scenario::from_file(dir.join("bad.toml")).unwrap_err().to_string();

@@ -1,0 +1,172 @@
+/*
+ * A fixed-period control loop in C around wholearm's controller, against a simulated plant.
+ *
+ * The loop wakes on absolute deadlines (clock_nanosleep with TIMER_ABSTIME, so lateness does not accumulate),
+ * "measures" the plant, calls wa_tick, and "applies" the rates: the plant integrates them over one period. The
+ * task is a tip position the arm can reach (the tip of a bent shape computed with wa_tip_pose). At the end it
+ * reports the tick latency (the wa_tick call), the wake-up jitter (how late each period started), deadline misses
+ * (a period whose work ended after the next period's start) and the final tip error.
+ *
+ * Build (from the repository root, after `cargo build --release`):
+ *   cc -O2 -std=c11 examples/rt_loop.c -Iinclude target/release/libwholearm.a -lpthread -ldl -lm -o rt_loop
+ * Run:
+ *   ./rt_loop [robot.toml] [ticks] [rate_hz] [--fifo]
+ * (defaults: scenarios/robots/octarm.toml, 2500 ticks, 500 Hz). --fifo asks for SCHED_FIFO priority 80 and locked
+ * memory, as a real-time deployment would (needs CAP_SYS_NICE; the loop runs without it otherwise).
+ *
+ * Exit status: 0 if the tip converged with no error code from any call, 1 otherwise, 2 on bad arguments or a
+ * robot that cannot be loaded.
+ */
+#define _GNU_SOURCE
+#include <math.h>
+#include <sched.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/mman.h>
+#include <time.h>
+
+#include "wholearm.h"
+
+#define MAX_ACTUATORS 64
+
+static double seconds(const struct timespec *t) { return (double)t->tv_sec + 1e-9 * (double)t->tv_nsec; }
+
+static void advance(struct timespec *t, long ns) {
+    t->tv_nsec += ns;
+    while (t->tv_nsec >= 1000000000L) {
+        t->tv_nsec -= 1000000000L;
+        t->tv_sec += 1;
+    }
+}
+
+static int compare(const void *a, const void *b) {
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+/* The p-quantile of n sorted samples. */
+static double quantile(const double *sorted, size_t n, double p) {
+    if (n == 0) return 0.0;
+    size_t i = (size_t)(p * (double)(n - 1) + 0.5);
+    return sorted[i < n ? i : n - 1];
+}
+
+int main(int argc, char **argv) {
+    const char *robot = "scenarios/robots/octarm.toml";
+    long ticks = 2500;
+    double rate = 500.0;
+    int fifo = 0, positional = 0;
+    for (int i = 1; i < argc; i++) {
+        if (strcmp(argv[i], "--fifo") == 0) {
+            fifo = 1;
+        } else if (positional == 0) {
+            robot = argv[i], positional++;
+        } else if (positional == 1) {
+            ticks = strtol(argv[i], NULL, 10), positional++;
+        } else if (positional == 2) {
+            rate = strtod(argv[i], NULL), positional++;
+        } else {
+            fprintf(stderr, "usage: %s [robot.toml] [ticks] [rate_hz] [--fifo]\n", argv[0]);
+            return 2;
+        }
+    }
+    if (ticks < 1 || ticks > 100000000L || !(rate >= 1.0 && rate <= 100000.0)) {
+        fprintf(stderr, "rt_loop: ticks must be 1 to 1e8 and rate 1 to 1e5 Hz (got %ld, %g)\n", ticks, rate);
+        return 2;
+    }
+    if (fifo) {
+        struct sched_param sp = {.sched_priority = 80};
+        int ok = sched_setscheduler(0, SCHED_FIFO, &sp) == 0 && mlockall(MCL_CURRENT | MCL_FUTURE) == 0;
+        printf("SCHED_FIFO and locked memory: %s\n", ok ? "yes" : "not permitted, running without");
+    }
+
+    printf("wholearm %s, robot %s, %ld ticks at %.0f Hz\n", wa_version(), robot, ticks, rate);
+    WaController *c = NULL;
+    char error[512];
+    if (wa_controller_new(robot, NULL, &c) != WA_OK) {
+        wa_last_error(NULL, error, sizeof error);
+        fprintf(stderr, "rt_loop: %s\n", error);
+        return 2;
+    }
+    int n = wa_actuator_count(c);
+    if (n <= 0 || n > MAX_ACTUATORS) {
+        fprintf(stderr, "rt_loop: unexpected actuator count %d\n", n);
+        wa_controller_free(c);
+        return 2;
+    }
+
+    /* The plant starts at home. The goal: the tip of the shape where the first actuator of every section has
+     * gone 4 % of the way from home to its upper travel limit (a bend), so it is reachable by construction. */
+    double q[MAX_ACTUATORS], goal_q[MAX_ACTUATORS], rates[MAX_ACTUATORS], lo[MAX_ACTUATORS], hi[MAX_ACTUATORS];
+    int errors = 0;
+    errors += wa_home_actuators(c, q, MAX_ACTUATORS) != WA_OK;
+    errors += wa_actuator_limits(c, lo, hi, NULL, MAX_ACTUATORS) != WA_OK;
+    for (int i = 0; i < n; i++) goal_q[i] = q[i];
+    for (int s = 0; s < n / 3; s++) goal_q[3 * s] = q[3 * s] + 0.04 * (hi[3 * s] - q[3 * s]);
+    WaPose goal;
+    if (wa_tip_pose(c, goal_q, (size_t)n, &goal) != WA_OK) {
+        wa_last_error(c, error, sizeof error);
+        fprintf(stderr, "rt_loop: goal: %s\n", error);
+        wa_controller_free(c);
+        return 2;
+    }
+    errors += wa_set_tip_position(c, goal.position) != WA_OK;
+    printf("goal tip position (%.4f, %.4f, %.4f) m\n", goal.position[0], goal.position[1], goal.position[2]);
+
+    double *latency = calloc((size_t)ticks, sizeof(double));
+    double *jitter = calloc((size_t)ticks, sizeof(double));
+    if (!latency || !jitter) return 2;
+    const long period_ns = (long)(1e9 / rate + 0.5);
+    const double dt = (double)period_ns * 1e-9;
+    long misses = 0, fallbacks = 0, faults = 0;
+    WaDiagnostics d;
+    memset(&d, 0, sizeof d);
+    struct timespec next, now, before, after, last_measure;
+    clock_gettime(CLOCK_MONOTONIC, &next);
+    last_measure = next;
+    for (long k = 0; k < ticks; k++) {
+        advance(&next, period_ns);
+        clock_gettime(CLOCK_MONOTONIC, &before);
+        double elapsed = k == 0 ? 0.0 : seconds(&before) - seconds(&last_measure);
+        last_measure = before;
+        int code = wa_tick(c, q, (size_t)n, dt, elapsed, rates, MAX_ACTUATORS, &d);
+        clock_gettime(CLOCK_MONOTONIC, &after);
+        latency[k] = seconds(&after) - seconds(&before);
+        if (code < 0) {
+            errors++;
+            wa_last_error(c, error, sizeof error);
+            fprintf(stderr, "tick %ld: code %d: %s\n", k, code, error);
+        }
+        fallbacks += code == WA_FALLBACK;
+        faults += d.faults != 0;
+        /* The simulated plant follows the rates for one period. */
+        for (int i = 0; i < n; i++) q[i] += rates[i] * dt;
+        if (seconds(&after) > seconds(&next)) misses++;
+        clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, NULL);
+        clock_gettime(CLOCK_MONOTONIC, &now);
+        jitter[k] = seconds(&now) - seconds(&next);
+    }
+
+    WaPose tip;
+    errors += wa_tip_pose(c, q, (size_t)n, &tip) != WA_OK;
+    double e = 0.0;
+    for (int i = 0; i < 3; i++) e += (tip.position[i] - goal.position[i]) * (tip.position[i] - goal.position[i]);
+    e = sqrt(e);
+    qsort(latency, (size_t)ticks, sizeof(double), compare);
+    qsort(jitter, (size_t)ticks, sizeof(double), compare);
+    size_t nt = (size_t)ticks;
+    printf("tick latency   p50 %.1f us  p99 %.1f us  max %.1f us\n", 1e6 * quantile(latency, nt, 0.5),
+           1e6 * quantile(latency, nt, 0.99), 1e6 * latency[nt - 1]);
+    printf("wake jitter    p50 %.1f us  p99 %.1f us  max %.1f us\n", 1e6 * quantile(jitter, nt, 0.5),
+           1e6 * quantile(jitter, nt, 0.99), 1e6 * jitter[nt - 1]);
+    printf("deadline misses %ld of %ld, fallbacks %ld, ticks with faults %ld, errors %d\n", misses, ticks, fallbacks,
+           faults, errors);
+    printf("final tip error %.6f m\n", e);
+    free(latency);
+    free(jitter);
+    wa_controller_free(c);
+    int converged = e < 0.002;
+    printf("%s\n", converged && errors == 0 ? "converged" : "NOT converged");
+    return converged && errors == 0 ? 0 : 1;
+}

@@ -1,0 +1,54 @@
+//! The C ABI as a C program sees it: examples/rt_loop.c compiled by the system C compiler against the static
+//! library cargo built next to this test, and run for a thousand ticks at 500 Hz. It must converge with no error
+//! code from any call.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// target/<profile>/deps: where cargo writes the crate's libraries as it builds them for this test (the copies one
+/// level up are only refreshed by `cargo build`).
+fn library_dir() -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable path");
+    exe.parent().expect("target/<profile>/deps/<test>").to_path_buf()
+}
+
+#[test]
+fn the_c_example_loop_links_runs_and_converges() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let lib = library_dir().join("libwholearm.a");
+    assert!(lib.exists(), "{} was not built (the crate's staticlib)", lib.display());
+    let exe = Path::new(env!("CARGO_TARGET_TMPDIR")).join("rt_loop");
+    let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
+    let build = Command::new(&cc)
+        .args(["-O2", "-std=c11", "-Wall", "-Wextra", "-Werror"])
+        .arg(root.join("examples/rt_loop.c"))
+        .arg("-I")
+        .arg(root.join("include"))
+        .arg(&lib)
+        .args(["-lpthread", "-ldl", "-lm", "-o"])
+        .arg(&exe)
+        .output()
+        .unwrap_or_else(|e| panic!("running the C compiler `{cc}`: {e}"));
+    assert!(build.status.success(), "cc failed:\n{}", String::from_utf8_lossy(&build.stderr));
+
+    let run = Command::new(&exe)
+        .current_dir(root)
+        .args(["scenarios/robots/octarm.toml", "1000", "500"])
+        .output()
+        .expect("running rt_loop");
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "rt_loop failed ({:?}):\n{stdout}\n{stderr}", run.status.code());
+    assert!(stdout.contains("errors 0"), "{stdout}");
+    let error: f64 = stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("final tip error "))
+        .and_then(|l| l.trim_end_matches(" m").parse().ok())
+        .unwrap_or_else(|| panic!("no final tip error in:\n{stdout}"));
+    assert!(error < 0.002, "final tip error {error} m\n{stdout}");
+
+    // A robot that does not load is reported by text, with exit status 2.
+    let bad = Command::new(&exe).current_dir(root).arg("no/such/robot.toml").output().expect("running rt_loop");
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("no/such/robot.toml"));
+}

@@ -1,0 +1,313 @@
+//! The C ABI's contract, called from Rust exactly as C would call it: every bad pointer, size, number and file is
+//! an error code with a text, a caught panic is a code (and poisons the handle), and whatever comes in, the rates
+//! that come out are finite, within the rate limits, and keep the travel.
+
+use std::ffi::{CStr, CString, c_char};
+use std::ptr::{null, null_mut};
+
+use proptest::prelude::*;
+use wholearm::ffi::*;
+
+const OCTARM: &str = "scenarios/robots/octarm.toml";
+const DT: f64 = 0.002;
+
+fn new(path: &str) -> *mut WaController {
+    let path = CString::new(path).unwrap();
+    let mut c = null_mut();
+    assert_eq!(unsafe { wa_controller_new(path.as_ptr(), null(), &mut c) }, WA_OK);
+    assert!(!c.is_null());
+    c
+}
+
+fn last_error(c: *const WaController) -> String {
+    let mut buf = [0 as c_char; 512];
+    unsafe { wa_last_error(c, buf.as_mut_ptr(), buf.len()) };
+    unsafe { CStr::from_ptr(buf.as_ptr()) }.to_string_lossy().into_owned()
+}
+
+struct Limits {
+    min: Vec<f64>,
+    max: Vec<f64>,
+    rate: Vec<f64>,
+}
+
+fn limits(c: *const WaController) -> Limits {
+    let m = unsafe { wa_actuator_count(c) } as usize;
+    let mut l = Limits { min: vec![0.0; m], max: vec![0.0; m], rate: vec![0.0; m] };
+    let code = unsafe { wa_actuator_limits(c, l.min.as_mut_ptr(), l.max.as_mut_ptr(), l.rate.as_mut_ptr(), m) };
+    assert_eq!(code, WA_OK);
+    l
+}
+
+fn home(c: *const WaController) -> Vec<f64> {
+    let m = unsafe { wa_actuator_count(c) } as usize;
+    let mut q = vec![0.0; m];
+    assert_eq!(unsafe { wa_home_actuators(c, q.as_mut_ptr(), m) }, WA_OK);
+    q
+}
+
+fn tick(c: *mut WaController, q: &[f64], dt: f64, elapsed: f64, rates: &mut [f64], d: &mut WaDiagnostics) -> i32 {
+    unsafe { wa_tick(c, q.as_ptr(), q.len(), dt, elapsed, rates.as_mut_ptr(), rates.len(), d) }
+}
+
+/// The guarantee of every tick: finite rates within the rate limits that do not take a value inside its travel
+/// outside it over `dt`, nor one outside further out.
+fn assert_safe(l: &Limits, q: &[f64], rates: &[f64], dt: f64) {
+    for i in 0..q.len() {
+        let (r, qi) = (rates[i], q[i]);
+        assert!(r.is_finite(), "rate {i} = {r}");
+        assert!(r.abs() <= l.rate[i] * (1.0 + 1e-9), "rate {i} = {r} over its limit {}", l.rate[i]);
+        let tol = 1e-9 * (l.max[i] - l.min[i]);
+        if qi >= l.min[i] && qi <= l.max[i] {
+            let next = qi + dt.min(1.0) * r;
+            assert!(next >= l.min[i] - tol && next <= l.max[i] + tol, "actuator {i} leaves its travel: {qi} → {next}");
+        } else if qi > l.max[i] {
+            assert!(r <= 0.0, "actuator {i} above its travel moves further out");
+        } else {
+            assert!(r >= 0.0, "actuator {i} below its travel moves further out");
+        }
+    }
+}
+
+#[test]
+fn creation_errors_are_codes_with_text() {
+    let mut c = null_mut();
+    assert_eq!(unsafe { wa_controller_new(null(), null(), &mut c) }, WA_ERR_NULL);
+    let path = CString::new(OCTARM).unwrap();
+    assert_eq!(unsafe { wa_controller_new(path.as_ptr(), null(), null_mut()) }, WA_ERR_NULL);
+    let missing = CString::new("no/such/robot.toml").unwrap();
+    assert_eq!(unsafe { wa_controller_new(missing.as_ptr(), null(), &mut c) }, WA_ERR_ROBOT);
+    assert!(c.is_null());
+    assert!(last_error(null()).contains("no/such/robot.toml"), "{}", last_error(null()));
+
+    let text = std::fs::read_to_string(OCTARM).unwrap().replace("max_curvature = 6.0", "max_curvature = -6.0");
+    let text = CString::new(text).unwrap();
+    assert_eq!(unsafe { wa_controller_new_from_toml(text.as_ptr(), null(), &mut c) }, WA_ERR_ROBOT);
+    let e = last_error(null());
+    assert!(e.contains("max_curvature") && e.contains("-6"), "{e}");
+
+    let mut config = unsafe { std::mem::zeroed::<WaConfig>() };
+    assert_eq!(unsafe { wa_config_default(null_mut()) }, WA_ERR_NULL);
+    assert_eq!(unsafe { wa_config_default(&mut config) }, WA_OK);
+    for bad in [f64::NAN, -0.01, 10.0] {
+        let mut cfg = config;
+        cfg.safe_distance = bad;
+        assert_eq!(unsafe { wa_controller_new(path.as_ptr(), &cfg, &mut c) }, WA_ERR_CONFIG, "safe_distance {bad}");
+        assert!(last_error(null()).contains("safe_distance"), "{}", last_error(null()));
+    }
+    let mut cfg = config;
+    cfg.max_period = 0.0;
+    assert_eq!(unsafe { wa_controller_new(path.as_ptr(), &cfg, &mut c) }, WA_ERR_CONFIG);
+    assert!(last_error(null()).contains("max_period"));
+
+    // Invalid UTF-8 in the path.
+    let bytes = [0xff_u8, 0xfe, 0];
+    assert_eq!(unsafe { wa_controller_new(bytes.as_ptr() as *const c_char, null(), &mut c) }, WA_ERR_INVALID);
+    unsafe { wa_controller_free(null_mut()) };
+}
+
+#[test]
+fn bad_pointers_sizes_and_numbers_at_the_tick_are_codes() {
+    let c = new(OCTARM);
+    let l = limits(c);
+    let q = home(c);
+    let m = q.len();
+    let mut rates = vec![7.0; m];
+    let mut d = WaDiagnostics::default();
+
+    assert_eq!(unsafe { wa_tick(null_mut(), q.as_ptr(), m, DT, 0.0, rates.as_mut_ptr(), m, &mut d) }, WA_ERR_NULL);
+    assert_eq!(unsafe { wa_tick(c, null(), m, DT, 0.0, rates.as_mut_ptr(), m, &mut d) }, WA_ERR_NULL);
+    assert!(rates.iter().all(|&r| r == 0.0), "rates zeroed on error");
+    assert!(last_error(c).contains("null"), "{}", last_error(c));
+    assert_eq!(unsafe { wa_tick(c, q.as_ptr(), m, DT, 0.0, null_mut(), m, &mut d) }, WA_ERR_NULL);
+    let mut short = vec![7.0; m - 1];
+    assert_eq!(unsafe { wa_tick(c, q.as_ptr(), m, DT, 0.0, short.as_mut_ptr(), m - 1, &mut d) }, WA_ERR_SIZE);
+    assert!(short.iter().all(|&r| r == 7.0), "a short buffer is not written");
+    assert_eq!(unsafe { wa_tick(c, q.as_ptr(), m - 1, DT, 0.0, rates.as_mut_ptr(), m, &mut d) }, WA_ERR_SIZE);
+    assert!(last_error(c).contains(&format!("{} given", m - 1)), "{}", last_error(c));
+    // A longer buffer is fine: only the first m are written.
+    let mut long = vec![7.0; m + 3];
+    assert!(unsafe { wa_tick(c, q.as_ptr(), m, DT, 0.0, long.as_mut_ptr(), m + 3, null_mut()) } >= 0);
+    assert!(long[m..].iter().all(|&r| r == 7.0));
+
+    // Non-finite measurements, bad periods and a bad elapsed time: rejected, the hold command sent.
+    for (i, v) in [(0, f64::NAN), (4, f64::INFINITY), (8, f64::NEG_INFINITY)] {
+        let mut bad = q.clone();
+        bad[i] = v;
+        assert_eq!(tick(c, &bad, DT, DT, &mut rates, &mut d), WA_ERR_INPUT);
+        assert_eq!(d.status, WA_ERR_INPUT);
+        assert!(rates.iter().all(|&r| r == 0.0));
+        assert!(last_error(c).contains("NonFiniteMeasurement"), "{}", last_error(c));
+    }
+    for (dt, elapsed) in
+        [(0.0, DT), (-DT, DT), (f64::NAN, DT), (f64::INFINITY, DT), (1e9, DT), (DT, -1.0), (DT, f64::NAN)]
+    {
+        assert_eq!(tick(c, &q, dt, elapsed, &mut rates, &mut d), WA_ERR_INPUT, "dt {dt}, elapsed {elapsed}");
+        assert!(last_error(c).contains("BadPeriod"), "{}", last_error(c));
+        assert_safe(&l, &q, &rates, DT);
+    }
+    // Values outside their travel: accepted, reported, and the rates move them back.
+    let mut outside = q.clone();
+    outside[1] = l.max[1] + 0.05 * (l.max[1] - l.min[1]);
+    outside[5] = l.min[5] - 0.05 * (l.max[5] - l.min[5]);
+    let code = tick(c, &outside, DT, DT, &mut rates, &mut d);
+    assert!(code >= 0 || code == WA_ERR_INPUT, "code {code}");
+    assert!(d.faults & WA_FAULT_OUTSIDE_TRAVEL != 0);
+    assert!(rates[1] < 0.0 && rates[5] > 0.0, "{rates:?}");
+    assert_safe(&l, &outside, &rates, DT);
+    unsafe { wa_controller_free(c) };
+}
+
+#[test]
+fn bad_commands_and_obstacles_are_codes() {
+    let c = new(OCTARM);
+    let nan3 = [f64::NAN, 0.0, 0.0];
+    let ok3 = [0.0, 0.0, 0.9];
+    assert_eq!(unsafe { wa_set_tip_position(c, nan3.as_ptr()) }, WA_ERR_INVALID);
+    assert_eq!(unsafe { wa_set_tip_position(c, null()) }, WA_ERR_NULL);
+    assert_eq!(unsafe { wa_set_tip_position(null_mut(), ok3.as_ptr()) }, WA_ERR_NULL);
+    assert_eq!(unsafe { wa_set_tip_twist(c, ok3.as_ptr(), nan3.as_ptr()) }, WA_ERR_INVALID);
+    let zero_q = WaPose { position: [0.0, 0.0, 0.9], quaternion: [0.0; 4] };
+    assert_eq!(unsafe { wa_set_tip_pose(c, &zero_q) }, WA_ERR_INVALID);
+    let inf = WaPose { position: [f64::INFINITY, 0.0, 0.9], quaternion: [0.0, 0.0, 0.0, 1.0] };
+    assert_eq!(unsafe { wa_set_tip_pose(c, &inf) }, WA_ERR_INVALID);
+    assert_eq!(unsafe { wa_set_shape_target(c, 3, 0.3, 1.0, 0.0) }, WA_ERR_SIZE);
+    assert_eq!(unsafe { wa_set_shape_target(c, 0, 0.3, f64::NAN, 0.0) }, WA_ERR_INVALID);
+    assert_eq!(unsafe { wa_set_shape_target(c, 0, f64::INFINITY, 1.0, 0.0) }, WA_ERR_INVALID);
+    assert_eq!(unsafe { wa_set_shape_target(c, 0, f64::NAN, 2.0, 0.5) }, WA_OK);
+
+    let ball = |radius| WaObstacle {
+        kind: WA_SPHERE,
+        dims: [radius, 0.0, 0.0],
+        pose: WaPose { position: [0.3, 0.0, 0.5], quaternion: [0.0, 0.0, 0.0, 1.0] },
+    };
+    assert_eq!(unsafe { wa_set_obstacles(c, null(), 2) }, WA_ERR_NULL);
+    assert_eq!(unsafe { wa_set_obstacles(c, null(), 0) }, WA_OK);
+    let bad = [ball(0.05), ball(-0.05)];
+    assert_eq!(unsafe { wa_set_obstacles(c, bad.as_ptr(), 2) }, WA_ERR_INVALID);
+    assert!(last_error(c).contains("obstacle 1") && last_error(c).contains("radius"), "{}", last_error(c));
+    let unknown = [WaObstacle { kind: 99, ..ball(0.05) }];
+    assert_eq!(unsafe { wa_set_obstacles(c, unknown.as_ptr(), 1) }, WA_ERR_INVALID);
+    assert!(last_error(c).contains("unknown kind 99"), "{}", last_error(c));
+    let good = [ball(0.05)];
+    assert_eq!(unsafe { wa_set_obstacles(c, good.as_ptr(), 1) }, WA_OK);
+    let pose = good[0].pose;
+    assert_eq!(unsafe { wa_set_obstacle_pose(c, 1, &pose, null()) }, WA_ERR_SIZE);
+    assert_eq!(unsafe { wa_set_obstacle_pose(c, 0, &pose, nan3.as_ptr()) }, WA_ERR_INVALID);
+    let v = [0.0, 0.0, -0.1];
+    assert_eq!(unsafe { wa_set_obstacle_pose(c, 0, &pose, v.as_ptr()) }, WA_OK);
+
+    // A cut error text keeps its NUL and reports the full length.
+    let mut tiny = [1 as c_char; 8];
+    assert_eq!(unsafe { wa_set_obstacles(c, unknown.as_ptr(), 1) }, WA_ERR_INVALID);
+    let full = unsafe { wa_last_error(c, tiny.as_mut_ptr(), tiny.len()) };
+    assert!(full as usize > tiny.len());
+    assert_eq!(tiny[7], 0);
+    assert_eq!(unsafe { CStr::from_ptr(tiny.as_ptr()) }.to_bytes().len(), 7);
+
+    let q = home(c);
+    let mut short = vec![0.0; q.len() - 1];
+    assert_eq!(unsafe { wa_home_actuators(c, short.as_mut_ptr(), short.len()) }, WA_ERR_SIZE);
+    let mut tip = WaPose::default();
+    assert_eq!(unsafe { wa_tip_pose(c, q.as_ptr(), q.len() - 1, &mut tip) }, WA_ERR_SIZE);
+    assert_eq!(unsafe { wa_tip_pose(c, q.as_ptr(), q.len(), &mut tip) }, WA_OK);
+    assert!(tip.position[2] > 0.5, "{:?}", tip.position);
+    assert_eq!(unsafe { wa_clear_command(c) }, WA_OK);
+    assert_eq!(unsafe { wa_reset_faults(c) }, WA_OK);
+    assert!(!wa_version().is_null());
+    unsafe { wa_controller_free(c) };
+}
+
+#[test]
+fn a_panic_inside_a_tick_is_a_code_and_poisons_the_handle() {
+    let c = new(OCTARM);
+    let q = home(c);
+    let mut rates = vec![7.0; q.len()];
+    let mut d = WaDiagnostics::default();
+    unsafe { inject_panic(c) };
+    assert_eq!(tick(c, &q, DT, DT, &mut rates, &mut d), WA_ERR_PANIC);
+    assert!(rates.iter().all(|&r| r == 0.0));
+    assert!(last_error(c).contains("poisoned"), "{}", last_error(c));
+    // Every later tick refuses, with zero rates.
+    rates.fill(7.0);
+    assert_eq!(tick(c, &q, DT, DT, &mut rates, &mut d), WA_ERR_PANIC);
+    assert!(rates.iter().all(|&r| r == 0.0));
+    unsafe { wa_controller_free(c) };
+}
+
+#[test]
+fn an_unreachable_command_and_a_jittering_period_stay_safe() {
+    for robot in ["scenarios/robots/air-octor.toml", OCTARM] {
+        let c = new(robot);
+        let l = limits(c);
+        let mut q = home(c);
+        let mut rates = vec![0.0; q.len()];
+        let mut d = WaDiagnostics::default();
+        let far = [5.0, -3.0, -2.0];
+        assert_eq!(unsafe { wa_set_tip_position(c, far.as_ptr()) }, WA_OK);
+        let mut rng = 0x2545_f491_4f6c_dd1d_u64;
+        let mut unit = move || {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            (rng >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut late = 0;
+        for k in 0..3000 {
+            // dt between 0.5 and 2 periods; sometimes the loop is late by up to 4 periods.
+            let dt = DT * (0.5 + 1.5 * unit());
+            let elapsed = if k > 0 && unit() < 0.05 { DT * (1.0 + 4.0 * unit()) } else { DT };
+            let code = tick(c, &q, dt, elapsed, &mut rates, &mut d);
+            assert!(code >= 0, "tick {k}: code {code}: {}", last_error(c));
+            late += usize::from(d.faults & WA_FAULT_LATE_TICK != 0);
+            assert_safe(&l, &q, &rates, dt);
+            for (qi, r) in q.iter_mut().zip(&rates) {
+                *qi += r * dt;
+            }
+        }
+        assert!(late > 50, "late ticks were reported: {late}");
+        unsafe { wa_controller_free(c) };
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+    /// Arbitrary measured values (finite, non-finite, far outside travel), periods and commands: never a panic,
+    /// never a non-finite or unsafe rate.
+    #[test]
+    fn arbitrary_tick_inputs_give_safe_rates(
+        raw in proptest::collection::vec(prop_oneof![
+            8 => -1.0..2.0_f64,
+            1 => -1e7..1e7_f64,
+            1 => Just(f64::NAN),
+            1 => Just(f64::INFINITY),
+        ], 9),
+        spread in 0.0..1.0_f64,
+        dt in prop_oneof![4 => 1e-4..0.05_f64, 1 => -1.0..1e3_f64],
+        elapsed in prop_oneof![4 => 0.0..0.05_f64, 1 => -1.0..1e3_f64],
+        target in proptest::array::uniform3(-3.0..3.0_f64),
+    ) {
+        let c = new(OCTARM);
+        let l = limits(c);
+        // Mostly near the travel (spread 0: inside), sometimes far from it; pressures are scaled from [-1, 2].
+        let q: Vec<f64> = raw
+            .iter()
+            .enumerate()
+            .map(|(i, &u)| if u.abs() <= 2.0 { l.min[i] + (u * spread + 0.5 * (1.0 - spread)) * (l.max[i] - l.min[i]) } else { u })
+            .collect();
+        unsafe { wa_set_tip_position(c, target.as_ptr()) };
+        let mut rates = vec![f64::NAN; q.len()];
+        let mut d = WaDiagnostics::default();
+        for _ in 0..3 {
+            let code = tick(c, &q, dt, elapsed, &mut rates, &mut d);
+            prop_assert!([WA_OK, WA_LIMITS_ACTIVE, WA_FALLBACK, WA_ERR_INPUT].contains(&code), "code {code}");
+            if q.iter().all(|v| v.is_finite()) {
+                assert_safe(&l, &q, &rates, if dt.is_finite() && dt > 0.0 { dt } else { 1.0 });
+            } else {
+                prop_assert!(rates.iter().all(|&r| r == 0.0));
+            }
+        }
+        unsafe { wa_controller_free(c) };
+    }
+}
