@@ -120,6 +120,18 @@ int main(int argc, char **argv) {
     const long period_ns = (long)(1e9 / rate + 0.5);
     const double dt = (double)period_ns * 1e-9;
     long misses = 0, fallbacks = 0, faults = 0;
+    /* Ticks per fault the monitor reported. */
+    static const struct { unsigned bit; const char *name; } fault_kinds[] = {
+        {WA_FAULT_MEASUREMENT_INCONSISTENT, "measurement_inconsistent"},
+        {WA_FAULT_ACTUATOR_STALLED, "actuator_stalled"},
+        {WA_FAULT_LATE_TICK, "late_tick"},
+        {WA_FAULT_OUTSIDE_TRAVEL, "outside_travel"},
+        {WA_FAULT_INSIDE_SAFE_DISTANCE, "inside_safe_distance"},
+        {WA_FAULT_PENETRATION, "penetration"},
+        {WA_FAULT_OBSTACLE_APPROACHING, "obstacle_approaching"},
+    };
+    enum { FAULT_KINDS = sizeof fault_kinds / sizeof fault_kinds[0] };
+    long fault_ticks[FAULT_KINDS] = {0};
     WaDiagnostics d;
     memset(&d, 0, sizeof d);
     struct timespec next, now, before, after, last_measure;
@@ -140,6 +152,7 @@ int main(int argc, char **argv) {
         }
         fallbacks += code == WA_FALLBACK;
         faults += d.faults != 0;
+        for (int b = 0; b < FAULT_KINDS; b++) fault_ticks[b] += (d.faults & fault_kinds[b].bit) != 0;
         /* The simulated plant follows the rates for one period. */
         for (int i = 0; i < n; i++) q[i] += rates[i] * dt;
         if (seconds(&after) > seconds(&next)) misses++;
@@ -162,6 +175,12 @@ int main(int argc, char **argv) {
            1e6 * quantile(jitter, nt, 0.99), 1e6 * jitter[nt - 1]);
     printf("deadline misses %ld of %ld, fallbacks %ld, ticks with faults %ld, errors %d\n", misses, ticks, fallbacks,
            faults, errors);
+    if (faults > 0) {
+        printf("faults (ticks):");
+        for (int b = 0; b < FAULT_KINDS; b++)
+            if (fault_ticks[b] > 0) printf(" %s %ld", fault_kinds[b].name, fault_ticks[b]);
+        printf("\n");
+    }
     printf("final tip error %.6f m\n", e);
     free(latency);
     free(jitter);

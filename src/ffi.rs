@@ -263,16 +263,7 @@ pub unsafe extern "C" fn wa_controller_new(
     config: *const WaConfig,
     out: *mut *mut WaController,
 ) -> i32 {
-    guard(|| {
-        if out.is_null() {
-            return WA_ERR_NULL;
-        }
-        let path = match text(robot_path) {
-            Ok(p) => p,
-            Err(code) => return code,
-        };
-        create(Robot::from_file(path).map_err(|e| e.to_string()), config, out)
-    })
+    create_with(robot_path, config, out, |path| Robot::from_file(path).map_err(|e| e.to_string()))
 }
 
 /// Creates a controller from robot-file TOML text (UTF-8). As [`wa_controller_new`].
@@ -282,15 +273,24 @@ pub unsafe extern "C" fn wa_controller_new_from_toml(
     config: *const WaConfig,
     out: *mut *mut WaController,
 ) -> i32 {
+    create_with(robot_toml, config, out, |toml| Robot::from_toml(toml, "<robot text>").map_err(|e| e.to_string()))
+}
+
+/// The two constructors: checks `out`, reads `source` as UTF-8 and loads the robot from it with `load`.
+fn create_with(
+    source: *const c_char,
+    config: *const WaConfig,
+    out: *mut *mut WaController,
+    load: impl FnOnce(&str) -> Result<Robot, String>,
+) -> i32 {
     guard(|| {
         if out.is_null() {
             return WA_ERR_NULL;
         }
-        let toml = match text(robot_toml) {
-            Ok(t) => t,
-            Err(code) => return code,
-        };
-        create(Robot::from_toml(toml, "<robot text>").map_err(|e| e.to_string()), config, out)
+        match text(source) {
+            Ok(source) => create(load(source), config, out),
+            Err(code) => code,
+        }
     })
 }
 

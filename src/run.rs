@@ -283,6 +283,8 @@ pub struct TickView<'a> {
     pub moving: &'a [Isometry3<f64>],
     /// Run-level faults of this tick (the grasped object slipped).
     pub object_slipped: bool,
+    /// The tick was dropped (an injected fault): the controller did not run and `output` is the last tick's.
+    pub dropped: bool,
 }
 
 /// Standard normal sample (Box–Muller).
@@ -499,6 +501,7 @@ pub fn run_with(s: &Scenario, mut observe: impl FnMut(&TickView)) -> Result<Summ
             penetration: report.penetration,
             moving: &moving_poses,
             object_slipped: slipped_now,
+            dropped,
         });
     }
 

@@ -21,8 +21,8 @@ use serde::Serialize;
 use crate::bench::percentiles;
 use crate::control::MIN_PERIOD;
 use crate::control::{
-    Command, Controller, ControllerConfig, Input, PoseTarget, PositionTarget, ShapeTarget, Status, TipCommand,
-    TwistCommand,
+    Command, Controller, ControllerConfig, FaultSet, Input, PoseTarget, PositionTarget, ShapeTarget, Status,
+    TipCommand, TwistCommand,
 };
 use crate::kinematics::{BackbonePoint, Shape};
 use crate::robot::{ArmState, Robot};
@@ -81,7 +81,8 @@ pub struct SoakReport {
     pub faults: BTreeMap<&'static str, u64>,
     /// Ticks over the controller's deadline.
     pub deadline_exceeded: u64,
-    /// Episodes that started outside the travel, with overlapping obstacles, and with garbage in the command.
+    /// Episodes that started outside the travel, whose first tick found the arm inside an obstacle, and with
+    /// garbage in the command.
     pub episodes_outside_travel: u64,
     /// See `episodes_outside_travel`.
     pub episodes_overlapping: u64,
@@ -207,13 +208,11 @@ fn episode(config: &SoakConfig, k: u64) -> (SoakReport, Vec<f64>) {
     // Obstacles near the start backbone: some overlap the arm.
     let mut obstacles = ObstacleSet::new();
     let count = rng.next_u64() % 5;
-    let mut overlapping = false;
     for j in 0..count {
         let at =
             BackbonePoint { section: (rng.next_u64() % robot.section_count() as u64) as usize, fraction: rng.unit() };
         let centre = state.chain().point(at).translation.vector + unit_vector(&mut rng) * between(&mut rng, 0.0, 0.15);
         let size = between(&mut rng, 0.01, 0.08);
-        overlapping |= (centre - state.chain().point(at).translation.vector).norm() < size + 0.05;
         let shape = match rng.next_u64() % 4 {
             0 => ObstacleShape::Sphere { radius: size },
             1 => ObstacleShape::Box {
@@ -225,7 +224,6 @@ fn episode(config: &SoakConfig, k: u64) -> (SoakReport, Vec<f64>) {
         let pose = Isometry3::from_parts(Translation3::from(centre), random_rotation(&mut rng));
         let _ = obstacles.add(Obstacle { name: format!("obstacle {j}"), shape, pose });
     }
-    report.episodes_overlapping += u64::from(overlapping);
     let moving = !obstacles.is_empty() && rng.unit() < 0.3;
     let obstacle_velocity = unit_vector(&mut rng) * between(&mut rng, 0.0, 0.05);
 
@@ -317,6 +315,9 @@ fn episode(config: &SoakConfig, k: u64) -> (SoakReport, Vec<f64>) {
         *report.statuses.entry(name).or_insert(0) += 1;
         for name in out.diagnostics.faults.names() {
             *report.faults.entry(name).or_insert(0) += 1;
+        }
+        if t == 0 && out.diagnostics.faults.contains(FaultSet::PENETRATION) {
+            report.episodes_overlapping += 1;
         }
         report.deadline_exceeded += u64::from(out.diagnostics.deadline_exceeded);
         latency.push(out.diagnostics.tick_time);

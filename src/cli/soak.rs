@@ -54,7 +54,7 @@ pub fn soak_command(args: &SoakArgs) -> anyhow::Result<bool> {
     let _ = writeln!(o, "  faults reported (ticks)   {}", faults.join(", "));
     let _ = writeln!(
         o,
-        "  episodes                  {} started outside travel, {} with obstacles overlapping the arm, {} with a non-finite command",
+        "  episodes                  {} started outside travel, {} with the arm inside an obstacle at the first tick, {} with a non-finite command",
         r.episodes_outside_travel, r.episodes_overlapping, r.episodes_bad_command
     );
     let [p50, p99, p999, max] = r.latency_us;

@@ -8,7 +8,7 @@ pub struct ControllerState {
     pub t: f64,
     /// Task phase.
     pub phase: String,
-    /// Controller status (`ok`, `limits_active`, `fallback_…`, `invalid_input`).
+    /// Controller status (`ok`, `limits_active`, `fallback_…`, `invalid_input`), or `dropped` for a dropped tick.
     pub status: String,
     /// Measured actuator values (m or Pa), section-major.
     pub actuators: Vec<f64>,
@@ -68,6 +68,9 @@ pub struct ControllerState {
     pub planning_period: f64,
     /// The run saw the grasped object slip this tick.
     pub object_slipped: bool,
+    /// The tick was dropped (an injected fault): the controller did not run, the last rates were held, and the
+    /// status is `dropped` with no faults; the solver fields repeat the last tick's.
+    pub dropped: bool,
 }
 
 /// The robot's actuator limits, logged once.

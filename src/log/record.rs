@@ -72,6 +72,8 @@ pub struct TickRecord {
     pub moving: [Isometry3<f64>; MAX_OBJECTS],
     /// The grasped object slipped this tick.
     pub object_slipped: bool,
+    /// The tick was dropped: the controller did not run (its status and diagnostics are the last tick's).
+    pub dropped: bool,
 }
 
 impl TickRecord {
@@ -98,6 +100,7 @@ impl TickRecord {
             moving_len: v.moving.len().min(MAX_OBJECTS),
             moving: [Isometry3::identity(); MAX_OBJECTS],
             object_slipped: v.object_slipped,
+            dropped: v.dropped,
         };
         r.moving[..r.moving_len].copy_from_slice(&v.moving[..r.moving_len]);
         r.actuators[..r.m].copy_from_slice(&v.state.actuators()[..r.m]);

@@ -21,7 +21,7 @@ use nalgebra::Isometry3;
 use super::messages::{ActuatorLimits, CommandState, ControllerState, RunResult};
 use super::record::{TickRecord, TipTarget};
 use super::scene::{self, WORLD, color, stamp};
-use crate::control::Status;
+use crate::control::{FaultSet, Status};
 use crate::kinematics::{ChainState, backbone};
 use crate::robot::Robot;
 use crate::run::Summary;
@@ -285,12 +285,14 @@ fn write(setup: LogSetup, file: File, rx: Receiver<Event>, dropped: Arc<AtomicU6
         last_t = r.t;
         chain.update(&r.shapes[..r.n]);
         let d = &r.diagnostics;
+        // A dropped tick's diagnostics are the last tick's: its faults are not reported again.
+        let faults = if r.dropped { FaultSet::NONE } else { d.faults };
         let shapes = &r.shapes[..r.n];
         state_ch.log_with_time(
             &ControllerState {
                 t: r.t,
                 phase: r.phase.into(),
-                status: r.status.name().into(),
+                status: if r.dropped { "dropped".into() } else { r.status.name().into() },
                 actuators: r.actuators[..r.m].to_vec(),
                 rates: r.rates[..r.m].to_vec(),
                 s: shapes.iter().map(|s| s.s).collect(),
@@ -315,11 +317,12 @@ fn write(setup: LogSetup, file: File, rx: Receiver<Event>, dropped: Arc<AtomicU6
                 relaxed: d.relaxed,
                 deadline_exceeded: d.deadline_exceeded,
                 penetration: r.penetration,
-                faults: d.faults.to_string(),
-                fault_bits: d.faults.0,
+                faults: faults.to_string(),
+                fault_bits: faults.0,
                 stalled: d.stalled,
                 planning_period: d.planning_period,
                 object_slipped: r.object_slipped,
+                dropped: r.dropped,
             },
             ns,
         );
@@ -373,7 +376,7 @@ fn write(setup: LogSetup, file: File, rx: Receiver<Event>, dropped: Arc<AtomicU6
         // Fault events: when a fault is first reported, and again after a second without it.
         let quiet = (1.0 / setup.dt).round() as u64;
         let run_fault = r.object_slipped.then_some(crate::scenario::faults::OBJECT_SLIPPED);
-        for name in d.faults.names().chain(run_fault) {
+        for name in faults.names().chain(run_fault) {
             let slot = fault_seen.iter().position(|(n, _, _)| *n == name).unwrap_or_else(|| {
                 fault_seen.push((name, u64::MAX, 0));
                 fault_seen.len() - 1

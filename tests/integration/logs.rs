@@ -173,3 +173,34 @@ fn a_killed_run_leaves_a_log_readable_up_to_the_cut() {
     assert!(states > 100, "only {states} states before the cut");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Faults reach the log as the summary counts them: per tick in `/controller/state` (`faults`, `fault_bits`), as
+/// `/log` events, and a dropped tick (the controller did not run) is marked as such rather than repeating the last
+/// tick's faults.
+#[test]
+fn faults_and_dropped_ticks_are_logged_as_the_summary_counts_them() {
+    let dir = temp("faults");
+    let path = dir.join("log.mcap");
+    let mut scenario = Scenario::from_file("scenarios/fault-late-ticks.toml").unwrap();
+    scenario.duration = 3.0;
+    let (summary, _) = run_logged(&scenario, &path).unwrap();
+    let log = read(&path).unwrap();
+    let states: Vec<_> = log.topic("/controller/state").collect();
+    assert_eq!(states.len(), summary.ticks);
+
+    let late = states.iter().filter(|m| m.str("faults").unwrap().split(',').any(|f| f == "late_tick")).count();
+    let late_bits = states.iter().filter(|m| m.f64("fault_bits").unwrap() as u32 & 4 != 0).count();
+    let tally = summary.faults.get("late_tick").expect("late ticks are reported");
+    assert!(tally.ticks > 0);
+    assert_eq!((late, late_bits), (tally.ticks, tally.ticks));
+
+    let dropped: Vec<_> = states.iter().filter(|m| m.str("status").unwrap() == "dropped").collect();
+    assert!(summary.injected.dropped_ticks > 0);
+    assert_eq!(dropped.len(), summary.injected.dropped_ticks);
+    assert!(dropped.iter().all(|m| m.str("faults").unwrap() == "none" && m.f64("fault_bits") == Some(0.0)));
+    assert_eq!(states.iter().filter(|m| m.f64("dropped") == Some(1.0)).count(), dropped.len());
+
+    let events: Vec<String> = log.topic("/log").filter_map(|m| m.str("message")).collect();
+    assert!(events.iter().any(|e| e.contains("fault late_tick")), "{events:?}");
+    std::fs::remove_dir_all(&dir).ok();
+}
