@@ -105,7 +105,15 @@ impl ProximityQuery {
     ) -> Option<(f64, Vector3<f64>, Vector3<f64>)> {
         let dir = (pose.translation - 0.5 * (seg.a + seg.b)).try_normalize().unwrap_or(parry3d_f64::math::Vector::X);
         self.simplex.reset(CsoPoint::from_shapes(pose, seg, shape, dir));
-        match gjk::closest_points(pose, seg, shape, max_dist, true, &mut self.simplex) {
+        // parry's GJK and EPA can fail on degenerate geometry (found by fuzzing: EPA panics, GJK returns NaN); a
+        // failure here must not take the control tick down. Then the pair is taken as touching, the normal away
+        // from the shape's centre: a row that demands separation.
+        let touching = || {
+            let mid = 0.5 * from_glam(seg.a + seg.b);
+            let normal = (mid - from_glam(pose.translation)).try_normalize(1e-12).unwrap_or_else(Vector3::z);
+            Some((0.0, mid, normal))
+        };
+        let found = match gjk::closest_points(pose, seg, shape, max_dist, true, &mut self.simplex) {
             GJKResult::ClosestPoints(p1, p2, n) => {
                 let (p1, p2) = (from_glam(p1), from_glam(p2));
                 let d = (p1 - p2).norm();
@@ -113,9 +121,6 @@ impl ProximityQuery {
                 Some((d, p1, normal))
             }
             GJKResult::Intersection => {
-                // parry's EPA can panic on degenerate simplices (found by fuzzing); a panic here must not take the
-                // control tick down. Then the penetration is taken as touching, the normal away from the shape's
-                // centre: a row that demands separation.
                 let epa = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
                     self.epa.closest_points(pose, seg, shape, &self.simplex)
                 }));
@@ -125,15 +130,14 @@ impl ProximityQuery {
                         let n = from_glam(n);
                         Some(((from_glam(p2) - from_glam(p1)).dot(&n), from_glam(p1), -n))
                     }
-                    Err(_) => {
-                        let mid = 0.5 * from_glam(seg.a + seg.b);
-                        let away = mid - from_glam(pose.translation);
-                        let normal = away.try_normalize(1e-12).unwrap_or_else(Vector3::z);
-                        Some((0.0, mid, normal))
-                    }
+                    Err(_) => return touching(),
                 }
             }
             GJKResult::Proximity(_) | GJKResult::NoIntersection(_) => None,
+        };
+        match found {
+            Some((d, p, n)) if !(d.is_finite() && p.iter().chain(n.iter()).all(|v| v.is_finite())) => touching(),
+            other => other,
         }
     }
 
@@ -241,6 +245,45 @@ mod tests {
 
     fn set(shape: ObstacleShape) -> ObstacleSet {
         ObstacleSet::from_obstacles([Obstacle { name: "o".into(), shape, pose: at(0.0, 0.0, 0.0) }]).unwrap()
+    }
+
+    /// The degenerate box the tick fuzzer found (1.9e176 × 4.4e-306 × 0.17 m, now refused by the obstacle set)
+    /// breaks parry's EPA both ways: from one starting simplex it panics, from another it returns NaN. The query
+    /// still answers both times: touching, with a finite unit normal (a row that demands separation).
+    #[test]
+    fn degenerate_geometry_gives_a_touching_answer() {
+        use parry3d_f64::shape::Cuboid;
+        let cuboid = Cuboid::new(to_glam(&Vector3::new(1.9032074393355394e176, 4.367078292963381e-306, 0.1734375)));
+        let centre = Vector3::new(5.43230890175e-312, 0.0, 0.0);
+        let pose = Pose::from_translation(to_glam(&centre));
+        let mut q = ProximityQuery::new();
+        // What parry's EPA does on the simplex `support_map` starts from for `seg`.
+        let mut raw_epa = |seg: &Segment| {
+            let dir =
+                (pose.translation - 0.5 * (seg.a + seg.b)).try_normalize().unwrap_or(parry3d_f64::math::Vector::X);
+            q.simplex.reset(CsoPoint::from_shapes(&pose, seg, &cuboid, dir));
+            let gjk = gjk::closest_points(&pose, seg, &cuboid, 1.0, true, &mut q.simplex);
+            assert!(matches!(gjk, GJKResult::Intersection));
+            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                q.epa
+                    .closest_points(&pose, seg, &cuboid, &q.simplex)
+                    .map(|(p1, p2, n)| p1.is_finite() && p2.is_finite() && n.is_finite())
+            }))
+        };
+        // A segment centred on the box: EPA panics.
+        let centred =
+            Segment::new(to_glam(&(centre - Vector3::z() * 0.025)), to_glam(&(centre + Vector3::z() * 0.025)));
+        assert!(raw_epa(&centred).is_err(), "parry's EPA no longer panics here");
+        // A segment from the box's centre upwards: EPA returns NaN.
+        let upwards = Segment::new(to_glam(&Vector3::zeros()), to_glam(&Vector3::new(0.0, 0.0, 0.05)));
+        assert!(matches!(raw_epa(&upwards), Ok(Some(false))), "parry's EPA no longer returns NaN here");
+
+        for seg in [centred, upwards] {
+            let (d, point, normal) = q.support_map(&seg, &cuboid, &pose, 1.0).expect("an intersection is an answer");
+            assert_eq!(d, 0.0);
+            assert!(point.iter().chain(normal.iter()).all(|v| v.is_finite()));
+            assert!((normal.norm() - 1.0).abs() < 1e-12);
+        }
     }
 
     /// A vertical capsule of radius 0.01 at x = 0.2 near each obstacle kind, whose surface is 0.1 from x = 0.2.
