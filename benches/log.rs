@@ -17,20 +17,8 @@ fn record(c: &mut Criterion) {
     short.duration = 0.2;
     run_with(&short, |v| last = Some(TickRecord::new(v, &s.base))).unwrap();
     let rec = last.unwrap();
-    let recorder = Recorder::start(LogSetup {
-        path: path.clone(),
-        scenario: s.name.clone(),
-        robot: s.robot.clone(),
-        base: s.base,
-        obstacles: s.obstacles.clone(),
-        objects: s.objects.clone(),
-        dt: 0.002,
-        moving: vec![],
-        scene_every: 10,
-        queue: 4096,
-        backpressure: Backpressure::Drop,
-    })
-    .unwrap();
+    let recorder =
+        Recorder::start(LogSetup { backpressure: Backpressure::Drop, ..LogSetup::for_scenario(&s, &path) }).unwrap();
     c.bench_function("log: queue one tick record (drop when full)", |b| b.iter(|| recorder.record(black_box(&rec))));
     let stats = recorder.finish(None).unwrap();
     eprintln!("writer kept {} records, dropped {}", stats.ticks, stats.dropped);

@@ -192,6 +192,11 @@ pub fn percentiles(samples: &mut [f64]) -> [f64; 4] {
     [at(0.5), at(0.99), at(0.999), samples[samples.len() - 1]]
 }
 
+/// [`percentiles`] of durations in seconds, reported in µs (all 0 for no samples, as in reports and JSON).
+pub fn percentiles_us(samples: &mut [f64]) -> [f64; 4] {
+    percentiles(samples).map(|v| if v.is_finite() { v * 1e6 } else { 0.0 })
+}
+
 /// Times `f` once, in seconds.
 pub fn time<R>(f: impl FnOnce() -> R) -> (R, f64) {
     let start = Instant::now();

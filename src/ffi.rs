@@ -381,11 +381,7 @@ pub unsafe extern "C" fn wa_tip_pose(
     count: usize,
     out: *mut WaPose,
 ) -> i32 {
-    guard(|| {
-        let c = match with(controller) {
-            Ok(c) => c,
-            Err(e) => return e,
-        };
+    with(controller, |c| {
         if actuators.is_null() || out.is_null() {
             return WA_ERR_NULL;
         }
@@ -444,8 +440,12 @@ fn pose(p: &WaPose) -> Option<Isometry3<f64>> {
     ))
 }
 
-fn with<'a>(controller: *mut WaController) -> Result<&'a mut WaController, i32> {
-    unsafe { controller.as_mut() }.ok_or(WA_ERR_NULL)
+/// Runs `f` on the controller behind the handle, inside the panic guard; a null handle is `WA_ERR_NULL`.
+fn with(controller: *mut WaController, f: impl FnOnce(&mut WaController) -> i32) -> i32 {
+    guard(|| match unsafe { controller.as_mut() } {
+        Some(c) => f(c),
+        None => WA_ERR_NULL,
+    })
 }
 
 /// Replaces the obstacle set (allocates: call it outside the control loop, or when the world changes).
@@ -455,11 +455,7 @@ pub unsafe extern "C" fn wa_set_obstacles(
     obstacles: *const WaObstacle,
     count: usize,
 ) -> i32 {
-    guard(|| {
-        let c = match with(controller) {
-            Ok(c) => c,
-            Err(e) => return e,
-        };
+    with(controller, |c| {
         if obstacles.is_null() && count > 0 {
             return WA_ERR_NULL;
         }
@@ -500,11 +496,7 @@ pub unsafe extern "C" fn wa_set_obstacle_pose(
     pose_: *const WaPose,
     velocity: *const f64,
 ) -> i32 {
-    guard(|| {
-        let c = match with(controller) {
-            Ok(c) => c,
-            Err(e) => return e,
-        };
+    with(controller, |c| {
         let Some(p) = (unsafe { pose_.as_ref() }) else { return WA_ERR_NULL };
         let Some(at) = pose(p) else { return WA_ERR_INVALID };
         let v = if velocity.is_null() {
@@ -528,11 +520,7 @@ pub unsafe extern "C" fn wa_set_obstacle_pose(
 /// Commands a tip pose (base frame) with the default gains; clears any other tip task.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn wa_set_tip_pose(controller: *mut WaController, target: *const WaPose) -> i32 {
-    guard(|| {
-        let c = match with(controller) {
-            Ok(c) => c,
-            Err(e) => return e,
-        };
+    with(controller, |c| {
         let Some(p) = (unsafe { target.as_ref() }) else { return WA_ERR_NULL };
         let Some(at) = pose(p) else { return WA_ERR_INVALID };
         c.command.tip = TipCommand::Pose(PoseTarget::new(at));
@@ -551,18 +539,12 @@ fn vec3(p: *const f64) -> Result<Vector3<f64>, i32> {
 /// Commands a tip position (base frame, 3 doubles), orientation free.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn wa_set_tip_position(controller: *mut WaController, position: *const f64) -> i32 {
-    guard(|| {
-        let c = match with(controller) {
-            Ok(c) => c,
-            Err(e) => return e,
-        };
-        match vec3(position) {
-            Ok(p) => {
-                c.command.tip = TipCommand::Position(PositionTarget::new(p));
-                WA_OK
-            }
-            Err(e) => e,
+    with(controller, |c| match vec3(position) {
+        Ok(p) => {
+            c.command.tip = TipCommand::Position(PositionTarget::new(p));
+            WA_OK
         }
+        Err(e) => e,
     })
 }
 
@@ -573,18 +555,12 @@ pub unsafe extern "C" fn wa_set_tip_twist(
     linear: *const f64,
     angular: *const f64,
 ) -> i32 {
-    guard(|| {
-        let c = match with(controller) {
-            Ok(c) => c,
-            Err(e) => return e,
-        };
-        match (vec3(linear), vec3(angular)) {
-            (Ok(l), Ok(a)) => {
-                c.command.tip = TipCommand::Twist(TwistCommand::new(l, a));
-                WA_OK
-            }
-            (Err(e), _) | (_, Err(e)) => e,
+    with(controller, |c| match (vec3(linear), vec3(angular)) {
+        (Ok(l), Ok(a)) => {
+            c.command.tip = TipCommand::Twist(TwistCommand::new(l, a));
+            WA_OK
         }
+        (Err(e), _) | (_, Err(e)) => e,
     })
 }
 
@@ -598,11 +574,7 @@ pub unsafe extern "C" fn wa_set_shape_target(
     kappa: f64,
     phi: f64,
 ) -> i32 {
-    guard(|| {
-        let c = match with(controller) {
-            Ok(c) => c,
-            Err(e) => return e,
-        };
+    with(controller, |c| {
         if section as usize >= c.controller.robot().section_count() {
             return WA_ERR_SIZE;
         }
@@ -622,23 +594,16 @@ pub unsafe extern "C" fn wa_set_shape_target(
 /// prediction from the last.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn wa_reset_faults(controller: *mut WaController) -> i32 {
-    guard(|| match with(controller) {
-        Ok(c) => {
-            c.controller.reset_faults();
-            WA_OK
-        }
-        Err(e) => e,
+    with(controller, |c| {
+        c.controller.reset_faults();
+        WA_OK
     })
 }
 
 /// Clears every task (the controller then holds, with limits and obstacles still enforced).
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn wa_clear_command(controller: *mut WaController) -> i32 {
-    guard(|| {
-        let c = match with(controller) {
-            Ok(c) => c,
-            Err(e) => return e,
-        };
+    with(controller, |c| {
         c.command.tip = TipCommand::None;
         c.command.shapes.clear();
         c.command.points.clear();

@@ -8,12 +8,12 @@ use std::time::Instant;
 use nalgebra::{Isometry3, Point3};
 use serde::Serialize;
 
-use crate::bench::percentiles;
+use crate::bench::percentiles_us;
 use crate::control::{Command, Controller, ControllerError, Input, Output, Status};
 use crate::kinematics::BackbonePoint;
 use crate::plan::Plan;
 use crate::robot::{ArmState, Robot};
-use crate::scenario::faults::OBJECT_SLIPPED;
+use crate::scenario::faults::{OBJECT_SLIPPED, reported_criterion};
 use crate::scenario::{Expect, Scenario, SplitMix64, Task};
 use crate::scene::{Scene, SceneError};
 use crate::world::tunnel::box_signed_distance;
@@ -107,7 +107,7 @@ pub struct Latency {
 
 impl Latency {
     fn of(samples: &mut [f64]) -> Latency {
-        let [p50, p99, _, max] = percentiles(samples).map(|v| if v.is_finite() { v * 1e6 } else { 0.0 });
+        let [p50, p99, _, max] = percentiles_us(samples);
         Latency { p50, p99, max }
     }
 }
@@ -195,21 +195,6 @@ pub struct Summary {
     pub physics_us: Latency,
 }
 
-/// The criterion name of "fault `name` was reported".
-fn reported_name(name: &str) -> &'static str {
-    const NAMES: [(&str, &str); 8] = [
-        ("measurement_inconsistent", "reported_measurement_inconsistent"),
-        ("actuator_stalled", "reported_actuator_stalled"),
-        ("late_tick", "reported_late_tick"),
-        ("outside_travel", "reported_outside_travel"),
-        ("inside_safe_distance", "reported_inside_safe_distance"),
-        ("penetration", "reported_penetration"),
-        ("obstacle_approaching", "reported_obstacle_approaching"),
-        (OBJECT_SLIPPED, "reported_object_slipped"),
-    ];
-    NAMES.iter().find(|(n, _)| *n == name).map_or("reported_fault", |(_, r)| r)
-}
-
 /// True if the rates break a rate limit, or take an actuator inside its travel outside, or one outside further out.
 pub fn violates_limits(robot: &Robot, q: &[f64], rates: &[f64], dt: f64) -> bool {
     q.iter().zip(rates).enumerate().any(|(i, (&qi, &ri))| {
@@ -240,20 +225,8 @@ pub fn run_logged_with(
     log: &std::path::Path,
     mut observe: impl FnMut(&TickView),
 ) -> Result<(Summary, crate::log::LogStats), RunError> {
-    use crate::log::{Backpressure, LogSetup, Recorder, TickRecord};
-    let recorder = Recorder::start(LogSetup {
-        path: log.to_path_buf(),
-        scenario: s.name.clone(),
-        robot: s.robot.clone(),
-        base: s.base,
-        obstacles: s.obstacles.clone(),
-        objects: s.objects.clone(),
-        dt: 1.0 / s.rate,
-        moving: s.faults.moving.iter().map(|m| m.obstacle).collect(),
-        scene_every: (s.rate / 50.0).round().max(1.0) as usize,
-        queue: 4096,
-        backpressure: Backpressure::Wait,
-    })?;
+    use crate::log::{LogSetup, Recorder, TickRecord};
+    let recorder = Recorder::start(LogSetup::for_scenario(s, log))?;
     let base = s.base;
     let summary = run_with(s, |v| {
         recorder.record(&TickRecord::new(v, &base));
@@ -285,12 +258,6 @@ pub struct TickView<'a> {
     pub object_slipped: bool,
     /// The tick was dropped (an injected fault): the controller did not run and `output` is the last tick's.
     pub dropped: bool,
-}
-
-/// Standard normal sample (Box–Muller).
-fn gaussian(rng: &mut SplitMix64) -> f64 {
-    let u = rng.unit().max(f64::MIN_POSITIVE);
-    (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * rng.unit()).cos()
 }
 
 /// Excursion of `q` beyond its travel, as a fraction of the travel (0 inside).
@@ -413,7 +380,7 @@ pub fn run_with(s: &Scenario, mut observe: impl FnMut(&TickView)) -> Result<Summ
         if !dropped {
             for i in 0..m {
                 let moved = if stuck(i) { 0.0 } else { delay * applied[i] };
-                measured[i] = q[i] + moved + if faults.noise > 0.0 { faults.noise * gaussian(&mut rng) } else { 0.0 };
+                measured[i] = q[i] + moved + if faults.noise > 0.0 { faults.noise * rng.gaussian() } else { 0.0 };
             }
             let input = Input::new(&measured, dt, &command, obstacles).elapsed(since_measurement + delay);
             let status = controller.tick(&input, &mut out);
@@ -514,7 +481,7 @@ pub fn run_with(s: &Scenario, mut observe: impl FnMut(&TickView)) -> Result<Summ
     ];
     for &name in &faults.expect_reported {
         let ticks = fault_tally.get(name).map_or(0, |f| f.ticks);
-        criteria.push(Criterion::at_least(reported_name(name), "report", ticks as f64, 1.0));
+        criteria.push(Criterion::at_least(reported_criterion(name), "report", ticks as f64, 1.0));
     }
     let tip = s.base * to_isometry(state.chain().tip());
     let mut final_tip_error = None;

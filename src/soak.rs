@@ -18,8 +18,7 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::bench::percentiles;
-use crate::control::MIN_PERIOD;
+use crate::bench::percentiles_us;
 use crate::control::{
     Command, Controller, ControllerConfig, FaultSet, Input, PoseTarget, PositionTarget, ShapeTarget, Status,
     TipCommand, TwistCommand,
@@ -135,23 +134,19 @@ pub fn soak(config: &SoakConfig) -> SoakReport {
         report.merge(r);
         latency.extend(l);
     }
-    report.latency_us = percentiles(&mut latency).map(|v| if v.is_finite() { v * 1e6 } else { 0.0 });
+    report.latency_us = percentiles_us(&mut latency);
     report.threads = rayon::current_num_threads();
     report.wall_time = start.elapsed().as_secs_f64();
     report
 }
 
 fn pick<T: Copy>(rng: &mut SplitMix64, items: &[T]) -> T {
-    items[(rng.next_u64() % items.len() as u64) as usize]
-}
-
-fn between(rng: &mut SplitMix64, lo: f64, hi: f64) -> f64 {
-    lo + (hi - lo) * rng.unit()
+    items[rng.below(items.len())]
 }
 
 fn unit_vector(rng: &mut SplitMix64) -> Vector3<f64> {
     loop {
-        let v = Vector3::new(between(rng, -1.0, 1.0), between(rng, -1.0, 1.0), between(rng, -1.0, 1.0));
+        let v = Vector3::new(rng.between(-1.0, 1.0), rng.between(-1.0, 1.0), rng.between(-1.0, 1.0));
         let n = v.norm();
         if n > 1e-3 && n <= 1.0 {
             return v / n;
@@ -160,7 +155,7 @@ fn unit_vector(rng: &mut SplitMix64) -> Vector3<f64> {
 }
 
 fn random_rotation(rng: &mut SplitMix64) -> UnitQuaternion<f64> {
-    UnitQuaternion::from_scaled_axis(unit_vector(rng) * between(rng, 0.0, std::f64::consts::PI))
+    UnitQuaternion::from_scaled_axis(unit_vector(rng) * rng.between(0.0, std::f64::consts::PI))
 }
 
 /// A garbage number: NaN, ±∞, or absurdly large.
@@ -168,11 +163,31 @@ fn garbage(rng: &mut SplitMix64) -> f64 {
     pick(rng, &[f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e12, -1e12, 0.0])
 }
 
+/// How a tick's rates broke the controller's guarantee.
+enum Breach {
+    /// A rate is not finite.
+    NonFinite,
+    /// For a finite measurement: a rate beyond its limit, or a step out of (or further out of) the travel.
+    Limits,
+    /// For a non-finite measurement: a rate other than zero.
+    NoHold,
+}
+
+/// Checks one tick's `rates` for the measurement `q` against the guarantee, over the period `dt`.
+fn breach(robot: &Robot, q: &[f64], rates: &[f64], dt: f64) -> Option<Breach> {
+    if rates.iter().any(|r| !r.is_finite()) {
+        Some(Breach::NonFinite)
+    } else if q.iter().all(|v| v.is_finite()) {
+        violates_limits(robot, q, rates, dt).then_some(Breach::Limits)
+    } else {
+        rates.iter().any(|&r| r != 0.0).then_some(Breach::NoHold)
+    }
+}
+
 fn episode(config: &SoakConfig, k: u64) -> (SoakReport, Vec<f64>) {
     let mut rng = SplitMix64::new(config.seed, k as usize);
     let mut report = SoakReport { episodes: 1, ..SoakReport::default() };
-    let robot = &config.robots[(rng.next_u64() % config.robots.len() as u64) as usize];
-    let max_period = config.controller.monitor.max_period;
+    let robot = &config.robots[rng.below(config.robots.len())];
     let Ok(mut controller) = Controller::new(robot.clone(), config.controller.clone()) else {
         return (report, Vec::new());
     };
@@ -187,8 +202,8 @@ fn episode(config: &SoakConfig, k: u64) -> (SoakReport, Vec<f64>) {
         .sections
         .iter()
         .map(|s| {
-            let length = between(&mut rng, s.length.min, s.length.max);
-            Shape::from_polar(length, between(&mut rng, 0.0, s.max_curvature), between(&mut rng, -3.2, 3.2))
+            let length = rng.between(s.length.min, s.length.max);
+            Shape::from_polar(length, rng.between(0.0, s.max_curvature), rng.between(-3.2, 3.2))
         })
         .collect();
     let _ = state.set_shapes(robot, &shapes);
@@ -199,7 +214,7 @@ fn episode(config: &SoakConfig, k: u64) -> (SoakReport, Vec<f64>) {
         for (i, v) in q.iter_mut().enumerate() {
             if rng.unit() < 0.3 {
                 let span = travel[i].max - travel[i].min;
-                *v = if rng.unit() < 0.5 { travel[i].min } else { travel[i].max } + between(&mut rng, -0.2, 0.2) * span;
+                *v = if rng.unit() < 0.5 { travel[i].min } else { travel[i].max } + rng.between(-0.2, 0.2) * span;
             }
         }
         let _ = state.set_actuators(robot, &q);
@@ -207,36 +222,35 @@ fn episode(config: &SoakConfig, k: u64) -> (SoakReport, Vec<f64>) {
 
     // Obstacles near the start backbone: some overlap the arm.
     let mut obstacles = ObstacleSet::new();
-    let count = rng.next_u64() % 5;
+    let count = rng.below(5);
     for j in 0..count {
-        let at =
-            BackbonePoint { section: (rng.next_u64() % robot.section_count() as u64) as usize, fraction: rng.unit() };
-        let centre = state.chain().point(at).translation.vector + unit_vector(&mut rng) * between(&mut rng, 0.0, 0.15);
-        let size = between(&mut rng, 0.01, 0.08);
-        let shape = match rng.next_u64() % 4 {
+        let at = BackbonePoint { section: rng.below(robot.section_count()), fraction: rng.unit() };
+        let centre = state.chain().point(at).translation.vector + unit_vector(&mut rng) * rng.between(0.0, 0.15);
+        let size = rng.between(0.01, 0.08);
+        let shape = match rng.below(4) {
             0 => ObstacleShape::Sphere { radius: size },
             1 => ObstacleShape::Box {
-                half_extents: Vector3::new(size, between(&mut rng, 0.01, 0.08), between(&mut rng, 0.01, 0.08)),
+                half_extents: Vector3::new(size, rng.between(0.01, 0.08), rng.between(0.01, 0.08)),
             },
-            2 => ObstacleShape::Cylinder { radius: size, half_length: between(&mut rng, 0.01, 0.2) },
-            _ => ObstacleShape::Capsule { radius: size, half_length: between(&mut rng, 0.01, 0.2) },
+            2 => ObstacleShape::Cylinder { radius: size, half_length: rng.between(0.01, 0.2) },
+            _ => ObstacleShape::Capsule { radius: size, half_length: rng.between(0.01, 0.2) },
         };
         let pose = Isometry3::from_parts(Translation3::from(centre), random_rotation(&mut rng));
         let _ = obstacles.add(Obstacle { name: format!("obstacle {j}"), shape, pose });
     }
     let moving = !obstacles.is_empty() && rng.unit() < 0.3;
-    let obstacle_velocity = unit_vector(&mut rng) * between(&mut rng, 0.0, 0.05);
+    let obstacle_velocity = unit_vector(&mut rng) * rng.between(0.0, 0.05);
 
     // The command.
     let reach: f64 = robot.sections.iter().map(|s| s.length.max).sum();
     let mut command = Command::default();
-    match rng.next_u64() % 10 {
+    match rng.below(10) {
         0..=4 => {
-            let p = Vector3::new(0.0, 0.0, 0.5 * reach) + unit_vector(&mut rng) * between(&mut rng, 0.0, 1.3 * reach);
+            let p = Vector3::new(0.0, 0.0, 0.5 * reach) + unit_vector(&mut rng) * rng.between(0.0, 1.3 * reach);
             command.tip = TipCommand::Position(PositionTarget::new(p));
         }
         5..=6 => {
-            let p = Vector3::new(0.0, 0.0, 0.5 * reach) + unit_vector(&mut rng) * between(&mut rng, 0.0, 1.3 * reach);
+            let p = Vector3::new(0.0, 0.0, 0.5 * reach) + unit_vector(&mut rng) * rng.between(0.0, 1.3 * reach);
             let pose = Isometry3::from_parts(Translation3::from(p), random_rotation(&mut rng));
             command.tip = TipCommand::Pose(PoseTarget::new(pose));
         }
@@ -247,8 +261,8 @@ fn episode(config: &SoakConfig, k: u64) -> (SoakReport, Vec<f64>) {
         _ => {
             for (i, s) in robot.sections.iter().enumerate() {
                 let target = ShapeTarget::new(i)
-                    .curvature(between(&mut rng, 0.0, 1.2 * s.max_curvature), between(&mut rng, -4.0, 4.0))
-                    .length(between(&mut rng, 0.8 * s.length.min, 1.2 * s.length.max));
+                    .curvature(rng.between(0.0, 1.2 * s.max_curvature), rng.between(-4.0, 4.0))
+                    .length(rng.between(0.8 * s.length.min, 1.2 * s.length.max));
                 command.shapes.push(target);
             }
         }
@@ -266,22 +280,22 @@ fn episode(config: &SoakConfig, k: u64) -> (SoakReport, Vec<f64>) {
     report.episodes_bad_command += u64::from(bad_command);
 
     // The plant's imperfections for this episode.
-    let noise = if rng.unit() < 0.2 { between(&mut rng, 0.0, 0.003) } else { 0.0 };
-    let stuck = if rng.unit() < 0.2 { Some((rng.next_u64() % m as u64) as usize) } else { None };
-    let jitter = between(&mut rng, 0.0, 0.5);
+    let noise = if rng.unit() < 0.2 { rng.between(0.0, 0.003) } else { 0.0 };
+    let stuck = if rng.unit() < 0.2 { Some(rng.below(m)) } else { None };
+    let jitter = rng.between(0.0, 0.5);
 
     let mut latency = Vec::with_capacity(EPISODE as usize);
     let mut measured = q.clone();
     let mut elapsed = 0.0;
     for t in 0..EPISODE {
-        let mut dt = config.dt * (1.0 + jitter * between(&mut rng, -1.0, 1.0));
+        let mut dt = config.dt * (1.0 + jitter * rng.between(-1.0, 1.0));
         let mut reported_elapsed = elapsed;
         for i in 0..m {
             let span = travel[i].max - travel[i].min;
-            measured[i] = q[i] + noise * span * between(&mut rng, -1.0, 1.0);
+            measured[i] = q[i] + noise * span * rng.between(-1.0, 1.0);
         }
         if rng.unit() < 0.003 {
-            measured[(rng.next_u64() % m as u64) as usize] = garbage(&mut rng);
+            measured[rng.below(m)] = garbage(&mut rng);
         }
         if rng.unit() < 0.002 {
             dt = garbage(&mut rng);
@@ -321,19 +335,13 @@ fn episode(config: &SoakConfig, k: u64) -> (SoakReport, Vec<f64>) {
         }
         report.deadline_exceeded += u64::from(out.diagnostics.deadline_exceeded);
         latency.push(out.diagnostics.tick_time);
-        if out.rates.iter().any(|r| !r.is_finite()) {
-            report.non_finite += 1;
-        } else if measured.iter().all(|v| v.is_finite()) {
-            let check_dt = if dt.is_finite() && dt >= MIN_PERIOD { dt.min(max_period) } else { max_period };
-            if violates_limits(robot, &measured, &out.rates, check_dt) {
-                report.limit_violations += 1;
-            }
-        } else if out.rates.iter().any(|&r| r != 0.0) {
-            // A rejected non-finite measurement must hold.
-            report.limit_violations += 1;
+        match breach(robot, &measured, &out.rates, config.controller.monitor.hold_period(dt)) {
+            Some(Breach::NonFinite) => report.non_finite += 1,
+            Some(Breach::Limits | Breach::NoHold) => report.limit_violations += 1,
+            None => {}
         }
         // The plant: the rates run for the real period (sometimes up to three periods: a late tick).
-        let real = if t % 50 == 49 { config.dt * between(&mut rng, 1.0, 3.0) } else { config.dt };
+        let real = if t % 50 == 49 { config.dt * rng.between(1.0, 3.0) } else { config.dt };
         for (i, (qi, r)) in q.iter_mut().zip(&out.rates).enumerate() {
             if Some(i) != stuck && r.is_finite() {
                 *qi += r * real;
@@ -468,20 +476,17 @@ impl ArbitraryTick {
             let _ = obstacles.add(o.clone());
         }
         let mut out = controller.output();
-        let max = controller.config().monitor.max_period;
-        let check_dt = if self.dt.is_finite() && self.dt >= MIN_PERIOD { self.dt.min(max) } else { max };
+        let check_dt = controller.config().monitor.hold_period(self.dt);
         for _ in 0..2 {
             let input = Input::new(&self.q, self.dt, &self.command, &obstacles).elapsed(self.elapsed);
             controller.tick(&input, &mut out);
-            if !out.rates.iter().all(|r| r.is_finite()) {
-                return Err(format!("non-finite rates {:?}", out.rates));
-            }
-            if self.q.iter().all(|v| v.is_finite()) {
-                if violates_limits(controller.robot(), &self.q, &out.rates, check_dt) {
+            match breach(controller.robot(), &self.q, &out.rates, check_dt) {
+                Some(Breach::NonFinite) => return Err(format!("non-finite rates {:?}", out.rates)),
+                Some(Breach::Limits) => {
                     return Err(format!("rates {:?} break the limits at {:?} (dt {})", out.rates, self.q, self.dt));
                 }
-            } else if out.rates.iter().any(|&r| r != 0.0) {
-                return Err(format!("a non-finite measurement did not hold: {:?}", out.rates));
+                Some(Breach::NoHold) => return Err(format!("a non-finite measurement did not hold: {:?}", out.rates)),
+                None => {}
             }
         }
         Ok(())

@@ -155,20 +155,9 @@ fn queueing_a_log_record_does_not_allocate() {
     let mut records = Vec::new();
     run_with(&s, |v| records.push(TickRecord::new(v, &s.base))).unwrap();
     let path = std::env::temp_dir().join(format!("wholearm-noalloc-{}.mcap", std::process::id()));
-    let recorder = Recorder::start(LogSetup {
-        path: path.clone(),
-        scenario: s.name.clone(),
-        robot: s.robot.clone(),
-        base: s.base,
-        obstacles: s.obstacles.clone(),
-        objects: vec![],
-        dt: 0.002,
-        moving: vec![],
-        scene_every: 10,
-        queue: 64,
-        backpressure: Backpressure::Drop,
-    })
-    .unwrap();
+    let recorder =
+        Recorder::start(LogSetup { queue: 64, backpressure: Backpressure::Drop, ..LogSetup::for_scenario(&s, &path) })
+            .unwrap();
     for r in records.iter().cycle().take(2000) {
         ALLOCATIONS.store(0, Ordering::Relaxed);
         COUNTING.with(|c| c.set(true));

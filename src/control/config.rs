@@ -140,14 +140,16 @@ impl Default for ControllerConfig {
 /// Most collision rows a solver may carry.
 pub const MAX_COLLISION_ROWS: usize = 256;
 
+/// `Ok` if `v` is positive and finite, else an error naming the field `name` and the value.
+pub(super) fn positive(v: f64, name: &str) -> Result<(), String> {
+    if v.is_finite() && v > 0.0 { Ok(()) } else { Err(format!("{name} = {v} must be positive and finite")) }
+}
+
 impl ControllerConfig {
     /// Checks every field; the error names it and its value.
     pub fn validate(&self) -> Result<(), String> {
         let fraction = |v: f64, name: &str| {
             if v.is_finite() && v > 0.0 && v <= 1.0 { Ok(()) } else { Err(format!("{name} = {v} must be in (0, 1]")) }
-        };
-        let positive = |v: f64, name: &str| {
-            if v.is_finite() && v > 0.0 { Ok(()) } else { Err(format!("{name} = {v} must be positive and finite")) }
         };
         fraction(self.limits.gain, "limits.gain")?;
         if !(self.limits.influence_fraction.is_finite()

@@ -368,16 +368,12 @@ impl Controller {
         let finite = fault != InputFault::WrongCount && input.actuators.iter().all(|v| v.is_finite());
         if finite {
             // A bad dt still gets a return inside violated travel, planned for the longest accepted period.
-            let dt = if input.dt.is_finite() && input.dt >= MIN_PERIOD {
-                input.dt.min(self.config.monitor.max_period)
-            } else {
-                self.config.monitor.max_period
-            };
+            let dt = self.config.monitor.hold_period(input.dt);
             rate_box(&self.robot, input.actuators, dt, &self.config.limits, &mut self.lower, &mut self.upper);
             for i in 0..m {
                 out.rates[i] = 0.0_f64.clamp(self.lower[i], self.upper[i]) * self.scale[i];
             }
-            if input.actuators.iter().zip(&self.robot.limits.travel).any(|(&v, r)| !r.contains(v)) {
+            if self.robot.limits.outside_travel(input.actuators) {
                 out.diagnostics.faults.insert(FaultSet::OUTSIDE_TRAVEL);
             }
         }

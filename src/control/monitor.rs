@@ -23,6 +23,7 @@
 //!
 //! The monitor keeps fixed-size state and allocates nothing after [`Monitor::new`].
 
+use super::config::positive;
 use crate::robot::Robot;
 
 /// A set of faults, as bits.
@@ -133,9 +134,6 @@ impl Default for MonitorConfig {
 impl MonitorConfig {
     /// Checks every field; the error names it and its value.
     pub fn validate(&self) -> Result<(), String> {
-        let positive = |v: f64, name: &str| {
-            if v.is_finite() && v > 0.0 { Ok(()) } else { Err(format!("{name} = {v} must be positive and finite")) }
-        };
         positive(self.jump_tolerance, "monitor.jump_tolerance")?;
         if self.stall_ticks == 0 {
             return Err("monitor.stall_ticks = 0 must be at least 1".into());
@@ -146,6 +144,12 @@ impl MonitorConfig {
         }
         positive(self.late_memory, "monitor.late_memory")?;
         positive(self.max_period, "monitor.max_period")
+    }
+
+    /// The period a rejected tick's hold is planned for: `dt` if it is usable, clamped to `max_period`; else
+    /// `max_period`.
+    pub fn hold_period(&self, dt: f64) -> f64 {
+        if dt.is_finite() && dt >= super::MIN_PERIOD { dt.min(self.max_period) } else { self.max_period }
     }
 }
 
@@ -173,8 +177,6 @@ pub struct Monitor {
     pub faults: FaultSet,
     /// Held (stalled) actuators, one bit per actuator index.
     pub stalled: u32,
-    /// The period the last tick's bounds were computed for, s.
-    pub planning_period: f64,
 }
 
 impl Monitor {
@@ -191,7 +193,6 @@ impl Monitor {
             peak: 0.0,
             faults: FaultSet::NONE,
             stalled: 0,
-            planning_period: 0.0,
         }
     }
 
@@ -254,10 +255,9 @@ impl Monitor {
         if self.stalled != 0 {
             self.faults.insert(FaultSet::ACTUATOR_STALLED);
         }
-        if q.iter().zip(&robot.limits.travel).any(|(&v, r)| !r.contains(v)) {
+        if robot.limits.outside_travel(q) {
             self.faults.insert(FaultSet::OUTSIDE_TRAVEL);
         }
-        self.planning_period = period;
         period
     }
 

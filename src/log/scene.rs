@@ -124,16 +124,9 @@ pub fn shape_entity(id: &str, shape: &ObstacleShape, at: &Isometry3<f64>, c: Col
 pub fn arm_entity(base: &Isometry3<f64>, chain: &ChainState, capsules: &[Capsule], ns: u64) -> SceneEntity {
     let mut e =
         SceneEntity { timestamp: Some(stamp(ns)), frame_id: WORLD.into(), id: "arm".into(), ..Default::default() };
-    let mut points = Vec::new();
-    for section in 0..chain.sections() {
-        for k in 0..=12 {
-            if section > 0 && k == 0 {
-                continue;
-            }
-            let at = crate::kinematics::BackbonePoint { section, fraction: k as f64 / 12.0 };
-            points.push(point(&(base * NPoint3::from(chain.point(at).translation.vector)).coords));
-        }
-    }
+    let mut samples = Vec::new();
+    crate::kinematics::backbone::sample_points(chain, 12, &mut samples);
+    let points = samples.iter().map(|(_, p)| point(&(base * NPoint3::from(*p)).coords)).collect();
     e.lines.push(LinePrimitive {
         r#type: foxglove::messages::line_primitive::Type::LineStrip as i32,
         pose: Some(pose(&Isometry3::identity())),

@@ -25,7 +25,7 @@ use crate::control::{FaultSet, Status};
 use crate::kinematics::{ChainState, backbone};
 use crate::robot::Robot;
 use crate::run::Summary;
-use crate::scenario::GraspObject;
+use crate::scenario::{GraspObject, Scenario};
 use crate::world::Obstacle;
 
 /// Why a log could not be written.
@@ -84,6 +84,26 @@ pub struct LogSetup {
     pub queue: usize,
     /// Full-queue policy.
     pub backpressure: Backpressure,
+}
+
+impl LogSetup {
+    /// The log of a scenario run at `path`: its robot, scene and moving obstacles, 3-D channels at about 50 Hz, a
+    /// queue of 4096 records and the waiting policy (offline runs lose nothing).
+    pub fn for_scenario(s: &Scenario, path: &Path) -> Self {
+        LogSetup {
+            path: path.to_path_buf(),
+            scenario: s.name.clone(),
+            robot: s.robot.clone(),
+            base: s.base,
+            obstacles: s.obstacles.clone(),
+            objects: s.objects.clone(),
+            dt: 1.0 / s.rate,
+            moving: s.faults.moving.iter().map(|m| m.obstacle).collect(),
+            scene_every: (s.rate / 50.0).round().max(1.0) as usize,
+            queue: 4096,
+            backpressure: Backpressure::Wait,
+        }
+    }
 }
 
 /// Sizes of a finished log.
@@ -273,6 +293,8 @@ fn write(setup: LogSetup, file: File, rx: Receiver<Event>, dropped: Arc<AtomicU6
     let mut fault_seen: Vec<(&'static str, u64, u64)> = Vec::new();
     let mut last_t = 0.0;
     let mut summary = None;
+    // Ticks in a second of run: a fault is logged again after this many ticks without it, and the file flushed.
+    let per_second = (1.0 / setup.dt).round().max(1.0) as u64;
     while let Ok(event) = rx.recv() {
         let r = match event {
             Event::Tick(r) => r,
@@ -283,7 +305,6 @@ fn write(setup: LogSetup, file: File, rx: Receiver<Event>, dropped: Arc<AtomicU6
         };
         let ns = at(r.t);
         last_t = r.t;
-        chain.update(&r.shapes[..r.n]);
         let d = &r.diagnostics;
         // A dropped tick's diagnostics are the last tick's: its faults are not reported again.
         let faults = if r.dropped { FaultSet::NONE } else { d.faults };
@@ -374,7 +395,6 @@ fn write(setup: LogSetup, file: File, rx: Receiver<Event>, dropped: Arc<AtomicU6
         }
         status_run += 1;
         // Fault events: when a fault is first reported, and again after a second without it.
-        let quiet = (1.0 / setup.dt).round() as u64;
         let run_fault = r.object_slipped.then_some(crate::scenario::faults::OBJECT_SLIPPED);
         for name in faults.names().chain(run_fault) {
             let slot = fault_seen.iter().position(|(n, _, _)| *n == name).unwrap_or_else(|| {
@@ -382,7 +402,7 @@ fn write(setup: LogSetup, file: File, rx: Receiver<Event>, dropped: Arc<AtomicU6
                 fault_seen.len() - 1
             });
             let (_, last, count) = &mut fault_seen[slot];
-            if *last == u64::MAX || ticks.saturating_sub(*last) > quiet {
+            if *last == u64::MAX || ticks.saturating_sub(*last) > per_second {
                 let which = if name == "actuator_stalled" {
                     let held: Vec<String> =
                         (0..r.m).filter(|a| d.stalled & (1 << a) != 0).map(|a| a.to_string()).collect();
@@ -398,6 +418,8 @@ fn write(setup: LogSetup, file: File, rx: Receiver<Event>, dropped: Arc<AtomicU6
             *count += 1;
         }
         if ticks % setup.scene_every.max(1) as u64 == 0 {
+            // The 3-D channels are sampled: the chain is evaluated only for the ticks they draw.
+            chain.update(&r.shapes[..r.n]);
             if !setup.moving.is_empty() {
                 let entities = setup
                     .moving
@@ -476,7 +498,7 @@ fn write(setup: LogSetup, file: File, rx: Receiver<Event>, dropped: Arc<AtomicU6
         }
         ticks += 1;
         // Flush about every second of run, so a killed process leaves most of its log readable.
-        if ticks % ((1.0 / setup.dt).round().max(1.0) as u64) == 0 {
+        if ticks % per_second == 0 {
             handle.flush().map_err(|e| fail(&path, e))?;
         }
     }

@@ -93,6 +93,13 @@ pub struct ActuatorLimits {
     pub max_rate: Vec<f64>,
 }
 
+impl ActuatorLimits {
+    /// Whether any of `actuators` lies outside its travel.
+    pub fn outside_travel(&self, actuators: &[f64]) -> bool {
+        actuators.iter().zip(&self.travel).any(|(&q, range)| !range.contains(q))
+    }
+}
+
 /// Which limit a state violates.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum LimitKind {

@@ -31,6 +31,22 @@ impl SplitMix64 {
     pub fn unit(&mut self) -> f64 {
         (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
     }
+
+    /// Uniform in [lo, hi).
+    pub fn between(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.unit()
+    }
+
+    /// Uniform in 0..n (n > 0).
+    pub fn below(&mut self, n: usize) -> usize {
+        (self.next_u64() % n as u64) as usize
+    }
+
+    /// Standard normal (Box–Muller).
+    pub fn gaussian(&mut self) -> f64 {
+        let u = self.unit().max(f64::MIN_POSITIVE);
+        (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * self.unit()).cos()
+    }
 }
 
 pub(super) fn validate(v: &Validator, f: &RawFamily) -> Result<Family, FileError> {
@@ -117,7 +133,7 @@ pub(super) fn instance(text: &str, fam: &Family, k: usize, origin: &str) -> Resu
     table.remove("family");
     let mut rng = SplitMix64::new(fam.seed, k);
     for (path, min, max) in &fam.vary {
-        let value = min + (max - min) * rng.unit();
+        let value = rng.between(*min, *max);
         let slot = lookup_mut(&mut table, path)
             .ok_or_else(|| file::invalid(origin, text, "family.vary", path, "names no field"))?;
         *slot = toml::Value::Float(value);

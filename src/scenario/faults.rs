@@ -18,13 +18,30 @@ use nalgebra::Vector3;
 
 use super::Validator;
 use super::raw::RawFaults;
-use crate::control::FaultSet;
 use crate::file::FileError;
 use crate::robot::Robot;
 use crate::world::Obstacle;
 
 /// The run-level fault the scenario runner detects itself: a lifted object dropping.
 pub const OBJECT_SLIPPED: &str = "object_slipped";
+
+/// Every fault a scenario can expect to be reported (the monitor's, in [`crate::control::FaultSet::ALL`] order, and
+/// the run's), with the name of the criterion that checks it.
+pub const REPORTABLE: [(&str, &str); 8] = [
+    ("measurement_inconsistent", "reported_measurement_inconsistent"),
+    ("actuator_stalled", "reported_actuator_stalled"),
+    ("late_tick", "reported_late_tick"),
+    ("outside_travel", "reported_outside_travel"),
+    ("inside_safe_distance", "reported_inside_safe_distance"),
+    ("penetration", "reported_penetration"),
+    ("obstacle_approaching", "reported_obstacle_approaching"),
+    (OBJECT_SLIPPED, "reported_object_slipped"),
+];
+
+/// The criterion name of "fault `name` was reported" (`name` from [`REPORTABLE`]).
+pub fn reported_criterion(name: &str) -> &'static str {
+    REPORTABLE.iter().find(|(n, _)| *n == name).map_or("reported_fault", |(_, r)| r)
+}
 
 /// An actuator that stops.
 #[derive(Clone, Debug, PartialEq)]
@@ -224,11 +241,10 @@ pub(super) fn validate(
     };
     let mut expect_reported = Vec::new();
     for (i, name) in r.expect_reported.iter().enumerate() {
-        let known = FaultSet::ALL.iter().map(|(_, n)| *n).chain([OBJECT_SLIPPED]).find(|n| n == name);
-        match known {
-            Some(n) => expect_reported.push(n),
+        match REPORTABLE.iter().find(|(n, _)| n == name) {
+            Some((n, _)) => expect_reported.push(*n),
             None => {
-                let names: Vec<_> = FaultSet::ALL.iter().map(|(_, n)| *n).chain([OBJECT_SLIPPED]).collect();
+                let names: Vec<_> = REPORTABLE.iter().map(|(n, _)| *n).collect();
                 return Err(v.invalid(
                     &format!("faults.expect_reported[{i}]"),
                     name,
@@ -253,4 +269,22 @@ pub(super) fn validate(
         expect_reported,
         travel_tolerance,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::FaultSet;
+
+    /// The list covers exactly the monitor's faults and the run's own, and names each criterion after its fault.
+    #[test]
+    fn every_fault_is_reportable_under_its_own_criterion() {
+        let faults: Vec<&str> = FaultSet::ALL.iter().map(|(_, n)| *n).chain([OBJECT_SLIPPED]).collect();
+        let listed: Vec<&str> = REPORTABLE.iter().map(|(n, _)| *n).collect();
+        assert_eq!(listed, faults);
+        for (name, criterion) in REPORTABLE {
+            assert_eq!(criterion, format!("reported_{name}"));
+            assert_eq!(reported_criterion(name), criterion);
+        }
+    }
 }
