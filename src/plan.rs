@@ -60,13 +60,27 @@ impl Phase {
     }
 }
 
+/// The current phase and when it began (apart from the rest of the plan, so that a phase change does not need the
+/// whole plan borrowed).
+#[derive(Clone, Copy, Debug)]
+struct Stage {
+    phase: Phase,
+    since: f64,
+}
+
+impl Stage {
+    fn enter(&mut self, phase: Phase, t: f64) {
+        self.phase = phase;
+        self.since = t;
+    }
+}
+
 /// The plan of one run.
 pub struct Plan {
     task: Task,
     base_inv: Isometry3<f64>,
     max_speed: f64,
-    phase: Phase,
-    since: f64,
+    stage: Stage,
     /// Explore: the tunnel in the world, the entrance arc length, and the commanded depth.
     tunnel: Option<(Tunnel, Isometry3<f64>, f64)>,
     depth: f64,
@@ -126,8 +140,7 @@ impl Plan {
             task: s.task.clone(),
             base_inv: s.base.inverse(),
             max_speed: s.max_speed,
-            phase,
-            since: 0.0,
+            stage: Stage { phase, since: 0.0 },
             tunnel,
             depth: 0.0,
             wrap: None,
@@ -139,14 +152,9 @@ impl Plan {
         }
     }
 
-    fn enter(&mut self, phase: Phase, t: f64) {
-        self.phase = phase;
-        self.since = t;
-    }
-
     /// The current phase's name.
     pub fn phase(&self) -> &'static str {
-        self.phase.name()
+        self.stage.phase.name()
     }
 
     /// Explore: the depth of a world point along the tunnel's centreline, from the entrance, m.
@@ -164,7 +172,7 @@ impl Plan {
         let n = state.shapes().len();
         let tip = to_isometry(state.chain().tip());
         let world_to_base = self.base_inv;
-        let in_phase = t - self.since;
+        let in_phase = t - self.stage.since;
         let speed = self.max_speed;
         match self.task.clone() {
             Task::Reach { position, rotation } => {
@@ -176,14 +184,14 @@ impl Plan {
                     }
                     None => TipCommand::Position(PositionTarget { max_speed: speed, ..PositionTarget::new(p) }),
                 };
-                PlanStep { phase: self.phase.name(), objects_are_obstacles: true }
+                PlanStep { phase: self.stage.phase.name(), objects_are_obstacles: true }
             }
             Task::Explore { depth, speed: insert_speed, standoff, .. } => {
-                let Some((tunnel, pose, entrance)) = self.tunnel.clone() else {
+                let Some((tunnel, pose, entrance)) = &self.tunnel else {
                     command.tip = TipCommand::None;
-                    return PlanStep { phase: "done", objects_are_obstacles: true };
+                    return PlanStep { phase: Phase::Done.name(), objects_are_obstacles: true };
                 };
-                let to_base = world_to_base * pose;
+                let to_base = world_to_base * *pose;
                 // Centreline point and tangent at depth δ from the entrance, base frame.
                 let at = |delta: f64| {
                     let (p, d) = tunnel.point_at(entrance + delta);
@@ -193,27 +201,27 @@ impl Plan {
                     let world = (world_to_base.inverse() * Point3::from(tip.translation.vector)).coords;
                     self.tunnel_depth(&world).unwrap_or(f64::NEG_INFINITY)
                 };
-                match self.phase {
+                match self.stage.phase {
                     Phase::Align => {
                         self.depth = -standoff;
                         let (p, d) = at(-standoff);
                         let aligned = (tip.translation.vector - p).norm() < 0.003
                             && (tip.rotation * Vector3::z()).angle(&d) < 3f64.to_radians();
                         if aligned || in_phase > 8.0 {
-                            self.enter(Phase::Insert, t);
+                            self.stage.enter(Phase::Insert, t);
                         }
                     }
                     Phase::Insert => {
                         self.depth = (-standoff + insert_speed * in_phase).min(depth);
                         if tip_depth >= depth - 0.001 || in_phase > (depth + standoff) / insert_speed + 6.0 {
-                            self.enter(Phase::Dwell, t);
+                            self.stage.enter(Phase::Dwell, t);
                         }
                     }
-                    Phase::Dwell if in_phase > 0.5 => self.enter(Phase::Retract, t),
+                    Phase::Dwell if in_phase > 0.5 => self.stage.enter(Phase::Retract, t),
                     Phase::Retract => {
                         self.depth = (depth - insert_speed * in_phase).max(-standoff);
                         if self.depth <= -standoff && in_phase > 0.5 {
-                            self.enter(Phase::Done, t);
+                            self.stage.enter(Phase::Done, t);
                         }
                     }
                     _ => {}
@@ -226,7 +234,7 @@ impl Plan {
                     ..PoseTarget::new(target)
                 });
                 // Follow the leader: backbone points behind the tip onto the centreline behind the tip target.
-                if matches!(self.phase, Phase::Insert | Phase::Dwell | Phase::Retract) {
+                if matches!(self.stage.phase, Phase::Insert | Phase::Dwell | Phase::Retract) {
                     let length = state.chain().length();
                     let mut behind = 0.05;
                     while self.depth - behind > 0.0 && length - behind > 0.1 {
@@ -241,7 +249,7 @@ impl Plan {
                         behind += 0.05;
                     }
                 }
-                PlanStep { phase: self.phase.name(), objects_are_obstacles: true }
+                PlanStep { phase: self.stage.phase.name(), objects_are_obstacles: true }
             }
             Task::Grasp { object, sections, squeeze, lift, hold } => {
                 let first = n - sections;
@@ -281,12 +289,12 @@ impl Plan {
                 let hold_start = |lift_target: f64| {
                     (world_to_base * Point3::from(closed_start + Vector3::new(0.0, 0.0, lift_target))).coords
                 };
-                match self.phase {
+                match self.stage.phase {
                     Phase::Approach => {
                         objects_are_obstacles = true;
                         let err = (state.chain().point(start_point).translation.vector - start_base).norm();
                         if (err < 0.005 && in_phase > 0.5) || in_phase > 5.0 {
-                            self.enter(Phase::Wrap, t);
+                            self.stage.enter(Phase::Wrap, t);
                         }
                         command
                             .points
@@ -318,7 +326,7 @@ impl Plan {
                         }
                         command.tip = TipCommand::None;
                         let top = lift + LIFT_MARGIN;
-                        let lift_target = match self.phase {
+                        let lift_target = match self.stage.phase {
                             Phase::Lift => (LIFT_SPEED * in_phase).min(top),
                             Phase::Hold | Phase::Done => top,
                             _ => 0.0,
@@ -327,17 +335,17 @@ impl Plan {
                             max_speed: speed,
                             ..PointTarget::new(start_point, hold_start(lift_target))
                         });
-                        match self.phase {
-                            Phase::Wrap if worst < 0.05 || in_phase > 6.0 => self.enter(Phase::Settle, t),
-                            Phase::Settle if in_phase > 0.5 => self.enter(Phase::Lift, t),
-                            Phase::Lift if in_phase > top / LIFT_SPEED + 0.5 => self.enter(Phase::Hold, t),
-                            Phase::Hold if in_phase > hold => self.enter(Phase::Done, t),
+                        match self.stage.phase {
+                            Phase::Wrap if worst < 0.05 || in_phase > 6.0 => self.stage.enter(Phase::Settle, t),
+                            Phase::Settle if in_phase > 0.5 => self.stage.enter(Phase::Lift, t),
+                            Phase::Lift if in_phase > top / LIFT_SPEED + 0.5 => self.stage.enter(Phase::Hold, t),
+                            Phase::Hold if in_phase > hold => self.stage.enter(Phase::Done, t),
                             _ => {}
                         }
                     }
                     _ => {}
                 }
-                PlanStep { phase: self.phase.name(), objects_are_obstacles }
+                PlanStep { phase: self.stage.phase.name(), objects_are_obstacles }
             }
         }
     }

@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::file::FileError;
 use crate::run::{RunError, Summary, run_logged};
-use crate::scenario::{Scenario, instances};
+use crate::scenario::{Scenario, instances_of};
 
 /// One scenario run's line in a sweep report (the full summary is in the run's `summary.json`).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -118,8 +118,9 @@ pub fn jobs(dir: &Path) -> Result<Vec<Job>, FileError> {
     files.sort();
     let mut out = Vec::new();
     for file in files {
-        let min_success = Scenario::from_file(&file)?.family.map(|f| f.min_success);
-        for scenario in instances(&file)? {
+        let base = Scenario::from_file(&file)?;
+        let min_success = base.family.as_ref().map(|f| f.min_success);
+        for scenario in instances_of(base, &file)? {
             out.push(Job { scenario, min_success });
         }
     }

@@ -48,16 +48,17 @@ fn parse_shard(text: &str) -> anyhow::Result<(usize, usize)> {
     Ok((k, n))
 }
 
-fn write(report: &Report, out: &Path, header: &str) -> anyhow::Result<()> {
+/// Writes the report as JSON and its rendered markdown `md` beside it.
+fn write(report: &Report, out: &Path, md: &str) -> anyhow::Result<()> {
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
     let json = out.with_extension("json");
     std::fs::write(&json, serde_json::to_string_pretty(report)?)
         .with_context(|| format!("writing {}", json.display()))?;
-    let md = out.with_extension("md");
-    std::fs::write(&md, sweep::markdown(report, header)).with_context(|| format!("writing {}", md.display()))?;
-    super::emit(&format!("wrote {} and {}", md.display(), json.display()))
+    let md_path = out.with_extension("md");
+    std::fs::write(&md_path, md).with_context(|| format!("writing {}", md_path.display()))?;
+    super::emit(&format!("wrote {} and {}", md_path.display(), json.display()))
 }
 
 fn header(what: &str) -> String {
@@ -97,9 +98,13 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<bool> {
         std::fs::write(dir.join("summary.json"), serde_json::to_string_pretty(r)?)?;
         // One overview plot per scenario: beside its log, and for stand-alone scenarios also in results/plots/.
         let log = wholearm::log::read::read(&dir.join("log.mcap"))?;
-        wholearm::review::overview(&log, &dir.join("overview.png"))?;
+        let overview = dir.join("overview.png");
+        wholearm::review::overview(&log, &overview)?;
         if !r.scenario.contains('#') {
-            wholearm::review::overview(&log, &Path::new("results/plots").join(format!("{}.png", r.scenario)))?;
+            let plots = Path::new("results/plots");
+            std::fs::create_dir_all(plots).with_context(|| format!("creating {}", plots.display()))?;
+            let copy = plots.join(format!("{}.png", r.scenario));
+            std::fs::copy(&overview, &copy).with_context(|| format!("writing {}", copy.display()))?;
         }
     }
     let (label, out) = match shard {
@@ -112,7 +117,7 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<bool> {
     let command = std::env::args().collect::<Vec<_>>().join(" ");
     let md = sweep::markdown(&report, &header(&format!("`{command}` (shard {label})")));
     super::emit(md.trim_end())?;
-    write(&report, &out, &header(&format!("`{command}` (shard {label})")))?;
+    write(&report, &out, &md)?;
     Ok(report.unexpected == 0)
 }
 
@@ -126,8 +131,8 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<bool> {
     }
     let merged = sweep::merge(reports);
     let names: Vec<String> = args.reports.iter().map(|p| p.display().to_string()).collect();
-    let head = header(&format!("Merged from {}", names.join(", ")));
-    super::emit(sweep::markdown(&merged, &head).trim_end())?;
-    write(&merged, &args.out, &head)?;
+    let md = sweep::markdown(&merged, &header(&format!("Merged from {}", names.join(", "))));
+    super::emit(md.trim_end())?;
+    write(&merged, &args.out, &md)?;
     Ok(merged.unexpected == 0)
 }

@@ -6,7 +6,7 @@
 //! radius plus that sagitta: the capsules contain the whole body tube, and collision clearances computed from them
 //! are conservative.
 
-use nalgebra::Vector3;
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
 use super::arc::ArcFunctions;
 use super::chain::{BackbonePoint, ChainState};
@@ -47,6 +47,20 @@ pub fn sample_points(state: &ChainState, pieces: usize, out: &mut Vec<(BackboneP
             out.push((at, state.point(at).translation.vector));
         }
     }
+}
+
+/// The pose of a segment from `a` to `b`: at its midpoint, local z along a → b (identity rotation for a point);
+/// and its half length. How a capsule's frame is placed, in the physics scene and in the log.
+pub fn segment_pose(a: &Vector3<f64>, b: &Vector3<f64>) -> (Isometry3<f64>, f64) {
+    let axis = b - a;
+    let len = axis.norm();
+    let rotation = if len > 0.0 {
+        UnitQuaternion::rotation_between(&Vector3::z(), &(axis / len))
+            .unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI))
+    } else {
+        UnitQuaternion::identity()
+    };
+    (Isometry3::from_parts(Translation3::from(0.5 * (a + b)), rotation), 0.5 * len)
 }
 
 /// Fills `out` (cleared first) with `pieces` capsules per section; `body_radius[i]` is section i's body radius.

@@ -42,12 +42,8 @@ pub fn stamp(ns: u64) -> Timestamp {
 
 /// A cylinder of `radius` from a to b (world frame) with spherical caps: how a capsule is drawn.
 fn capsule_primitives(a: &Vector3<f64>, b: &Vector3<f64>, radius: f64, c: Color, entity: &mut SceneEntity) {
-    let axis = b - a;
-    let len = axis.norm();
-    let rotation = UnitQuaternion::rotation_between(&Vector3::z(), &axis.normalize())
-        .unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI));
-    let mid =
-        Isometry3::from_parts((0.5 * (a + b)).into(), if len > 0.0 { rotation } else { UnitQuaternion::identity() });
+    let (mid, half) = crate::kinematics::backbone::segment_pose(a, b);
+    let len = 2.0 * half;
     entity.cylinders.push(CylinderPrimitive {
         pose: Some(pose(&mid)),
         size: Some(FVector3 { x: 2.0 * radius, y: 2.0 * radius, z: len }),

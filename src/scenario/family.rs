@@ -7,7 +7,7 @@
 
 use super::raw::RawFamily;
 use super::{Family, Validator};
-use crate::file::{self, FileError};
+use crate::file::{self, FileError, Step};
 
 /// SplitMix64 (Steele, Lea & Flood 2014): small, fast, and stable across versions and platforms.
 pub struct SplitMix64(u64);
@@ -54,6 +54,7 @@ pub(super) fn validate(v: &Validator, f: &RawFamily) -> Result<Family, FileError
         return Err(v.invalid("family.count", f.count, "must be between 1 and 100000"));
     }
     let mut vary = Vec::new();
+    let table: toml::Table = file::parse(v.text, &v.origin)?;
     for (path, range) in &f.vary {
         let field = format!("family.vary.\"{path}\"");
         let pair = range.as_array().filter(|a| a.len() == 2).and_then(|a| Some((number(&a[0])?, number(&a[1])?)));
@@ -63,7 +64,6 @@ pub(super) fn validate(v: &Validator, f: &RawFamily) -> Result<Family, FileError
         if !(min.is_finite() && max.is_finite() && min <= max) {
             return Err(v.invalid(&field, range, "needs finite min ≤ max"));
         }
-        let table: toml::Table = toml::from_str(v.text).map_err(|e| v.invalid(&field, path, e.to_string()))?;
         if lookup(&table, path).and_then(number).is_none() {
             return Err(v.invalid(&field, path, "names no number in this scenario"));
         }
@@ -80,56 +80,46 @@ fn number(v: &toml::Value) -> Option<f64> {
     v.as_float().or_else(|| v.as_integer().map(|i| i as f64))
 }
 
-/// Splits `a.b[2].c` into keys and indices.
-fn parse_path(path: &str) -> Vec<Result<&str, usize>> {
-    let mut out = Vec::new();
-    for part in path.split('.') {
-        let mut pieces = part.split('[');
-        if let Some(key) = pieces.next().filter(|k| !k.is_empty()) {
-            out.push(Ok(key));
-        }
-        for index in pieces {
-            if let Ok(i) = index.trim_end_matches(']').parse() {
-                out.push(Err(i));
-            }
-        }
-    }
-    out
-}
-
 fn lookup<'a>(table: &'a toml::Table, path: &str) -> Option<&'a toml::Value> {
-    let mut steps = parse_path(path).into_iter();
+    let mut steps = file::steps(path).into_iter();
     let mut current = match steps.next()? {
-        Ok(key) => table.get(key)?,
-        Err(_) => return None,
+        Step::Key(key) => table.get(key)?,
+        Step::Index(_) => return None,
     };
     for step in steps {
         current = match step {
-            Ok(key) => current.as_table()?.get(key)?,
-            Err(i) => current.as_array()?.get(i)?,
+            Step::Key(key) => current.as_table()?.get(key)?,
+            Step::Index(i) => current.as_array()?.get(i)?,
         };
     }
     Some(current)
 }
 
 fn lookup_mut<'a>(table: &'a mut toml::Table, path: &str) -> Option<&'a mut toml::Value> {
-    let mut steps = parse_path(path).into_iter();
+    let mut steps = file::steps(path).into_iter();
     let mut current = match steps.next()? {
-        Ok(key) => table.get_mut(key)?,
-        Err(_) => return None,
+        Step::Key(key) => table.get_mut(key)?,
+        Step::Index(_) => return None,
     };
     for step in steps {
         current = match step {
-            Ok(key) => current.as_table_mut()?.get_mut(key)?,
-            Err(i) => current.as_array_mut()?.get_mut(i)?,
+            Step::Key(key) => current.as_table_mut()?.get_mut(key)?,
+            Step::Index(i) => current.as_array_mut()?.get_mut(i)?,
         };
     }
     Some(current)
 }
 
-/// The TOML table of instance `k`: the file with every varied field drawn from its range, and no `[family]`.
-pub(super) fn instance(text: &str, fam: &Family, k: usize, origin: &str) -> Result<toml::Table, FileError> {
-    let mut table: toml::Table = file::parse(text, origin)?;
+/// The TOML table of instance `k`: the file's `table` (its `text` parsed) with every varied field drawn from its
+/// range, and no `[family]`.
+pub(super) fn instance(
+    table: &toml::Table,
+    text: &str,
+    fam: &Family,
+    k: usize,
+    origin: &str,
+) -> Result<toml::Table, FileError> {
+    let mut table = table.clone();
     table.remove("family");
     let mut rng = SplitMix64::new(fam.seed, k);
     for (path, min, max) in &fam.vary {

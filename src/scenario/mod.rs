@@ -220,12 +220,18 @@ impl Scenario {
 /// All scenarios a file describes: itself, or its family's instances.
 pub fn instances(path: impl AsRef<Path>) -> Result<Vec<Scenario>, FileError> {
     let path = path.as_ref();
-    let base = Scenario::from_file(path)?;
+    instances_of(Scenario::from_file(path)?, path)
+}
+
+/// [`instances`] of the scenario `base` already loaded from `path`.
+pub fn instances_of(base: Scenario, path: &Path) -> Result<Vec<Scenario>, FileError> {
     let Some(fam) = base.family.clone() else { return Ok(vec![base]) };
     let text = file::read(path)?;
+    let origin = path.display().to_string();
+    let parsed: toml::Table = file::parse(&text, &origin)?;
     (0..fam.count)
         .map(|k| {
-            let table = family::instance(&text, &fam, k, &path.display().to_string())?;
+            let table = family::instance(&parsed, &text, &fam, k, &origin)?;
             let raw: RawScenario = table.try_into().map_err(|e: toml::de::Error| FileError::Syntax {
                 path: path.display().to_string(),
                 line: 1,

@@ -1,5 +1,6 @@
 //! The scenario file's schema as serde reads it, before validation. Every shape-specific field is optional here
-//! and checked against the shape kind in [`super::load`], so that a misplaced field is an error that names it.
+//! and checked against the shape kind when the scenario is validated (`Validator::shape` in `super`), so that a
+//! misplaced field is an error that names it.
 
 use serde::Deserialize;
 

@@ -12,7 +12,7 @@
 
 use std::collections::HashMap;
 
-use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Translation3};
 use rapier3d_f64::prelude::*;
 
 use crate::kinematics::{Capsule, ChainState, backbone};
@@ -67,11 +67,16 @@ pub struct Scene {
     capsules: Vec<Capsule>,
 }
 
+/// World pose and half length of the collider of an arm capsule (base frame) for a base at `base`.
+fn link_pose(base: &Isometry3<f64>, cap: &Capsule) -> (Isometry3<f64>, f64) {
+    backbone::segment_pose(
+        &(base * nalgebra::Point3::from(cap.a)).coords,
+        &(base * nalgebra::Point3::from(cap.b)).coords,
+    )
+}
+
 fn shape_collider(shape: &ObstacleShape) -> Result<(ColliderBuilder, Isometry3<f64>), String> {
-    let y_to_z = Isometry3::from_parts(
-        Translation3::identity(),
-        UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2),
-    );
+    let y_to_z = Isometry3::from_parts(Translation3::identity(), crate::world::obstacle::y_to_z());
     Ok(match shape {
         ObstacleShape::Sphere { radius } => (ColliderBuilder::ball(*radius), Isometry3::identity()),
         ObstacleShape::Box { half_extents: h } => (ColliderBuilder::cuboid(h.x, h.y, h.z), Isometry3::identity()),
@@ -105,20 +110,6 @@ fn tunnel_colliders(t: &crate::world::Tunnel) -> Result<Vec<ColliderBuilder>, St
         out.push(ColliderBuilder::convex_hull(&pts).ok_or("degenerate wall piece")?);
     }
     Ok(out)
-}
-
-/// Pose of a capsule collider along local z from a to b.
-fn capsule_pose(a: &Vector3<f64>, b: &Vector3<f64>) -> (Isometry3<f64>, f64) {
-    let axis = b - a;
-    let len = axis.norm();
-    let rotation = if len > 0.0 {
-        UnitQuaternion::rotation_between(&Vector3::z(), &(axis / len))
-            .unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI))
-    } else {
-        UnitQuaternion::identity()
-    };
-    let mid = 0.5 * (a + b);
-    (Isometry3::from_parts(Translation3::from(mid), rotation), 0.5 * len)
 }
 
 impl Scene {
@@ -196,10 +187,7 @@ impl Scene {
         };
         backbone::capsules(chain, &scene.radii, pieces, &mut scene.capsules);
         for cap in &scene.capsules {
-            let (pose, half) = capsule_pose(
-                &(base * nalgebra::Point3::from(cap.a)).coords,
-                &(base * nalgebra::Point3::from(cap.b)).coords,
-            );
+            let (pose, half) = link_pose(&base, cap);
             let body = RigidBodyBuilder::kinematic_position_based().pose(pose_to_glam(&pose));
             let collider = ColliderBuilder::capsule_z(half, cap.radius)
                 .friction(ARM_FRICTION)
@@ -214,9 +202,7 @@ impl Scene {
     pub fn step(&mut self, chain: &ChainState) -> StepReport {
         backbone::capsules(chain, &self.radii, self.pieces, &mut self.capsules);
         for (link, cap) in self.links.iter_mut().zip(&self.capsules) {
-            let a = (self.base * nalgebra::Point3::from(cap.a)).coords;
-            let b = (self.base * nalgebra::Point3::from(cap.b)).coords;
-            let (pose, half) = capsule_pose(&a, &b);
+            let (pose, half) = link_pose(&self.base, cap);
             if let Some(body) = self.world.bodies.get_mut(link.body) {
                 body.set_next_kinematic_position(pose_to_glam(&pose));
             }

@@ -51,12 +51,6 @@ impl Mesh {
     }
 }
 
-/// A unit vector perpendicular to `d`.
-fn any_perpendicular(d: &Vector3<f64>) -> Vector3<f64> {
-    let other = if d.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
-    d.cross(&other).normalize()
-}
-
 /// Which face of the box a surface point is on: (axis, sign).
 fn face_of(p: &Vector3<f64>, half: &Vector3<f64>) -> (usize, f64) {
     let k = (0..3).max_by(|&i, &j| (p[i].abs() - half[i]).total_cmp(&(p[j].abs() - half[j]))).unwrap_or(0);
@@ -192,8 +186,8 @@ fn build(t: &Tunnel) -> (Mesh, Vec<([Vector3<f64>; 4], Vector3<f64>)>) {
         }
         dense.push(*p);
     }
-    let (inside, crossings) = (dense, dense_crossings);
-    let holes = crossings.clone();
+    // Where the passage crosses a face, a hole is cut.
+    let (inside, holes) = (dense, dense_crossings);
     if inside.len() < 2 {
         // The passage misses the block: a plain box.
         for axis in 0..3 {
@@ -213,7 +207,7 @@ fn build(t: &Tunnel) -> (Mesh, Vec<([Vector3<f64>; 4], Vector3<f64>)>) {
     let n = inside.len();
     let dirs: Vec<Vector3<f64>> = inside.windows(2).map(|w| (w[1] - w[0]).normalize()).collect();
     let mut normals = Vec::with_capacity(dirs.len());
-    let mut normal = any_perpendicular(&dirs[0]);
+    let mut normal = super::proximity::perpendicular(&dirs[0]);
     for (j, d) in dirs.iter().enumerate() {
         if j > 0
             && let Some(rot) = UnitQuaternion::rotation_between(&dirs[j - 1], d)
@@ -229,7 +223,7 @@ fn build(t: &Tunnel) -> (Mesh, Vec<([Vector3<f64>; 4], Vector3<f64>)>) {
         let (d, nrm) = (dirs[j], normals[j]);
         let bin = d.cross(&nrm);
         // The cutting plane through inside[i]: its normal.
-        let cut = if crossings.contains(&i) {
+        let cut = if holes.contains(&i) {
             let (axis, _) = face_of(&inside[i], &half);
             let mut f = Vector3::zeros();
             f[axis] = 1.0;
@@ -271,7 +265,7 @@ fn build(t: &Tunnel) -> (Mesh, Vec<([Vector3<f64>; 4], Vector3<f64>)>) {
     for axis in 0..3 {
         for sign in [1.0, -1.0] {
             match holes.iter().find(|&&i| face_of(&inside[i], &half) == (axis, sign)) {
-                Some(&i) => face_with_hole(&mut mesh, axis, sign, &half, &rings[i].clone(), inside[i]),
+                Some(&i) => face_with_hole(&mut mesh, axis, sign, &half, &rings[i], inside[i]),
                 None => {
                     let c = face_corners(axis, sign, &half);
                     let ids: Vec<u32> = c.iter().map(|&p| mesh.vertex(p)).collect();

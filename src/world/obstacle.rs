@@ -187,7 +187,7 @@ fn spans_volume(points: &[Vector3<f64>]) -> bool {
 }
 
 /// Rotation taking parry's cylinder axis (local y) onto our local z.
-fn y_to_z() -> UnitQuaternion<f64> {
+pub(crate) fn y_to_z() -> UnitQuaternion<f64> {
     UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2)
 }
 
