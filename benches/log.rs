@@ -18,7 +18,7 @@ fn record(c: &mut Criterion) {
     run_with(&short, |v| last = Some(TickRecord::new(v, &s.base))).unwrap();
     let rec = last.unwrap();
     let recorder =
-        Recorder::start(LogSetup { backpressure: Backpressure::Drop, ..LogSetup::for_scenario(&s, &path) }).unwrap();
+        Recorder::start(LogSetup { backpressure: Backpressure::Drop, ..wholearm::run::log_setup(&s, &path) }).unwrap();
     c.bench_function("log: queue one tick record (drop when full)", |b| b.iter(|| recorder.record(black_box(&rec))));
     let stats = recorder.finish(None).unwrap();
     eprintln!("writer kept {} records, dropped {}", stats.ticks, stats.dropped);

@@ -8,7 +8,7 @@
  * (a period whose work ended after the next period's start) and the final tip error.
  *
  * Build (from the repository root, after `cargo build --release`):
- *   cc -O2 -std=c11 examples/rt_loop.c -Iinclude target/release/libwholearm.a -lpthread -ldl -lm -o rt_loop
+ *   cc -O2 -std=c11 examples/rt_loop.c -Iinclude target/release/libwholearm_ffi.a -lpthread -ldl -lm -o rt_loop
  * Run:
  *   ./rt_loop [robot.toml] [ticks] [rate_hz] [--fifo]
  * (defaults: scenarios/robots/octarm.toml, 2500 ticks, 500 Hz). --fifo asks for SCHED_FIFO priority 80 and locked

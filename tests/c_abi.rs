@@ -15,7 +15,7 @@ fn library_dir() -> PathBuf {
 #[test]
 fn the_c_example_loop_links_runs_and_converges() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let lib = library_dir().join("libwholearm.a");
+    let lib = library_dir().join("libwholearm_ffi.a");
     assert!(lib.exists(), "{} was not built (the crate's staticlib)", lib.display());
     let exe = Path::new(env!("CARGO_TARGET_TMPDIR")).join("rt_loop");
     let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());

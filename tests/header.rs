@@ -1,4 +1,4 @@
-//! The checked-in C header must be what cbindgen makes of src/ffi.rs today: a stale header is a silent ABI
+//! The checked-in C header must be what cbindgen makes of crates/ffi/src/lib.rs today: a stale header is a silent ABI
 //! mismatch for every C caller. `WHOLEARM_BLESS=1 cargo test --test header` rewrites it.
 
 use std::path::Path;
@@ -9,9 +9,9 @@ fn the_checked_in_header_is_current() {
     let config = cbindgen::Config::from_file(root.join("cbindgen.toml")).expect("cbindgen.toml");
     let bindings = cbindgen::Builder::new()
         .with_config(config)
-        .with_src(root.join("src/ffi.rs"))
+        .with_src(root.join("crates/ffi/src/lib.rs"))
         .generate()
-        .expect("cbindgen parses src/ffi.rs");
+        .expect("cbindgen parses crates/ffi/src/lib.rs");
     let mut generated = Vec::new();
     bindings.write(&mut generated);
     let generated = String::from_utf8(generated).expect("UTF-8 header");
@@ -28,7 +28,7 @@ fn the_checked_in_header_is_current() {
          and commit it"
     );
     // Every exported function is in it.
-    let source = std::fs::read_to_string(root.join("src/ffi.rs")).unwrap();
+    let source = std::fs::read_to_string(root.join("crates/ffi/src/lib.rs")).unwrap();
     for line in source.lines().filter(|l| l.contains("extern \"C\" fn ")) {
         let name = line.split("fn ").nth(1).unwrap().split('(').next().unwrap();
         assert!(generated.contains(&format!("{name}(")), "{name} missing from the header");

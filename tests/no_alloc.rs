@@ -155,9 +155,12 @@ fn queueing_a_log_record_does_not_allocate() {
     let mut records = Vec::new();
     run_with(&s, |v| records.push(TickRecord::new(v, &s.base))).unwrap();
     let path = std::env::temp_dir().join(format!("wholearm-noalloc-{}.mcap", std::process::id()));
-    let recorder =
-        Recorder::start(LogSetup { queue: 64, backpressure: Backpressure::Drop, ..LogSetup::for_scenario(&s, &path) })
-            .unwrap();
+    let recorder = Recorder::start(LogSetup {
+        queue: 64,
+        backpressure: Backpressure::Drop,
+        ..wholearm::run::log_setup(&s, &path)
+    })
+    .unwrap();
     for r in records.iter().cycle().take(2000) {
         ALLOCATIONS.store(0, Ordering::Relaxed);
         COUNTING.with(|c| c.set(true));

@@ -5,8 +5,9 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use serde::Serialize;
-use wholearm::bench::{self, HAS_ACTIVE_SET_REFERENCE, PaperPipeline, Run, percentiles, workloads};
+use wholearm::bench::{self, HAS_ACTIVE_SET_REFERENCE, PaperPipeline, Run, workloads};
 use wholearm::control::ControllerConfig;
+use wholearm::stats::percentiles;
 
 /// Arguments of `wholearm bench`.
 #[derive(clap::Args)]

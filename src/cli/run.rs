@@ -4,7 +4,8 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use wholearm::run::{Summary, run, run_logged};
+use wholearm::outcome::Summary;
+use wholearm::run::{run, run_logged};
 use wholearm::scenario::Scenario;
 
 /// Arguments of `wholearm run`.

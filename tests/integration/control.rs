@@ -26,22 +26,10 @@ pub fn config() -> ControllerConfig {
     }
 }
 
-/// Checks one tick's rates against the limits at the measured state.
+/// Checks one tick's rates against the guarantee at the measured state.
 pub fn assert_safe(robot: &Robot, q: &[f64], rates: &[f64]) {
-    for (i, (&qi, &ri)) in q.iter().zip(rates).enumerate() {
-        let travel = robot.limits.travel[i];
-        let rmax = robot.limits.max_rate[i];
-        assert!(ri.is_finite(), "actuator {i}: rate {ri}");
-        assert!(ri.abs() <= rmax * (1.0 + 1e-12), "actuator {i}: rate {ri} beyond {rmax}");
-        let next = qi + DT * ri;
-        if travel.contains(qi) {
-            let tol = 1e-12 * (travel.max - travel.min);
-            assert!(next >= travel.min - tol && next <= travel.max + tol, "actuator {i}: {qi} -> {next} leaves travel");
-        } else if qi > travel.max {
-            assert!(ri <= 0.0, "actuator {i} above travel moves further out");
-        } else {
-            assert!(ri >= 0.0, "actuator {i} below travel moves further out");
-        }
+    if let Err(breach) = guarantee::check(&robot.limits, q, rates, DT) {
+        panic!("{breach}: rates {rates:?} at {q:?}");
     }
 }
 

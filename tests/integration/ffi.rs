@@ -6,7 +6,9 @@ use std::ffi::{CStr, CString, c_char};
 use std::ptr::{null, null_mut};
 
 use proptest::prelude::*;
+use wholearm::control::guarantee;
 use wholearm::ffi::*;
+use wholearm::robot::{ActuatorLimits, Range};
 
 const OCTARM: &str = "scenarios/robots/octarm.toml";
 const DT: f64 = 0.002;
@@ -25,18 +27,13 @@ fn last_error(c: *const WaController) -> String {
     unsafe { CStr::from_ptr(buf.as_ptr()) }.to_string_lossy().into_owned()
 }
 
-struct Limits {
-    min: Vec<f64>,
-    max: Vec<f64>,
-    rate: Vec<f64>,
-}
-
-fn limits(c: *const WaController) -> Limits {
+/// The limits as the C ABI reports them.
+fn limits(c: *const WaController) -> ActuatorLimits {
     let m = unsafe { wa_actuator_count(c) } as usize;
-    let mut l = Limits { min: vec![0.0; m], max: vec![0.0; m], rate: vec![0.0; m] };
-    let code = unsafe { wa_actuator_limits(c, l.min.as_mut_ptr(), l.max.as_mut_ptr(), l.rate.as_mut_ptr(), m) };
+    let (mut min, mut max, mut rate) = (vec![0.0; m], vec![0.0; m], vec![0.0; m]);
+    let code = unsafe { wa_actuator_limits(c, min.as_mut_ptr(), max.as_mut_ptr(), rate.as_mut_ptr(), m) };
     assert_eq!(code, WA_OK);
-    l
+    ActuatorLimits { travel: min.iter().zip(&max).map(|(&min, &max)| Range { min, max }).collect(), max_rate: rate }
 }
 
 fn home(c: *const WaController) -> Vec<f64> {
@@ -50,22 +47,11 @@ fn tick(c: *mut WaController, q: &[f64], dt: f64, elapsed: f64, rates: &mut [f64
     unsafe { wa_tick(c, q.as_ptr(), q.len(), dt, elapsed, rates.as_mut_ptr(), rates.len(), d) }
 }
 
-/// The guarantee of every tick: finite rates within the rate limits that do not take a value inside its travel
-/// outside it over `dt`, nor one outside further out.
-fn assert_safe(l: &Limits, q: &[f64], rates: &[f64], dt: f64) {
-    for i in 0..q.len() {
-        let (r, qi) = (rates[i], q[i]);
-        assert!(r.is_finite(), "rate {i} = {r}");
-        assert!(r.abs() <= l.rate[i] * (1.0 + 1e-9), "rate {i} = {r} over its limit {}", l.rate[i]);
-        let tol = 1e-9 * (l.max[i] - l.min[i]);
-        if qi >= l.min[i] && qi <= l.max[i] {
-            let next = qi + dt.min(1.0) * r;
-            assert!(next >= l.min[i] - tol && next <= l.max[i] + tol, "actuator {i} leaves its travel: {qi} → {next}");
-        } else if qi > l.max[i] {
-            assert!(r <= 0.0, "actuator {i} above its travel moves further out");
-        } else {
-            assert!(r >= 0.0, "actuator {i} below its travel moves further out");
-        }
+/// The guarantee of every tick ([`guarantee::check`]), over the period the controller plans a hold for (dt, at most
+/// the default `monitor.max_period` of 1 s).
+fn assert_safe(l: &ActuatorLimits, q: &[f64], rates: &[f64], dt: f64) {
+    if let Err(breach) = guarantee::check(l, q, rates, dt.min(1.0)) {
+        panic!("{breach}: rates {rates:?} at {q:?}");
     }
 }
 
@@ -148,8 +134,9 @@ fn bad_pointers_sizes_and_numbers_at_the_tick_are_codes() {
     }
     // Values outside their travel: accepted, reported, and the rates move them back.
     let mut outside = q.clone();
-    outside[1] = l.max[1] + 0.05 * (l.max[1] - l.min[1]);
-    outside[5] = l.min[5] - 0.05 * (l.max[5] - l.min[5]);
+    let (t1, t5) = (l.travel[1], l.travel[5]);
+    outside[1] = t1.max + 0.05 * (t1.max - t1.min);
+    outside[5] = t5.min - 0.05 * (t5.max - t5.min);
     let code = tick(c, &outside, DT, DT, &mut rates, &mut d);
     assert!(code >= 0 || code == WA_ERR_INPUT, "code {code}");
     assert!(d.faults & WA_FAULT_OUTSIDE_TRAVEL != 0);
@@ -294,7 +281,7 @@ proptest! {
         let q: Vec<f64> = raw
             .iter()
             .enumerate()
-            .map(|(i, &u)| if u.abs() <= 2.0 { l.min[i] + (u * spread + 0.5 * (1.0 - spread)) * (l.max[i] - l.min[i]) } else { u })
+            .map(|(i, &u)| if u.abs() <= 2.0 { l.travel[i].min + (u * spread + 0.5 * (1.0 - spread)) * (l.travel[i].max - l.travel[i].min) } else { u })
             .collect();
         unsafe { wa_set_tip_position(c, target.as_ptr()) };
         let mut rates = vec![f64::NAN; q.len()];

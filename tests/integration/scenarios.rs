@@ -5,7 +5,8 @@
 
 use std::path::Path;
 
-use wholearm::run::{Summary, run};
+use wholearm::outcome::Summary;
+use wholearm::run::run;
 use wholearm::scenario::{Expect, Scenario, instances};
 use wholearm::sweep;
 

@@ -1,0 +1,17 @@
+//! The world the arm moves in: obstacles and the geometry queries between them and the arm.
+//!
+//! One description ([`Obstacle`]; a [`GraspObject`] is one with mass and friction) feeds the controller's collision constraints (through [`ProximityQuery`]) and,
+//! later in the pipeline, the physics scene. This module is also the only place where parry's glam types meet
+//! wholearm's nalgebra types ([`convert`]).
+
+pub mod convert;
+pub mod mesh;
+pub mod object;
+pub mod obstacle;
+pub mod proximity;
+pub mod tunnel;
+
+pub use object::GraspObject;
+pub use obstacle::{Obstacle, ObstacleEntry, ObstacleError, ObstacleId, ObstacleSet, ObstacleShape};
+pub use proximity::{Proximity, ProximityQuery};
+pub use tunnel::Tunnel;

@@ -1,0 +1,425 @@
+//! Obstacles: their description (what scenario files and the C API give), validated once into the geometry the
+//! proximity queries use, kept in an [`ObstacleSet`] with typed handles so that poses can change every tick without
+//! rebuilding anything.
+
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use parry3d_f64::bounding_volume::Aabb;
+use parry3d_f64::math::Pose;
+use parry3d_f64::shape::{ConvexPolyhedron, Cuboid, Cylinder, Shape, TriMesh};
+
+use super::convert::{from_glam, pose_to_glam, to_glam};
+use super::tunnel::Tunnel;
+
+/// The shape of an obstacle, in its own frame. Axes of cylinders and capsules are the local z axis.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ObstacleShape {
+    /// A ball.
+    Sphere {
+        /// Radius, m.
+        radius: f64,
+    },
+    /// A box centred at the origin.
+    Box {
+        /// Half extents along x, y, z, m.
+        half_extents: Vector3<f64>,
+    },
+    /// A cylinder along local z, centred at the origin.
+    Cylinder {
+        /// Radius, m.
+        radius: f64,
+        /// Half of the length along z, m.
+        half_length: f64,
+    },
+    /// A capsule along local z, centred at the origin.
+    Capsule {
+        /// Radius, m.
+        radius: f64,
+        /// Half of the length of the axis segment, m.
+        half_length: f64,
+    },
+    /// The convex hull of a point cloud.
+    ConvexMesh {
+        /// The points, m.
+        points: Vec<Vector3<f64>>,
+    },
+    /// A triangle mesh, treated as a surface (it has no inside).
+    TriMesh {
+        /// Vertices, m.
+        vertices: Vec<Vector3<f64>>,
+        /// Triangles as vertex indices.
+        triangles: Vec<[u32; 3]>,
+    },
+    /// A block with a round passage through (or into) it.
+    Tunnel(Tunnel),
+}
+
+impl ObstacleShape {
+    /// Name of the variant as used in files.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            ObstacleShape::Sphere { .. } => "sphere",
+            ObstacleShape::Box { .. } => "box",
+            ObstacleShape::Cylinder { .. } => "cylinder",
+            ObstacleShape::Capsule { .. } => "capsule",
+            ObstacleShape::ConvexMesh { .. } => "convex_mesh",
+            ObstacleShape::TriMesh { .. } => "trimesh",
+            ObstacleShape::Tunnel(_) => "tunnel",
+        }
+    }
+}
+
+/// An obstacle: a name (for messages and logs), a shape and a pose in the arm's base frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Obstacle {
+    /// Name, for messages and logs.
+    pub name: String,
+    /// Shape in the obstacle's frame.
+    pub shape: ObstacleShape,
+    /// Pose of the obstacle's frame in the arm's base frame.
+    pub pose: Isometry3<f64>,
+}
+
+/// Why an obstacle description cannot be used.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("obstacle {name:?} ({kind}): {reason}")]
+pub struct ObstacleError {
+    /// The obstacle's name.
+    pub name: String,
+    /// Its shape kind.
+    pub kind: &'static str,
+    /// What is wrong.
+    pub reason: String,
+}
+
+/// The geometry a proximity query works on. Balls and capsules are kept as a core (point, segment) plus a radius
+/// so that their distances are exact; other convex shapes go through GJK/EPA.
+#[derive(Clone)]
+pub(crate) enum Geometry {
+    /// Centre point plus radius.
+    Ball {
+        radius: f64,
+    },
+    /// Segment along local z from −h to +h, plus radius.
+    Capsule {
+        half_length: f64,
+        radius: f64,
+    },
+    Cuboid(Cuboid),
+    /// Parry's cylinder has its axis along local y; its pose is rotated accordingly.
+    Cylinder(Cylinder),
+    Convex(ConvexPolyhedron),
+    Mesh(TriMesh),
+    Tunnel(Tunnel),
+}
+
+/// Handle of an obstacle in an [`ObstacleSet`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct ObstacleId(pub usize);
+
+/// One validated obstacle with its query geometry, pose and bounding box.
+#[derive(Clone)]
+pub struct ObstacleEntry {
+    pub(crate) obstacle: Obstacle,
+    pub(crate) geometry: Geometry,
+    /// Pose of the query geometry (differs from the obstacle pose for cylinders), parry types.
+    pub(crate) query_pose: Pose,
+    /// World-frame bounding box: min and max corners.
+    pub(crate) aabb: (Vector3<f64>, Vector3<f64>),
+    /// Linear velocity, m/s (zero for a static obstacle).
+    pub(crate) velocity: Vector3<f64>,
+}
+
+impl ObstacleEntry {
+    /// The obstacle as described.
+    pub fn obstacle(&self) -> &Obstacle {
+        &self.obstacle
+    }
+
+    /// World-frame bounding box (min corner, max corner).
+    pub fn aabb(&self) -> (Vector3<f64>, Vector3<f64>) {
+        self.aabb
+    }
+
+    /// Linear velocity, m/s.
+    pub fn velocity(&self) -> Vector3<f64> {
+        self.velocity
+    }
+}
+
+/// Smallest and largest obstacle dimension accepted, m: a micrometre to ten kilometres. Beyond them the distance
+/// queries lose all precision (parry's EPA was found by fuzzing to fail on a 10¹⁷⁶ m by 10⁻³⁰⁶ m box).
+pub const MIN_SIZE: f64 = 1e-6;
+/// See [`MIN_SIZE`]; also the largest coordinate of a point of a mesh or centreline.
+pub const MAX_SIZE: f64 = 1e4;
+
+fn check_positive(v: f64, what: &str) -> Result<(), String> {
+    if v.is_finite() && (MIN_SIZE..=MAX_SIZE).contains(&v) {
+        Ok(())
+    } else {
+        Err(format!("{what} = {v} must be between {MIN_SIZE} and {MAX_SIZE} m"))
+    }
+}
+
+fn check_points(points: &[Vector3<f64>], what: &str) -> Result<(), String> {
+    match points.iter().position(|p| !p.iter().all(|v| v.is_finite() && v.abs() <= MAX_SIZE)) {
+        Some(i) => Err(format!("{what}[{i}] = {:?} must be finite and within ±{MAX_SIZE} m", points[i].as_slice())),
+        None => Ok(()),
+    }
+}
+
+/// True if the points are not all (nearly) on one plane: a convex hull of them has volume.
+fn spans_volume(points: &[Vector3<f64>]) -> bool {
+    let Some(p0) = points.first() else { return false };
+    let farthest = |f: &dyn Fn(&Vector3<f64>) -> f64| points.iter().copied().max_by(|a, b| f(a).total_cmp(&f(b)));
+    let Some(p1) = farthest(&|p| (p - p0).norm()) else { return false };
+    let axis = p1 - p0;
+    let scale = axis.norm();
+    if scale == 0.0 {
+        return false;
+    }
+    let Some(p2) = farthest(&|p| (p - p0).cross(&axis).norm()) else { return false };
+    let normal = axis.cross(&(p2 - p0));
+    if normal.norm() <= 1e-9 * scale * scale {
+        return false;
+    }
+    let normal = normal.normalize();
+    points.iter().any(|p| (p - p0).dot(&normal).abs() > 1e-9 * scale)
+}
+
+/// Rotation taking parry's cylinder axis (local y) onto our local z.
+pub fn y_to_z() -> UnitQuaternion<f64> {
+    UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2)
+}
+
+impl ObstacleEntry {
+    fn new(obstacle: Obstacle) -> Result<Self, ObstacleError> {
+        let (name, kind) = (obstacle.name.clone(), obstacle.shape.kind());
+        let fail = |reason: String| ObstacleError { name: name.clone(), kind, reason };
+        let geometry = match &obstacle.shape {
+            ObstacleShape::Sphere { radius } => {
+                check_positive(*radius, "radius").map_err(fail)?;
+                Geometry::Ball { radius: *radius }
+            }
+            ObstacleShape::Box { half_extents } => {
+                for (i, v) in half_extents.iter().enumerate() {
+                    check_positive(*v, &format!("half_extents[{i}]")).map_err(fail)?;
+                }
+                Geometry::Cuboid(Cuboid::new(to_glam(half_extents)))
+            }
+            ObstacleShape::Cylinder { radius, half_length } => {
+                check_positive(*radius, "radius").map_err(fail)?;
+                check_positive(*half_length, "half_length").map_err(fail)?;
+                Geometry::Cylinder(Cylinder::new(*half_length, *radius))
+            }
+            ObstacleShape::Capsule { radius, half_length } => {
+                check_positive(*radius, "radius").map_err(fail)?;
+                check_positive(*half_length, "half_length").map_err(fail)?;
+                Geometry::Capsule { half_length: *half_length, radius: *radius }
+            }
+            ObstacleShape::ConvexMesh { points } => {
+                check_points(points, "points").map_err(fail)?;
+                if !spans_volume(points) {
+                    return Err(fail(format!("the {} points do not span a 3-D convex hull", points.len())));
+                }
+                let pts: Vec<_> = points.iter().map(to_glam).collect();
+                let hull = ConvexPolyhedron::from_convex_hull(&pts)
+                    .ok_or_else(|| fail(format!("the {} points do not span a 3-D convex hull", points.len())))?;
+                Geometry::Convex(hull)
+            }
+            ObstacleShape::TriMesh { vertices, triangles } => {
+                check_points(vertices, "vertices").map_err(fail)?;
+                if let Some(i) = triangles.iter().position(|t| t.iter().any(|&k| k as usize >= vertices.len())) {
+                    return Err(fail(format!("triangles[{i}] refers to a vertex beyond the {} given", vertices.len())));
+                }
+                let mesh = TriMesh::new(vertices.iter().map(to_glam).collect(), triangles.clone())
+                    .map_err(|e| fail(format!("invalid mesh: {e:?}")))?;
+                Geometry::Mesh(mesh)
+            }
+            ObstacleShape::Tunnel(t) => {
+                check_positive(t.radius, "radius").map_err(fail)?;
+                for (i, v) in t.block_half_extents.iter().enumerate() {
+                    check_positive(*v, &format!("block_half_extents[{i}]")).map_err(fail)?;
+                }
+                if t.centreline.len() < 2 {
+                    return Err(fail(format!("centreline needs at least 2 points, got {}", t.centreline.len())));
+                }
+                check_points(&t.centreline, "centreline").map_err(fail)?;
+                if let Some(i) = t.centreline.windows(2).position(|w| (w[1] - w[0]).norm() == 0.0) {
+                    return Err(fail(format!("centreline points {i} and {} coincide", i + 1)));
+                }
+                Geometry::Tunnel(t.clone())
+            }
+        };
+        let mut entry = ObstacleEntry {
+            obstacle,
+            geometry,
+            query_pose: Pose::identity(),
+            aabb: (Vector3::zeros(), Vector3::zeros()),
+            velocity: Vector3::zeros(),
+        };
+        let pose = entry.obstacle.pose;
+        entry.set_pose(pose).map_err(fail)?;
+        Ok(entry)
+    }
+
+    fn set_pose(&mut self, pose: Isometry3<f64>) -> Result<(), String> {
+        if !pose.translation.vector.iter().chain(pose.rotation.coords.iter()).all(|v| v.is_finite()) {
+            return Err("pose is not finite".to_string());
+        }
+        if pose.translation.vector.iter().any(|v| v.abs() > MAX_SIZE) {
+            return Err(format!("position {:?} is beyond ±{MAX_SIZE} m", pose.translation.vector.as_slice()));
+        }
+        self.obstacle.pose = pose;
+        let query = match self.geometry {
+            Geometry::Cylinder(_) => pose * y_to_z(),
+            _ => pose,
+        };
+        self.query_pose = pose_to_glam(&query);
+        let aabb = |a: Aabb| (from_glam(a.mins), from_glam(a.maxs));
+        self.aabb = match &self.geometry {
+            Geometry::Ball { radius } => {
+                let c = pose.translation.vector;
+                (c.add_scalar(-radius), c.add_scalar(*radius))
+            }
+            Geometry::Capsule { half_length, radius } => {
+                let a = pose * nalgebra::Point3::new(0.0, 0.0, -half_length);
+                let b = pose * nalgebra::Point3::new(0.0, 0.0, *half_length);
+                (a.coords.inf(&b.coords).add_scalar(-radius), a.coords.sup(&b.coords).add_scalar(*radius))
+            }
+            Geometry::Cuboid(s) => aabb(s.compute_aabb(&self.query_pose)),
+            Geometry::Cylinder(s) => aabb(s.compute_aabb(&self.query_pose)),
+            Geometry::Convex(s) => aabb(s.compute_aabb(&self.query_pose)),
+            Geometry::Mesh(s) => aabb(s.compute_aabb(&self.query_pose)),
+            Geometry::Tunnel(t) => aabb(Cuboid::new(to_glam(&t.block_half_extents)).compute_aabb(&self.query_pose)),
+        };
+        Ok(())
+    }
+}
+
+/// The obstacles the controller avoids, built once (validation and geometry construction allocate) and then
+/// moved without allocation through [`ObstacleSet::set_pose`].
+#[derive(Clone, Default)]
+pub struct ObstacleSet {
+    entries: Vec<ObstacleEntry>,
+}
+
+impl std::fmt::Debug for ObstacleSet {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_list().entries(self.entries.iter().map(|e| &e.obstacle.name)).finish()
+    }
+}
+
+impl ObstacleSet {
+    /// An empty set.
+    pub fn new() -> Self {
+        ObstacleSet::default()
+    }
+
+    /// Validates and adds an obstacle.
+    pub fn add(&mut self, obstacle: Obstacle) -> Result<ObstacleId, ObstacleError> {
+        self.entries.push(ObstacleEntry::new(obstacle)?);
+        Ok(ObstacleId(self.entries.len() - 1))
+    }
+
+    /// Builds a set from a list of obstacles.
+    pub fn from_obstacles(obstacles: impl IntoIterator<Item = Obstacle>) -> Result<Self, ObstacleError> {
+        let mut set = ObstacleSet::new();
+        for o in obstacles {
+            set.add(o)?;
+        }
+        Ok(set)
+    }
+
+    /// Moves an obstacle. Unknown handles and non-finite poses are errors.
+    pub fn set_pose(&mut self, id: ObstacleId, pose: Isometry3<f64>) -> Result<(), ObstacleError> {
+        let entry = self.entries.get_mut(id.0).ok_or_else(|| ObstacleError {
+            name: format!("#{}", id.0),
+            kind: "unknown",
+            reason: "no such obstacle".into(),
+        })?;
+        entry.set_pose(pose).map_err(|reason| ObstacleError {
+            name: entry.obstacle.name.clone(),
+            kind: entry.obstacle.shape.kind(),
+            reason,
+        })
+    }
+
+    /// Moves an obstacle and sets its linear velocity (m/s, same frame): the collision rows then keep the
+    /// clearance against the obstacle's own motion too. Rotation of the obstacle is not accounted for.
+    pub fn set_motion(
+        &mut self,
+        id: ObstacleId,
+        pose: Isometry3<f64>,
+        velocity: Vector3<f64>,
+    ) -> Result<(), ObstacleError> {
+        self.set_pose(id, pose)?;
+        let entry = &mut self.entries[id.0];
+        if !velocity.iter().all(|v| v.is_finite()) {
+            return Err(ObstacleError {
+                name: entry.obstacle.name.clone(),
+                kind: entry.obstacle.shape.kind(),
+                reason: "velocity is not finite".into(),
+            });
+        }
+        entry.velocity = velocity;
+        Ok(())
+    }
+
+    /// Number of obstacles.
+    pub fn len(&self) -> usize {
+        self.entries.len()
+    }
+
+    /// True if there are none.
+    pub fn is_empty(&self) -> bool {
+        self.entries.is_empty()
+    }
+
+    /// The obstacles with their query data.
+    pub fn entries(&self) -> &[ObstacleEntry] {
+        &self.entries
+    }
+
+    /// Looks an obstacle up by name.
+    pub fn find(&self, name: &str) -> Option<ObstacleId> {
+        self.entries.iter().position(|e| e.obstacle.name == name).map(ObstacleId)
+    }
+}
+
+/// A pose from a translation alone.
+pub fn at(x: f64, y: f64, z: f64) -> Isometry3<f64> {
+    Isometry3::from_parts(Translation3::new(x, y, z), UnitQuaternion::identity())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rejects_bad_shapes_with_names() {
+        let bad =
+            Obstacle { name: "post".into(), shape: ObstacleShape::Sphere { radius: -1.0 }, pose: at(0.0, 0.0, 0.0) };
+        let e = ObstacleSet::new().add(bad).unwrap_err().to_string();
+        assert!(e.contains("\"post\"") && e.contains("radius = -1"), "{e}");
+        let flat = ObstacleShape::ConvexMesh { points: vec![Vector3::zeros(), Vector3::x(), Vector3::y()] };
+        assert!(
+            ObstacleSet::new().add(Obstacle { name: "flat".into(), shape: flat, pose: at(0.0, 0.0, 0.0) }).is_err()
+        );
+    }
+
+    #[test]
+    fn cylinder_aabb_follows_local_z() {
+        let mut set = ObstacleSet::new();
+        let id = set
+            .add(Obstacle {
+                name: "c".into(),
+                shape: ObstacleShape::Cylinder { radius: 0.1, half_length: 0.5 },
+                pose: at(1.0, 0.0, 0.0),
+            })
+            .unwrap();
+        let (lo, hi) = set.entries()[id.0].aabb();
+        assert!((hi.z - 0.5).abs() < 1e-9 && (lo.z + 0.5).abs() < 1e-9 && (hi.x - 1.1).abs() < 1e-9, "{lo} {hi}");
+        set.set_pose(id, at(0.0, 2.0, 0.0)).unwrap();
+        assert!((set.entries()[0].aabb().1.y - 2.1).abs() < 1e-9);
+    }
+}

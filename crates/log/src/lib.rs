@@ -1,0 +1,32 @@
+//! Logs of record (`wholearm-log`): every run written as an MCAP file that Foxglove opens, and read back for review.
+//!
+//! Channels (topic → schema; protobuf, schemas embedded):
+//!
+//! | topic | schema | rate |
+//! | --- | --- | --- |
+//! | `/controller/state` | `controllerstate.ControllerState` | every tick: actuators, rates, shapes, errors, QP status, iterations, times, clearance, rows, penetration |
+//! | `/controller/command` | `commandstate.CommandState` | every tick: the tip, point and shape targets (world frame) |
+//! | `/robot/limits` | `actuatorlimits.ActuatorLimits` | once: travel and rate limits |
+//! | `/scene/obstacles` | `foxglove.SceneUpdate` | once |
+//! | `/scene/objects`, `/scene/arm`, `/scene/targets` | `foxglove.SceneUpdate` | 3-D frames: objects' poses, backbone and capsules, target markers |
+//! | `/tf` | `foxglove.FrameTransforms` | 3-D frames: world → base → each section's end, base → tip (the camera frame) |
+//! | `/targets`, `/tip_path` | `foxglove.PosesInFrame` | 3-D frames; the tip path accumulates |
+//! | `/log` | `foxglove.Log` | phase changes, fallbacks, rejected input, dropped records, the verdict |
+//! | `/run/result` | `runresult.RunResult` | once, last: verdict and the summary as JSON |
+//!
+//! Why the official Foxglove SDK (`foxglove` crate, default features off, `derive` and `zstd` on): it provides the
+//! well-known schemas exactly as Foxglove expects them (no hand-maintained copies to drift), embeds each
+//! channel's schema in the file, derives schemas for wholearm's own structs, and writes through the same `mcap`
+//! crate that [`read`] uses to read files back. Its WebSocket server is left out (it pulls in tokio).
+
+#![deny(missing_docs)]
+
+pub mod messages;
+pub mod read;
+pub mod record;
+pub mod review;
+pub mod scene;
+pub mod writer;
+
+pub use record::TickRecord;
+pub use writer::{Backpressure, LogError, LogSetup, LogStats, Recorder};

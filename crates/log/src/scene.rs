@@ -1,0 +1,174 @@
+//! Foxglove's well-known 3-D messages for wholearm's geometry: obstacles, objects, the arm's backbone and capsules,
+//! targets, and the frames of the base, the section ends and the tip.
+
+use foxglove::messages::{
+    Color, CubePrimitive, CylinderPrimitive, FrameTransform, LinePrimitive, Point3, Pose, Quaternion, SceneEntity,
+    SpherePrimitive, Timestamp, TriangleListPrimitive, Vector3 as FVector3,
+};
+use nalgebra::{Isometry3, Point3 as NPoint3, UnitQuaternion, Vector3};
+
+use wholearm_core::kinematics::{Capsule, ChainState};
+use wholearm_core::world::{ObstacleShape, mesh};
+
+/// The world frame's id.
+pub const WORLD: &str = "world";
+
+fn v3(v: &Vector3<f64>) -> FVector3 {
+    FVector3 { x: v.x, y: v.y, z: v.z }
+}
+
+fn quat(q: &UnitQuaternion<f64>) -> Quaternion {
+    Quaternion { x: q.i, y: q.j, z: q.k, w: q.w }
+}
+
+/// A Foxglove pose from an isometry.
+pub fn pose(iso: &Isometry3<f64>) -> Pose {
+    Pose { position: Some(v3(&iso.translation.vector)), orientation: Some(quat(&iso.rotation)) }
+}
+
+fn point(p: &Vector3<f64>) -> Point3 {
+    Point3 { x: p.x, y: p.y, z: p.z }
+}
+
+/// A colour.
+pub fn color(r: f64, g: f64, b: f64, a: f64) -> Color {
+    Color { r, g, b, a }
+}
+
+/// A timestamp from nanoseconds.
+pub fn stamp(ns: u64) -> Timestamp {
+    Timestamp::new((ns / 1_000_000_000) as u32, (ns % 1_000_000_000) as u32)
+}
+
+/// A cylinder of `radius` from a to b (world frame) with spherical caps: how a capsule is drawn.
+fn capsule_primitives(a: &Vector3<f64>, b: &Vector3<f64>, radius: f64, c: Color, entity: &mut SceneEntity) {
+    let (mid, half) = wholearm_core::kinematics::backbone::segment_pose(a, b);
+    let len = 2.0 * half;
+    entity.cylinders.push(CylinderPrimitive {
+        pose: Some(pose(&mid)),
+        size: Some(FVector3 { x: 2.0 * radius, y: 2.0 * radius, z: len }),
+        bottom_scale: 1.0,
+        top_scale: 1.0,
+        color: Some(c),
+    });
+    for end in [a, b] {
+        entity.spheres.push(SpherePrimitive {
+            pose: Some(pose(&Isometry3::translation(end.x, end.y, end.z))),
+            size: Some(FVector3 { x: 2.0 * radius, y: 2.0 * radius, z: 2.0 * radius }),
+            color: Some(c),
+        });
+    }
+}
+
+fn triangles(vertices: &[Vector3<f64>], tris: &[[u32; 3]], at: &Isometry3<f64>, c: Color) -> TriangleListPrimitive {
+    let points = tris
+        .iter()
+        .flat_map(|t| t.iter().map(|&i| point(&(at * NPoint3::from(vertices[i as usize])).coords)))
+        .collect();
+    TriangleListPrimitive {
+        pose: Some(pose(&Isometry3::identity())),
+        points,
+        color: Some(c),
+        colors: vec![],
+        indices: vec![],
+    }
+}
+
+/// An obstacle or object as a scene entity in the world frame.
+pub fn shape_entity(id: &str, shape: &ObstacleShape, at: &Isometry3<f64>, c: Color, ns: u64) -> SceneEntity {
+    let mut e = SceneEntity { timestamp: Some(stamp(ns)), frame_id: WORLD.into(), id: id.into(), ..Default::default() };
+    let p = Some(pose(at));
+    match shape {
+        ObstacleShape::Sphere { radius } => e.spheres.push(SpherePrimitive {
+            pose: p,
+            size: Some(FVector3 { x: 2.0 * radius, y: 2.0 * radius, z: 2.0 * radius }),
+            color: Some(c),
+        }),
+        ObstacleShape::Box { half_extents: h } => {
+            e.cubes.push(CubePrimitive { pose: p, size: Some(v3(&(2.0 * h))), color: Some(c) })
+        }
+        ObstacleShape::Cylinder { radius, half_length } => e.cylinders.push(CylinderPrimitive {
+            pose: p,
+            size: Some(FVector3 { x: 2.0 * radius, y: 2.0 * radius, z: 2.0 * half_length }),
+            bottom_scale: 1.0,
+            top_scale: 1.0,
+            color: Some(c),
+        }),
+        ObstacleShape::Capsule { radius, half_length } => {
+            let a = (at * NPoint3::new(0.0, 0.0, -half_length)).coords;
+            let b = (at * NPoint3::new(0.0, 0.0, *half_length)).coords;
+            capsule_primitives(&a, &b, *radius, c, &mut e);
+        }
+        ObstacleShape::ConvexMesh { points } => {
+            if let Some(hull) = mesh::convex_hull(points) {
+                e.triangles.push(triangles(&hull.vertices, &hull.triangles, at, c));
+            }
+        }
+        ObstacleShape::TriMesh { vertices, triangles: t } => e.triangles.push(triangles(vertices, t, at, c)),
+        ObstacleShape::Tunnel(t) => {
+            let m = mesh::tunnel(t);
+            e.triangles.push(triangles(&m.vertices, &m.triangles, at, c));
+        }
+    }
+    e
+}
+
+/// The arm as an entity: its backbone as a line and its collision capsules, in the world frame.
+pub fn arm_entity(base: &Isometry3<f64>, chain: &ChainState, capsules: &[Capsule], ns: u64) -> SceneEntity {
+    let mut e =
+        SceneEntity { timestamp: Some(stamp(ns)), frame_id: WORLD.into(), id: "arm".into(), ..Default::default() };
+    let mut samples = Vec::new();
+    wholearm_core::kinematics::backbone::sample_points(chain, 12, &mut samples);
+    let points = samples.iter().map(|(_, p)| point(&(base * NPoint3::from(*p)).coords)).collect();
+    e.lines.push(LinePrimitive {
+        r#type: foxglove::messages::line_primitive::Type::LineStrip as i32,
+        pose: Some(pose(&Isometry3::identity())),
+        thickness: 0.004,
+        scale_invariant: false,
+        points,
+        color: Some(color(0.1, 0.1, 0.1, 1.0)),
+        colors: vec![],
+        indices: vec![],
+    });
+    for cap in capsules {
+        let a = (base * NPoint3::from(cap.a)).coords;
+        let b = (base * NPoint3::from(cap.b)).coords;
+        let shade = 0.35 + 0.15 * (cap.section % 3) as f64;
+        capsule_primitives(&a, &b, cap.radius, color(0.9, shade, 0.2, 0.45), &mut e);
+    }
+    e
+}
+
+/// A small sphere marker (targets).
+pub fn marker(id: &str, at: &Vector3<f64>, radius: f64, c: Color, ns: u64) -> SceneEntity {
+    SceneEntity {
+        timestamp: Some(stamp(ns)),
+        frame_id: WORLD.into(),
+        id: id.into(),
+        spheres: vec![SpherePrimitive {
+            pose: Some(pose(&Isometry3::translation(at.x, at.y, at.z))),
+            size: Some(FVector3 { x: 2.0 * radius, y: 2.0 * radius, z: 2.0 * radius }),
+            color: Some(c),
+        }],
+        ..Default::default()
+    }
+}
+
+/// The frames: world → base, base → each section's end, base → tip (the tip frame is the camera frame).
+pub fn transforms(base: &Isometry3<f64>, chain: &ChainState, ns: u64) -> Vec<FrameTransform> {
+    let t = |parent: &str, child: String, iso: &Isometry3<f64>| FrameTransform {
+        timestamp: Some(stamp(ns)),
+        parent_frame_id: parent.into(),
+        child_frame_id: child,
+        translation: Some(v3(&iso.translation.vector)),
+        rotation: Some(quat(&iso.rotation)),
+    };
+    let mut out = vec![t(WORLD, "base".into(), base)];
+    let n = chain.sections();
+    for i in 0..n {
+        let end = wholearm_core::world::convert::to_isometry(chain.frame(i + 1));
+        out.push(t("base", format!("section_{i}_end"), &end));
+    }
+    out.push(t("base", "tip".into(), &wholearm_core::world::convert::to_isometry(chain.tip())));
+    out
+}

@@ -1,0 +1,181 @@
+//! What a run produces, as plain data: the view of each tick that observers (the log, a live view) receive, and the
+//! summary of measurements, criteria and the verdict at the end. The run harness (`wholearm-sim`) fills them; the
+//! log (`wholearm-log`) writes and reads them. Neither knows the other: they meet here.
+
+use std::collections::BTreeMap;
+
+use nalgebra::Isometry3;
+use serde::Serialize;
+use wholearm_core::control::{Command, Output};
+use wholearm_core::robot::ArmState;
+use wholearm_core::stats::percentiles_us;
+
+/// The run-level fault of a grasp whose object fell out of the wrap (the controller's own faults are in
+/// [`wholearm_core::control::FaultSet`]).
+pub const OBJECT_SLIPPED: &str = "object_slipped";
+
+/// One criterion's result.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct Criterion {
+    /// What is checked.
+    pub name: &'static str,
+    /// "safety" (must hold even when the goal is expected to fail), "report" (a fault that must be reported, also
+    /// always) or "goal".
+    pub kind: &'static str,
+    /// The measured value.
+    pub value: f64,
+    /// The threshold.
+    pub limit: f64,
+    /// "<=" or ">=": how value must compare to limit.
+    pub comparison: &'static str,
+    /// Whether it holds.
+    pub pass: bool,
+}
+
+impl Criterion {
+    /// `value <= limit`.
+    pub fn at_most(name: &'static str, kind: &'static str, value: f64, limit: f64) -> Self {
+        Criterion { name, kind, value, limit, comparison: "<=", pass: value <= limit }
+    }
+    /// `value >= limit`.
+    pub fn at_least(name: &'static str, kind: &'static str, value: f64, limit: f64) -> Self {
+        Criterion { name, kind, value, limit, comparison: ">=", pass: value >= limit }
+    }
+}
+
+/// When a phase began and ended.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct PhaseSpan {
+    /// Phase name.
+    pub name: &'static str,
+    /// Start, s.
+    pub start: f64,
+    /// End, s.
+    pub end: f64,
+}
+
+/// Latency percentiles, µs.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct Latency {
+    /// Median.
+    pub p50: f64,
+    /// 99th percentile.
+    pub p99: f64,
+    /// Largest.
+    pub max: f64,
+}
+
+impl Latency {
+    /// Percentiles of durations in seconds, in µs.
+    pub fn of(samples: &mut [f64]) -> Latency {
+        let [p50, p99, _, max] = percentiles_us(samples);
+        Latency { p50, p99, max }
+    }
+}
+
+/// How often a fault was reported.
+#[derive(Clone, Copy, Debug, Serialize, PartialEq)]
+pub struct FaultTally {
+    /// Ticks it was reported in.
+    pub ticks: usize,
+    /// When it was first reported, s.
+    pub first: f64,
+}
+
+/// What a run's `[faults]` injected.
+#[derive(Clone, Copy, Debug, Default, Serialize, PartialEq)]
+pub struct Injected {
+    /// Ticks the controller was not called in.
+    pub dropped_ticks: usize,
+    /// Ticks the loop woke late in.
+    pub late_ticks: usize,
+}
+
+/// Everything a run measured, and its verdict.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct Summary {
+    /// Scenario name.
+    pub scenario: String,
+    /// Scenario file.
+    pub file: String,
+    /// Robot name.
+    pub robot: String,
+    /// Task kind.
+    pub task: &'static str,
+    /// "pass" or "fail": what the scenario expects.
+    pub expect: &'static str,
+    /// "pass" or "fail": whether every criterion held.
+    pub outcome: &'static str,
+    /// "pass", "expected failure", "UNEXPECTED FAILURE", "UNEXPECTED PASS" or "interrupted".
+    pub verdict: &'static str,
+    /// True for the two unexpected verdicts.
+    pub unexpected: bool,
+    /// Per criterion.
+    pub criteria: Vec<Criterion>,
+    /// Smallest clearance between the arm's capsules and any obstacle the controller saw, m (None: never within
+    /// its influence distance).
+    pub min_clearance: Option<f64>,
+    /// Deepest penetration of the arm into a static obstacle reported by the physics scene, m.
+    pub max_penetration: f64,
+    /// The obstacle of that penetration.
+    pub penetrated: Option<String>,
+    /// Reach: final tip position error, m.
+    pub final_tip_error: Option<f64>,
+    /// Explore: deepest tip depth along the centreline, m.
+    pub max_depth: Option<f64>,
+    /// Grasp: highest rise of the object's centre, m, and the longest time it stayed above the criterion, s.
+    pub object_rise: Option<f64>,
+    /// Grasp: longest time the object stayed lifted, s.
+    pub held_for: Option<f64>,
+    /// Ticks whose rates broke a rate or travel limit (the controller guarantees 0).
+    pub limit_violations: usize,
+    /// Ticks with a non-finite rate (the controller guarantees 0).
+    pub non_finite: usize,
+    /// Ticks per controller status.
+    pub statuses: BTreeMap<&'static str, usize>,
+    /// Faults reported (by the controller's monitor, or `object_slipped` by the run): ticks and first time.
+    pub faults: BTreeMap<&'static str, FaultTally>,
+    /// Injected faults: ticks dropped and ticks late.
+    pub injected: Injected,
+    /// Largest excursion of the true actuator values beyond their travel, beyond where they started, as a fraction
+    /// of the travel.
+    pub max_travel_excursion: f64,
+    /// Phases with their times.
+    pub phases: Vec<PhaseSpan>,
+    /// Control ticks.
+    pub ticks: usize,
+    /// Simulated time, s.
+    pub sim_time: f64,
+    /// Wall-clock time of the run, s.
+    pub wall_time: f64,
+    /// Simulated time over wall time.
+    pub speedup: f64,
+    /// Controller tick latency.
+    pub tick_us: Latency,
+    /// Physics step latency.
+    pub physics_us: Latency,
+}
+
+/// Everything the run loop knows at the end of a tick, for observers (logs).
+pub struct TickView<'a> {
+    /// Simulated time at the end of the tick, s.
+    pub t: f64,
+    /// The current phase.
+    pub phase: &'static str,
+    /// The controller's output.
+    pub output: &'a Output,
+    /// The arm's state after the plant moved (base frame).
+    pub state: &'a ArmState,
+    /// The objects' world poses.
+    pub objects: &'a [Isometry3<f64>],
+    /// The command of this tick.
+    pub command: &'a Command,
+    /// The physics step's deepest static penetration, m.
+    pub penetration: f64,
+    /// World poses of the obstacles the scenario moves, in `faults.moving` order.
+    pub moving: &'a [Isometry3<f64>],
+    /// Run-level faults of this tick (the grasped object slipped).
+    pub object_slipped: bool,
+    /// The tick was dropped (an injected fault): the controller did not run and `output` is the last tick's.
+    pub dropped: bool,
+}

@@ -1,0 +1,107 @@
+//! Scenario families: parameter ranges expanded into seeded, reproducible instances.
+//!
+//! `[family.vary]` maps a field path of the scenario file (as error messages write them, e.g.
+//! `"objects[0].radius"` or `"obstacles[1].position[2]"`) to a `[min, max]` range; instance k draws every field
+//! uniformly from its range with a generator seeded by (seed, k), so instance k is the same on every machine and in
+//! every shard.
+
+use wholearm_core::file::{self, FileError, Step};
+use wholearm_core::rng::SplitMix64;
+
+use super::raw::RawFamily;
+use super::{Family, Validator};
+
+pub(super) fn validate(v: &Validator, f: &RawFamily) -> Result<Family, FileError> {
+    if f.count == 0 || f.count > 100_000 {
+        return Err(v.invalid("family.count", f.count, "must be between 1 and 100000"));
+    }
+    let mut vary = Vec::new();
+    let table: toml::Table = file::parse(v.text, &v.origin)?;
+    for (path, range) in &f.vary {
+        let field = format!("family.vary.\"{path}\"");
+        let pair = range.as_array().filter(|a| a.len() == 2).and_then(|a| Some((number(&a[0])?, number(&a[1])?)));
+        let Some((min, max)) = pair else {
+            return Err(v.invalid(&field, range, "must be [min, max] with two numbers"));
+        };
+        if !(min.is_finite() && max.is_finite() && min <= max) {
+            return Err(v.invalid(&field, range, "needs finite min ≤ max"));
+        }
+        if lookup(&table, path).and_then(number).is_none() {
+            return Err(v.invalid(&field, path, "names no number in this scenario"));
+        }
+        vary.push((path.clone(), min, max));
+    }
+    let min_success = f.min_success.unwrap_or(1.0);
+    if !(0.0..=1.0).contains(&min_success) {
+        return Err(v.invalid("family.min_success", min_success, "must be between 0 and 1"));
+    }
+    Ok(Family { count: f.count, seed: f.seed, min_success, vary })
+}
+
+fn number(v: &toml::Value) -> Option<f64> {
+    v.as_float().or_else(|| v.as_integer().map(|i| i as f64))
+}
+
+fn lookup<'a>(table: &'a toml::Table, path: &str) -> Option<&'a toml::Value> {
+    let mut steps = file::steps(path).into_iter();
+    let mut current = match steps.next()? {
+        Step::Key(key) => table.get(key)?,
+        Step::Index(_) => return None,
+    };
+    for step in steps {
+        current = match step {
+            Step::Key(key) => current.as_table()?.get(key)?,
+            Step::Index(i) => current.as_array()?.get(i)?,
+        };
+    }
+    Some(current)
+}
+
+fn lookup_mut<'a>(table: &'a mut toml::Table, path: &str) -> Option<&'a mut toml::Value> {
+    let mut steps = file::steps(path).into_iter();
+    let mut current = match steps.next()? {
+        Step::Key(key) => table.get_mut(key)?,
+        Step::Index(_) => return None,
+    };
+    for step in steps {
+        current = match step {
+            Step::Key(key) => current.as_table_mut()?.get_mut(key)?,
+            Step::Index(i) => current.as_array_mut()?.get_mut(i)?,
+        };
+    }
+    Some(current)
+}
+
+/// The TOML table of instance `k`: the file's `table` (its `text` parsed) with every varied field drawn from its
+/// range, and no `[family]`.
+pub(super) fn instance(
+    table: &toml::Table,
+    text: &str,
+    fam: &Family,
+    k: usize,
+    origin: &str,
+) -> Result<toml::Table, FileError> {
+    let mut table = table.clone();
+    table.remove("family");
+    let mut rng = SplitMix64::new(fam.seed, k);
+    for (path, min, max) in &fam.vary {
+        let value = rng.between(*min, *max);
+        let slot = lookup_mut(&mut table, path)
+            .ok_or_else(|| file::invalid(origin, text, "family.vary", path, "names no field"))?;
+        *slot = toml::Value::Float(value);
+    }
+    Ok(table)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paths_reach_nested_values() {
+        let t: toml::Table = toml::from_str("[[objects]]\nposition = [1.0, 2, 3.0]\nradius = 0.1\n").unwrap();
+        assert_eq!(lookup(&t, "objects[0].position[1]").and_then(number), Some(2.0));
+        assert_eq!(lookup(&t, "objects[0].radius").and_then(number), Some(0.1));
+        assert!(lookup(&t, "objects[1].radius").is_none());
+    }
+}

@@ -1,0 +1,626 @@
+//! Scenarios: a robot, its base pose and start state, a world of obstacles and graspable objects, a task with its
+//! phases, the control rate and duration, and the criteria a run must meet. Files are TOML (format in
+//! `scenarios/README.md`); loading validates everything and names the file, line, field and value of any error.
+//!
+//! A scenario may declare a family (`[family]`: parameter ranges, a seed and a count); [`instances`] expands it
+//! into seeded, reproducible scenarios named `name#k`.
+
+mod family;
+pub mod faults;
+mod raw;
+
+use std::path::{Path, PathBuf};
+
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+
+use raw::{RawScenario, RawShape};
+use wholearm_core::actuation::Actuation;
+use wholearm_core::control::{ControllerConfig, SolverConfig};
+use wholearm_core::file::{self, FileError};
+use wholearm_core::kinematics::Shape;
+use wholearm_core::robot::Robot;
+use wholearm_core::world::{GraspObject, Obstacle, ObstacleSet, ObstacleShape, Tunnel};
+
+/// Whether a scenario is meant to succeed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Expect {
+    /// All criteria should hold.
+    Pass,
+    /// The goal criteria are expected to fail (e.g. an unreachable target); the safety criteria must still hold.
+    Fail,
+}
+
+/// What the arm is asked to do.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Task {
+    /// Bring the tip to a position (and, if given, an orientation) around the obstacles.
+    Reach {
+        /// Target tip position, world frame, m.
+        position: Vector3<f64>,
+        /// Target tip orientation, world frame.
+        rotation: Option<UnitQuaternion<f64>>,
+    },
+    /// Align with a tunnel's entrance, follow its centreline to a depth with the tip's z axis along it, retract.
+    Explore {
+        /// Index of the tunnel among the obstacles.
+        tunnel: usize,
+        /// Depth to reach along the centreline from the entrance, m.
+        depth: f64,
+        /// Insertion and retraction speed along the centreline, m/s.
+        speed: f64,
+        /// Distance before the entrance at which to align, m.
+        standoff: f64,
+    },
+    /// Wrap the distal sections around an object, lift it, hold it.
+    Grasp {
+        /// Index of the object.
+        object: usize,
+        /// Number of distal sections that wrap.
+        sections: usize,
+        /// How much tighter than conforming the wrap curvature is (fraction).
+        squeeze: f64,
+        /// Commanded lift, m.
+        lift: f64,
+        /// Time to hold after lifting, s.
+        hold: f64,
+    },
+}
+
+impl Task {
+    /// Name of the task kind.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Task::Reach { .. } => "reach",
+            Task::Explore { .. } => "explore",
+            Task::Grasp { .. } => "grasp",
+        }
+    }
+}
+
+/// Pass/fail thresholds.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Criteria {
+    /// Deepest allowed penetration of the arm into static obstacles, m.
+    pub max_penetration: f64,
+    /// Reach: final tip position error, m.
+    pub position_tolerance: f64,
+    /// Reach: final tip orientation error, rad.
+    pub orientation_tolerance: f64,
+    /// Explore: smallest clearance between the body and the tunnel wall, m.
+    pub min_clearance: f64,
+    /// Explore: how far short of the commanded depth the tip may stop, m.
+    pub depth_tolerance: f64,
+    /// Grasp: the object's rise that counts as lifted, m.
+    pub lift: f64,
+    /// Grasp: how long it must stay lifted, s.
+    pub hold: f64,
+}
+
+/// Parameter ranges of a family.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Family {
+    /// Instances.
+    pub count: usize,
+    /// Seed of the sampler.
+    pub seed: u64,
+    /// Smallest success rate expected of the family (an instance may fail; the family is unexpected below this).
+    pub min_success: f64,
+    /// Field paths and their [min, max] ranges.
+    pub vary: Vec<(String, f64, f64)>,
+}
+
+/// A validated scenario.
+#[derive(Clone, Debug)]
+pub struct Scenario {
+    /// Name (`name#k` for family instances).
+    pub name: String,
+    /// What it shows.
+    pub description: String,
+    /// The scenario file.
+    pub path: PathBuf,
+    /// The robot file.
+    pub robot_path: PathBuf,
+    /// The robot.
+    pub robot: Robot,
+    /// Simulated duration, s.
+    pub duration: f64,
+    /// Control rate, Hz.
+    pub rate: f64,
+    /// Control ticks per physics step (`physics_rate` = `rate` / this; default 1: a physics step every tick).
+    pub ticks_per_step: usize,
+    /// Expected outcome.
+    pub expect: Expect,
+    /// Pose of the robot's base frame in the world.
+    pub base: Isometry3<f64>,
+    /// Start actuator values.
+    pub start: Vec<f64>,
+    /// Static obstacles, world frame.
+    pub obstacles: Vec<Obstacle>,
+    /// Graspable objects, world frame.
+    pub objects: Vec<GraspObject>,
+    /// The task.
+    pub task: Task,
+    /// Pass/fail thresholds.
+    pub criteria: Criteria,
+    /// Controller configuration for the run (no solver time limit: offline runs are reproducible).
+    pub controller: ControllerConfig,
+    /// Largest tip speed the task commands, m/s.
+    pub max_speed: f64,
+    /// The controller is given no obstacles (`[controller] ignore_obstacles = true`): for checking that the physics
+    /// scene catches a plan that collides.
+    pub ignore_obstacles: bool,
+    /// Injected faults (`[faults]`).
+    pub faults: faults::Faults,
+    /// The family this scenario expands to, if any.
+    pub family: Option<Family>,
+    /// For a family instance: the family's name.
+    pub family_name: Option<String>,
+}
+
+impl Scenario {
+    /// Loads a single scenario (a family's base scenario, unexpanded).
+    pub fn from_file(path: impl AsRef<Path>) -> Result<Scenario, FileError> {
+        let path = path.as_ref();
+        Scenario::from_toml(&file::read(path)?, path)
+    }
+
+    /// Loads a scenario from TOML text; `path` names it in errors and locates its robot file (relative to its
+    /// directory).
+    pub fn from_toml(text: &str, path: impl AsRef<Path>) -> Result<Scenario, FileError> {
+        let path = path.as_ref();
+        let raw: RawScenario = file::parse(text, &path.display().to_string())?;
+        Validator { path, text, origin: path.display().to_string() }.scenario(raw)
+    }
+
+    /// The static obstacles (and, if `with_objects`, the objects at their initial poses) in the base frame, for the
+    /// controller.
+    pub fn obstacle_set(&self, with_objects: bool) -> Result<ObstacleSet, wholearm_core::world::ObstacleError> {
+        let inv = self.base.inverse();
+        let mut set = ObstacleSet::new();
+        if self.ignore_obstacles {
+            return Ok(set);
+        }
+        for o in &self.obstacles {
+            set.add(Obstacle { pose: inv * o.pose, ..o.clone() })?;
+        }
+        if with_objects {
+            for o in &self.objects {
+                set.add(Obstacle { pose: inv * o.body.pose, ..o.body.clone() })?;
+            }
+        }
+        Ok(set)
+    }
+}
+
+/// All scenarios a file describes: itself, or its family's instances.
+pub fn instances(path: impl AsRef<Path>) -> Result<Vec<Scenario>, FileError> {
+    let path = path.as_ref();
+    instances_of(Scenario::from_file(path)?, path)
+}
+
+/// [`instances`] of the scenario `base` already loaded from `path`.
+pub fn instances_of(base: Scenario, path: &Path) -> Result<Vec<Scenario>, FileError> {
+    let Some(fam) = base.family.clone() else { return Ok(vec![base]) };
+    let text = file::read(path)?;
+    let origin = path.display().to_string();
+    let parsed: toml::Table = file::parse(&text, &origin)?;
+    (0..fam.count)
+        .map(|k| {
+            let table = family::instance(&parsed, &text, &fam, k, &origin)?;
+            let raw: RawScenario = table.try_into().map_err(|e: toml::de::Error| FileError::Syntax {
+                path: path.display().to_string(),
+                line: 1,
+                column: 1,
+                message: e.message().trim().to_string(),
+            })?;
+            let mut s = Validator { path, text: &text, origin: path.display().to_string() }.scenario(raw)?;
+            s.family_name = Some(s.name.clone());
+            s.name = format!("{}#{k}", s.name);
+            s.family = None;
+            Ok(s)
+        })
+        .collect()
+}
+
+/// Rotation from roll, pitch, yaw in degrees about the fixed x, y, z axes: R = Rz(yaw) Ry(pitch) Rx(roll).
+pub fn rotation_deg(r: [f64; 3]) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_euler_angles(r[0].to_radians(), r[1].to_radians(), r[2].to_radians())
+}
+
+fn pose(position: Option<[f64; 3]>, rotation: Option<[f64; 3]>) -> Isometry3<f64> {
+    let p = position.unwrap_or([0.0; 3]);
+    Isometry3::from_parts(Translation3::new(p[0], p[1], p[2]), rotation_deg(rotation.unwrap_or([0.0; 3])))
+}
+
+struct Validator<'a> {
+    path: &'a Path,
+    text: &'a str,
+    origin: String,
+}
+
+fn vec3(a: [f64; 3]) -> Vector3<f64> {
+    Vector3::new(a[0], a[1], a[2])
+}
+
+impl Validator<'_> {
+    fn origin_str(&self) -> &str {
+        &self.origin
+    }
+
+    fn fields(&self) -> file::Fields<'_> {
+        file::Fields { origin: self.origin_str(), text: self.text }
+    }
+
+    fn invalid(&self, field: &str, value: impl std::fmt::Debug, reason: impl Into<String>) -> FileError {
+        self.fields().invalid(field, value, reason)
+    }
+
+    fn positive(&self, field: &str, v: f64, max: f64) -> Result<f64, FileError> {
+        self.fields().positive(field, v, max, "")
+    }
+
+    fn finite3(&self, field: &str, v: Option<[f64; 3]>, bound: f64) -> Result<Option<[f64; 3]>, FileError> {
+        if let Some(a) = v
+            && a.iter().any(|x| !x.is_finite() || x.abs() > bound)
+        {
+            return Err(self.invalid(field, a, format!("components must be finite and within ±{bound}")));
+        }
+        Ok(v)
+    }
+
+    fn required<T>(&self, field: &str, v: Option<T>, why: &str) -> Result<T, FileError> {
+        self.fields().required(field, v, why)
+    }
+
+    fn absent(&self, prefix: &str, fields: &[(&str, bool)], kind: &str) -> Result<(), FileError> {
+        self.fields().absent(prefix, fields, &format!("a {kind}"))
+    }
+
+    fn shape(&self, prefix: &str, r: &RawShape, object: bool) -> Result<Obstacle, FileError> {
+        let f = |name: &str| format!("{prefix}.{name}");
+        if r.name.trim().is_empty() {
+            return Err(self.invalid(&f("name"), &r.name, "must not be empty"));
+        }
+        let position = self.finite3(&f("position"), r.position, 1e3)?;
+        let rotation = self.finite3(&f("rotation_deg"), r.rotation_deg, 1e4)?;
+        let points = |name: &str, v: &Option<Vec<[f64; 3]>>| -> Result<Vec<Vector3<f64>>, FileError> {
+            let v = self.required(&f(name), v.as_ref(), &format!("for a {}", r.shape))?;
+            if let Some(i) = v.iter().position(|p| p.iter().any(|x| !x.is_finite())) {
+                return Err(self.invalid(&format!("{}[{i}]", f(name)), v[i], "must be finite"));
+            }
+            Ok(v.iter().copied().map(vec3).collect())
+        };
+        let present = |names: &[&str]| -> Vec<(&'static str, bool)> {
+            let all: [(&'static str, bool); 8] = [
+                ("radius", r.radius.is_some()),
+                ("half_extents", r.half_extents.is_some()),
+                ("half_length", r.half_length.is_some()),
+                ("points", r.points.is_some()),
+                ("vertices", r.vertices.is_some()),
+                ("triangles", r.triangles.is_some()),
+                ("centreline", r.centreline.is_some()),
+                ("block_half_extents", r.block_half_extents.is_some()),
+            ];
+            all.into_iter().filter(|(n, _)| !names.contains(n)).collect()
+        };
+        let why = format!("for a {}", r.shape);
+        let shape = match r.shape.as_str() {
+            "sphere" => {
+                self.absent(prefix, &present(&["radius"]), "sphere")?;
+                ObstacleShape::Sphere {
+                    radius: self.positive(&f("radius"), self.required(&f("radius"), r.radius, &why)?, 100.0)?,
+                }
+            }
+            "box" => {
+                self.absent(prefix, &present(&["half_extents"]), "box")?;
+                let h = self.required(&f("half_extents"), r.half_extents, &why)?;
+                for (i, v) in h.iter().enumerate() {
+                    self.positive(&format!("{}[{i}]", f("half_extents")), *v, 100.0)?;
+                }
+                ObstacleShape::Box { half_extents: vec3(h) }
+            }
+            kind @ ("cylinder" | "capsule") => {
+                self.absent(prefix, &present(&["radius", "half_length"]), kind)?;
+                let radius = self.positive(&f("radius"), self.required(&f("radius"), r.radius, &why)?, 100.0)?;
+                let half = r.half_length;
+                let half_length =
+                    self.positive(&f("half_length"), self.required(&f("half_length"), half, &why)?, 100.0)?;
+                if kind == "cylinder" {
+                    ObstacleShape::Cylinder { radius, half_length }
+                } else {
+                    ObstacleShape::Capsule { radius, half_length }
+                }
+            }
+            "convex_mesh" => {
+                self.absent(prefix, &present(&["points"]), "convex_mesh")?;
+                ObstacleShape::ConvexMesh { points: points("points", &r.points)? }
+            }
+            "trimesh" if !object => {
+                self.absent(prefix, &present(&["vertices", "triangles"]), "trimesh")?;
+                let vertices = points("vertices", &r.vertices)?;
+                let triangles = self.required(&f("triangles"), r.triangles.clone(), &why)?;
+                ObstacleShape::TriMesh { vertices, triangles }
+            }
+            "tunnel" if !object => {
+                self.absent(prefix, &present(&["radius", "centreline", "block_half_extents"]), "tunnel")?;
+                let radius = self.positive(&f("radius"), self.required(&f("radius"), r.radius, &why)?, 100.0)?;
+                let block = self.required(&f("block_half_extents"), r.block_half_extents, &why)?;
+                for (i, v) in block.iter().enumerate() {
+                    self.positive(&format!("{}[{i}]", f("block_half_extents")), *v, 100.0)?;
+                }
+                let centreline = points("centreline", &r.centreline)?;
+                if centreline.len() < 2 {
+                    return Err(self.invalid(&f("centreline"), centreline.len(), "needs at least 2 points"));
+                }
+                ObstacleShape::Tunnel(Tunnel { block_half_extents: vec3(block), centreline, radius })
+            }
+            other => {
+                let allowed = if object {
+                    "sphere, box, cylinder, capsule, convex_mesh"
+                } else {
+                    "sphere, box, cylinder, capsule, convex_mesh, trimesh, tunnel"
+                };
+                return Err(self.invalid(&f("shape"), other, format!("must be one of {allowed}")));
+            }
+        };
+        let obstacle = Obstacle { name: r.name.clone(), shape, pose: pose(position, rotation) };
+        // Let the geometry's own checks speak (degenerate hulls, bad triangles), with this field's name.
+        ObstacleSet::new().add(obstacle.clone()).map_err(|e| self.invalid(&f("shape"), &r.shape, e.reason))?;
+        Ok(obstacle)
+    }
+
+    fn scenario(&self, raw: RawScenario) -> Result<Scenario, FileError> {
+        if raw.name.trim().is_empty() {
+            return Err(self.invalid("name", raw.name, "must not be empty"));
+        }
+        let dir = self.path.parent().unwrap_or(Path::new("."));
+        let robot_path = dir.join(&raw.robot);
+        let robot = Robot::from_file(&robot_path).map_err(|e| self.invalid("robot", &raw.robot, e.to_string()))?;
+        let duration = self.positive("duration", raw.duration, 3600.0)?;
+        let rate = self.positive("rate", raw.rate, 10_000.0)?;
+        if rate < 10.0 {
+            return Err(self.invalid("rate", rate, "must be at least 10 Hz"));
+        }
+        let ticks_per_step = match raw.physics_rate {
+            None => 1,
+            Some(p) => {
+                let p = self.positive("physics_rate", p, rate)?;
+                let ratio = rate / p;
+                if (ratio - ratio.round()).abs() > 1e-9 || ratio.round() > 100.0 {
+                    return Err(self.invalid("physics_rate", p, format!("must divide the control rate {rate} Hz")));
+                }
+                ratio.round() as usize
+            }
+        };
+        let expect = match raw.expect.as_deref() {
+            None | Some("pass") => Expect::Pass,
+            Some("fail") => Expect::Fail,
+            Some(other) => return Err(self.invalid("expect", other, "must be \"pass\" or \"fail\"")),
+        };
+        let base = match &raw.base {
+            Some(b) => pose(
+                self.finite3("base.position", b.position, 1e3)?,
+                self.finite3("base.rotation_deg", b.rotation_deg, 1e4)?,
+            ),
+            None => Isometry3::identity(),
+        };
+        let start = self.start(&raw, &robot)?;
+        let mut names = std::collections::HashSet::new();
+        let mut obstacles = Vec::new();
+        for (i, r) in raw.obstacles.iter().enumerate() {
+            let prefix = format!("obstacles[{i}]");
+            if r.mass.is_some() || r.friction.is_some() {
+                let field = if r.mass.is_some() { "mass" } else { "friction" };
+                return Err(self.invalid(&format!("{prefix}.{field}"), "present", "applies to objects only"));
+            }
+            let o = self.shape(&prefix, r, false)?;
+            if !names.insert(o.name.clone()) {
+                return Err(self.invalid(&format!("{prefix}.name"), &o.name, "is used twice"));
+            }
+            obstacles.push(o);
+        }
+        let mut objects = Vec::new();
+        for (i, r) in raw.objects.iter().enumerate() {
+            let prefix = format!("objects[{i}]");
+            let body = self.shape(&prefix, r, true)?;
+            if !names.insert(body.name.clone()) {
+                return Err(self.invalid(&format!("{prefix}.name"), &body.name, "is used twice"));
+            }
+            let mass = self.positive(
+                &format!("{prefix}.mass"),
+                self.required(&format!("{prefix}.mass"), r.mass, "for an object")?,
+                100.0,
+            )?;
+            let friction = r.friction.unwrap_or(0.8);
+            if !(friction.is_finite() && (0.0..=2.0).contains(&friction)) {
+                return Err(self.invalid(&format!("{prefix}.friction"), friction, "must be between 0 and 2"));
+            }
+            objects.push(GraspObject { body, mass, friction });
+        }
+        let task = self.task(&raw, &robot, &obstacles, &objects)?;
+        let criteria = self.criteria(&raw, &task)?;
+        let (controller, max_speed) = self.controller(&raw)?;
+        let ignore_obstacles = raw.controller.as_ref().and_then(|c| c.ignore_obstacles).unwrap_or(false);
+        let faults = faults::validate(self, raw.faults.as_ref(), &robot, duration, &obstacles, &objects)?;
+        let family = match &raw.family {
+            Some(f) => Some(family::validate(self, f)?),
+            None => None,
+        };
+        Ok(Scenario {
+            name: raw.name.clone(),
+            description: raw.description.clone().unwrap_or_default(),
+            path: self.path.to_path_buf(),
+            robot_path,
+            robot,
+            duration,
+            rate,
+            ticks_per_step,
+            expect,
+            base,
+            start,
+            obstacles,
+            objects,
+            task,
+            criteria,
+            controller,
+            max_speed,
+            ignore_obstacles,
+            faults,
+            family,
+            family_name: None,
+        })
+    }
+
+    fn start(&self, raw: &RawScenario, robot: &Robot) -> Result<Vec<f64>, FileError> {
+        let n = robot.section_count();
+        let mut q = vec![0.0; robot.actuator_count()];
+        match (&raw.start.shapes, &raw.start.actuators) {
+            (Some(shapes), None) => {
+                if shapes.len() != n {
+                    return Err(self.invalid("start.shapes", shapes.len(), format!("the robot has {n} sections")));
+                }
+                let shapes: Vec<Shape> = shapes.iter().map(|s| Shape::from_polar(s[0], s[1], s[2])).collect();
+                robot
+                    .drive
+                    .actuators(&shapes, &mut q)
+                    .map_err(|e| self.invalid("start.shapes", &raw.start.shapes, e.to_string()))?;
+            }
+            (None, Some(a)) => {
+                if a.len() != q.len() {
+                    return Err(self.invalid(
+                        "start.actuators",
+                        a.len(),
+                        format!("the robot has {} actuators", q.len()),
+                    ));
+                }
+                let mut shapes = vec![Shape::default(); n];
+                robot.drive.shapes(a, &mut shapes).map_err(|e| self.invalid("start.actuators", a, e.to_string()))?;
+                q.copy_from_slice(a);
+            }
+            _ => return Err(self.invalid("start", "shapes/actuators", "give exactly one of shapes or actuators")),
+        }
+        Ok(q)
+    }
+
+    fn task(
+        &self,
+        raw: &RawScenario,
+        robot: &Robot,
+        obstacles: &[Obstacle],
+        objects: &[GraspObject],
+    ) -> Result<Task, FileError> {
+        let t = &raw.task;
+        let n = robot.section_count();
+        let kind = t.kind.as_str();
+        let fields = [
+            ("position", t.position.is_some()),
+            ("rotation_deg", t.rotation_deg.is_some()),
+            ("tunnel", t.tunnel.is_some()),
+            ("depth", t.depth.is_some()),
+            ("speed", t.speed.is_some()),
+            ("standoff", t.standoff.is_some()),
+            ("object", t.object.is_some()),
+            ("sections", t.sections.is_some()),
+            ("squeeze", t.squeeze.is_some()),
+            ("lift", t.lift.is_some()),
+            ("hold", t.hold.is_some()),
+        ];
+        let own: &[&str] = match kind {
+            "reach" => &["position", "rotation_deg"],
+            "explore" => &["tunnel", "depth", "speed", "standoff"],
+            "grasp" => &["object", "sections", "squeeze", "lift", "hold"],
+            other => return Err(self.invalid("task.kind", other, "must be reach, explore or grasp")),
+        };
+        let others: Vec<_> = fields.into_iter().filter(|(f, _)| !own.contains(f)).collect();
+        self.absent("task", &others, &format!("{kind} task"))?;
+        let why = format!("for a {kind} task");
+        Ok(match kind {
+            "reach" => Task::Reach {
+                position: vec3(self.required(
+                    "task.position",
+                    self.finite3("task.position", t.position, 1e3)?,
+                    &why,
+                )?),
+                rotation: self.finite3("task.rotation_deg", t.rotation_deg, 1e4)?.map(rotation_deg),
+            },
+            "explore" => {
+                let name = self.required("task.tunnel", t.tunnel.clone(), &why)?;
+                let index = obstacles
+                    .iter()
+                    .position(|o| o.name == name && matches!(o.shape, ObstacleShape::Tunnel(_)))
+                    .ok_or_else(|| self.invalid("task.tunnel", &name, "names no tunnel among the obstacles"))?;
+                let depth = self.positive("task.depth", self.required("task.depth", t.depth, &why)?, 10.0)?;
+                let speed = self.positive("task.speed", t.speed.unwrap_or(0.02), 1.0)?;
+                let standoff = self.positive("task.standoff", t.standoff.unwrap_or(0.03), 1.0)?;
+                Task::Explore { tunnel: index, depth, speed, standoff }
+            }
+            _ => {
+                let name = self.required("task.object", t.object.clone(), &why)?;
+                let index = objects
+                    .iter()
+                    .position(|o| o.body.name == name)
+                    .ok_or_else(|| self.invalid("task.object", &name, "names no object"))?;
+                let sections = t.sections.unwrap_or(n.saturating_sub(1).max(1));
+                if sections == 0 || sections >= n {
+                    return Err(self.invalid(
+                        "task.sections",
+                        sections,
+                        format!("between 1 and {} sections can wrap (one must stay to lift)", n - 1),
+                    ));
+                }
+                let squeeze = t.squeeze.unwrap_or(0.03);
+                if !(squeeze.is_finite() && (0.0..=0.3).contains(&squeeze)) {
+                    return Err(self.invalid("task.squeeze", squeeze, "must be between 0 and 0.3"));
+                }
+                let lift = self.positive("task.lift", t.lift.unwrap_or(0.03), 1.0)?;
+                let hold = self.positive("task.hold", t.hold.unwrap_or(2.0), 600.0)?;
+                Task::Grasp { object: index, sections, squeeze, lift, hold }
+            }
+        })
+    }
+
+    fn criteria(&self, raw: &RawScenario, task: &Task) -> Result<Criteria, FileError> {
+        let c = raw.criteria.as_ref();
+        let get = |name: &str, v: Option<f64>, default: f64| -> Result<f64, FileError> {
+            self.positive(&format!("criteria.{name}"), v.unwrap_or(default), 1e3)
+        };
+        let (lift, hold) = match task {
+            Task::Grasp { lift, hold, .. } => (0.8 * lift, 0.75 * hold),
+            _ => (1.0, 1.0),
+        };
+        Ok(Criteria {
+            max_penetration: get("max_penetration", c.and_then(|c| c.max_penetration), 0.001)?,
+            position_tolerance: get("position_tolerance", c.and_then(|c| c.position_tolerance), 0.005)?,
+            orientation_tolerance: get("orientation_tolerance_deg", c.and_then(|c| c.orientation_tolerance_deg), 3.0)?
+                .to_radians(),
+            min_clearance: get("min_clearance", c.and_then(|c| c.min_clearance), 0.002)?,
+            depth_tolerance: get("depth_tolerance", c.and_then(|c| c.depth_tolerance), 0.005)?,
+            lift: get("lift", c.and_then(|c| c.lift), lift)?,
+            hold: get("hold", c.and_then(|c| c.hold), hold)?,
+        })
+    }
+
+    fn controller(&self, raw: &RawScenario) -> Result<(ControllerConfig, f64), FileError> {
+        let mut config = ControllerConfig {
+            solver: SolverConfig { time_limit: f64::INFINITY, ..SolverConfig::default() },
+            ..ControllerConfig::default()
+        };
+        let mut max_speed = 0.05;
+        if let Some(c) = &raw.controller {
+            if let Some(v) = c.safe_distance {
+                config.collision.safe_distance = self.positive("controller.safe_distance", v, 1.0)?;
+            }
+            if let Some(v) = c.influence_distance {
+                config.collision.influence_distance = self.positive("controller.influence_distance", v, 10.0)?;
+            }
+            if let Some(v) = c.capsules_per_section {
+                config.collision.capsules_per_section = v;
+            }
+            if let Some(v) = c.max_speed {
+                max_speed = self.positive("controller.max_speed", v, 10.0)?;
+            }
+        }
+        config.validate().map_err(|e| self.invalid("controller", "…", e))?;
+        Ok((config, max_speed))
+    }
+}

@@ -1,0 +1,271 @@
+//! The physics scene that checks a run: rapier with the world's obstacles as fixed colliders, graspable objects as
+//! dynamic bodies under gravity, and the arm as a chain of capsule colliders on kinematic position-based bodies
+//! moved every physics step to the backbone the actuator state implies. Obstacles that a fault moves are kinematic
+//! bodies instead of fixed ones (arm–obstacle contacts are then kinematic–kinematic, switched on for them).
+//!
+//! The arm never teleports: each step moves it by at most the rate limits times one control period (a fraction of a
+//! millimetre). The check is what rapier's narrow phase reports: the deepest penetration of any arm capsule into a
+//! static collider, with contact recycling off so that depths are recomputed every step (rapier otherwise reuses
+//! contacts until a pair moves ~5 cm). Arm capsules are the chords of `pieces` arcs per section with the body radius
+//! plus the arc's sagitta, so they contain the body tube; kinematic–fixed contact generation is switched on for them
+//! (rapier skips it by default).
+
+use std::collections::HashMap;
+
+use nalgebra::{Isometry3, Translation3};
+use rapier3d_f64::prelude::*;
+
+use wholearm_core::kinematics::{Capsule, ChainState, backbone};
+use wholearm_core::world::GraspObject;
+use wholearm_core::world::convert::{pose_from_glam, pose_to_glam, to_glam};
+use wholearm_core::world::{Obstacle, ObstacleShape, mesh};
+
+/// Why a scene could not be built.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("physics scene: {name}: {reason}")]
+pub struct SceneError {
+    /// The obstacle or object.
+    pub name: String,
+    /// What went wrong.
+    pub reason: String,
+}
+
+/// Friction coefficient of the arm's skin against everything (rubber-like).
+pub const ARM_FRICTION: f64 = 1.0;
+
+struct Link {
+    body: RigidBodyHandle,
+    collider: ColliderHandle,
+    half_length: f64,
+    radius: f64,
+}
+
+/// What one physics step found.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StepReport {
+    /// Deepest penetration of the arm into any static collider this step, m (0 if none).
+    pub penetration: f64,
+    /// The obstacle of that deepest penetration.
+    pub penetrated: Option<usize>,
+    /// Contact points between the arm and graspable objects.
+    pub object_contacts: usize,
+}
+
+/// The rapier scene of one run.
+pub struct Scene {
+    world: PhysicsWorld,
+    base: Isometry3<f64>,
+    links: Vec<Link>,
+    /// Obstacle colliders → index of their obstacle.
+    statics: HashMap<ColliderHandle, usize>,
+    /// Per obstacle: its body and the offset of the collider frame from the obstacle pose.
+    obstacle_bodies: Vec<(RigidBodyHandle, Isometry3<f64>)>,
+    objects: Vec<(RigidBodyHandle, ColliderHandle)>,
+    object_colliders: HashMap<ColliderHandle, usize>,
+    pieces: usize,
+    radii: Vec<f64>,
+    capsules: Vec<Capsule>,
+}
+
+/// World pose and half length of the collider of an arm capsule (base frame) for a base at `base`.
+fn link_pose(base: &Isometry3<f64>, cap: &Capsule) -> (Isometry3<f64>, f64) {
+    backbone::segment_pose(
+        &(base * nalgebra::Point3::from(cap.a)).coords,
+        &(base * nalgebra::Point3::from(cap.b)).coords,
+    )
+}
+
+fn shape_collider(shape: &ObstacleShape) -> Result<(ColliderBuilder, Isometry3<f64>), String> {
+    let y_to_z = Isometry3::from_parts(Translation3::identity(), wholearm_core::world::obstacle::y_to_z());
+    Ok(match shape {
+        ObstacleShape::Sphere { radius } => (ColliderBuilder::ball(*radius), Isometry3::identity()),
+        ObstacleShape::Box { half_extents: h } => (ColliderBuilder::cuboid(h.x, h.y, h.z), Isometry3::identity()),
+        ObstacleShape::Cylinder { radius, half_length } => (ColliderBuilder::cylinder(*half_length, *radius), y_to_z),
+        ObstacleShape::Capsule { radius, half_length } => {
+            (ColliderBuilder::capsule_z(*half_length, *radius), Isometry3::identity())
+        }
+        ObstacleShape::ConvexMesh { points } => {
+            let pts: Vec<_> = points.iter().map(to_glam).collect();
+            (ColliderBuilder::convex_hull(&pts).ok_or("degenerate convex hull")?, Isometry3::identity())
+        }
+        ObstacleShape::TriMesh { vertices, triangles } => (
+            ColliderBuilder::trimesh(vertices.iter().map(to_glam).collect(), triangles.clone())
+                .map_err(|e| format!("{e:?}"))?,
+            Isometry3::identity(),
+        ),
+        ObstacleShape::Tunnel(_) => return Err("a tunnel is several colliders: use `tunnel_colliders`".into()),
+    })
+}
+
+/// A tunnel's colliders: its block faces as one mesh and its passage wall as thin convex pieces (see
+/// [`mesh::tunnel_parts`]), so that the broad phase pairs each arm capsule only with the wall near it.
+fn tunnel_colliders(t: &wholearm_core::world::Tunnel) -> Result<Vec<ColliderBuilder>, String> {
+    let parts = mesh::tunnel_parts(t);
+    let mut out = vec![
+        ColliderBuilder::trimesh(parts.faces.vertices.iter().map(to_glam).collect(), parts.faces.triangles)
+            .map_err(|e| format!("{e:?}"))?,
+    ];
+    for piece in &parts.wall {
+        let pts: Vec<_> = piece.iter().map(to_glam).collect();
+        out.push(ColliderBuilder::convex_hull(&pts).ok_or("degenerate wall piece")?);
+    }
+    Ok(out)
+}
+
+impl Scene {
+    /// Builds the scene: `obstacles` and `objects` in the world frame, the arm at `chain` (base frame) placed by
+    /// `base`, `pieces` capsules per section with body radii `radii`, stepping every `dt` seconds. Obstacles whose
+    /// index is in `moving` are kinematic bodies ([`Scene::set_obstacle_pose`]), the others fixed.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        obstacles: &[Obstacle],
+        moving: &[usize],
+        objects: &[GraspObject],
+        base: Isometry3<f64>,
+        chain: &ChainState,
+        radii: &[f64],
+        pieces: usize,
+        dt: f64,
+    ) -> Result<Scene, SceneError> {
+        let mut world = PhysicsWorld::new();
+        world.gravity = Vector::new(0.0, 0.0, -9.81);
+        world.integration_parameters.dt = dt;
+        world.integration_parameters.contact_recycling = false;
+        let mut statics = HashMap::new();
+        let mut obstacle_bodies = Vec::new();
+        for (i, o) in obstacles.iter().enumerate() {
+            let fail = |reason| SceneError { name: o.name.clone(), reason };
+            let (colliders, local) = match &o.shape {
+                ObstacleShape::Tunnel(t) => (tunnel_colliders(t).map_err(fail)?, Isometry3::identity()),
+                shape => {
+                    let (c, local) = shape_collider(shape).map_err(fail)?;
+                    (vec![c], local)
+                }
+            };
+            let builder = if moving.contains(&i) {
+                RigidBodyBuilder::kinematic_position_based()
+            } else {
+                RigidBodyBuilder::fixed()
+            };
+            let body = world.bodies.insert(builder.pose(pose_to_glam(&(o.pose * local))));
+            obstacle_bodies.push((body, local));
+            for collider in colliders {
+                // A moving obstacle is kinematic like the arm: switch on kinematic–kinematic contacts for it alone
+                // (on the arm's own capsules they would also pair the arm with itself).
+                let collider = if moving.contains(&i) {
+                    collider.active_collision_types(
+                        ActiveCollisionTypes::default() | ActiveCollisionTypes::KINEMATIC_KINEMATIC,
+                    )
+                } else {
+                    collider
+                };
+                let c = world.colliders.insert_with_parent(collider.friction(0.7), body, &mut world.bodies);
+                statics.insert(c, i);
+            }
+        }
+        let mut objs = Vec::new();
+        let mut object_colliders = HashMap::new();
+        for (i, o) in objects.iter().enumerate() {
+            let fail = |reason| SceneError { name: o.body.name.clone(), reason };
+            let (collider, local) = shape_collider(&o.body.shape).map_err(fail)?;
+            let body = RigidBodyBuilder::dynamic().pose(pose_to_glam(&(o.body.pose * local))).can_sleep(false);
+            let (b, c) = world.insert(body, collider.mass(o.mass).friction(o.friction));
+            objs.push((b, c));
+            object_colliders.insert(c, i);
+        }
+        let mut scene = Scene {
+            world,
+            base,
+            links: Vec::new(),
+            statics,
+            obstacle_bodies,
+            objects: objs,
+            object_colliders,
+            pieces,
+            radii: radii.to_vec(),
+            capsules: Vec::new(),
+        };
+        backbone::capsules(chain, &scene.radii, pieces, &mut scene.capsules);
+        for cap in &scene.capsules {
+            let (pose, half) = link_pose(&base, cap);
+            let body = RigidBodyBuilder::kinematic_position_based().pose(pose_to_glam(&pose));
+            let collider = ColliderBuilder::capsule_z(half, cap.radius)
+                .friction(ARM_FRICTION)
+                .active_collision_types(ActiveCollisionTypes::default() | ActiveCollisionTypes::KINEMATIC_FIXED);
+            let (b, c) = scene.world.insert(body, collider);
+            scene.links.push(Link { body: b, collider: c, half_length: half, radius: cap.radius });
+        }
+        Ok(scene)
+    }
+
+    /// Moves the arm's bodies to the backbone of `chain` (base frame) and advances the physics one step.
+    pub fn step(&mut self, chain: &ChainState) -> StepReport {
+        backbone::capsules(chain, &self.radii, self.pieces, &mut self.capsules);
+        for (link, cap) in self.links.iter_mut().zip(&self.capsules) {
+            let (pose, half) = link_pose(&self.base, cap);
+            if let Some(body) = self.world.bodies.get_mut(link.body) {
+                body.set_next_kinematic_position(pose_to_glam(&pose));
+            }
+            if (half - link.half_length).abs() > 1e-7 || (cap.radius - link.radius).abs() > 1e-7 {
+                if let Some(c) = self.world.colliders.get_mut(link.collider) {
+                    c.set_shape(SharedShape::capsule_z(half, cap.radius));
+                }
+                link.half_length = half;
+                link.radius = cap.radius;
+            }
+        }
+        self.world.step();
+        let mut report = StepReport::default();
+        for link in &self.links {
+            for pair in self.world.narrow_phase.contact_pairs_with(link.collider) {
+                let other = if pair.collider1 == link.collider { pair.collider2 } else { pair.collider1 };
+                let deepest =
+                    pair.manifolds().iter().flat_map(|m| m.points.iter()).map(|p| -p.dist).fold(0.0_f64, f64::max);
+                if let Some(&index) = self.statics.get(&other) {
+                    if deepest > report.penetration {
+                        report.penetration = deepest;
+                        report.penetrated = Some(index);
+                    }
+                } else if self.object_colliders.contains_key(&other) {
+                    report.object_contacts += pair.manifolds().iter().map(|m| m.points.len()).sum::<usize>();
+                }
+            }
+        }
+        report
+    }
+
+    /// Pose of graspable object `i` in the world.
+    pub fn object_pose(&self, i: usize) -> Isometry3<f64> {
+        self.objects
+            .get(i)
+            .and_then(|(b, _)| self.world.bodies.get(*b))
+            .map(|b| pose_from_glam(b.position()))
+            .unwrap_or_else(Isometry3::identity)
+    }
+
+    /// Moves obstacle `i` (a moving one) to `pose` (world) by the next step. Fixed obstacles do not move.
+    pub fn set_obstacle_pose(&mut self, i: usize, pose: &Isometry3<f64>) {
+        if let Some((handle, local)) = self.obstacle_bodies.get(i)
+            && let Some(body) = self.world.bodies.get_mut(*handle)
+            && body.is_kinematic()
+        {
+            body.set_next_kinematic_position(pose_to_glam(&(pose * local)));
+        }
+    }
+
+    /// Sets the friction coefficient of graspable object `i`, and makes it the one that counts in its contacts
+    /// (rapier otherwise averages the two colliders' coefficients).
+    pub fn set_object_friction(&mut self, i: usize, friction: f64) {
+        if let Some((_, c)) = self.objects.get(i)
+            && let Some(collider) = self.world.colliders.get_mut(*c)
+        {
+            collider.set_friction(friction);
+            collider.set_friction_combine_rule(CoefficientCombineRule::Min);
+        }
+    }
+
+    /// Number of arm capsules in the scene.
+    pub fn arm_links(&self) -> usize {
+        self.links.len()
+    }
+}
