@@ -1,5 +1,71 @@
 //! wholearm's own log channels: plain structs whose protobuf schemas the Foxglove SDK derives and embeds in the
-//! file, so that any MCAP reader can decode them (and Foxglove can plot every field by name).
+//! file, so that any MCAP reader can decode them (and Foxglove can plot every field by name); and the names every
+//! writer and reader of a log uses: [`topic`] for the channels, [`state`] for the fields of [`ControllerState`]
+//! that are not the controller's telemetry (those are named by `wholearm_core::control::telemetry`).
+
+/// The log's topics, one constant each: the writer opens its channels with them, and readers look them up.
+pub mod topic {
+    /// Every tick: [`super::ControllerState`].
+    pub const STATE: &str = "/controller/state";
+    /// Every tick: [`super::CommandState`].
+    pub const COMMAND: &str = "/controller/command";
+    /// Once: [`super::ActuatorLimits`].
+    pub const LIMITS: &str = "/robot/limits";
+    /// Once (and moving obstacles on 3-D frames): `foxglove.SceneUpdate`.
+    pub const OBSTACLES: &str = "/scene/obstacles";
+    /// 3-D frames: graspable objects, `foxglove.SceneUpdate`.
+    pub const OBJECTS: &str = "/scene/objects";
+    /// 3-D frames: backbone and capsules, `foxglove.SceneUpdate`.
+    pub const ARM: &str = "/scene/arm";
+    /// 3-D frames: target markers, `foxglove.SceneUpdate`.
+    pub const TARGET_MARKERS: &str = "/scene/targets";
+    /// 3-D frames: `foxglove.FrameTransforms`.
+    pub const TF: &str = "/tf";
+    /// 3-D frames: target poses, `foxglove.PosesInFrame`.
+    pub const TARGET_POSES: &str = "/targets";
+    /// 3-D frames: the accumulated tip path, `foxglove.PosesInFrame`.
+    pub const TIP_PATH: &str = "/tip_path";
+    /// Events: `foxglove.Log`.
+    pub const LOG: &str = "/log";
+    /// Once, last: [`super::RunResult`].
+    pub const RESULT: &str = "/run/result";
+    /// Every topic, in the order the writer opens them.
+    pub const ALL: [&str; 12] =
+        [STATE, COMMAND, LIMITS, OBSTACLES, OBJECTS, ARM, TARGET_MARKERS, TF, TARGET_POSES, TIP_PATH, LOG, RESULT];
+}
+
+/// Names of the [`RunResult`] fields that readers look up.
+pub mod result {
+    /// Scenario name.
+    pub const SCENARIO: &str = "scenario";
+    /// The verdict.
+    pub const VERDICT: &str = "verdict";
+    /// Records dropped.
+    pub const DROPPED: &str = "dropped";
+}
+
+/// Names of the [`ActuatorLimits`] fields that readers look up.
+pub mod limits {
+    /// Travel lower bounds.
+    pub const MIN: &str = "min";
+    /// Travel upper bounds.
+    pub const MAX: &str = "max";
+}
+
+/// Names of the [`ControllerState`] fields that the run adds to the controller's telemetry (the telemetry's own
+/// names are `wholearm_core::control::telemetry::FIELDS`, [`Field::log_name`](wholearm_core::control::telemetry::Field)).
+pub mod state {
+    /// Simulated time, s.
+    pub const T: &str = "t";
+    /// Task phase.
+    pub const PHASE: &str = "phase";
+    /// Controller status name.
+    pub const STATUS: &str = "status";
+    /// Measured actuator values.
+    pub const ACTUATORS: &str = "actuators";
+    /// Deepest static penetration, m.
+    pub const PENETRATION: &str = "penetration";
+}
 
 /// One control tick: what the controller measured, commanded and reported.
 #[derive(foxglove::Encode, Clone, Debug, Default, PartialEq)]

@@ -12,6 +12,9 @@ use serde::Serialize;
 use prost_reflect::ReflectMessage;
 use wholearm_core::stats::percentiles;
 
+use wholearm_core::control::telemetry::{MIN_CLEARANCE, NEAR_PAIRS, POINT_ERROR, POSITION_ERROR, TICK_TIME};
+
+use crate::messages::{limits, result, state, topic};
 use crate::read::{Decoded, Log, ReadError, read};
 
 /// What a log says about its run.
@@ -55,39 +58,39 @@ pub fn review_file(path: &Path) -> Result<(Review, Log), ReadError> {
 
 /// Reviews a decoded log.
 pub fn review(log: &Log) -> Review {
-    let states: Vec<&Decoded> = log.topic("/controller/state").collect();
+    let states: Vec<&Decoded> = log.topic(topic::STATE).collect();
     let mut phases: Vec<(String, f64, f64)> = Vec::new();
     let (mut min_clearance, mut max_penetration) = (None::<(f64, f64)>, (0.0, 0.0));
     let (mut fallbacks, mut rejected) = (0, 0);
     let mut ticks_us = Vec::with_capacity(states.len());
     for s in &states {
-        let t = s.f64("t").unwrap_or(0.0);
-        let phase = s.str("phase").unwrap_or_default();
+        let t = s.f64(state::T).unwrap_or(0.0);
+        let phase = s.str(state::PHASE).unwrap_or_default();
         match phases.last_mut() {
             Some(p) if p.0 == phase => p.2 = t,
             _ => phases.push((phase, t, t)),
         }
-        if s.f64("near_pairs").unwrap_or(0.0) > 0.0 {
-            let c = s.f64("min_clearance").unwrap_or(f64::INFINITY);
+        if s.f64(NEAR_PAIRS.log_name).unwrap_or(0.0) > 0.0 {
+            let c = s.f64(MIN_CLEARANCE.log_name).unwrap_or(f64::INFINITY);
             if min_clearance.is_none_or(|(m, _)| c < m) {
                 min_clearance = Some((c, t));
             }
         }
-        let pen = s.f64("penetration").unwrap_or(0.0);
+        let pen = s.f64(state::PENETRATION).unwrap_or(0.0);
         if pen > max_penetration.0 {
             max_penetration = (pen, t);
         }
-        let status = s.str("status").unwrap_or_default();
+        let status = s.str(state::STATUS).unwrap_or_default();
         fallbacks += usize::from(status.starts_with("fallback"));
         rejected += usize::from(status == "invalid_input");
-        ticks_us.push(s.f64("tick_time_us").unwrap_or(0.0));
+        ticks_us.push(s.f64(TICK_TIME.log_name).unwrap_or(0.0));
     }
     let [p50, p99, _, max] = percentiles(&mut ticks_us);
-    let result = log.topic("/run/result").last();
+    let result = log.topic(topic::RESULT).last();
     Review {
-        scenario: result.and_then(|r| r.str("scenario")).unwrap_or_default(),
-        verdict: result.and_then(|r| r.str("verdict")).unwrap_or_else(|| "interrupted".into()),
-        duration: states.last().and_then(|s| s.f64("t")).unwrap_or(0.0),
+        scenario: result.and_then(|r| r.str(result::SCENARIO)).unwrap_or_default(),
+        verdict: result.and_then(|r| r.str(result::VERDICT)).unwrap_or_else(|| "interrupted".into()),
+        duration: states.last().and_then(|s| s.f64(state::T)).unwrap_or(0.0),
         ticks: states.len(),
         phases,
         min_clearance,
@@ -95,7 +98,7 @@ pub fn review(log: &Log) -> Review {
         tick_us: [p50, p99, max].map(|v| if v.is_finite() { v } else { 0.0 }),
         fallbacks,
         rejected,
-        dropped: result.and_then(|r| r.f64("dropped")).unwrap_or(0.0) as u64,
+        dropped: result.and_then(|r| r.f64(result::DROPPED)).unwrap_or(0.0) as u64,
         finished: log.finished,
         truncated: log.truncated.clone(),
         bytes: log.bytes,
@@ -139,7 +142,7 @@ pub fn text(r: &Review) -> String {
 pub fn write_csv(log: &Log, dir: &Path) -> std::io::Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir)?;
     let mut out = Vec::new();
-    for (topic, name) in [("/controller/state", "state.csv"), ("/controller/command", "command.csv")] {
+    for (topic, name) in [(topic::STATE, "state.csv"), (topic::COMMAND, "command.csv")] {
         let msgs: Vec<&Decoded> = log.topic(topic).collect();
         let Some(first) = msgs.first() else { continue };
         // Columns from the schema's fields; repeated fields widened to their longest length.
@@ -213,7 +216,7 @@ pub struct PlotError {
 }
 
 fn series(log: &Log, field: &str, keep: impl Fn(&Decoded) -> bool) -> Vec<(f64, f64)> {
-    log.topic("/controller/state").filter(|m| keep(m)).filter_map(|m| Some((m.f64("t")?, m.f64(field)?))).collect()
+    log.topic(topic::STATE).filter(|m| keep(m)).filter_map(|m| Some((m.f64(state::T)?, m.f64(field)?))).collect()
 }
 
 fn line_chart<DB: DrawingBackend>(
@@ -288,29 +291,32 @@ where
 
 fn errors(log: &Log) -> Series {
     vec![
-        ("tip position error (m)".into(), series(log, "position_error", |_| true)),
-        ("point target error (m)".into(), series(log, "point_error", |_| true)),
+        ("tip position error (m)".into(), series(log, POSITION_ERROR.log_name, |_| true)),
+        ("point target error (m)".into(), series(log, POINT_ERROR.log_name, |_| true)),
     ]
 }
 
 fn clearance(log: &Log) -> Series {
     vec![
-        ("clearance (m)".into(), series(log, "min_clearance", |m| m.f64("near_pairs").unwrap_or(0.0) > 0.0)),
-        ("penetration (m)".into(), series(log, "penetration", |_| true)),
+        (
+            "clearance (m)".into(),
+            series(log, MIN_CLEARANCE.log_name, |m| m.f64(NEAR_PAIRS.log_name).unwrap_or(0.0) > 0.0),
+        ),
+        ("penetration (m)".into(), series(log, state::PENETRATION, |_| true)),
     ]
 }
 
 /// Actuator values normalised to their travel (0 = min, 1 = max), from `/robot/limits`.
 fn actuators(log: &Log) -> Series {
-    let Some(limits) = log.topic("/robot/limits").next() else { return vec![] };
-    let (min, max) = (limits.f64s("min"), limits.f64s("max"));
+    let Some(travel) = log.topic(topic::LIMITS).next() else { return vec![] };
+    let (min, max) = (travel.f64s(limits::MIN), travel.f64s(limits::MAX));
     (0..min.len())
         .map(|i| {
             let s = log
-                .topic("/controller/state")
+                .topic(topic::STATE)
                 .filter_map(|m| {
-                    let q = *m.f64s("actuators").get(i)?;
-                    Some((m.f64("t")?, (q - min[i]) / (max[i] - min[i])))
+                    let q = *m.f64s(state::ACTUATORS).get(i)?;
+                    Some((m.f64(state::T)?, (q - min[i]) / (max[i] - min[i])))
                 })
                 .collect();
             (format!("actuator {i}"), s)
@@ -323,7 +329,7 @@ where
     DB::ErrorType: 'static,
 {
     let text = font();
-    let values: Vec<f64> = log.topic("/controller/state").filter_map(|m| m.f64("tick_time_us")).collect();
+    let values: Vec<f64> = log.topic(topic::STATE).filter_map(|m| m.f64(TICK_TIME.log_name)).collect();
     let mut sorted = values.clone();
     let top = percentiles(&mut sorted)[2].max(1.0) * 1.2;
     let bins = 60usize;

@@ -31,6 +31,7 @@ pub mod limits;
 pub mod monitor;
 pub mod objective;
 pub mod qp;
+pub mod telemetry;
 mod validate;
 
 pub use command::{Command, PointTarget, PoseTarget, PositionTarget, Posture, ShapeTarget, TipCommand, TwistCommand};
