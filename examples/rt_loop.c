@@ -81,10 +81,14 @@ int main(int argc, char **argv) {
         printf("SCHED_FIFO and locked memory: %s\n", ok ? "yes" : "not permitted, running without");
     }
 
-    printf("wholearm %s, robot %s, %ld ticks at %.0f Hz\n", wa_version(), robot, ticks, rate);
+    printf("wholearm %s (C ABI %u), robot %s, %ld ticks at %.0f Hz\n", wa_version(), (unsigned)wa_abi_version(), robot,
+           ticks, rate);
     WaController *c = NULL;
     char error[512];
-    if (wa_controller_new(robot, NULL, &c) != WA_OK) {
+    /* The config and the diagnostics carry the size this program was compiled with; the constructor checks it and
+     * this header's ABI version against the library's. */
+    WaConfig config = {.size = sizeof config};
+    if (wa_config_default(&config) != WA_OK || wa_controller_new(WA_ABI_VERSION, robot, &config, &c) != WA_OK) {
         wa_last_error(NULL, error, sizeof error);
         fprintf(stderr, "rt_loop: %s\n", error);
         return 2;
@@ -132,8 +136,7 @@ int main(int argc, char **argv) {
     };
     enum { FAULT_KINDS = sizeof fault_kinds / sizeof fault_kinds[0] };
     long fault_ticks[FAULT_KINDS] = {0};
-    WaDiagnostics d;
-    memset(&d, 0, sizeof d);
+    WaDiagnostics d = {.size = sizeof d};
     struct timespec next, now, before, after, last_measure;
     clock_gettime(CLOCK_MONOTONIC, &next);
     last_measure = next;

@@ -4,6 +4,15 @@
  * Link: libwholearm_ffi.a (static: also -lpthread -ldl -lm) or libwholearm_ffi.so, built by `cargo build --release -p wholearm-ffi`.
  * Units: SI (m, rad, s, Pa). Actuator values are section-major: cable lengths (m) or pressures (Pa).
  *
+ * Versions and sizes: pass WA_ABI_VERSION (this header's) to wa_controller_new / _from_toml; a library that
+ * implements another version refuses with WA_ERR_VERSION (wa_abi_version() tells which it implements). The version
+ * changes only when a function or an existing field changes. Structs that may grow begin with `size`: set it to
+ * sizeof the struct before passing one (WaConfig cfg = {.size = sizeof cfg}; wa_config_default(&cfg);
+ * WaDiagnostics d = {.size = sizeof d}; WaObstacle o = {.size = sizeof o, ...}). The library accepts every size the
+ * struct has had under this ABI version (fields appended later take their defaults when an older caller leaves them
+ * out, and are not written back to it) and refuses others with WA_ERR_SIZE and a text. WaPose carries no size: it
+ * is a value (position, quaternion) that will not grow.
+ *
  * Use: wa_controller_new (or _from_toml) once, outside the loop; wa_set_obstacles when the world changes;
  * wa_set_tip_pose / wa_set_tip_position / wa_set_tip_twist / wa_set_shape_target when the command changes;
  * wa_tick once per period; wa_controller_free at the end. Every function returns a WA_* code (negative: error;
@@ -15,8 +24,8 @@
  *
  * Thread safety: a controller handle is not thread-safe. Use each handle from one thread at a time (it may move
  * between threads, e.g. created on one and ticked on the real-time thread); different handles are independent
- * and may be used concurrently. wa_config_default and wa_version are thread-safe. The error text of a failed
- * creation (wa_last_error with a NULL handle) is kept per thread.
+ * and may be used concurrently. wa_config_default, wa_abi_version and wa_version are thread-safe. The error text
+ * of a failed creation or wa_config_default (wa_last_error with a NULL handle) is kept per thread.
  */
 
 #ifndef WHOLEARM_H
@@ -26,6 +35,13 @@
 
 #include <stddef.h>
 #include <stdint.h>
+
+/**
+ * The version of the C ABI this library implements: pass `WA_ABI_VERSION` (as the caller's header defines it) to
+ * [`wa_controller_new`]. It changes when a function's signature or an existing field changes; appending fields
+ * to a sized struct does not change it.
+ */
+#define WA_ABI_VERSION 1
 
 /**
  * The tick succeeded; no limit or collision constraint binds.
@@ -77,6 +93,11 @@
  * the rates buffer holds the safe hold command (zero, or the smallest return inside violated travel).
  */
 #define WA_ERR_INPUT -7
+
+/**
+ * The caller was built against another `WA_ABI_VERSION` than this library implements (see `wa_last_error`).
+ */
+#define WA_ERR_VERSION -8
 
 /**
  * Obstacle kinds for [`WaObstacle`].
@@ -139,9 +160,13 @@
 typedef struct WaController WaController;
 
 /**
- * Controller settings a C caller may change; fill with [`wa_config_default`] first.
+ * Controller settings a C caller may change; set `size`, then fill with [`wa_config_default`].
  */
 typedef struct WaConfig {
+  /**
+   * `sizeof(WaConfig)` as the caller compiled it.
+   */
+  uint32_t size;
   /**
    * Clearance kept from obstacles, m.
    */
@@ -187,6 +212,10 @@ typedef struct WaPose {
  */
 typedef struct WaObstacle {
   /**
+   * `sizeof(WaObstacle)` as the caller compiled it (every element of an array the same).
+   */
+  uint32_t size;
+  /**
    * `WA_SPHERE`, `WA_BOX`, `WA_CYLINDER` or `WA_CAPSULE`.
    */
   uint32_t kind;
@@ -201,9 +230,14 @@ typedef struct WaObstacle {
 } WaObstacle;
 
 /**
- * Telemetry of one tick.
+ * Telemetry of one tick: the return code and the controller's published telemetry
+ * (`wholearm_core::control::telemetry`, in its order and with its names; flags as 0 or 1).
  */
 typedef struct WaDiagnostics {
+  /**
+   * `sizeof(WaDiagnostics)` as the caller compiled it; [`wa_tick`] keeps it and writes only that much.
+   */
+  uint32_t size;
   /**
    * The return code of the tick.
    */
@@ -217,9 +251,25 @@ typedef struct WaDiagnostics {
    */
   double orientation_error;
   /**
-   * Smallest clearance to an obstacle within the influence distance, m (valid if `near_pairs` > 0).
+   * Largest backbone-point target error, m.
    */
-  double min_clearance;
+  double point_error;
+  /**
+   * Largest shape-target curvature error, 1/m.
+   */
+  double curvature_error;
+  /**
+   * Smallest singular value of the weighted tip Jacobian (0 without a tip task).
+   */
+  double sigma_min;
+  /**
+   * Damping λ² applied.
+   */
+  double damping;
+  /**
+   * QP iterations.
+   */
+  uint32_t iterations;
   /**
    * QP stage time, s.
    */
@@ -229,9 +279,9 @@ typedef struct WaDiagnostics {
    */
   double tick_time;
   /**
-   * QP iterations.
+   * Smallest clearance to an obstacle within the influence distance, m (valid if `near_pairs` > 0).
    */
-  uint32_t iterations;
+  double min_clearance;
   /**
    * Capsule–obstacle pairs within the influence distance.
    */
@@ -257,6 +307,10 @@ typedef struct WaDiagnostics {
    */
   uint32_t active_collision;
   /**
+   * 1 if rows demanding a return from a violated limit were relaxed this tick.
+   */
+  uint32_t relaxed;
+  /**
    * 1 if the tick exceeded its deadline.
    */
   uint32_t deadline_exceeded;
@@ -279,22 +333,27 @@ extern "C" {
 #endif // __cplusplus
 
 /**
- * Fills `config` with the defaults.
+ * Fills `config` with the defaults. Set `config->size = sizeof(WaConfig)` first; an unknown size is
+ * `WA_ERR_SIZE` (text: `wa_last_error` with a NULL handle).
  */
 int32_t wa_config_default(struct WaConfig *config);
 
 /**
- * Creates a controller for the robot file at `robot_path` (UTF-8). `config` may be null (defaults). On success
- * `*out` is the handle; free it with [`wa_controller_free`].
+ * Creates a controller for the robot file at `robot_path` (UTF-8). `abi_version` is `WA_ABI_VERSION` as the
+ * caller's header defines it (another is `WA_ERR_VERSION`). `config` may be null (defaults); its `size` must be
+ * one this library knows (else `WA_ERR_SIZE`). On success `*out` is the handle; free it with
+ * [`wa_controller_free`]. On failure `wa_last_error` with a NULL handle gives the text.
  */
-int32_t wa_controller_new(const char *robot_path,
+int32_t wa_controller_new(uint32_t abi_version,
+                          const char *robot_path,
                           const struct WaConfig *config,
                           struct WaController **out);
 
 /**
  * Creates a controller from robot-file TOML text (UTF-8). As [`wa_controller_new`].
  */
-int32_t wa_controller_new_from_toml(const char *robot_toml,
+int32_t wa_controller_new_from_toml(uint32_t abi_version,
+                                    const char *robot_toml,
                                     const struct WaConfig *config,
                                     struct WaController **out);
 
@@ -341,14 +400,16 @@ int32_t wa_tip_pose(struct WaController *controller,
 
 /**
  * Copies the last error text (UTF-8, NUL-terminated, cut to fit) into `buf`; returns its full length in bytes.
- * With a null `controller`, the text is that of this thread's last failed creation.
+ * With a null `controller`, the text is that of this thread's last failed creation or `wa_config_default`.
  */
 int32_t wa_last_error(const struct WaController *controller,
                       char *buf,
                       uintptr_t len);
 
 /**
- * Replaces the obstacle set (allocates: call it outside the control loop, or when the world changes).
+ * Replaces the obstacle set with the `count` obstacles at `obstacles` (allocates: call it outside the control
+ * loop, or when the world changes). Every element's `size` must be the same known size (else `WA_ERR_SIZE`):
+ * the array's stride is that size.
  */
 int32_t wa_set_obstacles(struct WaController *controller,
                          const struct WaObstacle *obstacles,
@@ -408,7 +469,8 @@ int32_t wa_clear_command(struct WaController *controller);
  * One control tick. `measured` holds `count` actuator values (m or Pa); `dt` is the time until the next tick
  * (s, the period the rates are planned for: pass an upper bound if it varies); `elapsed` is the time since the
  * previous tick's measurement by the caller's clock (s; 0 if unknown), which lets late and dropped ticks be seen.
- * `rates` receives `rates_len` >= count rates (m/s or Pa/s); `diagnostics` may be null.
+ * `rates` receives `rates_len` >= count rates (m/s or Pa/s); `diagnostics` may be null, else its `size` must be
+ * one this library knows (else `WA_ERR_SIZE`, and it is not written).
  *
  * Returns `WA_OK`, `WA_LIMITS_ACTIVE` or `WA_FALLBACK` (rates valid, within the rate limits, keeping the travel),
  * `WA_ERR_INPUT` (input rejected: the rates hold the safe hold command), or another negative code (the rates are
@@ -423,6 +485,12 @@ int32_t wa_tick(struct WaController *controller,
                 double *rates,
                 uintptr_t rates_len,
                 struct WaDiagnostics *diagnostics);
+
+/**
+ * The C ABI version this library implements (`WA_ABI_VERSION` of its own header): a caller loading the library
+ * at run time can compare it with the `WA_ABI_VERSION` it was compiled with before anything else.
+ */
+uint32_t wa_abi_version(void);
 
 /**
  * The library's version, a static NUL-terminated string.

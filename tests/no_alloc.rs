@@ -179,11 +179,11 @@ fn queueing_a_log_record_does_not_allocate() {
 fn the_c_abi_real_time_calls_do_not_allocate() {
     use wholearm::ffi::*;
     let path = std::ffi::CString::new("scenarios/robots/octarm.toml").unwrap();
-    let mut config = unsafe { std::mem::zeroed::<WaConfig>() };
-    unsafe { wa_config_default(&mut config) };
+    let mut config = WaConfig::default();
+    assert_eq!(unsafe { wa_config_default(&mut config) }, WA_OK);
     config.solver_time_limit = f64::INFINITY;
     let mut c = std::ptr::null_mut();
-    assert_eq!(unsafe { wa_controller_new(path.as_ptr(), &config, &mut c) }, WA_OK);
+    assert_eq!(unsafe { wa_controller_new(WA_ABI_VERSION, path.as_ptr(), &config, &mut c) }, WA_OK);
     let m = unsafe { wa_actuator_count(c) } as usize;
     let mut q = vec![0.0; m];
     unsafe { wa_home_actuators(c, q.as_mut_ptr(), m) };
@@ -191,6 +191,7 @@ fn the_c_abi_real_time_calls_do_not_allocate() {
         kind: WA_SPHERE,
         dims: [0.05, 0.0, 0.0],
         pose: WaPose { position: [0.12, 0.0, 0.6], quaternion: [0.0, 0.0, 0.0, 1.0] },
+        ..WaObstacle::default()
     };
     assert_eq!(unsafe { wa_set_obstacles(c, &ball, 1) }, WA_OK);
     let target = [0.1, 0.05, 0.9];

@@ -16,7 +16,7 @@ const DT: f64 = 0.002;
 fn new(path: &str) -> *mut WaController {
     let path = CString::new(path).unwrap();
     let mut c = null_mut();
-    assert_eq!(unsafe { wa_controller_new(path.as_ptr(), null(), &mut c) }, WA_OK);
+    assert_eq!(unsafe { wa_controller_new(WA_ABI_VERSION, path.as_ptr(), null(), &mut c) }, WA_OK);
     assert!(!c.is_null());
     c
 }
@@ -58,37 +58,46 @@ fn assert_safe(l: &ActuatorLimits, q: &[f64], rates: &[f64], dt: f64) {
 #[test]
 fn creation_errors_are_codes_with_text() {
     let mut c = null_mut();
-    assert_eq!(unsafe { wa_controller_new(null(), null(), &mut c) }, WA_ERR_NULL);
+    assert_eq!(unsafe { wa_controller_new(WA_ABI_VERSION, null(), null(), &mut c) }, WA_ERR_NULL);
     let path = CString::new(OCTARM).unwrap();
-    assert_eq!(unsafe { wa_controller_new(path.as_ptr(), null(), null_mut()) }, WA_ERR_NULL);
+    assert_eq!(unsafe { wa_controller_new(WA_ABI_VERSION, path.as_ptr(), null(), null_mut()) }, WA_ERR_NULL);
     let missing = CString::new("no/such/robot.toml").unwrap();
-    assert_eq!(unsafe { wa_controller_new(missing.as_ptr(), null(), &mut c) }, WA_ERR_ROBOT);
+    assert_eq!(unsafe { wa_controller_new(WA_ABI_VERSION, missing.as_ptr(), null(), &mut c) }, WA_ERR_ROBOT);
     assert!(c.is_null());
     assert!(last_error(null()).contains("no/such/robot.toml"), "{}", last_error(null()));
 
     let text = std::fs::read_to_string(OCTARM).unwrap().replace("max_curvature = 6.0", "max_curvature = -6.0");
     let text = CString::new(text).unwrap();
-    assert_eq!(unsafe { wa_controller_new_from_toml(text.as_ptr(), null(), &mut c) }, WA_ERR_ROBOT);
+    assert_eq!(unsafe { wa_controller_new_from_toml(WA_ABI_VERSION, text.as_ptr(), null(), &mut c) }, WA_ERR_ROBOT);
     let e = last_error(null());
     assert!(e.contains("max_curvature") && e.contains("-6"), "{e}");
 
-    let mut config = unsafe { std::mem::zeroed::<WaConfig>() };
+    let mut config = WaConfig { size: size_of::<WaConfig>() as u32, ..unsafe { std::mem::zeroed::<WaConfig>() } };
     assert_eq!(unsafe { wa_config_default(null_mut()) }, WA_ERR_NULL);
     assert_eq!(unsafe { wa_config_default(&mut config) }, WA_OK);
+    assert_eq!(config.size as usize, size_of::<WaConfig>());
+    assert!(config.safe_distance > 0.0 && config.max_period > 0.0, "{config:?}");
     for bad in [f64::NAN, -0.01, 10.0] {
         let mut cfg = config;
         cfg.safe_distance = bad;
-        assert_eq!(unsafe { wa_controller_new(path.as_ptr(), &cfg, &mut c) }, WA_ERR_CONFIG, "safe_distance {bad}");
+        assert_eq!(
+            unsafe { wa_controller_new(WA_ABI_VERSION, path.as_ptr(), &cfg, &mut c) },
+            WA_ERR_CONFIG,
+            "safe_distance {bad}"
+        );
         assert!(last_error(null()).contains("safe_distance"), "{}", last_error(null()));
     }
     let mut cfg = config;
     cfg.max_period = 0.0;
-    assert_eq!(unsafe { wa_controller_new(path.as_ptr(), &cfg, &mut c) }, WA_ERR_CONFIG);
+    assert_eq!(unsafe { wa_controller_new(WA_ABI_VERSION, path.as_ptr(), &cfg, &mut c) }, WA_ERR_CONFIG);
     assert!(last_error(null()).contains("max_period"));
 
     // Invalid UTF-8 in the path.
     let bytes = [0xff_u8, 0xfe, 0];
-    assert_eq!(unsafe { wa_controller_new(bytes.as_ptr() as *const c_char, null(), &mut c) }, WA_ERR_INVALID);
+    assert_eq!(
+        unsafe { wa_controller_new(WA_ABI_VERSION, bytes.as_ptr() as *const c_char, null(), &mut c) },
+        WA_ERR_INVALID
+    );
     unsafe { wa_controller_free(null_mut()) };
 }
 
@@ -167,6 +176,7 @@ fn bad_commands_and_obstacles_are_codes() {
         kind: WA_SPHERE,
         dims: [radius, 0.0, 0.0],
         pose: WaPose { position: [0.3, 0.0, 0.5], quaternion: [0.0, 0.0, 0.0, 1.0] },
+        ..WaObstacle::default()
     };
     assert_eq!(unsafe { wa_set_obstacles(c, null(), 2) }, WA_ERR_NULL);
     assert_eq!(unsafe { wa_set_obstacles(c, null(), 0) }, WA_OK);
@@ -297,4 +307,124 @@ proptest! {
         }
         unsafe { wa_controller_free(c) };
     }
+}
+
+/// A caller built against another ABI version is refused at creation, with a text naming both versions; the
+/// library reports its own version.
+#[test]
+fn another_abi_version_is_refused_at_creation() {
+    assert_eq!(wa_abi_version(), WA_ABI_VERSION);
+    let path = CString::new(OCTARM).unwrap();
+    let text = CString::new(std::fs::read_to_string(OCTARM).unwrap()).unwrap();
+    for version in [0, WA_ABI_VERSION + 1, u32::MAX] {
+        let mut c = null_mut();
+        assert_eq!(unsafe { wa_controller_new(version, path.as_ptr(), null(), &mut c) }, WA_ERR_VERSION);
+        assert!(c.is_null());
+        let e = last_error(null());
+        assert!(
+            e.contains(&format!("WA_ABI_VERSION {version}")) && e.contains(&format!("implements {WA_ABI_VERSION}")),
+            "{e}"
+        );
+        assert_eq!(unsafe { wa_controller_new_from_toml(version, text.as_ptr(), null(), &mut c) }, WA_ERR_VERSION);
+        assert!(c.is_null());
+    }
+}
+
+/// A struct whose `size` is not one this library knows (zero: not set; larger: a newer header; smaller: not a
+/// layout it ever had) is refused with `WA_ERR_SIZE` and a text naming the struct and the size, at creation, in
+/// `wa_config_default`, in `wa_set_obstacles` and in `wa_tick` (rates zeroed, diagnostics not written).
+#[test]
+fn unknown_struct_sizes_are_refused() {
+    let path = CString::new(OCTARM).unwrap();
+    let full = size_of::<WaConfig>() as u32;
+    for size in [0, 4, full - 8, full + 8] {
+        let mut config = WaConfig { size, ..WaConfig::default() };
+        let mut c = null_mut();
+        assert_eq!(unsafe { wa_controller_new(WA_ABI_VERSION, path.as_ptr(), &config, &mut c) }, WA_ERR_SIZE);
+        assert!(c.is_null());
+        let e = last_error(null());
+        assert!(e.contains(&format!("WaConfig.size = {size}")) && e.contains(&full.to_string()), "{e}");
+        config.safe_distance = -1.0;
+        assert_eq!(unsafe { wa_config_default(&mut config) }, WA_ERR_SIZE);
+        assert_eq!(config.safe_distance, -1.0, "a config of unknown size is not written");
+        assert!(last_error(null()).contains(&format!("WaConfig.size = {size}")));
+    }
+
+    let c = new(OCTARM);
+    let ball = WaObstacle {
+        kind: WA_SPHERE,
+        dims: [0.05, 0.0, 0.0],
+        pose: WaPose { position: [0.3, 0.0, 0.5], quaternion: [0.0, 0.0, 0.0, 1.0] },
+        ..WaObstacle::default()
+    };
+    let wrong = [WaObstacle { size: 8, ..ball }];
+    assert_eq!(unsafe { wa_set_obstacles(c, wrong.as_ptr(), 1) }, WA_ERR_SIZE);
+    assert!(last_error(c).contains("obstacle 0: WaObstacle.size = 8"), "{}", last_error(c));
+    let mixed = [ball, WaObstacle { size: 0, ..ball }];
+    assert_eq!(unsafe { wa_set_obstacles(c, mixed.as_ptr(), 2) }, WA_ERR_SIZE);
+    assert!(last_error(c).contains("obstacle 1"), "{}", last_error(c));
+    assert_eq!(unsafe { wa_set_obstacles(c, [ball, ball].as_ptr(), 2) }, WA_OK);
+
+    let q = home(c);
+    let mut rates = vec![7.0; q.len()];
+    let mut d = WaDiagnostics { size: 12, status: 99, ..WaDiagnostics::default() };
+    assert_eq!(tick(c, &q, DT, DT, &mut rates, &mut d), WA_ERR_SIZE);
+    assert!(rates.iter().all(|&r| r == 0.0));
+    assert_eq!((d.size, d.status), (12, 99), "diagnostics of unknown size are not written");
+    assert!(last_error(c).contains("diagnostics: WaDiagnostics.size = 12"), "{}", last_error(c));
+    let mut d = WaDiagnostics { status: 99, ..WaDiagnostics::default() };
+    assert!(tick(c, &q, DT, DT, &mut rates, &mut d) >= 0);
+    assert_eq!(d.size as usize, size_of::<WaDiagnostics>(), "the caller's size is kept");
+    assert!(d.status >= 0 && d.planning_period == DT, "{d:?}");
+    unsafe { wa_controller_free(c) };
+}
+
+/// `WaDiagnostics` carries every field of the controller's published telemetry (`control::telemetry::FIELDS`),
+/// under the table's name and with its value, and nothing else but `size` and `status`: a field added to the table
+/// and not to the C struct, or carried under another name or from another quantity, fails here.
+#[test]
+fn the_c_diagnostics_carry_every_telemetry_field() {
+    use wholearm::control::telemetry::{FIELDS, Telemetry};
+    use wholearm::control::{ActiveConstraints, Diagnostics, FaultSet};
+    // A different, non-zero value in every published quantity.
+    let mut g = Diagnostics {
+        sigma_min: 0.031,
+        damping: 0.0021,
+        iterations: 9,
+        solve_time: 1.25e-4,
+        tick_time: 3.5e-4,
+        deadline_exceeded: true,
+        min_clearance: 0.017,
+        near_pairs: 3,
+        collision_rows: 5,
+        relaxed: true,
+        active: ActiveConstraints { travel: 1, rate: 2, shape: 4, collision: 6 },
+        faults: FaultSet::LATE_TICK,
+        stalled: 0b1010,
+        planning_period: 0.004,
+        ..Diagnostics::default()
+    };
+    g.errors.position = 0.11;
+    g.errors.orientation = 0.22;
+    g.errors.point = 0.33;
+    g.errors.curvature = 0.44;
+    let d = diagnostics(WA_LIMITS_ACTIVE, &g);
+    // The struct's fields as its derived Debug lists them: `WaDiagnostics { size: 160, status: 1, ... }`.
+    let text = format!("{d:?}");
+    let body = text.strip_prefix("WaDiagnostics { ").and_then(|t| t.strip_suffix(" }")).expect(&text);
+    let carried: Vec<(&str, f64)> = body
+        .split(", ")
+        .map(|kv| {
+            let (k, v) = kv.split_once(": ").expect(kv);
+            (k, v.parse().expect(kv))
+        })
+        .collect();
+    assert_eq!(&carried[..2], &[("size", size_of::<WaDiagnostics>() as f64), ("status", f64::from(WA_LIMITS_ACTIVE))]);
+    let values = Telemetry::of(&g).values();
+    for (f, v) in FIELDS.iter().zip(values) {
+        assert_ne!(v.as_f64(), 0.0, "{}: the test should set it", f.name);
+        let found = carried.iter().find(|(k, _)| *k == f.name);
+        assert_eq!(found, Some(&(f.name, v.as_f64())), "WaDiagnostics.{}", f.name);
+    }
+    assert_eq!(carried.len(), 2 + FIELDS.len(), "WaDiagnostics has fields the telemetry table does not: {carried:?}");
 }

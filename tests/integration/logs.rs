@@ -7,6 +7,7 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::Duration;
 
+use wholearm::log::messages::topic;
 use wholearm::log::read::read;
 use wholearm::run::{run_logged, run_logged_with};
 use wholearm::scenario::Scenario;
@@ -48,6 +49,9 @@ fn log_has_the_channels_and_agrees_with_the_summary() {
         ("/log", "foxglove.Log"),
         ("/run/result", "runresult.RunResult"),
     ];
+    // The writer's and readers' constants are these topics (the names Foxglove layouts refer to), and only these.
+    assert_eq!(topic::ALL.to_vec(), expected.map(|(t, _)| t).to_vec());
+    assert_eq!(channels.len(), expected.len(), "{channels:?}");
     for (topic, schema) in expected {
         let got = channels.get(topic).unwrap_or_else(|| panic!("no channel {topic}: {channels:?}"));
         assert_eq!((got.0.as_str(), got.1.as_str(), got.2.as_str()), (schema, "protobuf", "protobuf"), "{topic}");
@@ -61,7 +65,7 @@ fn log_has_the_channels_and_agrees_with_the_summary() {
     assert_eq!(log.messages.len() as u64, stats_counts.message_count);
 
     // Values against the summary.
-    let states: Vec<_> = log.topic("/controller/state").collect();
+    let states: Vec<_> = log.topic(topic::STATE).collect();
     assert_eq!(states.len(), summary.ticks);
     let max_pen = states.iter().filter_map(|m| m.f64("penetration")).fold(0.0, f64::max);
     assert_eq!(max_pen, summary.max_penetration);
@@ -81,15 +85,15 @@ fn log_has_the_channels_and_agrees_with_the_summary() {
     assert_eq!(phases, summary_phases);
     let q_last = states.last().unwrap().f64s("actuators");
     assert_eq!(q_last.len(), 9);
-    let result = log.topic("/run/result").last().unwrap();
+    let result = log.topic(topic::RESULT).last().unwrap();
     assert_eq!(result.str("verdict").unwrap(), summary.verdict);
     let json: serde_json::Value = serde_json::from_str(&result.str("summary_json").unwrap()).unwrap();
     assert_eq!(json["ticks"], summary.ticks);
-    let logs: Vec<String> = log.topic("/log").filter_map(|m| m.str("message")).collect();
+    let logs: Vec<String> = log.topic(topic::LOG).filter_map(|m| m.str("message")).collect();
     assert!(logs.iter().any(|l| l.contains("phase wrap")), "{logs:?}");
     assert!(logs.iter().any(|l| l.starts_with("verdict:")), "{logs:?}");
     // The arm is drawn: capsules and a backbone line.
-    let arm = log.topic("/scene/arm").next().unwrap();
+    let arm = log.topic(topic::ARM).next().unwrap();
     let entities = arm.message.get_field_by_name("entities").unwrap();
     assert_eq!(entities.as_list().unwrap().len(), 1);
     let review = wholearm::review::review(&log);
@@ -115,8 +119,8 @@ fn a_run_that_panics_leaves_a_finished_log() {
     assert!(outcome.is_err());
     let log = read(&path).unwrap();
     assert!(log.finished, "the log must be finished during unwinding");
-    assert_eq!(log.topic("/controller/state").count(), 300);
-    assert_eq!(log.topic("/run/result").last().unwrap().str("verdict").unwrap(), "interrupted");
+    assert_eq!(log.topic(topic::STATE).count(), 300);
+    assert_eq!(log.topic(topic::RESULT).last().unwrap().str("verdict").unwrap(), "interrupted");
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -152,11 +156,11 @@ fn ctrl_c_ends_the_run_with_a_finished_log() {
     assert_eq!(status.code(), Some(130));
     let log = read(&dir.join("log.mcap")).unwrap();
     assert!(log.finished);
-    assert_eq!(log.topic("/run/result").last().unwrap().str("verdict").unwrap(), "interrupted");
+    assert_eq!(log.topic(topic::RESULT).last().unwrap().str("verdict").unwrap(), "interrupted");
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["verdict"], "interrupted");
-    assert_eq!(summary["ticks"].as_u64().unwrap() as usize, log.topic("/controller/state").count());
+    assert_eq!(summary["ticks"].as_u64().unwrap() as usize, log.topic(topic::STATE).count());
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -169,7 +173,7 @@ fn a_killed_run_leaves_a_log_readable_up_to_the_cut() {
     child.wait().unwrap();
     let log = read(&dir.join("log.mcap")).unwrap();
     assert!(!log.finished);
-    let states = log.topic("/controller/state").count();
+    let states = log.topic(topic::STATE).count();
     assert!(states > 100, "only {states} states before the cut");
     std::fs::remove_dir_all(&dir).ok();
 }
@@ -185,7 +189,7 @@ fn faults_and_dropped_ticks_are_logged_as_the_summary_counts_them() {
     scenario.duration = 3.0;
     let (summary, _) = run_logged(&scenario, &path).unwrap();
     let log = read(&path).unwrap();
-    let states: Vec<_> = log.topic("/controller/state").collect();
+    let states: Vec<_> = log.topic(topic::STATE).collect();
     assert_eq!(states.len(), summary.ticks);
 
     let late = states.iter().filter(|m| m.str("faults").unwrap().split(',').any(|f| f == "late_tick")).count();
@@ -200,7 +204,7 @@ fn faults_and_dropped_ticks_are_logged_as_the_summary_counts_them() {
     assert!(dropped.iter().all(|m| m.str("faults").unwrap() == "none" && m.f64("fault_bits") == Some(0.0)));
     assert_eq!(states.iter().filter(|m| m.f64("dropped") == Some(1.0)).count(), dropped.len());
 
-    let events: Vec<String> = log.topic("/log").filter_map(|m| m.str("message")).collect();
+    let events: Vec<String> = log.topic(topic::LOG).filter_map(|m| m.str("message")).collect();
     assert!(events.iter().any(|e| e.contains("fault late_tick")), "{events:?}");
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -9,6 +9,14 @@
 //!
 //! Thread safety: a controller handle is not thread-safe; use each from one thread at a time (it may move between
 //! threads). Different handles are independent. The error text of a failed creation is kept per thread.
+//!
+//! Versions and sizes, because the next releases extend the structs: the constructors take the caller's
+//! [`WA_ABI_VERSION`] and refuse any other ([`WA_ERR_VERSION`]); the version changes only when an existing function
+//! or field changes. Every struct that may grow ([`WaConfig`], [`WaObstacle`], [`WaDiagnostics`]) begins with
+//! `size`, which the caller sets to `sizeof` the struct as it compiled it; the library accepts each size the struct
+//! has had under this ABI version (fields appended later take their defaults when an older caller leaves them out,
+//! and are not written back to it) and refuses any other with [`WA_ERR_SIZE`] and a text. [`WaPose`] is a value
+//! (position and quaternion) and carries no size.
 
 #![allow(clippy::missing_safety_doc)]
 
@@ -19,12 +27,18 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 
+use wholearm_core::control::telemetry::Telemetry;
 use wholearm_core::control::{
-    Command, Controller, ControllerConfig, FallbackPolicy, Input, Output, PoseTarget, PositionTarget, ShapeTarget,
-    Status, TipCommand, TwistCommand,
+    Command, Controller, ControllerConfig, Diagnostics, FallbackPolicy, Input, Output, PoseTarget, PositionTarget,
+    ShapeTarget, Status, TipCommand, TwistCommand,
 };
 use wholearm_core::robot::{ArmState, Robot};
 use wholearm_core::world::{Obstacle, ObstacleId, ObstacleSet, ObstacleShape};
+
+/// The version of the C ABI this library implements: pass `WA_ABI_VERSION` (as the caller's header defines it) to
+/// [`wa_controller_new`]. It changes when a function's signature or an existing field changes; appending fields
+/// to a sized struct does not change it.
+pub const WA_ABI_VERSION: u32 = 1;
 
 /// The tick succeeded; no limit or collision constraint binds.
 pub const WA_OK: i32 = 0;
@@ -47,6 +61,8 @@ pub const WA_ERR_PANIC: i32 = -6;
 /// The measured input of a tick was rejected (non-finite, wrong count, bad dt, no physical shape, bad command);
 /// the rates buffer holds the safe hold command (zero, or the smallest return inside violated travel).
 pub const WA_ERR_INPUT: i32 = -7;
+/// The caller was built against another `WA_ABI_VERSION` than this library implements (see `wa_last_error`).
+pub const WA_ERR_VERSION: i32 = -8;
 
 /// A pose: position (m) and unit quaternion (x, y, z, w).
 #[repr(C)]
@@ -69,8 +85,10 @@ pub const WA_CAPSULE: u32 = 3;
 
 /// An obstacle in the robot's base frame.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug)]
 pub struct WaObstacle {
+    /// `sizeof(WaObstacle)` as the caller compiled it (every element of an array the same).
+    pub size: u32,
     /// `WA_SPHERE`, `WA_BOX`, `WA_CYLINDER` or `WA_CAPSULE`.
     pub kind: u32,
     /// Sphere: radius. Box: half extents. Cylinder, capsule: radius, half length. m.
@@ -79,10 +97,12 @@ pub struct WaObstacle {
     pub pose: WaPose,
 }
 
-/// Controller settings a C caller may change; fill with [`wa_config_default`] first.
+/// Controller settings a C caller may change; set `size`, then fill with [`wa_config_default`].
 #[repr(C)]
 #[derive(Clone, Copy, Debug)]
 pub struct WaConfig {
+    /// `sizeof(WaConfig)` as the caller compiled it.
+    pub size: u32,
     /// Clearance kept from obstacles, m.
     pub safe_distance: f64,
     /// Pairs closer than this get a constraint, m.
@@ -97,24 +117,35 @@ pub struct WaConfig {
     pub max_period: f64,
 }
 
-/// Telemetry of one tick.
+/// Telemetry of one tick: the return code and the controller's published telemetry
+/// (`wholearm_core::control::telemetry`, in its order and with its names; flags as 0 or 1).
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug)]
 pub struct WaDiagnostics {
+    /// `sizeof(WaDiagnostics)` as the caller compiled it; [`wa_tick`] keeps it and writes only that much.
+    pub size: u32,
     /// The return code of the tick.
     pub status: i32,
     /// Tip position error, m.
     pub position_error: f64,
     /// Tip orientation error, rad.
     pub orientation_error: f64,
-    /// Smallest clearance to an obstacle within the influence distance, m (valid if `near_pairs` > 0).
-    pub min_clearance: f64,
+    /// Largest backbone-point target error, m.
+    pub point_error: f64,
+    /// Largest shape-target curvature error, 1/m.
+    pub curvature_error: f64,
+    /// Smallest singular value of the weighted tip Jacobian (0 without a tip task).
+    pub sigma_min: f64,
+    /// Damping λ² applied.
+    pub damping: f64,
+    /// QP iterations.
+    pub iterations: u32,
     /// QP stage time, s.
     pub solve_time: f64,
     /// Whole tick time, s.
     pub tick_time: f64,
-    /// QP iterations.
-    pub iterations: u32,
+    /// Smallest clearance to an obstacle within the influence distance, m (valid if `near_pairs` > 0).
+    pub min_clearance: f64,
     /// Capsule–obstacle pairs within the influence distance.
     pub near_pairs: u32,
     /// Collision rows in the QP.
@@ -127,6 +158,8 @@ pub struct WaDiagnostics {
     pub active_shape: u32,
     /// See `active_travel`.
     pub active_collision: u32,
+    /// 1 if rows demanding a return from a violated limit were relaxed this tick.
+    pub relaxed: u32,
     /// 1 if the tick exceeded its deadline.
     pub deadline_exceeded: u32,
     /// Faults seen this tick: `WA_FAULT_*` bits.
@@ -151,6 +184,173 @@ pub const WA_FAULT_INSIDE_SAFE_DISTANCE: u32 = 1 << 4;
 pub const WA_FAULT_PENETRATION: u32 = 1 << 5;
 /// Fault bit: an obstacle near the arm moves toward it (velocity from `wa_set_obstacle_pose`).
 pub const WA_FAULT_OBSTACLE_APPROACHING: u32 = 1 << 6;
+
+/// A struct of the C ABI that begins with the size its caller compiled it with.
+///
+/// # Safety
+/// Implementors are `repr(C)`, begin with `size: u32`, and hold only plain numbers (any bytes are a valid value).
+unsafe trait SizedStruct: Copy + Default {
+    /// The C name, for error texts.
+    const NAME: &'static str;
+    /// The sizes this library accepts: the struct's `sizeof` at each layout it has had under [`WA_ABI_VERSION`],
+    /// each a prefix of the current one (fields are only ever appended).
+    const SIZES: &'static [usize];
+}
+
+// SAFETY: repr(C), `size: u32` first, numbers only.
+unsafe impl SizedStruct for WaConfig {
+    const NAME: &'static str = "WaConfig";
+    const SIZES: &'static [usize] = &[size_of::<WaConfig>()];
+}
+// SAFETY: repr(C), `size: u32` first, numbers only.
+unsafe impl SizedStruct for WaObstacle {
+    const NAME: &'static str = "WaObstacle";
+    const SIZES: &'static [usize] = &[size_of::<WaObstacle>()];
+}
+// SAFETY: repr(C), `size: u32` first, numbers only.
+unsafe impl SizedStruct for WaDiagnostics {
+    const NAME: &'static str = "WaDiagnostics";
+    const SIZES: &'static [usize] = &[size_of::<WaDiagnostics>()];
+}
+
+/// A caller's struct had a size this library does not know.
+#[derive(Clone, Copy, Debug)]
+struct BadSize {
+    name: &'static str,
+    size: u32,
+    known: &'static [usize],
+}
+
+impl std::fmt::Display for BadSize {
+    /// Formats without allocating (the text is written in [`wa_tick`] too).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}.size = {}: this library (WA_ABI_VERSION {WA_ABI_VERSION}) knows ", self.name, self.size)?;
+        for (i, k) in self.known.iter().enumerate() {
+            write!(f, "{}{k}", if i == 0 { "" } else { " or " })?;
+        }
+        write!(f, "; set size = sizeof({}) and build against this library's wholearm.h", self.name)
+    }
+}
+
+/// The caller's declared size of the struct at `p` (non-null), if this library knows it.
+fn declared_size<T: SizedStruct>(p: *const T) -> Result<usize, BadSize> {
+    // SAFETY: `p` is non-null and points to a T (the caller's contract); `size: u32` is its first field.
+    let size = unsafe { p.cast::<u32>().read() };
+    if T::SIZES.contains(&(size as usize)) {
+        Ok(size as usize)
+    } else {
+        Err(BadSize { name: T::NAME, size, known: T::SIZES })
+    }
+}
+
+/// Reads a caller's struct (`p` non-null): its declared bytes over the defaults, so fields the caller's layout
+/// lacks take their defaults.
+fn read_sized<T: SizedStruct>(p: *const T) -> Result<T, BadSize> {
+    let size = declared_size(p)?;
+    let mut value = T::default();
+    // SAFETY: the caller's struct has `size` bytes, a prefix of T's layout (SizedStruct); any bytes are valid.
+    unsafe { std::ptr::copy_nonoverlapping(p.cast::<u8>(), (&mut value as *mut T).cast::<u8>(), size) };
+    Ok(value)
+}
+
+/// Writes `value` into a caller's struct (`p` non-null) as far as its declared size reaches, keeping its `size`.
+fn write_sized<T: SizedStruct>(p: *mut T, value: &T) -> Result<(), BadSize> {
+    let size = declared_size(p)?;
+    let skip = size_of::<u32>();
+    // SAFETY: as in `read_sized`; the caller's `size` field (the first 4 bytes) is left alone.
+    unsafe {
+        std::ptr::copy_nonoverlapping((value as *const T).cast::<u8>().add(skip), p.cast::<u8>().add(skip), size - skip)
+    };
+    Ok(())
+}
+
+impl Default for WaConfig {
+    /// The controller's defaults ([`ControllerConfig::default`]), with `size` = `sizeof(WaConfig)`.
+    fn default() -> WaConfig {
+        let d = ControllerConfig::default();
+        WaConfig {
+            size: size_of::<WaConfig>() as u32,
+            safe_distance: d.collision.safe_distance,
+            influence_distance: d.collision.influence_distance,
+            solver_time_limit: d.solver.time_limit,
+            deadline: d.deadline,
+            fallback_hold: u32::from(d.fallback == FallbackPolicy::Hold),
+            max_period: d.monitor.max_period,
+        }
+    }
+}
+
+impl Default for WaObstacle {
+    /// A zero-radius sphere at the origin (identity pose), with `size` = `sizeof(WaObstacle)`.
+    fn default() -> WaObstacle {
+        WaObstacle {
+            size: size_of::<WaObstacle>() as u32,
+            kind: WA_SPHERE,
+            dims: [0.0; 3],
+            pose: WaPose { position: [0.0; 3], quaternion: [0.0, 0.0, 0.0, 1.0] },
+        }
+    }
+}
+
+impl Default for WaDiagnostics {
+    /// All zero, with `size` = `sizeof(WaDiagnostics)`.
+    fn default() -> WaDiagnostics {
+        WaDiagnostics { size: size_of::<WaDiagnostics>() as u32, ..diagnostics(WA_OK, &Diagnostics::default()) }
+    }
+}
+
+/// The C view of a tick's telemetry: the return code and the published telemetry, destructured whole (a field
+/// added to the table does not compile until it is carried here). `size` is `sizeof(WaDiagnostics)`.
+pub fn diagnostics(status: i32, d: &Diagnostics) -> WaDiagnostics {
+    let Telemetry {
+        position_error,
+        orientation_error,
+        point_error,
+        curvature_error,
+        sigma_min,
+        damping,
+        iterations,
+        solve_time,
+        tick_time,
+        min_clearance,
+        near_pairs,
+        collision_rows,
+        active_travel,
+        active_rate,
+        active_shape,
+        active_collision,
+        relaxed,
+        deadline_exceeded,
+        faults,
+        stalled,
+        planning_period,
+    } = Telemetry::of(d);
+    WaDiagnostics {
+        size: size_of::<WaDiagnostics>() as u32,
+        status,
+        position_error,
+        orientation_error,
+        point_error,
+        curvature_error,
+        sigma_min,
+        damping,
+        iterations,
+        solve_time,
+        tick_time,
+        min_clearance,
+        near_pairs,
+        collision_rows,
+        active_travel,
+        active_rate,
+        active_shape,
+        active_collision,
+        relaxed: u32::from(relaxed),
+        deadline_exceeded: u32::from(deadline_exceeded),
+        faults,
+        stalled,
+        planning_period,
+    }
+}
 
 /// An opaque controller handle.
 pub struct WaController {
@@ -186,22 +386,25 @@ fn guard(f: impl FnOnce() -> i32) -> i32 {
     catch_unwind(AssertUnwindSafe(f)).unwrap_or(WA_ERR_PANIC)
 }
 
-/// Fills `config` with the defaults.
+/// Fills `config` with the defaults. Set `config->size = sizeof(WaConfig)` first; an unknown size is
+/// `WA_ERR_SIZE` (text: `wa_last_error` with a NULL handle).
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn wa_config_default(config: *mut WaConfig) -> i32 {
     guard(|| {
-        let Some(c) = (unsafe { config.as_mut() }) else { return WA_ERR_NULL };
-        let d = ControllerConfig::default();
-        *c = WaConfig {
-            safe_distance: d.collision.safe_distance,
-            influence_distance: d.collision.influence_distance,
-            solver_time_limit: d.solver.time_limit,
-            deadline: d.deadline,
-            fallback_hold: u32::from(d.fallback == FallbackPolicy::Hold),
-            max_period: d.monitor.max_period,
-        };
-        WA_OK
+        if config.is_null() {
+            return WA_ERR_NULL;
+        }
+        match write_sized(config, &WaConfig::default()) {
+            Ok(()) => WA_OK,
+            Err(e) => creation_failed(WA_ERR_SIZE, e.to_string()),
+        }
     })
+}
+
+/// Keeps `text` as this thread's creation error and returns `code`.
+fn creation_failed(code: i32, text: String) -> i32 {
+    CREATE_ERROR.with(|e| *e.borrow_mut() = text);
+    code
 }
 
 fn controller_config(c: Option<&WaConfig>) -> ControllerConfig {
@@ -217,19 +420,14 @@ fn controller_config(c: Option<&WaConfig>) -> ControllerConfig {
     config
 }
 
-fn create(robot: Result<Robot, String>, config: *const WaConfig, out: *mut *mut WaController) -> i32 {
-    let fail = |code: i32, text: String| {
-        CREATE_ERROR.with(|e| *e.borrow_mut() = text);
-        code
-    };
+fn create(robot: Result<Robot, String>, config: Option<&WaConfig>, out: *mut *mut WaController) -> i32 {
     let robot = match robot {
         Ok(r) => r,
-        Err(e) => return fail(WA_ERR_ROBOT, e),
+        Err(e) => return creation_failed(WA_ERR_ROBOT, e),
     };
-    let config = controller_config(unsafe { config.as_ref() });
-    let controller = match Controller::new(robot, config) {
+    let controller = match Controller::new(robot, controller_config(config)) {
         Ok(c) => c,
-        Err(e) => return fail(WA_ERR_CONFIG, e.to_string()),
+        Err(e) => return creation_failed(WA_ERR_CONFIG, e.to_string()),
     };
     let sections = controller.robot().section_count();
     let fk = controller.state().clone();
@@ -255,29 +453,37 @@ fn text<'a>(s: *const c_char) -> Result<&'a str, i32> {
     unsafe { CStr::from_ptr(s) }.to_str().map_err(|_| WA_ERR_INVALID)
 }
 
-/// Creates a controller for the robot file at `robot_path` (UTF-8). `config` may be null (defaults). On success
-/// `*out` is the handle; free it with [`wa_controller_free`].
+/// Creates a controller for the robot file at `robot_path` (UTF-8). `abi_version` is `WA_ABI_VERSION` as the
+/// caller's header defines it (another is `WA_ERR_VERSION`). `config` may be null (defaults); its `size` must be
+/// one this library knows (else `WA_ERR_SIZE`). On success `*out` is the handle; free it with
+/// [`wa_controller_free`]. On failure `wa_last_error` with a NULL handle gives the text.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn wa_controller_new(
+    abi_version: u32,
     robot_path: *const c_char,
     config: *const WaConfig,
     out: *mut *mut WaController,
 ) -> i32 {
-    create_with(robot_path, config, out, |path| Robot::from_file(path).map_err(|e| e.to_string()))
+    create_with(abi_version, robot_path, config, out, |path| Robot::from_file(path).map_err(|e| e.to_string()))
 }
 
 /// Creates a controller from robot-file TOML text (UTF-8). As [`wa_controller_new`].
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn wa_controller_new_from_toml(
+    abi_version: u32,
     robot_toml: *const c_char,
     config: *const WaConfig,
     out: *mut *mut WaController,
 ) -> i32 {
-    create_with(robot_toml, config, out, |toml| Robot::from_toml(toml, "<robot text>").map_err(|e| e.to_string()))
+    create_with(abi_version, robot_toml, config, out, |toml| {
+        Robot::from_toml(toml, "<robot text>").map_err(|e| e.to_string())
+    })
 }
 
-/// The two constructors: checks `out`, reads `source` as UTF-8 and loads the robot from it with `load`.
+/// The two constructors: checks `out`, the caller's ABI version and config size, reads `source` as UTF-8 and
+/// loads the robot from it with `load`.
 fn create_with(
+    abi_version: u32,
     source: *const c_char,
     config: *const WaConfig,
     out: *mut *mut WaController,
@@ -287,8 +493,26 @@ fn create_with(
         if out.is_null() {
             return WA_ERR_NULL;
         }
+        if abi_version != WA_ABI_VERSION {
+            return creation_failed(
+                WA_ERR_VERSION,
+                format!(
+                    "ABI version mismatch: the caller was built against WA_ABI_VERSION {abi_version}, this library \
+                     (wholearm {}) implements {WA_ABI_VERSION}; rebuild against its wholearm.h",
+                    env!("CARGO_PKG_VERSION")
+                ),
+            );
+        }
+        let config = if config.is_null() {
+            None
+        } else {
+            match read_sized(config) {
+                Ok(c) => Some(c),
+                Err(e) => return creation_failed(WA_ERR_SIZE, e.to_string()),
+            }
+        };
         match text(source) {
-            Ok(source) => create(load(source), config, out),
+            Ok(source) => create(load(source), config.as_ref(), out),
             Err(code) => code,
         }
     })
@@ -404,7 +628,7 @@ pub unsafe extern "C" fn wa_tip_pose(
 }
 
 /// Copies the last error text (UTF-8, NUL-terminated, cut to fit) into `buf`; returns its full length in bytes.
-/// With a null `controller`, the text is that of this thread's last failed creation.
+/// With a null `controller`, the text is that of this thread's last failed creation or `wa_config_default`.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn wa_last_error(controller: *const WaController, buf: *mut c_char, len: usize) -> i32 {
     guard(|| {
@@ -448,7 +672,9 @@ fn with(controller: *mut WaController, f: impl FnOnce(&mut WaController) -> i32)
     })
 }
 
-/// Replaces the obstacle set (allocates: call it outside the control loop, or when the world changes).
+/// Replaces the obstacle set with the `count` obstacles at `obstacles` (allocates: call it outside the control
+/// loop, or when the world changes). Every element's `size` must be the same known size (else `WA_ERR_SIZE`):
+/// the array's stride is that size.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn wa_set_obstacles(
     controller: *mut WaController,
@@ -459,9 +685,33 @@ pub unsafe extern "C" fn wa_set_obstacles(
         if obstacles.is_null() && count > 0 {
             return WA_ERR_NULL;
         }
-        let list = if count == 0 { &[][..] } else { unsafe { std::slice::from_raw_parts(obstacles, count) } };
+        let stride = if count == 0 {
+            0
+        } else {
+            match declared_size(obstacles) {
+                Ok(s) => s,
+                Err(e) => {
+                    c.set_error(format_args!("obstacle 0: {e}"));
+                    return WA_ERR_SIZE;
+                }
+            }
+        };
         let mut set = ObstacleSet::new();
-        for (i, o) in list.iter().enumerate() {
+        for i in 0..count {
+            // SAFETY: the caller's array holds `count` elements of `stride` bytes (a known size: a multiple of the
+            // struct's alignment).
+            let at = unsafe { obstacles.cast::<u8>().add(i * stride) }.cast::<WaObstacle>();
+            let o = match read_sized(at) {
+                Ok(o) if o.size as usize == stride => o,
+                Ok(o) => {
+                    c.set_error(format_args!("obstacle {i}: WaObstacle.size = {}, obstacle 0's is {stride}", o.size));
+                    return WA_ERR_SIZE;
+                }
+                Err(e) => {
+                    c.set_error(format_args!("obstacle {i}: {e}"));
+                    return WA_ERR_SIZE;
+                }
+            };
             let Some(at) = pose(&o.pose) else {
                 c.set_error(format_args!("obstacle {i}: pose is not finite or its quaternion is zero"));
                 return WA_ERR_INVALID;
@@ -615,7 +865,8 @@ pub unsafe extern "C" fn wa_clear_command(controller: *mut WaController) -> i32 
 /// One control tick. `measured` holds `count` actuator values (m or Pa); `dt` is the time until the next tick
 /// (s, the period the rates are planned for: pass an upper bound if it varies); `elapsed` is the time since the
 /// previous tick's measurement by the caller's clock (s; 0 if unknown), which lets late and dropped ticks be seen.
-/// `rates` receives `rates_len` >= count rates (m/s or Pa/s); `diagnostics` may be null.
+/// `rates` receives `rates_len` >= count rates (m/s or Pa/s); `diagnostics` may be null, else its `size` must be
+/// one this library knows (else `WA_ERR_SIZE`, and it is not written).
 ///
 /// Returns `WA_OK`, `WA_LIMITS_ACTIVE` or `WA_FALLBACK` (rates valid, within the rate limits, keeping the travel),
 /// `WA_ERR_INPUT` (input rejected: the rates hold the safe hold command), or another negative code (the rates are
@@ -640,10 +891,12 @@ pub unsafe extern "C" fn wa_tick(
     };
     let out =
         if rates.is_null() || rates_len < m { None } else { Some(unsafe { std::slice::from_raw_parts_mut(rates, m) }) };
+    let diagnostics_size = if diagnostics.is_null() { Ok(0) } else { declared_size(diagnostics) };
     let code = if c.poisoned {
         WA_ERR_PANIC
     } else {
-        match catch_unwind(AssertUnwindSafe(|| tick(c, measured, count, dt, elapsed, out.is_some(), rates.is_null()))) {
+        let checks = Checks { fits: out.is_some(), null: rates.is_null(), diagnostics: diagnostics_size.err() };
+        match catch_unwind(AssertUnwindSafe(|| tick(c, measured, count, dt, elapsed, checks))) {
             Ok(code) => code,
             Err(_) => {
                 c.poisoned = true;
@@ -663,41 +916,25 @@ pub unsafe extern "C" fn wa_tick(
             out.fill(0.0);
         }
     }
-    if let Some(d) = unsafe { diagnostics.as_mut() } {
-        let g = &c.output.diagnostics;
-        *d = WaDiagnostics {
-            status: code,
-            position_error: g.errors.position,
-            orientation_error: g.errors.orientation,
-            min_clearance: if g.min_clearance.is_finite() { g.min_clearance } else { 0.0 },
-            solve_time: g.solve_time,
-            tick_time: g.tick_time,
-            iterations: g.iterations,
-            near_pairs: g.near_pairs,
-            collision_rows: g.collision_rows,
-            active_travel: g.active.travel,
-            active_rate: g.active.rate,
-            active_shape: g.active.shape,
-            active_collision: g.active.collision,
-            deadline_exceeded: u32::from(g.deadline_exceeded),
-            faults: g.faults.0,
-            stalled: g.stalled,
-            planning_period: g.planning_period,
-        };
+    if !diagnostics.is_null() && diagnostics_size.is_ok() {
+        // The size was checked above; it cannot fail here.
+        let _ = write_sized(diagnostics, &self::diagnostics(code, &c.output.diagnostics));
     }
     code
 }
 
-/// The checks and the tick itself, inside the panic guard of [`wa_tick`].
-fn tick(
-    c: &mut WaController,
-    measured: *const f64,
-    count: usize,
-    dt: f64,
-    elapsed: f64,
+/// What [`wa_tick`] found about its buffers before the tick.
+struct Checks {
+    /// The rates buffer is non-null and long enough.
     fits: bool,
+    /// The rates buffer is null.
     null: bool,
-) -> i32 {
+    /// The diagnostics' size, if it is not one this library knows.
+    diagnostics: Option<BadSize>,
+}
+
+/// The checks and the tick itself, inside the panic guard of [`wa_tick`].
+fn tick(c: &mut WaController, measured: *const f64, count: usize, dt: f64, elapsed: f64, checks: Checks) -> i32 {
     let m = c.controller.robot().actuator_count();
     if c.panic_next {
         c.panic_next = false;
@@ -707,12 +944,16 @@ fn tick(
         c.set_error(format_args!("measured values: null pointer"));
         return WA_ERR_NULL;
     }
-    if !fits {
+    if !checks.fits {
         c.set_error(format_args!("rates buffer: too short for {m} actuators, or null"));
-        return if null { WA_ERR_NULL } else { WA_ERR_SIZE };
+        return if checks.null { WA_ERR_NULL } else { WA_ERR_SIZE };
     }
     if count != m {
         c.set_error(format_args!("measured values: {count} given, the robot has {m} actuators"));
+        return WA_ERR_SIZE;
+    }
+    if let Some(e) = checks.diagnostics {
+        c.set_error(format_args!("diagnostics: {e}"));
         return WA_ERR_SIZE;
     }
     let q = unsafe { std::slice::from_raw_parts(measured, count) };
@@ -741,6 +982,13 @@ pub unsafe fn inject_panic(controller: *mut WaController) {
     if let Some(c) = unsafe { controller.as_mut() } {
         c.panic_next = true;
     }
+}
+
+/// The C ABI version this library implements (`WA_ABI_VERSION` of its own header): a caller loading the library
+/// at run time can compare it with the `WA_ABI_VERSION` it was compiled with before anything else.
+#[unsafe(no_mangle)]
+pub extern "C" fn wa_abi_version() -> u32 {
+    WA_ABI_VERSION
 }
 
 /// The library's version, a static NUL-terminated string.
