@@ -7,7 +7,9 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::Duration;
 
-use wholearm::log::messages::topic;
+use wholearm::control::FaultSet;
+use wholearm::control::telemetry::{FAULTS, MIN_CLEARANCE, NEAR_PAIRS};
+use wholearm::log::messages::{result, state, topic};
 use wholearm::log::read::read;
 use wholearm::run::{run_logged, run_logged_with};
 use wholearm::scenario::Scenario;
@@ -67,15 +69,15 @@ fn log_has_the_channels_and_agrees_with_the_summary() {
     // Values against the summary.
     let states: Vec<_> = log.topic(topic::STATE).collect();
     assert_eq!(states.len(), summary.ticks);
-    let max_pen = states.iter().filter_map(|m| m.f64("penetration")).fold(0.0, f64::max);
+    let max_pen = states.iter().filter_map(|m| m.f64(state::PENETRATION)).fold(0.0, f64::max);
     assert_eq!(max_pen, summary.max_penetration);
     let min_clear = states
         .iter()
-        .filter(|m| m.f64("near_pairs").unwrap() > 0.0)
-        .filter_map(|m| m.f64("min_clearance"))
+        .filter(|m| m.f64(NEAR_PAIRS.log_name).unwrap() > 0.0)
+        .filter_map(|m| m.f64(MIN_CLEARANCE.log_name))
         .fold(f64::INFINITY, f64::min);
     assert_eq!(Some(min_clear), summary.min_clearance);
-    let phases: Vec<String> = states.iter().filter_map(|m| m.str("phase")).fold(Vec::new(), |mut v, p| {
+    let phases: Vec<String> = states.iter().filter_map(|m| m.str(state::PHASE)).fold(Vec::new(), |mut v, p| {
         if v.last() != Some(&p) {
             v.push(p);
         }
@@ -83,11 +85,11 @@ fn log_has_the_channels_and_agrees_with_the_summary() {
     });
     let summary_phases: Vec<String> = summary.phases.iter().map(|p| p.name.to_string()).collect();
     assert_eq!(phases, summary_phases);
-    let q_last = states.last().unwrap().f64s("actuators");
+    let q_last = states.last().unwrap().f64s(state::ACTUATORS);
     assert_eq!(q_last.len(), 9);
-    let result = log.topic(topic::RESULT).last().unwrap();
-    assert_eq!(result.str("verdict").unwrap(), summary.verdict);
-    let json: serde_json::Value = serde_json::from_str(&result.str("summary_json").unwrap()).unwrap();
+    let run_result = log.topic(topic::RESULT).last().unwrap();
+    assert_eq!(run_result.str(result::VERDICT).unwrap(), summary.verdict);
+    let json: serde_json::Value = serde_json::from_str(&run_result.str("summary_json").unwrap()).unwrap();
     assert_eq!(json["ticks"], summary.ticks);
     let logs: Vec<String> = log.topic(topic::LOG).filter_map(|m| m.str("message")).collect();
     assert!(logs.iter().any(|l| l.contains("phase wrap")), "{logs:?}");
@@ -193,7 +195,8 @@ fn faults_and_dropped_ticks_are_logged_as_the_summary_counts_them() {
     assert_eq!(states.len(), summary.ticks);
 
     let late = states.iter().filter(|m| m.str("faults").unwrap().split(',').any(|f| f == "late_tick")).count();
-    let late_bits = states.iter().filter(|m| m.f64("fault_bits").unwrap() as u32 & 4 != 0).count();
+    let late_bits =
+        states.iter().filter(|m| m.f64(FAULTS.log_name).unwrap() as u32 & FaultSet::LATE_TICK.0 != 0).count();
     let tally = summary.faults.get("late_tick").expect("late ticks are reported");
     assert!(tally.ticks > 0);
     assert_eq!((late, late_bits), (tally.ticks, tally.ticks));
@@ -201,7 +204,7 @@ fn faults_and_dropped_ticks_are_logged_as_the_summary_counts_them() {
     let dropped: Vec<_> = states.iter().filter(|m| m.str("status").unwrap() == "dropped").collect();
     assert!(summary.injected.dropped_ticks > 0);
     assert_eq!(dropped.len(), summary.injected.dropped_ticks);
-    assert!(dropped.iter().all(|m| m.str("faults").unwrap() == "none" && m.f64("fault_bits") == Some(0.0)));
+    assert!(dropped.iter().all(|m| m.str("faults").unwrap() == "none" && m.f64(FAULTS.log_name) == Some(0.0)));
     assert_eq!(states.iter().filter(|m| m.f64("dropped") == Some(1.0)).count(), dropped.len());
 
     let events: Vec<String> = log.topic(topic::LOG).filter_map(|m| m.str("message")).collect();
