@@ -14,6 +14,10 @@
 //! | `/log` | `foxglove.Log` | phase changes, fallbacks, rejected input, dropped records, the verdict |
 //! | `/run/result` | `runresult.RunResult` | once, last: verdict and the summary as JSON |
 //!
+//! The topics are the constants of [`messages::topic`]; the controller's telemetry in `/controller/state` is the
+//! table `wholearm_core::control::telemetry` (its [`Field::log_name`](wholearm_core::control::telemetry::Field)s),
+//! and the state's other fields are named in [`messages::state`]: writer, reader, review and tests use those names.
+//!
 //! Why the official Foxglove SDK (`foxglove` crate, default features off, `derive` and `zstd` on): it provides the
 //! well-known schemas exactly as Foxglove expects them (no hand-maintained copies to drift), embeds each
 //! channel's schema in the file, derives schemas for wholearm's own structs, and writes through the same `mcap`
