@@ -5,7 +5,7 @@ use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use wholearm::log::{Backpressure, LogSetup, Recorder, TickRecord};
-use wholearm::run::run_with;
+use wholearm::run::{Cancel, run_with};
 use wholearm::scenario::Scenario;
 
 fn record(c: &mut Criterion) {
@@ -15,7 +15,7 @@ fn record(c: &mut Criterion) {
     let mut last = None;
     let mut short = s.clone();
     short.duration = 0.2;
-    run_with(&short, |v| last = Some(TickRecord::new(v, &s.base))).unwrap();
+    run_with(&short, &Cancel::new(), |v| last = Some(TickRecord::new(v, &s.base))).unwrap();
     let rec = last.unwrap();
     let recorder =
         Recorder::start(LogSetup { backpressure: Backpressure::Drop, ..wholearm::run::log_setup(&s, &path) }).unwrap();

@@ -4,7 +4,7 @@
 //!
 //! `cargo run --release --example trace -- scenarios/grasp-cylinder.toml [every_n_ticks]`
 
-use wholearm::run::run_with;
+use wholearm::run::{Cancel, run_with};
 use wholearm::scenario::Scenario;
 
 fn main() {
@@ -22,7 +22,7 @@ fn main() {
         }
     };
     let mut k = 0;
-    let result = run_with(&scenario, |v| {
+    let result = run_with(&scenario, &Cancel::new(), |v| {
         if k % every == 0 {
             let shapes: Vec<String> = v
                 .state

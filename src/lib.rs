@@ -12,7 +12,8 @@
 //! | [`ffi`] | `wholearm-ffi` | the C ABI (`include/wholearm.h`) |
 //! | [`outcome`] | `wholearm-outcome` | what a run produces: tick views, summaries |
 //! | [`log`], [`review`] | `wholearm-log` | MCAP logs for Foxglove, read back; review |
-//! | [`scenario`], [`plan`], [`scene`], [`run`], [`sweep`], [`soak`], [`bench`] | `wholearm-sim` | scenario files, plans, the rapier check, runs, sweeps, soak |
+//! | [`plan`] | `wholearm-plan` | task descriptions and planners: reach, explore, grasp |
+//! | [`scenario`], [`scenario_plan`], [`scene`], [`plant`], [`probe`], [`run`], [`sweep`], [`soak`], [`bench`] | `wholearm-sim` | scenario files, their plans, the rapier check, plants, probes, runs, sweeps, soak |
 #![deny(missing_docs)]
 
 pub use wholearm_core::{actuation, control, file, kinematics, rng, robot, stats, world};
@@ -20,4 +21,7 @@ pub use wholearm_ffi as ffi;
 pub use wholearm_log as log;
 pub use wholearm_log::review;
 pub use wholearm_outcome as outcome;
-pub use wholearm_sim::{bench, plan, run, scenario, scene, soak, sweep};
+pub use wholearm_plan as plan;
+/// The bridge from a scenario's task to a plan (wholearm-sim).
+pub use wholearm_sim::plan as scenario_plan;
+pub use wholearm_sim::{bench, plant, probe, run, scenario, scene, soak, sweep};

@@ -1,6 +1,7 @@
 //! The C ABI as a C program sees it: examples/rt_loop.c compiled by the system C compiler against the static
-//! library cargo built next to this test, and run for a thousand ticks at 500 Hz. It must converge with no error
-//! code from any call.
+//! library cargo built next to this test, and run for a thousand ticks at 500 Hz, must converge with no error code
+//! from any call; examples/planner_loop.c, where wholearm also plans an exploration, must go through its phases to
+//! the end and reach the depth.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -12,16 +13,16 @@ fn library_dir() -> PathBuf {
     exe.parent().expect("target/<profile>/deps/<test>").to_path_buf()
 }
 
-#[test]
-fn the_c_example_loop_links_runs_and_converges() {
+/// Compiles examples/`name`.c against the static library; returns the executable.
+fn compile(name: &str) -> PathBuf {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let lib = library_dir().join("libwholearm_ffi.a");
     assert!(lib.exists(), "{} was not built (the crate's staticlib)", lib.display());
-    let exe = Path::new(env!("CARGO_TARGET_TMPDIR")).join("rt_loop");
+    let exe = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
     let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
     let build = Command::new(&cc)
         .args(["-O2", "-std=c11", "-Wall", "-Wextra", "-Werror"])
-        .arg(root.join("examples/rt_loop.c"))
+        .arg(root.join(format!("examples/{name}.c")))
         .arg("-I")
         .arg(root.join("include"))
         .arg(&lib)
@@ -29,7 +30,14 @@ fn the_c_example_loop_links_runs_and_converges() {
         .arg(&exe)
         .output()
         .unwrap_or_else(|e| panic!("running the C compiler `{cc}`: {e}"));
-    assert!(build.status.success(), "cc failed:\n{}", String::from_utf8_lossy(&build.stderr));
+    assert!(build.status.success(), "cc failed on {name}.c:\n{}", String::from_utf8_lossy(&build.stderr));
+    exe
+}
+
+#[test]
+fn the_c_example_loop_links_runs_and_converges() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let exe = compile("rt_loop");
 
     let run = Command::new(&exe)
         .current_dir(root)
@@ -51,4 +59,19 @@ fn the_c_example_loop_links_runs_and_converges() {
     let bad = Command::new(&exe).current_dir(root).arg("no/such/robot.toml").output().expect("running rt_loop");
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("no/such/robot.toml"));
+}
+
+#[test]
+fn the_c_planner_loop_explores_the_hole_to_the_end() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let exe = compile("planner_loop");
+    let run = Command::new(&exe).current_dir(root).output().expect("running planner_loop");
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "planner_loop failed ({:?}):\n{stdout}\n{stderr}", run.status.code());
+    assert!(stdout.contains("reach 3 m away: cannot do: the target is 3.0000 m from the base"), "{stdout}");
+    for phase in ["align", "insert", "dwell", "retract", "done"] {
+        assert!(stdout.lines().any(|l| l.ends_with(&format!("  {phase}"))), "no {phase} in:\n{stdout}");
+    }
+    assert!(stdout.contains("errors 0") && stdout.lines().last() == Some("explored"), "{stdout}");
 }

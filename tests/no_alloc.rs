@@ -148,12 +148,12 @@ fn tick_does_not_allocate() {
 #[test]
 fn queueing_a_log_record_does_not_allocate() {
     use wholearm::log::{Backpressure, LogSetup, Recorder, TickRecord};
-    use wholearm::run::run_with;
+    use wholearm::run::{Cancel, run_with};
     use wholearm::scenario::Scenario;
     let mut s = Scenario::from_file("scenarios/reach-pillar.toml").unwrap();
     s.duration = 0.1;
     let mut records = Vec::new();
-    run_with(&s, |v| records.push(TickRecord::new(v, &s.base))).unwrap();
+    run_with(&s, &Cancel::new(), |v| records.push(TickRecord::new(v, &s.base))).unwrap();
     let path = std::env::temp_dir().join(format!("wholearm-noalloc-{}.mcap", std::process::id()));
     let recorder = Recorder::start(LogSetup {
         queue: 64,

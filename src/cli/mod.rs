@@ -103,8 +103,14 @@ pub enum Outcome {
 /// Parses the command line and runs the subcommand.
 pub fn run() -> anyhow::Result<Outcome> {
     let ok = |r: anyhow::Result<()>| r.map(|_| Outcome::Ok);
+    // Ctrl-C ends runs at their next tick; their logs and summaries are still written.
+    let cancel = wholearm::run::Cancel::new();
+    let _ = ctrlc::set_handler({
+        let cancel = cancel.clone();
+        move || cancel.cancel()
+    });
     let verdict = |fine: bool| {
-        if wholearm::run::stop_requested() {
+        if cancel.is_cancelled() {
             Outcome::Interrupted
         } else if fine {
             Outcome::Ok
@@ -112,14 +118,12 @@ pub fn run() -> anyhow::Result<Outcome> {
             Outcome::Unexpected
         }
     };
-    // Ctrl-C ends runs at their next tick; their logs and summaries are still written.
-    let _ = ctrlc::set_handler(wholearm::run::request_stop);
     match Cli::parse().command {
         Command::Fk(args) => ok(kinematics::fk(&args)),
         Command::Ik(args) => ok(kinematics::ik(&args)),
         Command::Bench(args) => ok(bench::bench(&args)),
-        Command::Run(args) => run::run_command(&args).map(verdict),
-        Command::Sweep(args) => sweep::sweep(&args).map(verdict),
+        Command::Run(args) => run::run_command(&args, &cancel).map(verdict),
+        Command::Sweep(args) => sweep::sweep(&args, &cancel).map(verdict),
         Command::Merge(args) => sweep::merge(&args).map(verdict),
         Command::Review(args) => ok(review::review(&args)),
         Command::Soak(args) => soak::soak_command(&args).map(verdict),

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use wholearm::outcome::Summary;
-use wholearm::run::{run, run_logged};
+use wholearm::run::{Cancel, run, run_logged};
 use wholearm::scenario::Scenario;
 
 /// Arguments of `wholearm run`.
@@ -88,15 +88,16 @@ pub fn summary_text(s: &Summary) -> String {
     o
 }
 
-pub fn run_command(args: &RunArgs) -> anyhow::Result<bool> {
+/// Runs the scenario until its end or `cancel`.
+pub fn run_command(args: &RunArgs, cancel: &Cancel) -> anyhow::Result<bool> {
     let scenario = Scenario::from_file(&args.scenario)?;
     let out = args.out.clone().unwrap_or_else(|| default_out(&scenario.name));
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let context = || format!("running {}", args.scenario.display());
     let (summary, log) = if args.no_log {
-        (run(&scenario).with_context(context)?, None)
+        (run(&scenario, cancel).with_context(context)?, None)
     } else {
-        let (s, stats) = run_logged(&scenario, &out.join("log.mcap")).with_context(context)?;
+        let (s, stats) = run_logged(&scenario, &out.join("log.mcap"), cancel).with_context(context)?;
         (s, Some(stats))
     };
     super::emit(summary_text(&summary).trim_end())?;

@@ -70,7 +70,8 @@ fn header(what: &str) -> String {
     )
 }
 
-pub fn sweep(args: &SweepArgs) -> anyhow::Result<bool> {
+/// Runs the sweep until its end or `cancel`.
+pub fn sweep(args: &SweepArgs, cancel: &wholearm::run::Cancel) -> anyhow::Result<bool> {
     let mut jobs = sweep::jobs(&args.dir)?;
     let shard = match &args.shard {
         Some(s) => {
@@ -91,7 +92,8 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<bool> {
         let dir = default_out(&job.scenario.name);
         std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     }
-    let results = sweep::run_all(&jobs, |job| default_out(&job.scenario.name).join("log.mcap"), || bar.inc(1));
+    let log = |job: &sweep::Job| default_out(&job.scenario.name).join("log.mcap");
+    let results = sweep::run_all(&jobs, log, cancel, || bar.inc(1));
     bar.finish_and_clear();
     for r in results.iter().flatten() {
         let dir = default_out(&r.scenario);

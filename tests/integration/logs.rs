@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use wholearm::log::read::read;
-use wholearm::run::{run_logged, run_logged_with};
+use wholearm::run::{Cancel, run_logged, run_logged_with};
 use wholearm::scenario::Scenario;
 
 fn temp(name: &str) -> PathBuf {
@@ -23,7 +23,7 @@ fn log_has_the_channels_and_agrees_with_the_summary() {
     let path = dir.join("log.mcap");
     let mut scenario = Scenario::from_file("scenarios/grasp-cylinder.toml").unwrap();
     scenario.duration = 4.0; // approach, wrap, settle and the start of the lift
-    let (summary, stats) = run_logged(&scenario, &path).unwrap();
+    let (summary, stats) = run_logged(&scenario, &path, &Cancel::new()).unwrap();
     assert_eq!(stats.dropped, 0);
 
     // An independent reader: the mcap crate, reading the raw records and the summary section.
@@ -105,7 +105,7 @@ fn a_run_that_panics_leaves_a_finished_log() {
     let scenario = Scenario::from_file("scenarios/reach-pillar.toml").unwrap();
     let outcome = std::panic::catch_unwind(|| {
         let mut k = 0;
-        run_logged_with(&scenario, &path, |_| {
+        run_logged_with(&scenario, &path, &Cancel::new(), |_| {
             k += 1;
             if k == 300 {
                 panic!("a bug in the middle of the run");
@@ -183,7 +183,7 @@ fn faults_and_dropped_ticks_are_logged_as_the_summary_counts_them() {
     let path = dir.join("log.mcap");
     let mut scenario = Scenario::from_file("scenarios/fault-late-ticks.toml").unwrap();
     scenario.duration = 3.0;
-    let (summary, _) = run_logged(&scenario, &path).unwrap();
+    let (summary, _) = run_logged(&scenario, &path, &Cancel::new()).unwrap();
     let log = read(&path).unwrap();
     let states: Vec<_> = log.topic("/controller/state").collect();
     assert_eq!(states.len(), summary.ticks);

@@ -5,6 +5,7 @@ mod cli;
 mod common;
 mod control;
 mod ffi;
+mod ffi_planner;
 mod jacobians;
 mod logs;
 mod poses;

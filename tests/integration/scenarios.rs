@@ -6,13 +6,13 @@
 use std::path::Path;
 
 use wholearm::outcome::Summary;
-use wholearm::run::run;
+use wholearm::run::{Cancel, run};
 use wholearm::scenario::{Expect, Scenario, instances};
 use wholearm::sweep;
 
 fn run_file(path: &str) -> Summary {
     let s = Scenario::from_file(path).unwrap_or_else(|e| panic!("{e}"));
-    run(&s).unwrap_or_else(|e| panic!("{path}: {e}"))
+    run(&s, &Cancel::new()).unwrap_or_else(|e| panic!("{path}: {e}"))
 }
 
 fn check(path: &str) -> Summary {
@@ -81,7 +81,7 @@ fn family_instances_run() {
     for path in ["scenarios/grasp-family.toml", "scenarios/hole-family.toml"] {
         let all = instances(path).unwrap();
         for s in all.iter().take(2) {
-            let summary = run(s).unwrap();
+            let summary = run(s, &Cancel::new()).unwrap();
             assert!(summary.criteria.iter().filter(|c| c.kind == "safety").all(|c| c.pass), "{}", s.name);
         }
     }
@@ -114,7 +114,7 @@ fn physics_check_catches_a_moving_obstacle() {
     let text = std::fs::read_to_string("scenarios/fault-moving-obstacle.toml").unwrap();
     let text = text.replace("max_speed = 0.05", "max_speed = 0.05\nignore_obstacles = true");
     let s = Scenario::from_toml(&text, "scenarios/fault-moving-obstacle-blind.toml").unwrap();
-    let summary = run(&s).unwrap();
+    let summary = run(&s, &Cancel::new()).unwrap();
     assert!(summary.max_penetration > 0.02, "{summary:?}");
     assert_eq!(summary.penetrated.as_deref(), Some("ball"));
 }
@@ -248,4 +248,44 @@ fn run_command_writes_summary_and_exits_by_verdict() {
         .unwrap();
     assert_eq!(status.status.code(), Some(3));
     std::fs::remove_dir_all(&out).ok();
+}
+
+/// A cancel token stops a run at the tick after it is set: the run ends "interrupted" (unexpected) with the ticks
+/// it ran; a clone of the token cancels the same runs, and a sweep's jobs started after it stop at once.
+#[test]
+fn a_cancel_token_stops_runs_at_their_next_tick() {
+    let s = Scenario::from_file("scenarios/reach-pillar.toml").unwrap();
+    let cancel = Cancel::new();
+    let handle = cancel.clone();
+    let mut seen = 0;
+    let summary = wholearm::run::run_with(&s, &cancel, |_| {
+        seen += 1;
+        if seen == 100 {
+            handle.cancel();
+        }
+    })
+    .unwrap();
+    assert_eq!((summary.ticks, summary.verdict, summary.unexpected), (100, "interrupted", true));
+    assert!(cancel.is_cancelled());
+    // Others are not affected: a new token runs to the end.
+    let mut short = s.clone();
+    short.duration = 0.2;
+    let whole = run(&short, &Cancel::new()).unwrap();
+    assert_eq!(whole.ticks, (0.2 * s.rate).round() as usize);
+    assert_ne!(whole.verdict, "interrupted");
+    let again = run(&short, &cancel).unwrap();
+    assert_eq!((again.ticks, again.verdict), (0, "interrupted"));
+}
+
+/// A task the planner cannot do is an error of the run, found before the arm moves, with its reason: here an
+/// exploration deeper than its tunnel goes.
+#[test]
+fn a_task_the_planner_cannot_do_is_refused_before_the_run() {
+    let mut s = Scenario::from_file("scenarios/hole-straight.toml").unwrap();
+    let wholearm::scenario::Task::Explore { depth, .. } = &mut s.task else { panic!("not an exploration") };
+    *depth = 0.5;
+    let e = run(&s, &Cancel::new()).unwrap_err();
+    assert!(matches!(e, wholearm::run::RunError::CannotDo(_)), "{e:?}");
+    let text = e.to_string();
+    assert!(text.starts_with("cannot do: the depth 0.5 m is beyond the end of tunnel \"tilted block\""), "{text}");
 }

@@ -760,3 +760,6 @@ const _: () = {
     assert!(WA_FAULT_PENETRATION == FaultSet::PENETRATION.0);
     assert!(WA_FAULT_OBSTACLE_APPROACHING == FaultSet::OBSTACLE_APPROACHING.0);
 };
+
+mod planner;
+pub use planner::*;

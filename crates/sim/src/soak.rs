@@ -8,7 +8,8 @@
 //! pose or twist (some unreachable), or random shape targets, sometimes with a non-finite number. It then ticks an
 //! imperfect plant: the period jitters, some ticks are late, actuators may stick, measurements may be noisy, and
 //! now and then a measured value, the period or the elapsed time is garbage (NaN, infinite, negative, huge).
-//! Obstacles may move. Episodes run in parallel on all cores.
+//! Obstacles may move. The plant is the run harness's [`IdealPlant`] with the episode's stuck actuator held.
+//! Episodes run in parallel on all cores.
 
 use std::collections::BTreeMap;
 use std::panic::{AssertUnwindSafe, catch_unwind};
@@ -28,6 +29,8 @@ use wholearm_core::rng::SplitMix64;
 use wholearm_core::robot::{ArmState, Robot};
 use wholearm_core::stats::percentiles_us;
 use wholearm_core::world::{Obstacle, ObstacleId, ObstacleSet, ObstacleShape};
+
+use crate::plant::{Drive, IdealPlant, Plant};
 
 /// What to soak.
 #[derive(Clone, Debug)]
@@ -265,13 +268,16 @@ fn episode(config: &SoakConfig, k: u64) -> (SoakReport, Vec<f64>) {
 
     let mut latency = Vec::with_capacity(EPISODE as usize);
     let mut measured = q.clone();
+    let mut plant = IdealPlant::new(&q);
+    // The episode's stuck actuator, and those whose rate this tick is not finite: neither moves.
+    let mut held = vec![false; m];
     let mut elapsed = 0.0;
     for t in 0..EPISODE {
         let mut dt = config.dt * (1.0 + jitter * rng.between(-1.0, 1.0));
         let mut reported_elapsed = elapsed;
         for i in 0..m {
             let span = travel[i].max - travel[i].min;
-            measured[i] = q[i] + noise * span * rng.between(-1.0, 1.0);
+            measured[i] = plant.actuators()[i] + noise * span * rng.between(-1.0, 1.0);
         }
         if rng.unit() < 0.003 {
             measured[rng.below(m)] = garbage(&mut rng);
@@ -321,11 +327,10 @@ fn episode(config: &SoakConfig, k: u64) -> (SoakReport, Vec<f64>) {
         }
         // The plant: the rates run for the real period (sometimes up to three periods: a late tick).
         let real = if t % 50 == 49 { config.dt * rng.between(1.0, 3.0) } else { config.dt };
-        for (i, (qi, r)) in q.iter_mut().zip(&out.rates).enumerate() {
-            if Some(i) != stuck && r.is_finite() {
-                *qi += r * real;
-            }
+        for (i, h) in held.iter_mut().enumerate() {
+            *h = Some(i) == stuck || !out.rates[i].is_finite();
         }
+        plant.step(&Drive { stuck: &held, ..Drive::new(Some(&out.rates), real) });
         elapsed = real;
     }
     (report, latency)

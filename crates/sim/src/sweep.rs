@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use wholearm_core::file::FileError;
 use wholearm_outcome::Summary;
 
-use crate::run::{RunError, run_logged};
+use crate::run::{Cancel, RunError, run_logged};
 use crate::scenario::{Scenario, instances_of};
 
 /// One scenario run's line in a sweep report (the full summary is in the run's `summary.json`).
@@ -135,15 +135,17 @@ pub fn shard(jobs: Vec<Job>, k: usize, n: usize) -> Vec<Job> {
 }
 
 /// Runs the jobs on all cores, each writing its log to `log_path(job)`; `done` is called after each (for a
-/// progress bar). Returns each job's summary or error, in job order.
+/// progress bar). Returns each job's summary or error, in job order. After `cancel`, running jobs end at their next
+/// tick ("interrupted") and the jobs not started yet end at once the same way.
 pub fn run_all(
     jobs: &[Job],
     log_path: impl Fn(&Job) -> PathBuf + Sync,
+    cancel: &Cancel,
     done: impl Fn() + Sync,
 ) -> Vec<Result<Summary, RunError>> {
     jobs.par_iter()
         .map(|job| {
-            let r = run_logged(&job.scenario, &log_path(job)).map(|(s, _)| s);
+            let r = run_logged(&job.scenario, &log_path(job), cancel).map(|(s, _)| s);
             done();
             r
         })

@@ -1,0 +1,288 @@
+//! Grasp: *approach* (the start of the wrapping sections to the point where their arc will be tangent to the
+//! object, the object still an obstacle); *wrap* (curvature targets κᵢ = (1 + squeeze)/(R + rᵢ) for the wrapping
+//! sections, R the object's wrap radius and rᵢ the section's body radius, bending toward the object, which stops
+//! being an obstacle); *settle*; *lift* (raise the wrap's start); *hold*; *done*.
+
+use nalgebra::{Isometry3, Point3, Vector3};
+use wholearm_core::control::{Command, PointTarget, PositionTarget, ShapeTarget, TipCommand};
+use wholearm_core::kinematics::BackbonePoint;
+use wholearm_core::robot::Robot;
+
+use crate::planner::{CannotDo, Observation, Phase, Plan, Planner, Stage, Step, positive};
+use crate::task::GraspTask;
+
+/// Settings of the grasp planner: the wrap's geometry and when phases end.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GraspConfig {
+    /// Largest speed of the commanded points, m/s. Default 0.05.
+    pub max_speed: f64,
+    /// Gap between the arm and the object before the wrap closes, m. Default 0.02.
+    pub wrap_gap: f64,
+    /// Approach ends when the wrap's start is this close to its target, m … Default 0.005.
+    pub approach_tolerance: f64,
+    /// … and the approach has lasted at least this long, s. Default 0.5.
+    pub approach_min: f64,
+    /// Approach ends after this long in any case, s. Default 5.
+    pub approach_timeout: f64,
+    /// Weight of the tip target during the approach (it stretches the wrapping sections along the tangent).
+    /// Default 0.3.
+    pub approach_tip_weight: f64,
+    /// Gain of the wrap's curvature targets. Default 2.
+    pub wrap_gain: f64,
+    /// Wrap ends when every wrapping section's curvature is within this fraction of its target … Default 0.05.
+    pub wrap_tolerance: f64,
+    /// … or after this long, s. Default 6.
+    pub wrap_timeout: f64,
+    /// How long the closed wrap settles before lifting, s. Default 0.5.
+    pub settle: f64,
+    /// How fast the wrap's start rises while lifting, m/s. Default 0.02.
+    pub lift_speed: f64,
+    /// How far beyond the task's lift the wrap's start goes, m. Default 0.005.
+    pub lift_margin: f64,
+    /// Lift ends this long after the lift target has arrived, s. Default 0.5.
+    pub lift_overtime: f64,
+    /// Smallest angle the wrapping sections must be able to go around the object, rad: an object that needs
+    /// more arm than there is to enclose it is too large to wrap. Default π (half way round).
+    pub min_wrap_angle: f64,
+}
+
+impl Default for GraspConfig {
+    fn default() -> Self {
+        GraspConfig {
+            max_speed: 0.05,
+            wrap_gap: 0.02,
+            approach_tolerance: 0.005,
+            approach_min: 0.5,
+            approach_timeout: 5.0,
+            approach_tip_weight: 0.3,
+            wrap_gain: 2.0,
+            wrap_tolerance: 0.05,
+            wrap_timeout: 6.0,
+            settle: 0.5,
+            lift_speed: 0.02,
+            lift_margin: 0.005,
+            lift_overtime: 0.5,
+            min_wrap_angle: std::f64::consts::PI,
+        }
+    }
+}
+
+/// Plans grasps.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct GraspPlanner {
+    /// Its settings.
+    pub config: GraspConfig,
+}
+
+/// A grasp in progress.
+#[derive(Clone, Debug)]
+pub struct GraspPlan {
+    config: GraspConfig,
+    task: GraspTask,
+    world_to_base: Isometry3<f64>,
+    stage: Stage,
+    /// The first wrapping section.
+    first: usize,
+    /// Body radius per section, m.
+    radii: Vec<f64>,
+    /// The object's wrap radius, m.
+    object_radius: f64,
+    /// The wrap geometry, fixed at the first update.
+    wrap: Option<Wrap>,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Wrap {
+    /// Object wrap radius, m.
+    radius: f64,
+    /// The object's centre when the approach began (world).
+    centre: Vector3<f64>,
+    /// Where the wrap starts before it closes (world) and the horizontal tangent there.
+    start: Vector3<f64>,
+    tangent: Vector3<f64>,
+    /// Bending direction of the wrapping sections in their base frames, fixed when the wrap begins.
+    phi: Option<f64>,
+}
+
+impl Planner for GraspPlanner {
+    type Task = GraspTask;
+    type Plan = GraspPlan;
+
+    fn plan(&self, task: &GraspTask, robot: &Robot) -> Result<GraspPlan, CannotDo> {
+        let c = self.config;
+        positive("max_speed", c.max_speed)?;
+        positive("the lift", task.lift)?;
+        positive("the hold time", task.hold)?;
+        if !(task.squeeze.is_finite() && task.squeeze >= 0.0) {
+            return Err(CannotDo::new(format!("the squeeze {} must be finite and not negative", task.squeeze)));
+        }
+        let n = robot.section_count();
+        if task.sections == 0 || task.sections >= n {
+            return Err(CannotDo::new(format!(
+                "{} wrapping sections: between 1 and {} of the {n} sections can wrap (one must stay to lift)",
+                task.sections,
+                n.saturating_sub(1)
+            )));
+        }
+        let radius = task.object.wrap_radius();
+        if !(radius.is_finite() && radius > 0.0) {
+            return Err(CannotDo::new(format!("object \"{}\" has no shape to wrap around", task.object.body.name)));
+        }
+        let first = n - task.sections;
+        let radii = robot.body_radii();
+        let mut angle = 0.0;
+        for (i, section) in robot.sections.iter().enumerate().skip(first) {
+            let kappa = (1.0 + task.squeeze) / (radius + radii[i]);
+            if kappa > section.max_curvature {
+                return Err(CannotDo::new(format!(
+                    "object \"{}\" is too small to wrap: section {i} would bend to {kappa:.3} 1/m, beyond its \
+                     {:.3} 1/m",
+                    task.object.body.name, section.max_curvature
+                )));
+            }
+            angle += kappa * section.length.max;
+        }
+        if angle < c.min_wrap_angle {
+            return Err(CannotDo::new(format!(
+                "object \"{}\" is too large to wrap: the wrapping sections go {:.0}° around it, less than {:.0}°",
+                task.object.body.name,
+                angle.to_degrees(),
+                c.min_wrap_angle.to_degrees()
+            )));
+        }
+        Ok(GraspPlan {
+            config: c,
+            task: task.clone(),
+            world_to_base: task.base.inverse(),
+            stage: Stage::new(Phase::Approach),
+            first,
+            radii,
+            object_radius: radius,
+            wrap: None,
+        })
+    }
+}
+
+impl GraspPlan {
+    /// Its settings.
+    pub fn config(&self) -> &GraspConfig {
+        &self.config
+    }
+}
+
+impl Plan for GraspPlan {
+    fn update(&mut self, o: &Observation, command: &mut Command) -> Step {
+        crate::clear(command);
+        let c = self.config;
+        let (t, state) = (o.t, o.state);
+        let GraspTask { squeeze, lift, hold, .. } = self.task;
+        let world_to_base = self.world_to_base;
+        let in_phase = t - self.stage.since;
+        let speed = c.max_speed;
+        let first = self.first;
+        let centre_world = o.object.unwrap_or(self.task.object.body.pose).translation.vector;
+        let centre = (world_to_base * Point3::from(centre_world)).coords;
+        let start_point = BackbonePoint { section: first, fraction: 0.0 };
+        let start_pose = state.chain().frame(first);
+        let wrap = match self.wrap {
+            Some(wrap) => wrap,
+            None => {
+                // Fixed once: the wrap starts on the object's horizontal circle on the arm's side, tangent to it
+                // along the arm's current direction there.
+                let base_to_world = world_to_base.inverse();
+                let p = (base_to_world * Point3::from(start_pose.translation.vector)).coords;
+                let along = base_to_world.rotation * (start_pose.rotation * Vector3::z());
+                let out = Vector3::new(p.x - centre_world.x, p.y - centre_world.y, 0.0)
+                    .try_normalize(1e-9)
+                    .unwrap_or_else(Vector3::x);
+                let mut tangent = Vector3::z().cross(&out);
+                if tangent.dot(&along) < 0.0 {
+                    tangent = -tangent;
+                }
+                let radius = self.object_radius;
+                // The gap is kept from the thicker of the two sections that meet at the wrap's start.
+                let body = self.radii[first].max(self.radii[first - 1]);
+                let start = centre_world + out * (radius + body + c.wrap_gap);
+                let wrap = Wrap { radius, centre: centre_world, start, tangent, phi: None };
+                self.wrap = Some(wrap);
+                wrap
+            }
+        };
+        let start_base = (world_to_base * Point3::from(wrap.start)).coords;
+        let tangent_base = world_to_base.rotation * wrap.tangent;
+        let wrap_length: f64 = state.shapes()[first..].iter().map(|s| s.s).sum();
+        let mut objects_are_obstacles = false;
+        // While wrapping, the wrap's start closes the gap: onto the circle the wrap curvature describes around the
+        // object's centre (its initial one; the object is held relative to it from then on).
+        let out = (wrap.start - wrap.centre).normalize();
+        let kappa_first = (1.0 + squeeze) / (wrap.radius + self.radii[first]);
+        let closed_start = wrap.centre + out / kappa_first;
+        let hold_start = |lift_target: f64| {
+            (world_to_base * Point3::from(closed_start + Vector3::new(0.0, 0.0, lift_target))).coords
+        };
+        match self.stage.phase {
+            Phase::Approach => {
+                objects_are_obstacles = true;
+                let err = (state.chain().point(start_point).translation.vector - start_base).norm();
+                if (err < c.approach_tolerance && in_phase > c.approach_min) || in_phase > c.approach_timeout {
+                    self.stage.enter(Phase::Wrap, t);
+                }
+                command.points.push(PointTarget { max_speed: speed, ..PointTarget::new(start_point, start_base) });
+                let tip_target = start_base + tangent_base * wrap_length;
+                command.tip = TipCommand::Position(PositionTarget {
+                    weight: c.approach_tip_weight,
+                    max_speed: speed,
+                    ..PositionTarget::new(tip_target)
+                });
+            }
+            _ => {
+                // Bend toward the object: its centre seen from the first wrapping section's base, fixed when the
+                // wrap begins (all wrapping sections then bend in the same plane).
+                let phi = match wrap.phi {
+                    Some(phi) => phi,
+                    None => {
+                        let d = start_pose.inverse() * Point3::from(centre);
+                        let phi = d.y.atan2(d.x);
+                        self.wrap = Some(Wrap { phi: Some(phi), ..wrap });
+                        phi
+                    }
+                };
+                let mut worst = 0.0_f64;
+                for (i, sh) in state.shapes().iter().enumerate().skip(first) {
+                    let kappa = (1.0 + squeeze) / (wrap.radius + self.radii[i]);
+                    worst = worst.max((sh.kappa() - kappa).abs() / kappa);
+                    command.shapes.push(ShapeTarget { gain: c.wrap_gain, ..ShapeTarget::new(i).curvature(kappa, phi) });
+                }
+                command.tip = TipCommand::None;
+                let top = lift + c.lift_margin;
+                let lift_target = match self.stage.phase {
+                    Phase::Lift => (c.lift_speed * in_phase).min(top),
+                    Phase::Hold | Phase::Done => top,
+                    _ => 0.0,
+                };
+                command
+                    .points
+                    .push(PointTarget { max_speed: speed, ..PointTarget::new(start_point, hold_start(lift_target)) });
+                match self.stage.phase {
+                    Phase::Wrap if worst < c.wrap_tolerance || in_phase > c.wrap_timeout => {
+                        self.stage.enter(Phase::Settle, t)
+                    }
+                    Phase::Settle if in_phase > c.settle => self.stage.enter(Phase::Lift, t),
+                    Phase::Lift if in_phase > top / c.lift_speed + c.lift_overtime => self.stage.enter(Phase::Hold, t),
+                    Phase::Hold if in_phase > hold => self.stage.enter(Phase::Done, t),
+                    _ => {}
+                }
+            }
+        }
+        Step { phase: self.stage.phase, objects_are_obstacles }
+    }
+
+    fn phase(&self) -> Phase {
+        self.stage.phase
+    }
+
+    fn reserve(&self, command: &mut Command) {
+        command.points.reserve(1usize.saturating_sub(command.points.len()));
+        command.shapes.reserve(self.task.sections.saturating_sub(command.shapes.len()));
+    }
+}

@@ -1,0 +1,149 @@
+//! The interface every task shares: a [`Planner`] checks a task against the robot once, before the arm moves, and
+//! returns a [`Plan`] (or [`CannotDo`] with the reason); the plan then writes the controller's [`Command`] every
+//! tick from an [`Observation`] and says which [`Phase`] it is in.
+
+use nalgebra::Isometry3;
+use wholearm_core::control::Command;
+use wholearm_core::robot::{ArmState, Robot};
+
+/// Why a planner refuses a task, found before the arm moves. Displays as `cannot do: <reason>`.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct CannotDo {
+    /// What makes the task impossible, naming the quantity, its value and the limit.
+    pub reason: String,
+}
+
+impl CannotDo {
+    /// A refusal with this reason.
+    pub fn new(reason: impl Into<String>) -> CannotDo {
+        CannotDo { reason: reason.into() }
+    }
+}
+
+impl std::fmt::Display for CannotDo {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "cannot do: {}", self.reason)
+    }
+}
+
+impl std::error::Error for CannotDo {}
+
+/// The phases of all tasks, in the order each task goes through its own.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[repr(u32)]
+pub enum Phase {
+    /// Reach: the tip goes to the target (the only phase).
+    Reach = 0,
+    /// Explore: the tip goes to the point in front of the entrance, its z axis along the centreline.
+    Align = 1,
+    /// Explore: the tip target moves into the tunnel along the centreline, the backbone following.
+    Insert = 2,
+    /// Explore: the tip stays at the commanded depth.
+    Dwell = 3,
+    /// Explore: the tip target moves back out along the centreline.
+    Retract = 4,
+    /// Grasp: the start of the wrapping sections goes next to the object, the object still an obstacle.
+    Approach = 5,
+    /// Grasp: the wrapping sections bend around the object.
+    Wrap = 6,
+    /// Grasp: the wrap holds still before lifting.
+    Settle = 7,
+    /// Grasp: the wrap's start rises.
+    Lift = 8,
+    /// Grasp: the object is held up.
+    Hold = 9,
+    /// The task is over (explore: back at the entrance; grasp: held for the hold time). Reach never ends.
+    Done = 10,
+}
+
+impl Phase {
+    /// The phase's name, as logs and summaries print it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Phase::Reach => "reach",
+            Phase::Align => "align",
+            Phase::Insert => "insert",
+            Phase::Dwell => "dwell",
+            Phase::Retract => "retract",
+            Phase::Approach => "approach",
+            Phase::Wrap => "wrap",
+            Phase::Settle => "settle",
+            Phase::Lift => "lift",
+            Phase::Hold => "hold",
+            Phase::Done => "done",
+        }
+    }
+}
+
+/// What a plan reports each tick besides the command.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Step {
+    /// The phase after this tick's update.
+    pub phase: Phase,
+    /// Whether the graspable objects are obstacles for the controller now (false once the wrap begins).
+    pub objects_are_obstacles: bool,
+}
+
+/// What a plan is told each tick.
+#[derive(Clone, Copy, Debug)]
+pub struct Observation<'a> {
+    /// Time since the plan began, s.
+    pub t: f64,
+    /// The arm's state, base frame.
+    pub state: &'a ArmState,
+    /// Grasp: the object's pose now (world frame), as a tracker sees it; `None`: not tracked, the task's initial
+    /// pose is used.
+    pub object: Option<Isometry3<f64>>,
+}
+
+/// A task in progress: built by a [`Planner`], updated once per tick.
+pub trait Plan: Send {
+    /// Fills `command` for this tick (tip, point, shape and posture targets, base frame) and moves the phase on.
+    /// Allocates nothing once the command's target lists have grown to their size (after the first ticks).
+    fn update(&mut self, observation: &Observation, command: &mut Command) -> Step;
+
+    /// The current phase.
+    fn phase(&self) -> Phase;
+
+    /// Grows the command's target lists to the most this plan ever fills, so that [`Plan::update`] then
+    /// allocates nothing (call it once, outside the real-time loop).
+    fn reserve(&self, command: &mut Command);
+}
+
+/// Turns a task description into a [`Plan`], checking before the arm moves that the robot can do it.
+pub trait Planner {
+    /// The task description (plain data, world frame).
+    type Task;
+    /// The plan it makes.
+    type Plan: Plan;
+
+    /// The plan for `task` on `robot`, or why it cannot be done.
+    fn plan(&self, task: &Self::Task, robot: &Robot) -> Result<Self::Plan, CannotDo>;
+}
+
+/// The current phase and when it began.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Stage {
+    pub(crate) phase: Phase,
+    pub(crate) since: f64,
+}
+
+impl Stage {
+    pub(crate) fn new(phase: Phase) -> Stage {
+        Stage { phase, since: 0.0 }
+    }
+
+    pub(crate) fn enter(&mut self, phase: Phase, t: f64) {
+        self.phase = phase;
+        self.since = t;
+    }
+}
+
+/// A number that must be finite and positive: `Err` names it.
+pub(crate) fn positive(name: &str, v: f64) -> Result<f64, CannotDo> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(CannotDo::new(format!("{name} = {v} must be finite and positive")))
+    }
+}

@@ -1,0 +1,102 @@
+//! Reach: one phase, the tip target (position, or pose) in the base frame, at a bounded speed. The QP finds the
+//! way around the obstacles within the limits.
+
+use nalgebra::{Isometry3, Point3};
+use wholearm_core::control::{Command, PoseTarget, PositionTarget, TipCommand};
+use wholearm_core::robot::Robot;
+
+use crate::planner::{CannotDo, Observation, Phase, Plan, Planner, Step, positive};
+use crate::task::ReachTask;
+
+/// What to do with a target farther from the base than the arm's longest total length.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum OutOfReach {
+    /// Refuse it before the arm moves ([`CannotDo`]). The default.
+    #[default]
+    Refuse,
+    /// Reach toward it as far as the arm goes (offline runs that show the arm stretching safely).
+    Stretch,
+}
+
+/// Settings of the reach planner.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ReachConfig {
+    /// Largest tip speed commanded, m/s. Default 0.05.
+    pub max_speed: f64,
+    /// Targets beyond the arm's length. Default [`OutOfReach::Refuse`].
+    pub out_of_reach: OutOfReach,
+}
+
+impl Default for ReachConfig {
+    fn default() -> Self {
+        ReachConfig { max_speed: 0.05, out_of_reach: OutOfReach::Refuse }
+    }
+}
+
+/// Plans reaches.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ReachPlanner {
+    /// Its settings.
+    pub config: ReachConfig,
+}
+
+/// A reach in progress.
+#[derive(Clone, Debug)]
+pub struct ReachPlan {
+    config: ReachConfig,
+    /// The target in the base frame, fixed once.
+    target: TipCommand,
+}
+
+impl Planner for ReachPlanner {
+    type Task = ReachTask;
+    type Plan = ReachPlan;
+
+    fn plan(&self, task: &ReachTask, robot: &Robot) -> Result<ReachPlan, CannotDo> {
+        let c = self.config;
+        positive("max_speed", c.max_speed)?;
+        if task.position.iter().any(|x| !x.is_finite()) {
+            return Err(CannotDo::new(format!("the target position {:?} is not finite", task.position.as_slice())));
+        }
+        let world_to_base = task.base.inverse();
+        let p = (world_to_base * Point3::from(task.position)).coords;
+        // The tip is never farther from the base than the arc length of the backbone.
+        let length: f64 = robot.sections.iter().map(|s| s.length.max).sum();
+        if c.out_of_reach == OutOfReach::Refuse && p.norm() > length {
+            return Err(CannotDo::new(format!(
+                "the target is {:.4} m from the base, beyond the arm's total length {length:.4} m",
+                p.norm()
+            )));
+        }
+        let speed = c.max_speed;
+        let target = match task.rotation {
+            Some(r) => {
+                let pose = Isometry3::from_parts(p.into(), world_to_base.rotation * r);
+                TipCommand::Pose(PoseTarget { max_speed: speed, ..PoseTarget::new(pose) })
+            }
+            None => TipCommand::Position(PositionTarget { max_speed: speed, ..PositionTarget::new(p) }),
+        };
+        Ok(ReachPlan { config: c, target })
+    }
+}
+
+impl ReachPlan {
+    /// Its settings.
+    pub fn config(&self) -> &ReachConfig {
+        &self.config
+    }
+}
+
+impl Plan for ReachPlan {
+    fn update(&mut self, _: &Observation, command: &mut Command) -> Step {
+        crate::clear(command);
+        command.tip = self.target.clone();
+        Step { phase: Phase::Reach, objects_are_obstacles: true }
+    }
+
+    fn phase(&self) -> Phase {
+        Phase::Reach
+    }
+
+    fn reserve(&self, _: &mut Command) {}
+}
