@@ -230,3 +230,89 @@ fn the_c_abi_real_time_calls_do_not_allocate() {
     assert!(codes.contains(&WA_ERR_INPUT), "{codes:?}");
     unsafe { wa_controller_free(c) };
 }
+
+/// Through the C ABI, a planner's per-tick call allocates nothing either: `wa_planner_update` then `wa_tick`, over
+/// an exploration from the alignment through the insertion (follow-the-leader points), the dwell and the
+/// retraction, and over a grasp's approach and wrap (point and shape targets).
+#[test]
+fn the_c_abi_planner_update_does_not_allocate() {
+    use wholearm::ffi::*;
+    let path = std::ffi::CString::new("scenarios/robots/octarm.toml").unwrap();
+    let mut config = unsafe { std::mem::zeroed::<WaConfig>() };
+    unsafe { wa_config_default(&mut config) };
+    config.solver_time_limit = f64::INFINITY;
+    let identity = WaPose { position: [0.0; 3], quaternion: [0.0, 0.0, 0.0, 1.0] };
+    let tilt = 36.84f64.to_radians();
+    let centreline = [0.0, 0.0, -0.15, 0.0, 0.0, 0.15];
+    let explore = WaExploreTask {
+        base: identity,
+        tunnel_pose: WaPose {
+            position: [0.484, 0.0, 0.994],
+            quaternion: [0.0, (tilt / 2.0).sin(), 0.0, (tilt / 2.0).cos()],
+        },
+        centreline: centreline.as_ptr(),
+        centreline_points: 2,
+        radius: 0.055,
+        block_half_extents: [0.2, 0.2, 0.08],
+        depth: 0.08,
+        speed: 0.02,
+        standoff: 0.03,
+        max_speed: 0.06,
+    };
+    let can = WaObstacle {
+        kind: WA_CYLINDER,
+        dims: [0.09, 0.1, 0.0],
+        pose: WaPose { position: [0.375, 0.18, 0.3], ..identity },
+    };
+    let grasp = WaGraspTask {
+        base: WaPose {
+            position: [0.0, 0.0, 0.3],
+            quaternion: [0.0, std::f64::consts::FRAC_1_SQRT_2, 0.0, std::f64::consts::FRAC_1_SQRT_2],
+        },
+        object: can,
+        sections: 2,
+        squeeze: 0.05,
+        lift: 0.06,
+        hold: 2.0,
+        max_speed: 0.05,
+    };
+    for (name, ticks, until) in [("explore", 12_000, WA_PHASE_RETRACT), ("grasp", 4_000, WA_PHASE_WRAP)] {
+        let mut c = std::ptr::null_mut();
+        assert_eq!(unsafe { wa_controller_new(path.as_ptr(), &config, &mut c) }, WA_OK);
+        let mut p = std::ptr::null_mut();
+        let code = match name {
+            "explore" => unsafe { wa_planner_explore(c, &explore, &mut p) },
+            _ => unsafe { wa_planner_grasp(c, &grasp, &mut p) },
+        };
+        assert_eq!(code, WA_OK, "{name}");
+        let m = unsafe { wa_actuator_count(c) } as usize;
+        let mut q = vec![0.0; m];
+        unsafe { wa_home_actuators(c, q.as_mut_ptr(), m) };
+        let (mut rates, mut d, mut step) = (vec![0.0; m], WaDiagnostics::default(), WaPlanStep::default());
+        let mut phases = std::collections::BTreeSet::new();
+        for k in 0..ticks {
+            ALLOCATIONS.store(0, Ordering::Relaxed);
+            COUNTING.with(|c| c.set(true));
+            let planned = unsafe { wa_planner_update(p, c, k as f64 * 0.002, q.as_ptr(), m, &can.pose, &mut step) };
+            let code = unsafe { wa_tick(c, q.as_ptr(), m, 0.002, 0.002, rates.as_mut_ptr(), m, &mut d) };
+            COUNTING.with(|c| c.set(false));
+            let n = ALLOCATIONS.load(Ordering::Relaxed);
+            assert_eq!(
+                (planned, n),
+                (WA_OK, 0),
+                "{name}: tick {k} (code {code}, phase {}) allocated {n} times",
+                step.phase
+            );
+            phases.insert(step.phase);
+            if step.phase == until {
+                break;
+            }
+            for (qi, r) in q.iter_mut().zip(&rates) {
+                *qi += r * 0.002;
+            }
+        }
+        assert!(phases.contains(&until), "{name}: phases {phases:?}");
+        unsafe { wa_planner_free(p) };
+        unsafe { wa_controller_free(c) };
+    }
+}

@@ -8,16 +8,16 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use nalgebra::Isometry3;
-use wholearm_core::control::{Command, Controller, ControllerError, Input};
+use wholearm_core::control::{Command, Controller, ControllerError, Input, Output};
 use wholearm_core::robot::ArmState;
 use wholearm_core::world::{ObstacleError, ObstacleId, ObstacleSet};
 use wholearm_log::{Backpressure, LogSetup};
 use wholearm_outcome::{Latency, OBJECT_SLIPPED, PhaseSpan, Summary, TickView};
-use wholearm_plan::{CannotDo, Observation, Step};
+use wholearm_plan::{CannotDo, Observation, Plan, Step};
 
 use crate::plan::TaskSpec;
 use crate::plant::{Drive, Faulty, IdealPlant, Plant};
-use crate::probe::{Findings, Safety, TickFacts, probe_for};
+use crate::probe::{Findings, Probe, Safety, TickFacts, probe_for};
 use crate::scenario::{Expect, Scenario};
 use crate::scene::{Scene, SceneError, StepReport};
 
@@ -214,84 +214,132 @@ impl<'s> World<'s> {
 /// Runs a scenario, calling `observe` at the end of every tick.
 pub fn run_with(s: &Scenario, cancel: &Cancel, mut observe: impl FnMut(&TickView)) -> Result<Summary, RunError> {
     let wall = Instant::now();
-    let robot = &s.robot;
-    let dt = 1.0 / s.rate;
     let ticks = (s.duration * s.rate).round() as usize;
-    let task = TaskSpec::of(s);
-    let mut plan = task.plan(s)?;
-    let mut probe = probe_for(s, &task);
-    let grasped = match task {
-        TaskSpec::Grasp(_, object) => Some(object),
-        _ => None,
-    };
-    let mut controller = Controller::new(robot.clone(), s.controller.clone())?;
-    let mut out = controller.output();
-    let mut state = ArmState::new(robot)?;
-    state.set_actuators(robot, &s.start)?;
-    let mut world = World::new(s, &state)?;
-    let mut plant = Faulty::new(IdealPlant::new(&s.start), &s.faults, dt);
-    let mut safety = Safety::new(robot, &s.start);
-    let mut command = Command::default();
-    let (mut tick_times, mut physics_times) = (Vec::with_capacity(ticks), Vec::with_capacity(ticks));
-    let mut phases: Vec<PhaseSpan> = Vec::new();
-    let mut ticks_run = 0;
+    let mut harness = Harness::new(s, ticks)?;
     for k in 0..ticks {
         if cancel.is_cancelled() {
             break;
         }
-        ticks_run = k + 1;
+        harness.tick(k, &mut observe)?;
+    }
+    // The loop ends early only when cancelled.
+    let interrupted = harness.ticks_run < ticks;
+    Ok(harness.finish(interrupted, wall))
+}
+
+/// The parts of a run (the plan, the controller, the plant, the world, the probes) and what it has recorded.
+struct Harness<'s> {
+    s: &'s Scenario,
+    dt: f64,
+    plan: Box<dyn Plan>,
+    probe: Box<dyn Probe>,
+    /// Grasp: the object whose tracked pose the plan gets.
+    grasped: Option<usize>,
+    controller: Controller,
+    out: Output,
+    command: Command,
+    /// The arm's true state (base frame), from the plant's true actuator values.
+    state: ArmState,
+    world: World<'s>,
+    plant: Faulty<IdealPlant>,
+    safety: Safety,
+    phases: Vec<PhaseSpan>,
+    tick_times: Vec<f64>,
+    physics_times: Vec<f64>,
+    ticks_run: usize,
+}
+
+impl<'s> Harness<'s> {
+    fn new(s: &'s Scenario, ticks: usize) -> Result<Harness<'s>, RunError> {
+        let robot = &s.robot;
+        let dt = 1.0 / s.rate;
+        let task = TaskSpec::of(s);
+        let controller = Controller::new(robot.clone(), s.controller.clone())?;
+        let mut state = ArmState::new(robot)?;
+        state.set_actuators(robot, &s.start)?;
+        Ok(Harness {
+            s,
+            dt,
+            plan: task.plan(s)?,
+            probe: probe_for(s, &task),
+            grasped: match task {
+                TaskSpec::Grasp(_, object) => Some(object),
+                _ => None,
+            },
+            out: controller.output(),
+            controller,
+            command: Command::default(),
+            world: World::new(s, &state)?,
+            state,
+            plant: Faulty::new(IdealPlant::new(&s.start), &s.faults, dt),
+            safety: Safety::new(robot, &s.start),
+            phases: Vec::new(),
+            tick_times: Vec::with_capacity(ticks),
+            physics_times: Vec::with_capacity(ticks),
+            ticks_run: 0,
+        })
+    }
+
+    /// Tick `k`: the world's faults, the plan, the controller on the plant's readings, the plant, the physics
+    /// check, the probes; then `observe`.
+    fn tick(&mut self, k: usize, observe: &mut impl FnMut(&TickView)) -> Result<(), RunError> {
+        let (s, dt, robot) = (self.s, self.dt, &self.s.robot);
+        self.ticks_run = k + 1;
         let t = k as f64 * dt;
-        world.faults(t, dt)?;
-        let object = grasped.map(|o| world.objects[o]);
-        let step = plan.update(&Observation { t, state: &state, object }, &mut command);
-        match phases.last_mut() {
+        self.world.faults(t, dt)?;
+        let object = self.grasped.map(|o| self.world.objects[o]);
+        let step = self.plan.update(&Observation { t, state: &self.state, object }, &mut self.command);
+        match self.phases.last_mut() {
             Some(p) if p.name == step.phase.name() => p.end = t + dt,
-            _ => phases.push(PhaseSpan { name: step.phase.name(), start: t, end: t + dt }),
+            _ => self.phases.push(PhaseSpan { name: step.phase.name(), start: t, end: t + dt }),
         }
-        let obstacles = world.obstacles(&step);
-        let readings = plant.readings();
+        let obstacles = self.world.obstacles(&step);
+        let readings = self.plant.readings();
         let delivered = readings.delivered;
         if delivered {
-            let input = Input::new(&readings.actuators, dt, &command, obstacles).elapsed(readings.elapsed);
-            let status = controller.tick(&input, &mut out);
-            tick_times.push(out.diagnostics.tick_time);
-            safety.ticked(robot, t, &readings.actuators, dt, status, &out);
+            let input = Input::new(&readings.actuators, dt, &self.command, obstacles).elapsed(readings.elapsed);
+            let status = self.controller.tick(&input, &mut self.out);
+            self.tick_times.push(self.out.diagnostics.tick_time);
+            self.safety.ticked(robot, t, &readings.actuators, dt, status, &self.out);
         } else {
-            safety.dropped();
+            self.safety.dropped();
         }
-        plant.step(&Drive::new(delivered.then_some(&out.rates[..]), dt));
-        safety.plant(robot, plant.actuators());
+        self.plant.step(&Drive::new(delivered.then_some(&self.out.rates[..]), dt));
+        self.safety.plant(robot, self.plant.actuators());
         // A plant state with no physical shape keeps the last one (the controller reports it next tick).
-        let _ = state.set_actuators(robot, plant.actuators());
-        let report = *world.physics(k, &state, &mut physics_times);
-        safety.penetration(report.penetration, report.penetrated);
-        let facts = TickFacts { dt, phase: step.phase, state: &state, base: &s.base, objects: &world.objects };
-        let slipped = probe.observe(&facts);
+        let _ = self.state.set_actuators(robot, self.plant.actuators());
+        let report = *self.world.physics(k, &self.state, &mut self.physics_times);
+        self.safety.penetration(report.penetration, report.penetrated);
+        let (state, objects, moving) = (&self.state, &self.world.objects, &self.world.moving);
+        let slipped = self.probe.observe(&TickFacts { dt, phase: step.phase, state, base: &s.base, objects });
         if slipped {
-            safety.tally(OBJECT_SLIPPED, t);
+            self.safety.tally(OBJECT_SLIPPED, t);
         }
-        let (objects, moving) = (&world.objects, &world.moving);
-        let penetration = report.penetration;
         observe(&TickView {
             t: t + dt,
             phase: step.phase.name(),
-            output: &out,
-            state: &state,
+            output: &self.out,
+            state,
             objects,
-            command: &command,
-            penetration,
+            command: &self.command,
+            penetration: report.penetration,
             moving,
             object_slipped: slipped,
             dropped: !delivered,
         });
+        Ok(())
     }
-    // The loop ends early only when cancelled.
-    let interrupted = ticks_run < ticks;
-    let mut findings = Findings::default();
-    safety.criteria(&s.criteria, &s.faults, &mut findings.criteria);
-    probe.finish(&state, &s.base, &safety, &mut findings);
-    let mut times = (tick_times, physics_times);
-    Ok(summary(s, findings, safety, plant.injected(), phases, ticks_run, interrupted, wall, &mut times))
+
+    /// The run's summary: criteria, figures and verdict.
+    fn finish(mut self, interrupted: bool, wall: Instant) -> Summary {
+        let s = self.s;
+        let mut findings = Findings::default();
+        self.safety.criteria(&s.criteria, &s.faults, &mut findings.criteria);
+        self.probe.finish(&self.state, &s.base, &self.safety, &mut findings);
+        let mut times = (std::mem::take(&mut self.tick_times), std::mem::take(&mut self.physics_times));
+        let injected = self.plant.injected();
+        summary(s, findings, self.safety, injected, self.phases, self.ticks_run, interrupted, wall, &mut times)
+    }
 }
 
 /// The summary of a finished (or interrupted) run.
