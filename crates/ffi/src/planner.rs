@@ -25,7 +25,7 @@ use crate::{
     WA_SPHERE, WaController, WaObstacle, WaPose, guard, pose,
 };
 
-/// The planner refused the task before the arm moved (see `wa_last_error`: "cannot do: <reason>").
+/// The planner refused the task before the arm moved (see `wa_last_error`: `cannot do: <reason>`).
 pub const WA_ERR_CANNOT_DO: i32 = -8;
 
 /// Phase: reach the tip target (a reach's only phase).

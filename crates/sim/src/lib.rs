@@ -23,7 +23,7 @@
 //! * [`run`]: an offline run of a scenario ending in a [`wholearm_outcome::Summary`], stopped early by a
 //!   [`run::Cancel`] token; [`sweep`]: many runs, shards and merges.
 //! * [`soak`]: millions of random ticks against the controller's guarantee, on the same ideal plant.
-//! * [`bench`]: the benchmark workloads behind `wholearm bench` and the criterion benches.
+//! * [`bench`](mod@bench): the benchmark workloads behind `wholearm bench` and the criterion benches.
 #![deny(missing_docs)]
 
 pub mod bench;

@@ -1,5 +1,5 @@
-//! Offline runs: a scenario's [`Plan`](wholearm_plan::Plan), the controller and a [`Plant`](crate::plant::Plant) (the ideal actuators with the scenario's
-//! faults) ticking at the control rate, checked every tick by the physics scene and measured by a [`Probe`](crate::probe::Probe),
+//! Offline runs: a scenario's [`Plan`], the controller and a [`Plant`] (the ideal actuators with the scenario's
+//! faults) ticking at the control rate, checked every tick by the physics scene and measured by a [`Probe`],
 //! ending in a [`Summary`] of pass/fail criteria and measurements. A [`Cancel`] token stops a run at its next
 //! tick (verdict "interrupted", log finished).
 
@@ -336,67 +336,50 @@ impl<'s> Harness<'s> {
         let mut findings = Findings::default();
         self.safety.criteria(&s.criteria, &s.faults, &mut findings.criteria);
         self.probe.finish(&self.state, &s.base, &self.safety, &mut findings);
-        let mut times = (std::mem::take(&mut self.tick_times), std::mem::take(&mut self.physics_times));
-        let injected = self.plant.injected();
-        summary(s, findings, self.safety, injected, self.phases, self.ticks_run, interrupted, wall, &mut times)
-    }
-}
-
-/// The summary of a finished (or interrupted) run.
-#[allow(clippy::too_many_arguments)]
-fn summary(
-    s: &Scenario,
-    findings: Findings,
-    safety: Safety,
-    injected: wholearm_outcome::Injected,
-    phases: Vec<PhaseSpan>,
-    ticks_run: usize,
-    interrupted: bool,
-    wall: Instant,
-    (tick_times, physics_times): &mut (Vec<f64>, Vec<f64>),
-) -> Summary {
-    let criteria = findings.criteria;
-    let all = criteria.iter().all(|c| c.pass);
-    let safe = criteria.iter().filter(|c| c.kind != "goal").all(|c| c.pass);
-    let (verdict, unexpected) = match (s.expect, all, safe) {
-        _ if interrupted => ("interrupted", true),
-        (Expect::Pass, true, _) => ("pass", false),
-        (Expect::Pass, false, _) => ("UNEXPECTED FAILURE", true),
-        (Expect::Fail, false, true) => ("expected failure", false),
-        (Expect::Fail, false, false) => ("UNEXPECTED FAILURE", true),
-        (Expect::Fail, true, _) => ("UNEXPECTED PASS", true),
-    };
-    let wall_time = wall.elapsed().as_secs_f64();
-    let sim_time = ticks_run as f64 * (1.0 / s.rate);
-    Summary {
-        scenario: s.name.clone(),
-        file: s.path.display().to_string(),
-        robot: s.robot.name.clone(),
-        task: s.task.kind(),
-        expect: if s.expect == Expect::Pass { "pass" } else { "fail" },
-        outcome: if all { "pass" } else { "fail" },
-        verdict,
-        unexpected,
-        criteria,
-        min_clearance: safety.min_clearance.is_finite().then_some(safety.min_clearance),
-        max_penetration: safety.max_penetration,
-        penetrated: safety.penetrated.map(|i| s.obstacles[i].name.clone()),
-        final_tip_error: findings.final_tip_error,
-        max_depth: findings.max_depth,
-        object_rise: findings.object_rise,
-        held_for: findings.held_for,
-        limit_violations: safety.violations,
-        non_finite: safety.non_finite,
-        statuses: safety.statuses,
-        faults: safety.faults,
-        injected,
-        max_travel_excursion: safety.max_excursion,
-        phases,
-        ticks: ticks_run,
-        sim_time,
-        wall_time,
-        speedup: sim_time / wall_time,
-        tick_us: Latency::of(tick_times),
-        physics_us: Latency::of(physics_times),
+        let criteria = findings.criteria;
+        let all = criteria.iter().all(|c| c.pass);
+        let safe = criteria.iter().filter(|c| c.kind != "goal").all(|c| c.pass);
+        let (verdict, unexpected) = match (s.expect, all, safe) {
+            _ if interrupted => ("interrupted", true),
+            (Expect::Pass, true, _) => ("pass", false),
+            (Expect::Pass, false, _) => ("UNEXPECTED FAILURE", true),
+            (Expect::Fail, false, true) => ("expected failure", false),
+            (Expect::Fail, false, false) => ("UNEXPECTED FAILURE", true),
+            (Expect::Fail, true, _) => ("UNEXPECTED PASS", true),
+        };
+        let wall_time = wall.elapsed().as_secs_f64();
+        let sim_time = self.ticks_run as f64 * self.dt;
+        let safety = self.safety;
+        Summary {
+            scenario: s.name.clone(),
+            file: s.path.display().to_string(),
+            robot: s.robot.name.clone(),
+            task: s.task.kind(),
+            expect: if s.expect == Expect::Pass { "pass" } else { "fail" },
+            outcome: if all { "pass" } else { "fail" },
+            verdict,
+            unexpected,
+            criteria,
+            min_clearance: safety.min_clearance.is_finite().then_some(safety.min_clearance),
+            max_penetration: safety.max_penetration,
+            penetrated: safety.penetrated.map(|i| s.obstacles[i].name.clone()),
+            final_tip_error: findings.final_tip_error,
+            max_depth: findings.max_depth,
+            object_rise: findings.object_rise,
+            held_for: findings.held_for,
+            limit_violations: safety.violations,
+            non_finite: safety.non_finite,
+            statuses: safety.statuses,
+            faults: safety.faults,
+            injected: self.plant.injected(),
+            max_travel_excursion: safety.max_excursion,
+            phases: self.phases,
+            ticks: self.ticks_run,
+            sim_time,
+            wall_time,
+            speedup: sim_time / wall_time,
+            tick_us: Latency::of(&mut self.tick_times),
+            physics_us: Latency::of(&mut self.physics_times),
+        }
     }
 }
