@@ -63,6 +63,8 @@ pub const WA_ERR_PANIC: i32 = -6;
 pub const WA_ERR_INPUT: i32 = -7;
 /// The caller was built against another `WA_ABI_VERSION` than this library implements (see `wa_last_error`).
 pub const WA_ERR_VERSION: i32 = -8;
+/// A planner refused its task before the arm moved (the error text says `cannot do: <reason>`).
+pub const WA_ERR_CANNOT_DO: i32 = -9;
 
 /// A pose: position (m) and unit quaternion (x, y, z, w).
 #[repr(C)]
@@ -672,6 +674,20 @@ fn with(controller: *mut WaController, f: impl FnOnce(&mut WaController) -> i32)
     })
 }
 
+/// The obstacle a C caller describes (`name` goes into errors and the obstacle's name): one conversion for
+/// [`wa_set_obstacles`] and the planners' objects.
+pub(crate) fn obstacle_from_c(o: &WaObstacle, name: &str) -> Result<Obstacle, String> {
+    let Some(at) = pose(&o.pose) else { return Err(format!("{name}: pose is not finite or its quaternion is zero")) };
+    let shape = match o.kind {
+        WA_SPHERE => ObstacleShape::Sphere { radius: o.dims[0] },
+        WA_BOX => ObstacleShape::Box { half_extents: Vector3::from(o.dims) },
+        WA_CYLINDER => ObstacleShape::Cylinder { radius: o.dims[0], half_length: o.dims[1] },
+        WA_CAPSULE => ObstacleShape::Capsule { radius: o.dims[0], half_length: o.dims[1] },
+        k => return Err(format!("{name}: unknown kind {k} (WA_SPHERE, WA_BOX, WA_CYLINDER or WA_CAPSULE)")),
+    };
+    Ok(Obstacle { name: name.to_string(), shape, pose: at })
+}
+
 /// Replaces the obstacle set with the `count` obstacles at `obstacles` (allocates: call it outside the control
 /// loop, or when the world changes). Every element's `size` must be the same known size (else `WA_ERR_SIZE`):
 /// the array's stride is that size.
@@ -712,21 +728,14 @@ pub unsafe extern "C" fn wa_set_obstacles(
                     return WA_ERR_SIZE;
                 }
             };
-            let Some(at) = pose(&o.pose) else {
-                c.set_error(format_args!("obstacle {i}: pose is not finite or its quaternion is zero"));
-                return WA_ERR_INVALID;
-            };
-            let shape = match o.kind {
-                WA_SPHERE => ObstacleShape::Sphere { radius: o.dims[0] },
-                WA_BOX => ObstacleShape::Box { half_extents: Vector3::from(o.dims) },
-                WA_CYLINDER => ObstacleShape::Cylinder { radius: o.dims[0], half_length: o.dims[1] },
-                WA_CAPSULE => ObstacleShape::Capsule { radius: o.dims[0], half_length: o.dims[1] },
-                k => {
-                    c.set_error(format_args!("obstacle {i}: unknown kind {k}"));
+            let obstacle = match obstacle_from_c(&o, &format!("obstacle {i}")) {
+                Ok(obstacle) => obstacle,
+                Err(e) => {
+                    c.set_error(format_args!("{e}"));
                     return WA_ERR_INVALID;
                 }
             };
-            if let Err(e) = set.add(Obstacle { name: format!("obstacle {i}"), shape, pose: at }) {
+            if let Err(e) = set.add(obstacle) {
                 c.set_error(format_args!("{e}"));
                 return WA_ERR_INVALID;
             }
@@ -1008,3 +1017,6 @@ const _: () = {
     assert!(WA_FAULT_PENETRATION == FaultSet::PENETRATION.0);
     assert!(WA_FAULT_OBSTACLE_APPROACHING == FaultSet::OBSTACLE_APPROACHING.0);
 };
+
+mod planner;
+pub use planner::*;
