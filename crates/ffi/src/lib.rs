@@ -301,57 +301,28 @@ impl Default for WaDiagnostics {
     }
 }
 
+/// A [`WaDiagnostics`] from a return code and a [`Telemetry`] destructured whole, so that a field added to the
+/// table does not compile until it is listed here: `same` fields are carried as they are, `flags` as 0 or 1.
+macro_rules! wa_diagnostics {
+    ($status:expr, $telemetry:expr; same: $($same:ident),+; flags: $($flag:ident),+ $(;)?) => {{
+        let Telemetry { $($same,)+ $($flag,)+ } = $telemetry;
+        WaDiagnostics {
+            size: size_of::<WaDiagnostics>() as u32,
+            status: $status,
+            $($same,)+
+            $($flag: u32::from($flag),)+
+        }
+    }};
+}
+
 /// The C view of a tick's telemetry: the return code and the published telemetry, destructured whole (a field
 /// added to the table does not compile until it is carried here). `size` is `sizeof(WaDiagnostics)`.
 pub fn diagnostics(status: i32, d: &Diagnostics) -> WaDiagnostics {
-    let Telemetry {
-        position_error,
-        orientation_error,
-        point_error,
-        curvature_error,
-        sigma_min,
-        damping,
-        iterations,
-        solve_time,
-        tick_time,
-        min_clearance,
-        near_pairs,
-        collision_rows,
-        active_travel,
-        active_rate,
-        active_shape,
-        active_collision,
-        relaxed,
-        deadline_exceeded,
-        faults,
-        stalled,
-        planning_period,
-    } = Telemetry::of(d);
-    WaDiagnostics {
-        size: size_of::<WaDiagnostics>() as u32,
-        status,
-        position_error,
-        orientation_error,
-        point_error,
-        curvature_error,
-        sigma_min,
-        damping,
-        iterations,
-        solve_time,
-        tick_time,
-        min_clearance,
-        near_pairs,
-        collision_rows,
-        active_travel,
-        active_rate,
-        active_shape,
-        active_collision,
-        relaxed: u32::from(relaxed),
-        deadline_exceeded: u32::from(deadline_exceeded),
-        faults,
-        stalled,
-        planning_period,
-    }
+    wa_diagnostics!(status, Telemetry::of(d);
+        same: position_error, orientation_error, point_error, curvature_error, sigma_min, damping, iterations,
+            solve_time, tick_time, min_clearance, near_pairs, collision_rows, active_travel, active_rate,
+            active_shape, active_collision, faults, stalled, planning_period;
+        flags: relaxed, deadline_exceeded)
 }
 
 /// An opaque controller handle.

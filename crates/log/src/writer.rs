@@ -532,69 +532,49 @@ fn reported_faults(r: &TickRecord) -> FaultSet {
     if r.dropped { FaultSet::NONE } else { r.diagnostics.faults }
 }
 
+/// A `ControllerState` from the run's fields (`run`) and a [`Telemetry`] destructured whole, so that a field added
+/// to the table does not compile until it is listed here: `same` fields are logged as they are, `scaled` ones under
+/// their log name in their log unit, and `dropped` ones not from the table (a run's field reports them).
+macro_rules! controller_state {
+    (
+        $telemetry:expr;
+        same: $($same:ident),+;
+        scaled: $($from:ident => $to:ident * $scale:expr),+;
+        dropped: $($drop:ident),+;
+        run: $($field:ident: $value:expr),+ $(,)?
+    ) => {{
+        let Telemetry { $($same,)+ $($from,)+ $($drop: _,)+ } = $telemetry;
+        ControllerState { $($same,)+ $($to: $from * $scale,)+ $($field: $value,)+ }
+    }};
+}
+
 /// A record's `/controller/state` message: the run's fields and the controller's telemetry
 /// ([`telemetry`], destructured whole, so that a new field there does not compile until it is logged here).
 fn controller_state(r: &TickRecord) -> ControllerState {
-    let Telemetry {
-        position_error,
-        orientation_error,
-        point_error,
-        curvature_error,
-        sigma_min,
-        damping,
-        iterations,
-        solve_time,
-        tick_time,
-        min_clearance,
-        near_pairs,
-        collision_rows,
-        active_travel,
-        active_rate,
-        active_shape,
-        active_collision,
-        relaxed,
-        deadline_exceeded,
-        faults: _,
-        stalled,
-        planning_period,
-    } = Telemetry::of(&r.diagnostics);
     let faults = reported_faults(r);
     let shapes = &r.shapes[..r.n];
-    ControllerState {
-        t: r.t,
-        phase: r.phase.into(),
-        status: if r.dropped { "dropped".into() } else { r.status.name().into() },
-        actuators: r.actuators[..r.m].to_vec(),
-        rates: r.rates[..r.m].to_vec(),
-        s: shapes.iter().map(|s| s.s).collect(),
-        kappa: shapes.iter().map(|s| s.kappa()).collect(),
-        phi: shapes.iter().map(|s| s.phi()).collect(),
-        position_error,
-        orientation_error,
-        point_error,
-        curvature_error,
-        sigma_min,
-        damping,
-        iterations,
-        solve_time_us: solve_time * telemetry::SOLVE_TIME.log_scale,
-        tick_time_us: tick_time * telemetry::TICK_TIME.log_scale,
-        min_clearance,
-        near_pairs,
-        collision_rows,
-        active_travel,
-        active_rate,
-        active_shape,
-        active_collision,
-        relaxed,
-        deadline_exceeded,
-        penetration: r.penetration,
-        faults: faults.to_string(),
-        fault_bits: faults.0,
-        stalled,
-        planning_period,
-        object_slipped: r.object_slipped,
-        dropped: r.dropped,
-    }
+    controller_state!(Telemetry::of(&r.diagnostics);
+        same: position_error, orientation_error, point_error, curvature_error, sigma_min, damping, iterations,
+            min_clearance, near_pairs, collision_rows, active_travel, active_rate, active_shape, active_collision,
+            relaxed, deadline_exceeded, stalled, planning_period;
+        scaled: solve_time => solve_time_us * telemetry::SOLVE_TIME.log_scale,
+            tick_time => tick_time_us * telemetry::TICK_TIME.log_scale;
+        // The log reports the faults of the record (`reported_faults`), not the table's.
+        dropped: faults;
+        run: t: r.t,
+            phase: r.phase.into(),
+            status: if r.dropped { "dropped".into() } else { r.status.name().into() },
+            actuators: r.actuators[..r.m].to_vec(),
+            rates: r.rates[..r.m].to_vec(),
+            s: shapes.iter().map(|s| s.s).collect(),
+            kappa: shapes.iter().map(|s| s.kappa()).collect(),
+            phi: shapes.iter().map(|s| s.phi()).collect(),
+            penetration: r.penetration,
+            faults: faults.to_string(),
+            fault_bits: faults.0,
+            object_slipped: r.object_slipped,
+            dropped: r.dropped,
+    )
 }
 
 /// A record's `/controller/command` message.
