@@ -375,7 +375,7 @@ pub unsafe extern "C" fn wa_config_default(config: *mut WaConfig) -> i32 {
 }
 
 /// Keeps `text` as this thread's creation error and returns `code`.
-fn creation_failed(code: i32, text: String) -> i32 {
+pub(crate) fn creation_failed(code: i32, text: String) -> i32 {
     CREATE_ERROR.with(|e| *e.borrow_mut() = text);
     code
 }

@@ -21,8 +21,8 @@ use wholearm_plan::{
 };
 
 use crate::{
-    CREATE_ERROR, SizedStruct, WA_ERR_CANNOT_DO, WA_ERR_INPUT, WA_ERR_INVALID, WA_ERR_NULL, WA_ERR_SIZE, WA_OK,
-    WaController, WaObstacle, WaPose, guard, obstacle_from_c, pose, read_sized,
+    SizedStruct, WA_ERR_CANNOT_DO, WA_ERR_INPUT, WA_ERR_INVALID, WA_ERR_NULL, WA_ERR_SIZE, WA_OK, WaController,
+    WaObstacle, WaPose, creation_failed, guard, obstacle_from_c, pose, read_sized,
 };
 
 /// Phase: reach the tip target (a reach's only phase).
@@ -224,25 +224,57 @@ fn copy_text(bytes: &[u8], buf: *mut c_char, len: usize) -> i32 {
     bytes.len() as i32
 }
 
-/// Records a creation's error text for `wa_last_error(NULL, ..)` and returns `code`.
-fn fail(code: i32, text: String) -> i32 {
-    CREATE_ERROR.with(|e| *e.borrow_mut() = text);
-    code
+/// Why a task was not planned.
+enum Refused {
+    /// A null pointer in the task: `WA_ERR_NULL` (no text).
+    Null,
+    /// A field out of range or not finite: `WA_ERR_INVALID` with this text.
+    Invalid(String),
+    /// The planner cannot do the task: `WA_ERR_CANNOT_DO` with its reason.
+    CannotDo(CannotDo),
 }
 
-/// Plans with `make` against the controller's robot, reserves room in its command and writes the handle to `out`.
-fn create(
+impl From<String> for Refused {
+    fn from(text: String) -> Refused {
+        Refused::Invalid(text)
+    }
+}
+
+impl From<&str> for Refused {
+    fn from(text: &str) -> Refused {
+        Refused::Invalid(text.into())
+    }
+}
+
+impl From<CannotDo> for Refused {
+    fn from(cannot: CannotDo) -> Refused {
+        Refused::CannotDo(cannot)
+    }
+}
+
+/// Reads the caller's `task` and plans it with `make` against the controller's robot, reserves room in its command
+/// and writes the handle to `out`: the body of every `wa_planner_*` constructor.
+fn create<T: SizedStruct>(
     controller: *mut WaController,
+    task: *const T,
     out: *mut *mut WaPlanner,
-    make: impl FnOnce(&wholearm_core::robot::Robot) -> Result<Result<Box<dyn Plan>, CannotDo>, String>,
+    make: impl FnOnce(&T, &wholearm_core::robot::Robot) -> Result<Box<dyn Plan>, Refused>,
 ) -> i32 {
+    if task.is_null() {
+        return WA_ERR_NULL;
+    }
+    let t = match read_sized(task) {
+        Ok(t) => t,
+        Err(e) => return creation_failed(WA_ERR_SIZE, e.to_string()),
+    };
     guard(|| {
         let (Some(c), false) = (unsafe { controller.as_mut() }, out.is_null()) else { return WA_ERR_NULL };
         let robot = c.controller.robot();
-        let plan = match make(robot) {
-            Err(e) => return fail(WA_ERR_INVALID, e),
-            Ok(Err(cannot)) => return fail(WA_ERR_CANNOT_DO, cannot.to_string()),
-            Ok(Ok(plan)) => plan,
+        let plan = match make(&t, robot) {
+            Err(Refused::Null) => return WA_ERR_NULL,
+            Err(Refused::Invalid(e)) => return creation_failed(WA_ERR_INVALID, e),
+            Err(Refused::CannotDo(cannot)) => return creation_failed(WA_ERR_CANNOT_DO, cannot.to_string()),
+            Ok(plan) => plan,
         };
         let state = c.controller.state().clone();
         let (actuators, sections) = (robot.actuator_count(), robot.section_count());
@@ -266,14 +298,7 @@ pub unsafe extern "C" fn wa_planner_reach(
     task: *const WaReachTask,
     out: *mut *mut WaPlanner,
 ) -> i32 {
-    if task.is_null() {
-        return WA_ERR_NULL;
-    }
-    let t = match read_sized(task) {
-        Ok(t) => t,
-        Err(e) => return fail(WA_ERR_SIZE, e.to_string()),
-    };
-    create(controller, out, |robot| {
+    create(controller, task, out, |t, robot| {
         let target = pose(&t.target).ok_or("target: pose not finite, or a zero quaternion")?;
         let task = ReachTask {
             base: base(&t.base)?,
@@ -281,7 +306,7 @@ pub unsafe extern "C" fn wa_planner_reach(
             rotation: (t.use_orientation != 0).then_some(target.rotation),
         };
         let config = ReachConfig { max_speed: t.max_speed, ..ReachConfig::default() };
-        Ok(ReachPlanner { config }.plan(&task, robot).map(|p| Box::new(p) as Box<dyn Plan>))
+        Ok(Box::new(ReachPlanner { config }.plan(&task, robot)?))
     })
 }
 
@@ -293,19 +318,12 @@ pub unsafe extern "C" fn wa_planner_explore(
     task: *const WaExploreTask,
     out: *mut *mut WaPlanner,
 ) -> i32 {
-    if task.is_null() {
-        return WA_ERR_NULL;
-    }
-    let t = match read_sized(task) {
-        Ok(t) => t,
-        Err(e) => return fail(WA_ERR_SIZE, e.to_string()),
-    };
-    if t.centreline.is_null() {
-        return WA_ERR_NULL;
-    }
-    create(controller, out, |robot| {
+    create(controller, task, out, |t, robot| {
+        if t.centreline.is_null() {
+            return Err(Refused::Null);
+        }
         if t.centreline_points < 2 || t.centreline_points > 1 << 20 {
-            return Err(format!("centreline: {} points (2 or more are needed)", t.centreline_points));
+            return Err(format!("centreline: {} points (2 or more are needed)", t.centreline_points).into());
         }
         let raw = unsafe { std::slice::from_raw_parts(t.centreline, 3 * t.centreline_points) };
         if !raw.iter().chain(&t.block_half_extents).chain(&[t.radius]).all(|v| v.is_finite()) {
@@ -322,7 +340,7 @@ pub unsafe extern "C" fn wa_planner_explore(
             standoff: t.standoff,
         };
         let config = ExploreConfig { max_speed: t.max_speed, ..ExploreConfig::default() };
-        Ok(ExplorePlanner { config }.plan(&task, robot).map(|p| Box::new(p) as Box<dyn Plan>))
+        Ok(Box::new(ExplorePlanner { config }.plan(&task, robot)?))
     })
 }
 
@@ -335,20 +353,14 @@ pub unsafe extern "C" fn wa_planner_grasp(
     task: *const WaGraspTask,
     out: *mut *mut WaPlanner,
 ) -> i32 {
-    if task.is_null() {
-        return WA_ERR_NULL;
-    }
-    let t = match read_sized(task) {
-        Ok(t) => t,
-        Err(e) => return fail(WA_ERR_SIZE, e.to_string()),
-    };
-    create(controller, out, |robot| {
+    create(controller, task, out, |t, robot| {
         if t.object.size as usize != std::mem::size_of::<WaObstacle>() {
             return Err(format!(
                 "object: WaObstacle.size = {}, expected sizeof(WaObstacle) = {}",
                 t.object.size,
                 std::mem::size_of::<WaObstacle>()
-            ));
+            )
+            .into());
         }
         let body = obstacle_from_c(&t.object, "object")?;
         let task = GraspTask {
@@ -360,7 +372,7 @@ pub unsafe extern "C" fn wa_planner_grasp(
             hold: t.hold,
         };
         let config = GraspConfig { max_speed: t.max_speed, ..GraspConfig::default() };
-        Ok(GraspPlanner { config }.plan(&task, robot).map(|p| Box::new(p) as Box<dyn Plan>))
+        Ok(Box::new(GraspPlanner { config }.plan(&task, robot)?))
     })
 }
 
