@@ -199,21 +199,22 @@ unsafe trait SizedStruct: Copy + Default {
     const SIZES: &'static [usize];
 }
 
-// SAFETY: repr(C), `size: u32` first, numbers only.
-unsafe impl SizedStruct for WaConfig {
-    const NAME: &'static str = "WaConfig";
-    const SIZES: &'static [usize] = &[size_of::<WaConfig>()];
+/// Implements [`SizedStruct`] for each named struct, with its own name and its current `sizeof` as the only size.
+/// The caller states, in a `// SAFETY:` comment at the call, that each is `repr(C)`, begins with `size: u32` and
+/// holds only plain numbers (or pointers the caller owns).
+macro_rules! sized_structs {
+    ($($t:ident),+ $(,)?) => {
+        $(
+            unsafe impl $crate::SizedStruct for $t {
+                const NAME: &'static str = stringify!($t);
+                const SIZES: &'static [usize] = &[size_of::<$t>()];
+            }
+        )+
+    };
 }
+
 // SAFETY: repr(C), `size: u32` first, numbers only.
-unsafe impl SizedStruct for WaObstacle {
-    const NAME: &'static str = "WaObstacle";
-    const SIZES: &'static [usize] = &[size_of::<WaObstacle>()];
-}
-// SAFETY: repr(C), `size: u32` first, numbers only.
-unsafe impl SizedStruct for WaDiagnostics {
-    const NAME: &'static str = "WaDiagnostics";
-    const SIZES: &'static [usize] = &[size_of::<WaDiagnostics>()];
-}
+sized_structs!(WaConfig, WaObstacle, WaDiagnostics);
 
 /// A caller's struct had a size this library does not know.
 #[derive(Clone, Copy, Debug)]

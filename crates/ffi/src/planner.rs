@@ -114,20 +114,9 @@ pub struct WaGraspTask {
     pub max_speed: f64,
 }
 
-// SAFETY (the three impls): repr(C), `size: u32` first; numbers, or (the explore task's centreline) a pointer the
+// SAFETY: repr(C), `size: u32` first; numbers, or (the explore task's centreline) a pointer the
 // caller owns, for which any bit pattern read over a null default is what the caller wrote.
-unsafe impl SizedStruct for WaReachTask {
-    const NAME: &'static str = "WaReachTask";
-    const SIZES: &'static [usize] = &[size_of::<WaReachTask>()];
-}
-unsafe impl SizedStruct for WaExploreTask {
-    const NAME: &'static str = "WaExploreTask";
-    const SIZES: &'static [usize] = &[size_of::<WaExploreTask>()];
-}
-unsafe impl SizedStruct for WaGraspTask {
-    const NAME: &'static str = "WaGraspTask";
-    const SIZES: &'static [usize] = &[size_of::<WaGraspTask>()];
-}
+sized_structs!(WaReachTask, WaExploreTask, WaGraspTask);
 
 /// The identity pose (the defaults of the task structs).
 const IDENTITY: WaPose = WaPose { position: [0.0; 3], quaternion: [0.0, 0.0, 0.0, 1.0] };
