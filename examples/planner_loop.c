@@ -21,9 +21,7 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "wholearm.h"
-
-#define MAX_ACTUATORS 64
+#include "common.h"
 
 static const char *phase_name(unsigned phase) {
     static const char *names[] = {"reach", "align",    "insert", "dwell", "retract", "approach",
@@ -34,19 +32,9 @@ static const char *phase_name(unsigned phase) {
 int main(int argc, char **argv) {
     const char *robot = argc > 1 ? argv[1] : "scenarios/robots/octarm.toml";
     char error[512];
-    WaConfig config = {.size = sizeof config};
-    WaController *c = NULL;
-    if (wa_config_default(&config) != WA_OK || wa_controller_new(WA_ABI_VERSION, robot, &config, &c) != WA_OK) {
-        wa_last_error(NULL, error, sizeof error);
-        fprintf(stderr, "planner_loop: %s\n", error);
-        return 2;
-    }
-    int n = wa_actuator_count(c);
-    if (n <= 0 || n > MAX_ACTUATORS) {
-        fprintf(stderr, "planner_loop: unexpected actuator count %d\n", n);
-        wa_controller_free(c);
-        return 2;
-    }
+    int n = 0;
+    WaController *c = example_controller("planner_loop", robot, &n);
+    if (c == NULL) return 2;
     const WaPose identity = {{0.0, 0.0, 0.0}, {0.0, 0.0, 0.0, 1.0}};
 
     /* A task the arm cannot do is refused before it moves. */

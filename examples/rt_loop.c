@@ -26,9 +26,7 @@
 #include <sys/mman.h>
 #include <time.h>
 
-#include "wholearm.h"
-
-#define MAX_ACTUATORS 64
+#include "common.h"
 
 static double seconds(const struct timespec *t) { return (double)t->tv_sec + 1e-9 * (double)t->tv_nsec; }
 
@@ -83,22 +81,11 @@ int main(int argc, char **argv) {
 
     printf("wholearm %s (C ABI %u), robot %s, %ld ticks at %.0f Hz\n", wa_version(), (unsigned)wa_abi_version(), robot,
            ticks, rate);
-    WaController *c = NULL;
     char error[512];
-    /* The config and the diagnostics carry the size this program was compiled with; the constructor checks it and
-     * this header's ABI version against the library's. */
-    WaConfig config = {.size = sizeof config};
-    if (wa_config_default(&config) != WA_OK || wa_controller_new(WA_ABI_VERSION, robot, &config, &c) != WA_OK) {
-        wa_last_error(NULL, error, sizeof error);
-        fprintf(stderr, "rt_loop: %s\n", error);
-        return 2;
-    }
-    int n = wa_actuator_count(c);
-    if (n <= 0 || n > MAX_ACTUATORS) {
-        fprintf(stderr, "rt_loop: unexpected actuator count %d\n", n);
-        wa_controller_free(c);
-        return 2;
-    }
+    /* The config (in example_controller) and the diagnostics carry the size this program was compiled with. */
+    int n = 0;
+    WaController *c = example_controller("rt_loop", robot, &n);
+    if (c == NULL) return 2;
 
     /* The plant starts at home. The goal: the tip of the shape where the first actuator of every section has
      * gone 4 % of the way from home to its upper travel limit (a bend), so it is reachable by construction. */
