@@ -727,68 +727,6 @@ int32_t wa_planner_last_error(const struct WaPlanner *planner,
  */
 void wa_planner_free(struct WaPlanner *planner);
 
-/**
- * Creates a reach planner for the robot of `controller` (it reserves room in the controller's command; allocates).
- * `WA_ERR_CANNOT_DO`: the target is beyond the arm's length, or the speed is not positive (reason in
- * `wa_last_error(NULL, ..)`).
- */
-int32_t wa_planner_reach(struct WaController *controller,
-                         const struct WaReachTask *task,
-                         struct WaPlanner **out);
-
-/**
- * Creates an exploration planner (as [`wa_planner_reach`]). `WA_ERR_CANNOT_DO`: the centreline does not make a
- * tunnel, or the depth is beyond its end. The controller is not given the tunnel as an obstacle by this call.
- */
-int32_t wa_planner_explore(struct WaController *controller,
-                           const struct WaExploreTask *task,
-                           struct WaPlanner **out);
-
-/**
- * Creates a grasp planner (as [`wa_planner_reach`]). `WA_ERR_CANNOT_DO`: the wrapping sections are not between 1
- * and the section count − 1, or the object is too small (beyond the sections' curvature) or too large (the
- * sections do not go half way round it) to wrap.
- */
-int32_t wa_planner_grasp(struct WaController *controller,
-                         const struct WaGraspTask *task,
-                         struct WaPlanner **out);
-
-/**
- * Writes this tick's command into `controller` from the `count` measured actuator values at time `t` (s since
- * the plan began) and, for a grasp, the tracked object pose (world frame; null: its initial pose). `step` (may be
- * null) receives the phase. Call it before [`wa_tick`](crate::wa_tick) with the same measurements. Allocates
- * nothing and takes no lock.
- *
- * Returns `WA_OK`, `WA_ERR_NULL`, `WA_ERR_SIZE` (count, or a controller of another robot), `WA_ERR_INVALID`
- * (t or the object pose not finite) or `WA_ERR_INPUT` (the measured values have no physical shape: the command is
- * left as it was); the planner's error text says which (`wa_planner_last_error`).
- */
-int32_t wa_planner_update(struct WaPlanner *planner,
-                          struct WaController *controller,
-                          double t,
-                          const double *measured,
-                          uintptr_t count,
-                          const struct WaPose *object_pose,
-                          struct WaPlanStep *step);
-
-/**
- * The planner's current phase (`WA_PHASE_*`), or a negative code for a null handle.
- */
-int32_t wa_planner_phase(const struct WaPlanner *planner);
-
-/**
- * Copies the planner's last error text (UTF-8, NUL-terminated, cut to fit) into `buf`; returns its full length.
- * The reason a creation failed is in `wa_last_error(NULL, ..)`.
- */
-int32_t wa_planner_last_error(const struct WaPlanner *planner,
-                              char *buf,
-                              uintptr_t len);
-
-/**
- * Frees a planner (null is allowed).
- */
-void wa_planner_free(struct WaPlanner *planner);
-
 #ifdef __cplusplus
 }  // extern "C"
 #endif  // __cplusplus
