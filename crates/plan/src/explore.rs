@@ -8,7 +8,7 @@ use wholearm_core::kinematics::BackbonePoint;
 use wholearm_core::robot::Robot;
 use wholearm_core::world::convert::to_isometry;
 
-use crate::planner::{CannotDo, Observation, Phase, Plan, Planner, Stage, Step, positive};
+use crate::planner::{CannotDo, Observation, Phase, Plan, Planner, Stage, Step, not_negative, positive};
 use crate::task::{ExploreTask, TunnelFrame};
 
 /// Settings of the explore planner: when phases end, and how the backbone follows the tip.
@@ -99,13 +99,13 @@ impl Planner for ExplorePlanner {
 
     fn plan(&self, task: &ExploreTask, robot: &Robot) -> Result<ExplorePlan, CannotDo> {
         let c = self.config;
-        positive("max_speed", c.max_speed)?;
-        positive("follow_spacing", c.follow_spacing)?;
-        positive("the insertion speed", task.speed)?;
-        positive("the depth", task.depth)?;
-        if !(task.standoff.is_finite() && task.standoff >= 0.0) {
-            return Err(CannotDo::new(format!("the standoff {} m must be finite and not negative", task.standoff)));
-        }
+        positive(&[
+            ("max_speed", c.max_speed),
+            ("follow_spacing", c.follow_spacing),
+            ("the insertion speed", task.speed),
+            ("the depth", task.depth),
+        ])?;
+        not_negative("the standoff", task.standoff, " m")?;
         let frame = TunnelFrame::new(&task.tunnel)?;
         if task.depth > frame.deepest() {
             return Err(CannotDo::new(format!(

@@ -8,7 +8,7 @@ use wholearm_core::control::{Command, PointTarget, PositionTarget, ShapeTarget, 
 use wholearm_core::kinematics::BackbonePoint;
 use wholearm_core::robot::Robot;
 
-use crate::planner::{CannotDo, Observation, Phase, Plan, Planner, Stage, Step, positive};
+use crate::planner::{CannotDo, Observation, Phase, Plan, Planner, Stage, Step, not_negative, positive};
 use crate::task::GraspTask;
 
 /// Settings of the grasp planner: the wrap's geometry and when phases end.
@@ -110,12 +110,8 @@ impl Planner for GraspPlanner {
 
     fn plan(&self, task: &GraspTask, robot: &Robot) -> Result<GraspPlan, CannotDo> {
         let c = self.config;
-        positive("max_speed", c.max_speed)?;
-        positive("the lift", task.lift)?;
-        positive("the hold time", task.hold)?;
-        if !(task.squeeze.is_finite() && task.squeeze >= 0.0) {
-            return Err(CannotDo::new(format!("the squeeze {} must be finite and not negative", task.squeeze)));
-        }
+        positive(&[("max_speed", c.max_speed), ("the lift", task.lift), ("the hold time", task.hold)])?;
+        not_negative("the squeeze", task.squeeze, "")?;
         let n = robot.section_count();
         if task.sections == 0 || task.sections >= n {
             return Err(CannotDo::new(format!(

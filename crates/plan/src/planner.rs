@@ -139,11 +139,19 @@ impl Stage {
     }
 }
 
-/// A number that must be finite and positive: `Err` names it.
-pub(crate) fn positive(name: &str, v: f64) -> Result<f64, CannotDo> {
-    if v.is_finite() && v > 0.0 {
-        Ok(v)
+/// Numbers (name, value) that must be finite and positive: `Err` names the first that is not.
+pub(crate) fn positive(numbers: &[(&str, f64)]) -> Result<(), CannotDo> {
+    match numbers.iter().find(|(_, v)| !(v.is_finite() && *v > 0.0)) {
+        None => Ok(()),
+        Some((name, v)) => Err(CannotDo::new(format!("{name} = {v} must be finite and positive"))),
+    }
+}
+
+/// A number that must be finite and not negative: `Err` names it, with the value and its `unit` (" m", or "").
+pub(crate) fn not_negative(name: &str, v: f64, unit: &str) -> Result<(), CannotDo> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
     } else {
-        Err(CannotDo::new(format!("{name} = {v} must be finite and positive")))
+        Err(CannotDo::new(format!("{name} {v}{unit} must be finite and not negative")))
     }
 }

@@ -54,7 +54,7 @@ impl Planner for ReachPlanner {
 
     fn plan(&self, task: &ReachTask, robot: &Robot) -> Result<ReachPlan, CannotDo> {
         let c = self.config;
-        positive("max_speed", c.max_speed)?;
+        positive(&[("max_speed", c.max_speed)])?;
         if task.position.iter().any(|x| !x.is_finite()) {
             return Err(CannotDo::new(format!("the target position {:?} is not finite", task.position.as_slice())));
         }
