@@ -119,6 +119,18 @@ fn a_grasp_planned_through_the_c_abi_drives_the_controller_as_the_rust_plan_does
     unsafe { wa_controller_free(c) };
 }
 
+/// Asserts that the scenario's grasp, changed by `change`, is refused on `c` with `code`, writes no handle, and
+/// leaves a creation error that contains `text`.
+fn refused_grasp(c: *mut WaController, s: &Scenario, change: impl FnOnce(&mut WaGraspTask), code: i32, text: &str) {
+    let mut task = grasp_task(s);
+    change(&mut task);
+    let mut p = null_mut();
+    assert_eq!(unsafe { wa_planner_grasp(c, &task, &mut p) }, code, "{text}");
+    assert!(p.is_null(), "{text}");
+    let e = creation_error();
+    assert!(e.contains(text), "{e}");
+}
+
 /// Tasks the robot cannot do are refused at creation with the reason; a refused creation writes no handle.
 #[test]
 fn impossible_tasks_are_refused_with_cannot_do_and_the_reason() {
@@ -140,20 +152,12 @@ fn impossible_tasks_are_refused_with_cannot_do_and_the_reason() {
     assert!(e.starts_with("cannot do: the target is 3.0000 m from the base, beyond the arm's total length"), "{e}");
 
     // Every section wrapping: none left to lift.
-    let mut all = grasp_task(&s);
-    all.sections = s.robot.section_count() as u32;
-    assert_eq!(unsafe { wa_planner_grasp(c, &all, &mut p) }, WA_ERR_CANNOT_DO);
-    assert!(creation_error().contains("one must stay to lift"), "{}", creation_error());
+    let all = s.robot.section_count() as u32;
+    refused_grasp(c, &s, |t| t.sections = all, WA_ERR_CANNOT_DO, "one must stay to lift");
 
     // An object too small for the sections' curvature, and one too large to go half way round.
-    let mut small = grasp_task(&s);
-    small.object.dims[0] = 0.001;
-    assert_eq!(unsafe { wa_planner_grasp(c, &small, &mut p) }, WA_ERR_CANNOT_DO);
-    assert!(creation_error().contains("too small to wrap"), "{}", creation_error());
-    let mut large = grasp_task(&s);
-    large.object.dims[0] = 1.0;
-    assert_eq!(unsafe { wa_planner_grasp(c, &large, &mut p) }, WA_ERR_CANNOT_DO);
-    assert!(creation_error().contains("too large to wrap"), "{}", creation_error());
+    refused_grasp(c, &s, |t| t.object.dims[0] = 0.001, WA_ERR_CANNOT_DO, "too small to wrap");
+    refused_grasp(c, &s, |t| t.object.dims[0] = 1.0, WA_ERR_CANNOT_DO, "too large to wrap");
 
     // An exploration deeper than the tunnel.
     let centreline = [0.0, 0.0, -0.15, 0.0, 0.0, 0.15];
@@ -186,13 +190,8 @@ fn bad_arguments_are_codes_with_text() {
     assert_eq!(unsafe { wa_planner_grasp(null_mut(), &task, &mut p) }, WA_ERR_NULL);
     assert_eq!(unsafe { wa_planner_grasp(c, null(), &mut p) }, WA_ERR_NULL);
     assert_eq!(unsafe { wa_planner_grasp(c, &task, null_mut()) }, WA_ERR_NULL);
-    let mut bad = task;
-    bad.object.kind = 9;
-    assert_eq!(unsafe { wa_planner_grasp(c, &bad, &mut p) }, WA_ERR_INVALID);
-    assert!(creation_error().contains("kind 9"), "{}", creation_error());
-    let mut bad = task;
-    bad.base.quaternion = [0.0; 4];
-    assert_eq!(unsafe { wa_planner_grasp(c, &bad, &mut p) }, WA_ERR_INVALID);
+    refused_grasp(c, &s, |t| t.object.kind = 9, WA_ERR_INVALID, "kind 9");
+    refused_grasp(c, &s, |t| t.base.quaternion = [0.0; 4], WA_ERR_INVALID, "base: pose not finite");
     let one = [0.0; 3];
     let short = WaExploreTask {
         size: std::mem::size_of::<WaExploreTask>() as u32,
@@ -210,14 +209,8 @@ fn bad_arguments_are_codes_with_text() {
     assert_eq!(unsafe { wa_planner_explore(c, &short, &mut p) }, WA_ERR_INVALID);
     assert!(creation_error().contains("2 or more"), "{}", creation_error());
     // A task struct of a layout this library does not know (a caller built against another header).
-    let mut bad = task;
-    bad.size -= 8;
-    assert_eq!(unsafe { wa_planner_grasp(c, &bad, &mut p) }, WA_ERR_SIZE);
-    assert!(creation_error().contains("WaGraspTask.size"), "{}", creation_error());
-    let mut bad = task;
-    bad.object.size += 8;
-    assert_eq!(unsafe { wa_planner_grasp(c, &bad, &mut p) }, WA_ERR_INVALID);
-    assert!(creation_error().contains("WaObstacle.size"), "{}", creation_error());
+    refused_grasp(c, &s, |t| t.size -= 8, WA_ERR_SIZE, "WaGraspTask.size");
+    refused_grasp(c, &s, |t| t.object.size += 8, WA_ERR_INVALID, "WaObstacle.size");
     let reach = WaReachTask { size: 0, ..WaReachTask::default() };
     assert_eq!(unsafe { wa_planner_reach(c, &reach, &mut p) }, WA_ERR_SIZE);
     assert!(p.is_null());
