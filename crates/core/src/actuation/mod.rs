@@ -200,6 +200,21 @@ pub(crate) fn check_shapes(shapes: &[Shape], expected: usize) -> Result<(), Actu
     Ok(())
 }
 
+/// Checks the arguments of [`Actuation::shapes`] for `n` sections: 3n finite actuator values and n shapes.
+pub(crate) fn check_forward(actuators: &[f64], shapes: &[Shape], n: usize) -> Result<(), ActuationError> {
+    check_values(actuators, 3 * n)?;
+    check_shapes(shapes, n)
+}
+
+/// Checks the arguments of [`Actuation::actuators`] for `n` sections: n shapes and room for 3n actuator values.
+pub(crate) fn check_inverse(shapes: &[Shape], actuators: &[f64], n: usize) -> Result<(), ActuationError> {
+    check_shapes(shapes, n)?;
+    if actuators.len() != 3 * n {
+        return Err(ActuationError::WrongCount { expected: 3 * n, got: actuators.len() });
+    }
+    Ok(())
+}
+
 /// The actuator Jacobians of a drive at one state, in buffers reused from tick to tick.
 #[derive(Clone, Debug)]
 pub struct ActuationJacobians {

@@ -8,7 +8,7 @@
 use nalgebra::DMatrix;
 
 use super::geometry::{self, Segments};
-use super::{Actuation, ActuationError, ActuatorKind, LengthPolynomial, check_shapes, check_values};
+use super::{Actuation, ActuationError, ActuatorKind, LengthPolynomial, check_forward, check_inverse};
 use crate::kinematics::Shape;
 
 /// Geometry and pressure maps of one pneumatic section.
@@ -53,8 +53,7 @@ impl Actuation for PneumaticDrive {
 
     fn shapes(&self, actuators: &[f64], shapes: &mut [Shape]) -> Result<(), ActuationError> {
         let n = self.sections.len();
-        check_values(actuators, 3 * n)?;
-        check_shapes(shapes, n)?;
+        check_forward(actuators, shapes, n)?;
         for (j, sec) in self.sections.iter().enumerate() {
             let mut lengths = [0.0; 3];
             for (i, (l, poly)) in lengths.iter_mut().zip(&sec.polynomials).enumerate() {
@@ -73,10 +72,7 @@ impl Actuation for PneumaticDrive {
 
     fn actuators(&self, shapes: &[Shape], actuators: &mut [f64]) -> Result<(), ActuationError> {
         let n = self.sections.len();
-        check_shapes(shapes, n)?;
-        if actuators.len() != 3 * n {
-            return Err(ActuationError::WrongCount { expected: 3 * n, got: actuators.len() });
-        }
+        check_inverse(shapes, actuators, n)?;
         for (j, (sec, sh)) in self.sections.iter().zip(shapes).enumerate() {
             geometry::check_shape(j, sh, Segments::Continuous, sec.actuator_radius)?;
             for (i, poly) in sec.polynomials.iter().enumerate() {

@@ -15,7 +15,7 @@
 use nalgebra::DMatrix;
 
 use super::geometry::{self, Segments};
-use super::{Actuation, ActuationError, ActuatorKind, check_shapes, check_values};
+use super::{Actuation, ActuationError, ActuatorKind, check_forward, check_inverse};
 use crate::kinematics::Shape;
 
 /// Geometry of one tendon-driven section's cable set.
@@ -64,8 +64,7 @@ impl Actuation for TendonDrive {
 
     fn shapes(&self, actuators: &[f64], shapes: &mut [Shape]) -> Result<(), ActuationError> {
         let n = self.sections.len();
-        check_values(actuators, 3 * n)?;
-        check_shapes(shapes, n)?;
+        check_forward(actuators, shapes, n)?;
         for j in 0..n {
             let d = self.sections[j].cable_radius;
             let mut own = [0.0; 3];
@@ -87,10 +86,7 @@ impl Actuation for TendonDrive {
 
     fn actuators(&self, shapes: &[Shape], actuators: &mut [f64]) -> Result<(), ActuationError> {
         let n = self.sections.len();
-        check_shapes(shapes, n)?;
-        if actuators.len() != 3 * n {
-            return Err(ActuationError::WrongCount { expected: 3 * n, got: actuators.len() });
-        }
+        check_inverse(shapes, actuators, n)?;
         for (k, sh) in shapes.iter().enumerate() {
             for crossing in &self.sections[k..] {
                 geometry::check_shape(k, sh, self.segments(k), crossing.cable_radius)?;
