@@ -290,14 +290,6 @@ fn build(t: &Tunnel) -> (Mesh, Vec<([Vector3<f64>; 4], Vector3<f64>)>) {
 mod tests {
     use super::*;
 
-    fn straight() -> Tunnel {
-        Tunnel {
-            block_half_extents: Vector3::new(0.2, 0.2, 0.1),
-            centreline: vec![Vector3::new(0.0, 0.0, -0.3), Vector3::new(0.0, 0.0, 0.3)],
-            radius: 0.05,
-        }
-    }
-
     /// Every vertex lies on the block's surface or on the passage's prism (distance R … R/cos(π/SIDES) from the
     /// centreline, inside the block).
     fn check(t: &Tunnel) -> Mesh {
@@ -346,13 +338,13 @@ mod tests {
 
     #[test]
     fn straight_tunnel_is_a_closed_block_with_a_hole() {
-        let t = straight();
+        let t = Tunnel::straight(0.3);
         closed(&check(&t), &t.block_half_extents);
     }
 
     #[test]
     fn parts_are_thin_convex_pieces_behind_the_wall() {
-        let t = straight();
+        let t = Tunnel::straight(0.3);
         let parts = tunnel_parts(&t);
         // 0.2 m of passage in rings at most 3 cm apart: 7 rings of pieces.
         assert_eq!(parts.wall.len(), 7 * SIDES);
@@ -380,8 +372,10 @@ mod tests {
             radius: 0.04,
         };
         closed(&check(&bent), &bent.block_half_extents);
-        let blind =
-            Tunnel { centreline: vec![Vector3::new(0.0, 0.0, -0.3), Vector3::new(0.0, 0.0, 0.0)], ..straight() };
+        let blind = Tunnel {
+            centreline: vec![Vector3::new(0.0, 0.0, -0.3), Vector3::new(0.0, 0.0, 0.0)],
+            ..Tunnel::straight(0.3)
+        };
         closed(&check(&blind), &blind.block_half_extents);
     }
 }

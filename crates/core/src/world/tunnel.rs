@@ -168,20 +168,25 @@ impl Tunnel {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn straight() -> Tunnel {
+impl Tunnel {
+    /// The tests' tunnel: a straight passage of radius 0.05 m along z through a 0.4 × 0.4 × 0.2 m block, its
+    /// centreline from z = −`half` to `half`.
+    pub(crate) fn straight(half: f64) -> Tunnel {
         Tunnel {
             block_half_extents: Vector3::new(0.2, 0.2, 0.1),
-            centreline: vec![Vector3::new(0.0, 0.0, -0.2), Vector3::new(0.0, 0.0, 0.2)],
+            centreline: vec![Vector3::new(0.0, 0.0, -half), Vector3::new(0.0, 0.0, half)],
             radius: 0.05,
         }
     }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
 
     #[test]
     fn distances_inside_outside_and_in_the_wall() {
-        let t = straight();
+        let t = Tunnel::straight(0.2);
         // On the axis inside the passage: the wall is R away, gradient zero only exactly on the axis.
         let (d, _) = t.signed_distance(&Vector3::new(0.0, 0.0, 0.0));
         assert!((d - 0.05).abs() < 1e-15);
