@@ -16,7 +16,7 @@ pub(super) fn validate(v: &Validator, f: &RawFamily) -> Result<Family, FileError
         return Err(v.invalid("family.count", f.count, "must be between 1 and 100000"));
     }
     let mut vary = Vec::new();
-    let table: toml::Table = file::parse(v.text, &v.origin)?;
+    let mut table: toml::Table = file::parse(v.text, &v.origin)?;
     for (path, range) in &f.vary {
         let field = format!("family.vary.\"{path}\"");
         let pair = range.as_array().filter(|a| a.len() == 2).and_then(|a| Some((number(&a[0])?, number(&a[1])?)));
@@ -26,7 +26,7 @@ pub(super) fn validate(v: &Validator, f: &RawFamily) -> Result<Family, FileError
         if !(min.is_finite() && max.is_finite() && min <= max) {
             return Err(v.invalid(&field, range, "needs finite min ≤ max"));
         }
-        if lookup(&table, path).and_then(number).is_none() {
+        if lookup(&mut table, path).as_deref().and_then(number).is_none() {
             return Err(v.invalid(&field, path, "names no number in this scenario"));
         }
         vary.push((path.clone(), min, max));
@@ -42,22 +42,8 @@ fn number(v: &toml::Value) -> Option<f64> {
     v.as_float().or_else(|| v.as_integer().map(|i| i as f64))
 }
 
-fn lookup<'a>(table: &'a toml::Table, path: &str) -> Option<&'a toml::Value> {
-    let mut steps = file::steps(path).into_iter();
-    let mut current = match steps.next()? {
-        Step::Key(key) => table.get(key)?,
-        Step::Index(_) => return None,
-    };
-    for step in steps {
-        current = match step {
-            Step::Key(key) => current.as_table()?.get(key)?,
-            Step::Index(i) => current.as_array()?.get(i)?,
-        };
-    }
-    Some(current)
-}
-
-fn lookup_mut<'a>(table: &'a mut toml::Table, path: &str) -> Option<&'a mut toml::Value> {
+/// The value at a field path of `table` (as error messages write it), if there is one.
+fn lookup<'a>(table: &'a mut toml::Table, path: &str) -> Option<&'a mut toml::Value> {
     let mut steps = file::steps(path).into_iter();
     let mut current = match steps.next()? {
         Step::Key(key) => table.get_mut(key)?,
@@ -86,7 +72,7 @@ pub(super) fn instance(
     let mut rng = SplitMix64::new(fam.seed, k);
     for (path, min, max) in &fam.vary {
         let value = rng.between(*min, *max);
-        let slot = lookup_mut(&mut table, path)
+        let slot = lookup(&mut table, path)
             .ok_or_else(|| file::invalid(origin, text, "family.vary", path, "names no field"))?;
         *slot = toml::Value::Float(value);
     }
@@ -99,9 +85,9 @@ mod tests {
 
     #[test]
     fn paths_reach_nested_values() {
-        let t: toml::Table = toml::from_str("[[objects]]\nposition = [1.0, 2, 3.0]\nradius = 0.1\n").unwrap();
-        assert_eq!(lookup(&t, "objects[0].position[1]").and_then(number), Some(2.0));
-        assert_eq!(lookup(&t, "objects[0].radius").and_then(number), Some(0.1));
-        assert!(lookup(&t, "objects[1].radius").is_none());
+        let mut t: toml::Table = toml::from_str("[[objects]]\nposition = [1.0, 2, 3.0]\nradius = 0.1\n").unwrap();
+        assert_eq!(lookup(&mut t, "objects[0].position[1]").as_deref().and_then(number), Some(2.0));
+        assert_eq!(lookup(&mut t, "objects[0].radius").as_deref().and_then(number), Some(0.1));
+        assert!(lookup(&mut t, "objects[1].radius").is_none());
     }
 }
