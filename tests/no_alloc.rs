@@ -173,10 +173,8 @@ fn queueing_a_log_record_does_not_allocate() {
     std::fs::remove_file(path).ok();
 }
 
-/// Through the C ABI: `wa_tick` (valid ticks, late ones, rejected input with its error text, stalled actuators),
-/// `wa_set_obstacle_pose`, `wa_set_tip_position`, `wa_set_shape_target` and `wa_tip_pose` allocate nothing.
-#[test]
-fn the_c_abi_real_time_calls_do_not_allocate() {
+/// An octarm controller made through the C ABI, with no solver time limit (reproducible ticks).
+fn c_controller() -> *mut wholearm::ffi::WaController {
     use wholearm::ffi::*;
     let path = std::ffi::CString::new("scenarios/robots/octarm.toml").unwrap();
     let mut config = WaConfig::default();
@@ -184,6 +182,15 @@ fn the_c_abi_real_time_calls_do_not_allocate() {
     config.solver_time_limit = f64::INFINITY;
     let mut c = std::ptr::null_mut();
     assert_eq!(unsafe { wa_controller_new(WA_ABI_VERSION, path.as_ptr(), &config, &mut c) }, WA_OK);
+    c
+}
+
+/// Through the C ABI: `wa_tick` (valid ticks, late ones, rejected input with its error text, stalled actuators),
+/// `wa_set_obstacle_pose`, `wa_set_tip_position`, `wa_set_shape_target` and `wa_tip_pose` allocate nothing.
+#[test]
+fn the_c_abi_real_time_calls_do_not_allocate() {
+    use wholearm::ffi::*;
+    let c = c_controller();
     let m = unsafe { wa_actuator_count(c) } as usize;
     let mut q = vec![0.0; m];
     unsafe { wa_home_actuators(c, q.as_mut_ptr(), m) };
@@ -238,10 +245,6 @@ fn the_c_abi_real_time_calls_do_not_allocate() {
 #[test]
 fn the_c_abi_planner_update_does_not_allocate() {
     use wholearm::ffi::*;
-    let path = std::ffi::CString::new("scenarios/robots/octarm.toml").unwrap();
-    let mut config = WaConfig::default();
-    assert_eq!(unsafe { wa_config_default(&mut config) }, WA_OK);
-    config.solver_time_limit = f64::INFINITY;
     let identity = WaPose { position: [0.0; 3], quaternion: [0.0, 0.0, 0.0, 1.0] };
     let tilt = 36.84f64.to_radians();
     let centreline = [0.0, 0.0, -0.15, 0.0, 0.0, 0.15];
@@ -281,8 +284,7 @@ fn the_c_abi_planner_update_does_not_allocate() {
         max_speed: 0.05,
     };
     for (name, ticks, until) in [("explore", 12_000, WA_PHASE_RETRACT), ("grasp", 4_000, WA_PHASE_WRAP)] {
-        let mut c = std::ptr::null_mut();
-        assert_eq!(unsafe { wa_controller_new(WA_ABI_VERSION, path.as_ptr(), &config, &mut c) }, WA_OK);
+        let c = c_controller();
         let mut p = std::ptr::null_mut();
         let code = match name {
             "explore" => unsafe { wa_planner_explore(c, &explore, &mut p) },
