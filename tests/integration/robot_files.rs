@@ -56,6 +56,16 @@ fn pneumatic_home_is_inside_limits() {
     }
 }
 
+/// Each case (from, to, expected): `text` with the first `from` replaced by `to` is refused with a one-line error
+/// that names bad.toml and its line and contains `expected`.
+fn assert_refused(text: &str, cases: &[(&str, &str, &str)]) {
+    for &(from, to, expected) in cases {
+        assert!(text.contains(from), "{from}");
+        let e = Robot::from_toml(&text.replacen(from, to, 1), "bad.toml").unwrap_err().to_string();
+        assert!(e.starts_with("bad.toml:") && e.contains(expected) && !e.contains('\n'), "{e}\nexpected {expected}");
+    }
+}
+
 #[test]
 fn bad_files_name_file_field_and_value() {
     let text = std::fs::read_to_string(ROBOTS[1]).unwrap();
@@ -70,11 +80,7 @@ fn bad_files_name_file_field_and_value() {
             "sections[0].length_polynomial = [0.3, 4e-7, -4e-13, 0.0]: not monotonic",
         ),
     ];
-    for (from, to, expected) in cases {
-        assert!(text.contains(from), "{from}");
-        let e = Robot::from_toml(&text.replacen(from, to, 1), "bad.toml").unwrap_err().to_string();
-        assert!(e.starts_with("bad.toml:") && e.contains(expected), "{e}\nexpected {expected}");
-    }
+    assert_refused(&text, &cases);
     // Missing fields, wrong types, absurd dimensions.
     let cases = [
         ("pressure_rate = 3.0e5\n", "", "pressure_rate"),
@@ -84,11 +90,7 @@ fn bad_files_name_file_field_and_value() {
         ("body_radius = 0.055", "body_radius = 1e9", "sections[0].body_radius"),
         ("body_radius = 0.055", "body_radius = nan", "sections[0].body_radius"),
     ];
-    for (from, to, expected) in cases {
-        assert!(text.contains(from), "{from}");
-        let e = Robot::from_toml(&text.replacen(from, to, 1), "bad.toml").unwrap_err().to_string();
-        assert!(e.starts_with("bad.toml:") && e.contains(expected) && !e.contains('\n'), "{e}\nexpected {expected}");
-    }
+    assert_refused(&text, &cases);
     let tendon = std::fs::read_to_string(ROBOTS[0]).unwrap();
     let cases = [
         ("cable_length = [0.17, 0.59]", "cable_length = [0.59, 0.17]", "sections[0].cable_length"),
@@ -96,11 +98,7 @@ fn bad_files_name_file_field_and_value() {
         ("cable_radius = 0.05", "cable_radius = -0.05", "sections[0].cable_radius"),
         ("cable_rate = 0.1", "cable_rate = inf", "sections[0].cable_rate"),
     ];
-    for (from, to, expected) in cases {
-        assert!(tendon.contains(from), "{from}");
-        let e = Robot::from_toml(&tendon.replacen(from, to, 1), "bad.toml").unwrap_err().to_string();
-        assert!(e.starts_with("bad.toml:") && e.contains(expected), "{e}\nexpected {expected}");
-    }
+    assert_refused(&tendon, &cases);
     let e = Robot::from_toml(&text.replace("actuation = \"pneumatic\"", "actuation = \"hydraulic\""), "bad.toml");
     let e = e.unwrap_err().to_string();
     assert!(e.starts_with("bad.toml:") && e.contains("hydraulic"), "{e}");
