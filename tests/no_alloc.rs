@@ -1,6 +1,7 @@
 //! Claim: after construction (and the output buffer), `Controller::tick` performs no heap allocation: checked with
-//! a counting global allocator over ticks that exercise every stage (a pose target, obstacles of every kind near
-//! the arm and one penetrating it, the QP with collision rows, a relaxed re-solve, and the fallback path).
+//! a counting global allocator over ticks that exercise every stage (a pose, shape and pointing target, obstacles
+//! of every kind near the arm and one penetrating it, the QP with collision rows, a relaxed re-solve, and the
+//! fallback path).
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -106,6 +107,7 @@ fn tick_does_not_allocate() {
             shapes: vec![ShapeTarget::new(0).curvature(1.0, 0.5)],
             points: vec![],
             posture: None,
+            pointing: Some(PointingTarget::point(tip + Vector3::new(0.2, 0.1, 0.3))),
         };
         // No wall-clock limit: an unoptimised test build under load would otherwise fall back on time.
         let config = ControllerConfig {

@@ -301,6 +301,7 @@ fn record(path: &str) -> (String, Recorder) {
         shapes: vec![ShapeTarget::new(0).curvature(1.5, -0.3)],
         points: vec![PointTarget::new(end0, r.point(end0) + Vector3::new(0.0, 0.01, 0.0))],
         posture: Some(Posture { actuators: middle.clone(), gain: 1.0, weight: 1e-3 }),
+        ..Command::default()
     };
     r.run("combined", 60, &all, &near);
     // The same with the row count forced (as the benchmark does), then back to the ladder.

@@ -2,7 +2,8 @@
 //! it converges to reachable tip poses (< 1 mm, < 1°) from straight and bent starts; random runs never exceed a
 //! rate or travel limit, never output NaN, and starts outside the travel limits move back inside; an obstacle
 //! across the path is avoided with the safe clearance kept, and the target still reached; unreachable targets give
-//! bounded, smooth best effort; a failed or cut-short solve still gives a safe command; ticks are deterministic.
+//! bounded, smooth best effort; a failed or cut-short solve still gives a safe command; ticks are deterministic;
+//! obstacles read through another `ObstacleSource` (no pruning, a point cloud in a grid) give the same rates.
 
 use nalgebra::{Isometry3, Vector3};
 use proptest::prelude::*;
@@ -11,7 +12,7 @@ use wholearm::kinematics::{BackbonePoint, Shape};
 use wholearm::robot::{ArmState, Robot};
 use wholearm::world::convert::to_isometry;
 use wholearm::world::obstacle::at;
-use wholearm::world::{Obstacle, ObstacleSet, ObstacleShape};
+use wholearm::world::{Aabb3, Obstacle, ObstacleEntry, ObstacleSet, ObstacleShape, ObstacleSource};
 
 use crate::common::*;
 
@@ -301,4 +302,112 @@ proptest! {
         });
         prop_assert!(was_outside.iter().all(|w| !w), "some actuators never came back inside: {was_outside:?}");
     }
+}
+
+/// An obstacle source without a broad phase: every entry is a candidate for every capsule.
+struct EveryEntry(Vec<ObstacleEntry>);
+
+impl ObstacleSource for EveryEntry {
+    fn len(&self) -> usize {
+        self.0.len()
+    }
+    fn near(&self, _aabb: &Aabb3, _margin: f64, visit: &mut dyn FnMut(usize, &ObstacleEntry)) {
+        self.0.iter().enumerate().for_each(|(i, e)| visit(i, e));
+    }
+}
+
+/// A point cloud as balls, bucketed once into a uniform grid: a query visits only the cells its box overlaps.
+struct GridCloud {
+    balls: Vec<ObstacleEntry>,
+    cell: f64,
+    cells: std::collections::BTreeMap<[i64; 3], Vec<usize>>,
+}
+
+impl GridCloud {
+    fn new(points: &[Vector3<f64>], radius: f64, cell: f64) -> Self {
+        let key = |p: &Vector3<f64>| [0, 1, 2].map(|k| (p[k] / cell).floor() as i64);
+        let mut cells = std::collections::BTreeMap::<[i64; 3], Vec<usize>>::new();
+        let balls = points
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                cells.entry(key(p)).or_default().push(i);
+                let shape = ObstacleShape::Sphere { radius };
+                ObstacleEntry::new(Obstacle { name: format!("point {i}"), shape, pose: at(p.x, p.y, p.z) }).unwrap()
+            })
+            .collect();
+        // The search below is complete for cells at least a ball's radius wide.
+        assert!(cell >= radius);
+        GridCloud { balls, cell, cells }
+    }
+}
+
+impl ObstacleSource for GridCloud {
+    fn len(&self) -> usize {
+        self.balls.len()
+    }
+    fn near(&self, aabb: &Aabb3, margin: f64, visit: &mut dyn FnMut(usize, &ObstacleEntry)) {
+        // Ball centres within margin + radius of the box lie in these cells (one cell of slack covers the radius).
+        let lo = (aabb.0.add_scalar(-margin) / self.cell).map(|v| v.floor() as i64 - 1);
+        let hi = (aabb.1.add_scalar(margin) / self.cell).map(|v| v.floor() as i64 + 1);
+        for x in lo.x..=hi.x {
+            for y in lo.y..=hi.y {
+                for z in lo.z..=hi.z {
+                    for &i in self.cells.get(&[x, y, z]).into_iter().flatten() {
+                        visit(i, &self.balls[i]);
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The collision stage reads obstacles through `ObstacleSource`: a source that reports every entry (no pruning)
+/// and a point cloud in a grid give the same collision rows, and so bit for bit the same rates, as an
+/// `ObstacleSet` of the same obstacles; only the number of exact queries differs.
+#[test]
+fn other_obstacle_sources_give_the_same_rows() {
+    let robot = robot(ROBOTS[1]);
+    let home = ArmState::new(&robot).unwrap();
+    let tip = home.chain().tip().translation.vector;
+    // A curved sheet of points beside the arm, 2 cm apart, and a ball of 1 cm at each.
+    let points: Vec<Vector3<f64>> = (0..8)
+        .flat_map(|i| (0..6).map(move |k| (i, k)))
+        .map(|(i, k)| {
+            Vector3::new(0.1 + 0.01 * (i as f64 - 4.0).powi(2), 0.02 * (i as f64 - 4.0), 0.25 + 0.1 * k as f64)
+        })
+        .collect();
+    let radius = 0.01;
+    let ball = |p: &Vector3<f64>| Obstacle {
+        name: "p".into(),
+        shape: ObstacleShape::Sphere { radius },
+        pose: at(p.x, p.y, p.z),
+    };
+    let set = ObstacleSet::from_obstacles(points.iter().map(ball)).unwrap();
+    let every = EveryEntry(set.entries().to_vec());
+    let grid = GridCloud::new(&points, radius, 0.08);
+    let cmd = Command::tip(TipCommand::Position(PositionTarget::new(tip + Vector3::new(0.15, 0.05, -0.15))));
+    let sources: [&dyn ObstacleSource; 3] = [&set, &every, &grid];
+    let mut traces: Vec<(Vec<u64>, u32, u32)> = Vec::new();
+    for source in sources {
+        let mut c = Controller::new(robot.clone(), config()).unwrap();
+        let mut q = home.actuators().to_vec();
+        let mut out = c.output();
+        let (mut bits, mut rows, mut queries) = (Vec::new(), 0, 0);
+        for _ in 0..400 {
+            c.tick(&Input::new(&q, DT, &cmd, source), &mut out);
+            bits.extend(out.rates.iter().map(|r| r.to_bits()));
+            rows += out.diagnostics.collision_rows;
+            queries += out.diagnostics.proximity_queries;
+            q.iter_mut().zip(&out.rates).for_each(|(q, r)| *q += r * DT);
+        }
+        traces.push((bits, rows, queries));
+    }
+    let (set_trace, rows, set_queries) = &traces[0];
+    assert!(*rows > 0, "the cloud never came near: the test geometry is wrong");
+    for (name, (bits, r, queries)) in ["every entry", "grid"].iter().zip(&traces[1..]) {
+        assert!(bits == set_trace && r == rows, "{name}: the rates differ from the ObstacleSet's");
+        eprintln!("{name}: {queries} exact queries, the set's bounding boxes {set_queries}");
+    }
+    assert!(traces[1].2 > *set_queries, "without pruning, more exact queries run");
 }

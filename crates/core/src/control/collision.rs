@@ -9,21 +9,23 @@
 //! −nᵀ J_a diag(r) x ≤ −min(γ (d_safe − d)/dt, v_rec)                                        when d < d_safe
 //! ```
 //!
-//! ([`super::limits::damper_bound`]): the classical velocity damper (approach speed falling linearly to zero at
+//! ([`super::ingredient::damper_bound`]): the classical velocity damper (approach speed falling linearly to zero at
 //! d_safe, v_reach the fastest approach the rates allow) capped by Drake's per-tick form (the next tick closes at
 //! most the fraction γ of the remaining margin, d + dt·nᵀJ_a u ≥ d_safe + (1 − γ)(d − d_safe)); inside d_safe a
-//! bounded separation speed is demanded. An obstacle moving at v_o (given with [`ObstacleSet::set_motion`]) closes
-//! the gap by nᵀv_o by itself, which is subtracted from the bound. Pairs are pruned by bounding boxes before the exact query; if more pairs are near
-//! than the largest solver has rows, the closest are kept.
+//! bounded separation speed is demanded. An obstacle moving at v_o (given with [`crate::world::ObstacleSet::set_motion`]) closes
+//! the gap by nᵀv_o by itself, which is subtracted from the bound. The obstacles are read through
+//! [`ObstacleSource`] (an [`crate::world::ObstacleSet`] prunes them by bounding boxes, a broad phase or a point cloud
+//! may do better) before the exact query; if more pairs are near than the solver picked has rows left, the closest
+//! are kept ([`RowCapacity::Budgeted`]).
 
-use nalgebra::{DMatrix, Matrix6xX, Vector3};
+use nalgebra::{Matrix6xX, Vector3};
 
 use super::MAX_ACTUATORS;
 use super::config::CollisionConfig;
-use super::limits::{damper_bound, write_row};
+use super::ingredient::{Clearance, Constraint, ConstraintKind, RowCapacity, Rows, TickContext, damper_bound};
 use crate::kinematics::{BackbonePoint, Capsule, backbone};
-use crate::robot::ArmState;
-use crate::world::{ObstacleSet, ProximityQuery};
+use crate::robot::{ArmState, Robot};
+use crate::world::{ObstacleSource, ProximityQuery};
 
 /// One nearby pair.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -42,8 +44,9 @@ pub struct NearPair {
     pub approach: f64,
 }
 
-/// Buffers and scratch for the collision stage, allocated once.
+/// The collision constraint ingredient: buffers and scratch for the collision stage, allocated once.
 pub struct Collisions {
+    radii: Vec<f64>,
     capsules: Vec<Capsule>,
     pairs: Vec<NearPair>,
     capacity: usize,
@@ -59,19 +62,12 @@ pub struct Collisions {
     pub max_approach: f64,
 }
 
-fn aabb_gap(a: &(Vector3<f64>, Vector3<f64>), b: &(Vector3<f64>, Vector3<f64>)) -> f64 {
-    let mut gap2 = 0.0;
-    for k in 0..3 {
-        let g = (a.0[k] - b.1[k]).max(b.0[k] - a.1[k]).max(0.0);
-        gap2 += g * g;
-    }
-    gap2.sqrt()
-}
-
 impl Collisions {
-    /// Buffers for `sections` sections and at most `capacity` rows.
-    pub fn new(sections: usize, cfg: &CollisionConfig, capacity: usize) -> Self {
+    /// Buffers for `robot` (its sections and body radii) and at most `capacity` pairs and rows.
+    pub fn new(robot: &Robot, cfg: &CollisionConfig, capacity: usize) -> Self {
+        let sections = robot.section_count();
         Collisions {
+            radii: robot.body_radii(),
             capsules: Vec::with_capacity(sections * cfg.capsules_per_section),
             pairs: Vec::with_capacity(capacity),
             capacity,
@@ -95,25 +91,23 @@ impl Collisions {
     }
 
     /// Finds the nearby pairs at the current state, keeping the `capacity` closest.
-    pub fn gather(&mut self, state: &ArmState, radii: &[f64], obstacles: &ObstacleSet, cfg: &CollisionConfig) {
-        backbone::capsules(state.chain(), radii, cfg.capsules_per_section, &mut self.capsules);
+    pub fn gather(&mut self, state: &ArmState, obstacles: &dyn ObstacleSource, cfg: &CollisionConfig) {
+        backbone::capsules(state.chain(), &self.radii, cfg.capsules_per_section, &mut self.capsules);
         self.pairs.clear();
         self.min_clearance = f64::INFINITY;
         self.near = 0;
         self.queries = 0;
         self.max_approach = 0.0;
-        for cap in &self.capsules {
+        let Collisions { capsules, pairs, capacity, query, min_clearance, near, queries, max_approach, .. } = self;
+        for cap in capsules.iter() {
             let box_ = (cap.a.inf(&cap.b).add_scalar(-cap.radius), cap.a.sup(&cap.b).add_scalar(cap.radius));
-            for (index, entry) in obstacles.entries().iter().enumerate() {
-                if aabb_gap(&box_, &entry.aabb) > cfg.influence_distance {
-                    continue;
-                }
-                self.queries += 1;
-                let Some(p) = self.query.capsule(&cap.a, &cap.b, cap.radius, entry, cfg.influence_distance) else {
-                    continue;
+            obstacles.near(&box_, cfg.influence_distance, &mut |index, entry| {
+                *queries += 1;
+                let Some(p) = query.capsule(&cap.a, &cap.b, cap.radius, entry, cfg.influence_distance) else {
+                    return;
                 };
-                self.near += 1;
-                self.min_clearance = self.min_clearance.min(p.distance);
+                *near += 1;
+                *min_clearance = min_clearance.min(p.distance);
                 let fraction = cap.start.fraction + p.t * (cap.end.fraction - cap.start.fraction);
                 let pair = NearPair {
                     distance: p.distance,
@@ -123,38 +117,25 @@ impl Collisions {
                     obstacle: index,
                     approach: p.normal.dot(&entry.velocity),
                 };
-                self.max_approach = self.max_approach.max(pair.approach);
-                if self.pairs.len() < self.capacity {
-                    self.pairs.push(pair);
+                *max_approach = max_approach.max(pair.approach);
+                if pairs.len() < *capacity {
+                    pairs.push(pair);
                 } else if let Some((worst, far)) =
-                    self.pairs.iter().enumerate().max_by(|a, b| a.1.distance.total_cmp(&b.1.distance))
+                    pairs.iter().enumerate().max_by(|a, b| a.1.distance.total_cmp(&b.1.distance))
                     && pair.distance < far.distance
                 {
-                    self.pairs[worst] = pair;
+                    pairs[worst] = pair;
                 }
-            }
+            });
         }
     }
 
-    /// Writes the rows of the kept pairs that can bind, closest first and at most `max_rows`, into consecutive rows
-    /// of the dense block from `offset`; returns the number written.
-    #[allow(clippy::too_many_arguments)]
-    pub fn rows(
-        &mut self,
-        state: &mut ArmState,
-        scale: &[f64],
-        dt: f64,
-        cfg: &CollisionConfig,
-        dense_a: &mut DMatrix<f64>,
-        dense_b: &mut [f64],
-        offset: usize,
-        max_rows: usize,
-    ) -> usize {
+    /// Writes the rows of the kept pairs that can bind, closest first, until `rows` is full.
+    pub fn rows(&mut self, state: &mut ArmState, scale: &[f64], dt: f64, cfg: &CollisionConfig, rows: &mut Rows) {
         let m = scale.len();
         self.pairs.sort_unstable_by(|a, b| a.distance.total_cmp(&b.distance));
-        let mut written = 0;
         for pair in &self.pairs {
-            if written == max_rows {
+            if rows.is_full() {
                 break;
             }
             state.point_jacobian(pair.at, &mut self.jacobian);
@@ -167,11 +148,40 @@ impl Collisions {
             let margin = cfg.influence_distance - cfg.safe_distance;
             // A moving obstacle closes the gap at nᵀv_o by itself: the arm must make up for it.
             let approach = pair.approach;
-            let bound = |reach| damper_bound(gap, reach, margin, cfg.gain, dt, cfg.max_recovery_speed) - approach;
-            if write_row(dense_a, dense_b, offset + written, &a[..m], bound) {
-                written += 1;
-            }
+            rows.push(&a[..m], |reach| {
+                damper_bound(gap, reach, margin, cfg.gain, dt, cfg.max_recovery_speed) - approach
+            });
         }
-        written
+    }
+}
+
+impl Constraint for Collisions {
+    fn name(&self) -> &'static str {
+        "collisions"
+    }
+
+    fn capacity(&self) -> RowCapacity {
+        RowCapacity::Budgeted(self.capacity)
+    }
+
+    fn kind(&self) -> ConstraintKind {
+        ConstraintKind::Collision
+    }
+
+    fn prepare(&mut self, ctx: &mut TickContext) {
+        self.gather(ctx.state, ctx.obstacles, &ctx.config.collision);
+    }
+
+    fn clearance(&self) -> Option<Clearance> {
+        Some(Clearance {
+            min_clearance: self.min_clearance,
+            near: self.near,
+            queries: self.queries,
+            max_approach: self.max_approach,
+        })
+    }
+
+    fn write(&mut self, ctx: &mut TickContext, rows: &mut Rows) {
+        self.rows(ctx.state, ctx.scale, ctx.dt, &ctx.config.collision, rows);
     }
 }

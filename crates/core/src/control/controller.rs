@@ -1,20 +1,29 @@
 //! The controller: built once, then one [`Controller::tick`] per control period.
+//!
+//! A tick runs these stages, each a method below: validate the input (`check`), evaluate the arm and the box at the
+//! measured state (`evaluate`), assemble the objective from the task ingredients (`assemble_objective`) and the
+//! dense rows from the constraint ingredients (`assemble_constraints`), solve (`solve`, relaxing once if rows that
+//! demand a return conflict), make the answer safe and send it (`send`: fallback, projection), and report
+//! (`report`: telemetry, and what the monitor remembers).
 
 use std::time::Instant;
 
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, Matrix6xX};
 
 use super::collision::Collisions;
 use super::command::Command;
 use super::config::{ControllerConfig, FallbackPolicy};
 use super::fallback::{Fallback, make_safe};
-use super::limits::{project, rate_box, shape_rows};
+use super::ingredient::{Clearance, Constraint, ConstraintKind, RowCapacity, Rows, TickContext};
+use super::limits::ShapeLimits;
+use super::limits::{project, rate_box};
 use super::monitor::{FaultSet, Monitor};
 use super::objective::{Objective, TaskErrors};
 use super::qp::{QpOutcome, QpProblem, QpSolver};
+use super::task::{Dims, TASKS, Task};
 use crate::actuation::ActuationError;
 use crate::robot::{ArmState, Robot};
-use crate::world::ObstacleSet;
+use crate::world::ObstacleSource;
 
 /// Why a controller could not be built.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -46,13 +55,14 @@ pub struct Input<'a> {
     pub elapsed: f64,
     /// What to do.
     pub command: &'a Command,
-    /// What to avoid.
-    pub obstacles: &'a ObstacleSet,
+    /// What to avoid: an [`crate::world::ObstacleSet`], or any other [`ObstacleSource`] (a broad phase, a point
+    /// cloud).
+    pub obstacles: &'a dyn ObstacleSource,
 }
 
 impl<'a> Input<'a> {
     /// An input with `elapsed` unknown.
-    pub fn new(actuators: &'a [f64], dt: f64, command: &'a Command, obstacles: &'a ObstacleSet) -> Self {
+    pub fn new(actuators: &'a [f64], dt: f64, command: &'a Command, obstacles: &'a dyn ObstacleSource) -> Self {
         Input { actuators, dt, elapsed: 0.0, command, obstacles }
     }
 
@@ -217,21 +227,63 @@ pub struct Controller {
     robot: Robot,
     config: ControllerConfig,
     state: ArmState,
-    radii: Vec<f64>,
     scale: Vec<f64>,
     lower: Vec<f64>,
     upper: Vec<f64>,
     x: Vec<f64>,
+    /// The task ingredients, in accumulation order.
+    tasks: &'static [&'static dyn Task],
     objective: Objective,
+    /// Point-Jacobian scratch of the tasks.
+    jacobian: Matrix6xX<f64>,
+    /// The constraint ingredients, and the dense rows each wrote last tick.
+    constraints: Vec<Box<dyn Constraint>>,
+    spans: Vec<RowSpan>,
     dense_a: DMatrix<f64>,
     dense_b: Vec<f64>,
     solvers: Vec<QpSolver>,
-    collisions: Collisions,
     fallback: Fallback,
     monitor: Monitor,
     forced_rows: Option<usize>,
     last_rows: usize,
     last_solver_rows: usize,
+}
+
+/// The dense rows one constraint wrote: `first .. first + len`.
+#[derive(Clone, Copy, Debug, Default)]
+struct RowSpan {
+    first: usize,
+    len: usize,
+}
+
+/// The dense block of one tick, as the constraint stage laid it out.
+struct Layout {
+    /// Rows in use.
+    used: usize,
+    /// Rows of collision-kind constraints.
+    collision_rows: usize,
+    /// The solver picked.
+    solver: usize,
+    /// What the obstacle constraints found.
+    clearance: Clearance,
+}
+
+/// How the solve stage ended.
+struct Solved {
+    /// Why the answer is not used, if it is not.
+    fallback: Option<FallbackReason>,
+    iterations: u32,
+    relaxed: bool,
+    solve_time: f64,
+    /// Binding shape and collision rows (travel and rate are counted after the projection).
+    active: ActiveConstraints,
+}
+
+/// The constraint ingredients of a controller for `robot`, each with its buffers allocated, in the order of their
+/// rows (kept ones are then moved first): the constraint registry. `max_rows` is the largest solver's row count
+/// (the top of the collision row ladder).
+fn constraints(robot: &Robot, config: &ControllerConfig, max_rows: usize) -> Vec<Box<dyn Constraint>> {
+    vec![Box::new(ShapeLimits::new(robot)), Box::new(Collisions::new(robot, &config.collision, max_rows))]
 }
 
 /// Shortest dt accepted, s (1 MHz): below it the bounds that divide by dt lose their meaning.
@@ -241,8 +293,8 @@ pub const MIN_PERIOD: f64 = 1e-6;
 const ACTIVE_TOLERANCE: f64 = 1e-5;
 
 impl Controller {
-    /// Builds the controller: validates the configuration, allocates every buffer and sets up one Clarabel solver
-    /// per entry of the collision row ladder.
+    /// Builds the controller: validates the configuration, builds the ingredients (each constraint declaring its
+    /// row capacity), allocates every buffer and sets up one Clarabel solver per entry of the collision row ladder.
     pub fn new(robot: Robot, config: ControllerConfig) -> Result<Self, ControllerError> {
         config.validate().map_err(ControllerError::Config)?;
         let m = robot.actuator_count();
@@ -252,11 +304,18 @@ impl Controller {
         let n = robot.section_count();
         let state = ArmState::new(&robot)?;
         let max_rows = *config.collision.row_ladder.last().unwrap_or(&0);
-        if max_rows < 3 * n {
+        let constraints = constraints(&robot, &config, max_rows);
+        let kept: usize = constraints
+            .iter()
+            .map(|c| match c.capacity() {
+                RowCapacity::Kept(k) => k,
+                RowCapacity::Budgeted(_) => 0,
+            })
+            .sum();
+        if max_rows < kept {
             return Err(ControllerError::Config(format!(
-                "collision.row_ladder tops out at {max_rows} rows; this {n}-section robot needs at least {} for its \
-                 shape limits",
-                3 * n
+                "collision.row_ladder tops out at {max_rows} rows; this {n}-section robot needs at least {kept} for its \
+                 shape limits"
             )));
         }
         let solvers = config
@@ -267,19 +326,21 @@ impl Controller {
             .collect::<Result<Vec<_>, _>>()
             .map_err(ControllerError::Solver)?;
         Ok(Controller {
-            radii: robot.body_radii(),
             scale: robot.limits.max_rate.clone(),
             lower: vec![0.0; m],
             upper: vec![0.0; m],
             x: vec![0.0; m],
+            tasks: TASKS,
             objective: Objective::new(m),
+            jacobian: Matrix6xX::zeros(m),
+            spans: vec![RowSpan::default(); constraints.len()],
+            constraints,
             dense_a: DMatrix::zeros(max_rows, m),
             dense_b: vec![0.0; max_rows],
             forced_rows: None,
             last_rows: 0,
             last_solver_rows: 0,
             solvers,
-            collisions: Collisions::new(n, &config.collision, max_rows),
             fallback: Fallback::new(m),
             monitor: Monitor::new(m),
             state,
@@ -309,9 +370,24 @@ impl Controller {
         self.monitor.reset();
     }
 
+    /// The task ingredients, in the order they add to the objective.
+    pub fn tasks(&self) -> &[&'static dyn Task] {
+        self.tasks
+    }
+
+    /// The constraint ingredients, in the order of their rows.
+    pub fn constraints(&self) -> impl Iterator<Item = &dyn Constraint> {
+        self.constraints.iter().map(|c| c.as_ref())
+    }
+
+    /// The constraint ingredient of type `T`, if one is registered.
+    pub fn constraint<T: Constraint>(&self) -> Option<&T> {
+        self.constraints.iter().find_map(|c| (c.as_ref() as &dyn std::any::Any).downcast_ref::<T>())
+    }
+
     /// The collision stage of the last tick (capsules and the pairs given rows).
     pub fn collisions(&self) -> &Collisions {
-        &self.collisions
+        self.constraint::<Collisions>().expect("the collision constraint is registered")
     }
 
     /// Makes every tick use the smallest solver with at least `rows` inequality rows, padding with unused rows and
@@ -344,6 +420,7 @@ impl Controller {
         }
     }
 
+    /// Validate: the measurement, the period, and each task's part of the command.
     fn check(&self, input: &Input) -> Result<(), InputFault> {
         let m = self.robot.actuator_count();
         if input.actuators.len() != m {
@@ -358,7 +435,8 @@ impl Controller {
         {
             return Err(InputFault::BadPeriod);
         }
-        input.command.check(self.robot.section_count(), m).map_err(|_| InputFault::BadCommand)
+        let dims = Dims { sections: self.robot.section_count(), actuators: m };
+        self.tasks.iter().try_for_each(|t| t.check(input.command, dims)).map_err(|_| InputFault::BadCommand)
     }
 
     /// Rejects the input: the output holds, moving back only if measured values lie outside their travel.
@@ -397,61 +475,115 @@ impl Controller {
             self.reject(input, fault, out);
             return self.finish(start, out);
         }
-        if self.state.set_actuators(&self.robot, input.actuators).is_err() {
+        let Some(dt) = self.evaluate(input) else {
             self.reject(input, InputFault::NoPhysicalShape, out);
             return self.finish(start, out);
-        }
-        let m = self.robot.actuator_count();
+        };
+        let (errors, sigma, lambda2) = self.assemble_objective(input, dt);
+        let layout = self.assemble_constraints(input, dt);
+        let solved = self.solve(&layout);
+        let (status, active) = self.send(&layout, solved.fallback, solved.active, out);
+        out.status = status;
+        self.report(input, &layout, &solved, active, (errors, sigma, lambda2), dt, out);
+        self.finish(start, out)
+    }
+
+    /// Evaluate: the arm at the measured state, the planning period (the monitor stretches it after late ticks)
+    /// and the box of rate and travel limits (stalled actuators held). `None` if the measurement matches no
+    /// physical shape.
+    fn evaluate(&mut self, input: &Input) -> Option<f64> {
+        self.state.set_actuators(&self.robot, input.actuators).ok()?;
         let cfg = &self.config;
         // Bounds are planned for the longest recent period (dt, or more after late ticks).
         let dt = self.monitor.observe(&self.robot, input.actuators, input.dt, input.elapsed, &cfg.monitor);
         rate_box(&self.robot, input.actuators, dt, &cfg.limits, &mut self.lower, &mut self.upper);
         self.monitor.hold_stalled(&mut self.lower, &mut self.upper);
-        let errors = self.objective.build(&mut self.state, input.command, &self.scale);
-        let (sigma, lambda2) = self.objective.damp(&cfg.damping);
+        Some(dt)
+    }
 
-        let shape_used = shape_rows(
-            &self.robot,
-            self.state.shapes(),
-            self.state.shape_jacobian(),
-            &self.scale,
+    /// Assemble the objective: every task adds its rows, then the damping (from the tip rows), the regularisation
+    /// and the scaling to a unit diagonal. Returns the task errors, σ_min and λ².
+    fn assemble_objective(&mut self, input: &Input, dt: f64) -> (TaskErrors, f64, f64) {
+        let mut ctx = TickContext {
+            robot: &self.robot,
+            config: &self.config,
+            state: &mut self.state,
+            scale: &self.scale,
             dt,
-            &cfg.limits,
-            &mut self.dense_a,
-            &mut self.dense_b,
-        );
-        self.collisions.gather(&self.state, &self.radii, input.obstacles, &cfg.collision);
-        self.monitor.clearance(
-            self.collisions.min_clearance,
-            cfg.collision.safe_distance,
-            self.collisions.max_approach,
-        );
-        let fits = |rows: usize| self.solvers.iter().position(|s| s.dense_rows() >= rows);
-        let forced = self.forced_rows.map(|k| fits(k.max(shape_used)).unwrap_or(self.solvers.len() - 1));
-        let capacity = forced.map_or(self.dense_b.len(), |i| self.solvers[i].dense_rows());
-        let rows = self.collisions.rows(
-            &mut self.state,
-            &self.scale,
+            obstacles: input.obstacles,
+            jacobian: &mut self.jacobian,
+        };
+        self.objective.clear();
+        let mut errors = TaskErrors::default();
+        for task in self.tasks {
+            task.add(&mut ctx, input.command, &mut self.objective, &mut errors);
+        }
+        let (sigma, lambda2) = self.objective.damp(&self.config.damping);
+        self.objective.normalise();
+        (errors, sigma, lambda2)
+    }
+
+    /// Assemble the constraints: every constraint prepares (the collision stage finds its near pairs; the monitor
+    /// sees the clearance), the kept ones write their rows, the solver is picked from the ladder, and the budgeted
+    /// ones fill what it has left.
+    fn assemble_constraints(&mut self, input: &Input, dt: f64) -> Layout {
+        let mut ctx = TickContext {
+            robot: &self.robot,
+            config: &self.config,
+            state: &mut self.state,
+            scale: &self.scale,
             dt,
-            &cfg.collision,
-            &mut self.dense_a,
-            &mut self.dense_b,
-            shape_used,
-            capacity - shape_used,
-        );
-        let used = shape_used + rows;
+            obstacles: input.obstacles,
+            jacobian: &mut self.jacobian,
+        };
+        let mut clearance = Clearance::NONE;
+        for c in &mut self.constraints {
+            c.prepare(&mut ctx);
+            if let Some(found) = c.clearance() {
+                clearance = clearance.merge(found);
+            }
+        }
+        let safe_distance = ctx.config.collision.safe_distance;
+        self.monitor.clearance(clearance.min_clearance, safe_distance, clearance.max_approach);
+        let max_rows = self.dense_b.len();
+        let mut used = 0;
+        let mut collision_rows = 0;
+        let mut write = |c: &mut Box<dyn Constraint>, span: &mut RowSpan, budget: usize, used: &mut usize| {
+            let mut rows = Rows::new(&mut self.dense_a, &mut self.dense_b, *used, budget);
+            c.write(&mut ctx, &mut rows);
+            *span = RowSpan { first: *used, len: rows.len() };
+            *used += rows.len();
+            if c.kind() == ConstraintKind::Collision {
+                collision_rows += rows.len();
+            }
+        };
+        for (c, span) in self.constraints.iter_mut().zip(&mut self.spans) {
+            if let RowCapacity::Kept(k) = c.capacity() {
+                write(c, span, k, &mut used);
+            }
+        }
+        let solvers = &self.solvers;
+        let fits = |rows: usize| solvers.iter().position(|s| s.dense_rows() >= rows);
+        let forced = self.forced_rows.map(|k| fits(k.max(used)).unwrap_or(solvers.len() - 1));
+        let capacity = forced.map_or(max_rows, |i| solvers[i].dense_rows());
+        for (c, span) in self.constraints.iter_mut().zip(&mut self.spans) {
+            if let RowCapacity::Budgeted(k) = c.capacity() {
+                let budget = k.min(capacity.saturating_sub(used));
+                write(c, span, budget, &mut used);
+            }
+        }
+        let solver = forced.or_else(|| fits(used)).unwrap_or(solvers.len() - 1);
+        Layout { used, collision_rows, solver, clearance }
+    }
 
-        // Scale the objective to unit diagonal magnitude: the solution is unchanged, the solver's tolerances are
-        // then relative to a well-scaled problem.
-        let h_scale = 1.0 / (0..m).map(|i| self.objective.h[(i, i)]).fold(f64::MIN_POSITIVE, f64::max);
-        self.objective.h.scale_mut(h_scale);
-        self.objective.g.iter_mut().for_each(|v| *v *= h_scale);
-
-        let solver_index = forced.or_else(|| fits(used)).unwrap_or(self.solvers.len() - 1);
+    /// Solve: load the problem into the solver picked and solve it; if rows demanding a return made it infeasible,
+    /// relax them to "get no worse" and solve once more.
+    fn solve(&mut self, layout: &Layout) -> Solved {
+        let (m, used) = (self.robot.actuator_count(), layout.used);
         let solve_start = Instant::now();
         // The solvers leave `self` for the solve (a move, not a copy) so that the problem can borrow the rest of it.
         let mut solvers = std::mem::take(&mut self.solvers);
-        let solver = &mut solvers[solver_index];
+        let solver = &mut solvers[layout.solver];
         self.last_rows = used;
         self.last_solver_rows = solver.dense_rows();
         let mut outcome = solver.solve(&self.last_problem());
@@ -466,7 +598,6 @@ impl Controller {
             iterations += solver.iterations();
         }
         let solve_time = solve_start.elapsed().as_secs_f64();
-
         let mut fallback = match outcome {
             QpOutcome::Solved => None,
             QpOutcome::Infeasible => Some(FallbackReason::Infeasible),
@@ -483,12 +614,32 @@ impl Controller {
         let mut active = ActiveConstraints::default();
         if fallback.is_none() {
             let slack = &solver.slack()[2 * m..];
-            active.shape = slack[..shape_used].iter().filter(|&&s| s < ACTIVE_TOLERANCE).count() as u32;
-            active.collision = slack[shape_used..used].iter().filter(|&&s| s < ACTIVE_TOLERANCE).count() as u32;
+            for (c, span) in self.constraints.iter().zip(&self.spans) {
+                let binding = slack[span.first..span.first + span.len].iter().filter(|&&s| s < ACTIVE_TOLERANCE);
+                let binding = binding.count() as u32;
+                match c.kind() {
+                    ConstraintKind::Shape => active.shape += binding,
+                    ConstraintKind::Collision => active.collision += binding,
+                }
+            }
         }
         self.solvers = solvers;
-        if let Some(_reason) = fallback {
-            match cfg.fallback {
+        Solved { fallback, iterations, relaxed, solve_time, active }
+    }
+
+    /// Fallback and project: without a usable answer, the policy's rates scaled until the dense rows hold; then
+    /// the guarantee that does not depend on the solver, the box. Writes the rates; returns the status and the
+    /// binding constraints (travel and rate counted here).
+    fn send(
+        &mut self,
+        layout: &Layout,
+        mut fallback: Option<FallbackReason>,
+        mut active: ActiveConstraints,
+        out: &mut Output,
+    ) -> (Status, ActiveConstraints) {
+        let m = self.robot.actuator_count();
+        if fallback.is_some() {
+            match self.config.fallback {
                 FallbackPolicy::Hold => self.x.fill(0.0),
                 FallbackPolicy::DampedLeastSquares => {
                     if !self.fallback.least_squares(&self.objective.h, &self.objective.g, &mut self.x) {
@@ -496,7 +647,7 @@ impl Controller {
                     }
                 }
             }
-            make_safe(&mut self.x, &self.lower, &self.upper, &self.dense_a, &self.dense_b, used);
+            make_safe(&mut self.x, &self.lower, &self.upper, &self.dense_a, &self.dense_b, layout.used);
         }
         // The guarantee that does not depend on the solver: the box (rate and travel limits).
         project(&mut self.x, &self.lower, &self.upper);
@@ -516,33 +667,47 @@ impl Controller {
             out.rates.fill(0.0);
             fallback = Some(FallbackReason::NonFiniteSolution);
         }
-        out.status = match fallback {
+        let status = match fallback {
             Some(reason) => Status::Fallback(reason),
             None if active.none() => Status::Ok,
             None => Status::LimitsActive,
         };
-        let c = &self.collisions;
+        (status, active)
+    }
+
+    /// Report: the diagnostics of the tick, and what the monitor remembers for the next one.
+    #[allow(clippy::too_many_arguments)]
+    fn report(
+        &mut self,
+        input: &Input,
+        layout: &Layout,
+        solved: &Solved,
+        active: ActiveConstraints,
+        (errors, sigma, lambda2): (TaskErrors, f64, f64),
+        dt: f64,
+        out: &mut Output,
+    ) {
+        let c = &layout.clearance;
         out.diagnostics = Diagnostics {
             errors,
             sigma_min: sigma,
             damping: lambda2,
-            iterations,
-            solve_time,
+            iterations: solved.iterations,
+            solve_time: solved.solve_time,
             tick_time: 0.0,
             deadline_exceeded: false,
             min_clearance: c.min_clearance,
             near_pairs: c.near as u32,
-            collision_rows: rows as u32,
+            collision_rows: layout.collision_rows as u32,
             row_capacity: self.last_solver_rows as u32,
             proximity_queries: c.queries as u32,
-            relaxed,
+            relaxed: solved.relaxed,
             active,
             faults: self.monitor.faults,
             stalled: self.monitor.stalled,
             planning_period: dt,
         };
         self.monitor.record(input.actuators, &out.rates, input.dt);
-        self.finish(start, out)
     }
 
     fn finish(&self, start: Instant, out: &mut Output) -> Status {

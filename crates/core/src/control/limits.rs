@@ -17,11 +17,13 @@
 //! never infeasible (the failure mode of pink #206).
 //!
 //! Shape limits g(q) ≤ g_max (κ² ≤ κ_max², s ≤ s_max, −s ≤ −s_min) are linearised like collision rows:
-//! ∇g J_f2 diag(r) x ≤ [`damper_bound`] of the margin g_max − g, with the same influence fraction as the travel.
-
-use nalgebra::DMatrix;
+//! ∇g J_f2 diag(r) x ≤ [`damper_bound`] of the margin g_max − g, with the same influence fraction as the travel: the
+//! [`ShapeLimits`] constraint ingredient. The box is not an ingredient: it is the solver's fixed first 2m rows, and
+//! the projection every answer goes through.
 
 use super::config::LimitConfig;
+use super::ingredient::{Constraint, ConstraintKind, RowCapacity, Rows, TickContext};
+pub use super::ingredient::{damper_bound, write_row};
 use crate::robot::Robot;
 
 /// Smallest return speed, as a fraction of the rate limit, demanded of an actuator outside its travel.
@@ -60,87 +62,71 @@ pub fn project(x: &mut [f64], lower: &[f64], upper: &[f64]) {
     }
 }
 
-/// Bound on the rate of a quantity that must keep a margin `gap` ≥ 0 (its distance to a limit, in its own units),
-/// shared by the shape-limit and collision rows: approach at most at `reach · gap / margin` (full speed at the edge
-/// of the influence margin, falling linearly to zero at the limit: smooth, as a classical velocity damper) and at
-/// most `γ gap / dt` (the next tick stays short of the limit). `reach` is the fastest the quantity can change at
-/// full rates. A negative gap (the limit already violated) demands a return at `min(γ |gap| / dt, recovery)`.
-pub fn damper_bound(gap: f64, reach: f64, margin: f64, gain: f64, dt: f64, recovery: f64) -> f64 {
-    if gap >= 0.0 { (reach * gap / margin).min(gain * gap / dt) } else { -(gain * -gap / dt).min(recovery) }
+/// The shape-limit constraint ingredient: three rows per section (curvature, longest, shortest), every one that
+/// can bind written (a [`RowCapacity::Kept`] capacity of 3n).
+pub struct ShapeLimits {
+    sections: usize,
 }
 
-/// Writes one inequality row a·x ≤ b into row `row` of the dense block, scaled to unit ∞-norm, with the bound
-/// computed from the row's reach Σ|a_j| (the largest a·x over the unit box). A row that no point of the unit box
-/// can violate, or that has no coefficients, is not written. Returns whether it was.
-pub fn write_row(
-    dense_a: &mut DMatrix<f64>,
-    dense_b: &mut [f64],
-    row: usize,
-    a: &[f64],
-    bound: impl FnOnce(f64) -> f64,
-) -> bool {
-    let norm = a.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
-    let reach: f64 = a.iter().map(|v| v.abs()).sum();
-    let b = bound(reach);
-    if norm == 0.0 || !norm.is_finite() || !b.is_finite() || reach <= b {
-        return false;
+impl ShapeLimits {
+    /// The shape limits of `robot`'s sections.
+    pub fn new(robot: &Robot) -> Self {
+        ShapeLimits { sections: robot.section_count() }
     }
-    for (j, v) in a.iter().enumerate() {
-        dense_a[(row, j)] = v / norm;
-    }
-    dense_b[row] = b / norm;
-    true
 }
 
-/// Writes the shape-limit rows (three per section) that can bind this tick into consecutive rows of the dense block
-/// from row 0. `shape_jacobian` is J_f2 (3n × m), `scale` the rate limits. Returns the number of rows written.
-#[allow(clippy::too_many_arguments)]
-pub fn shape_rows(
-    robot: &Robot,
-    shapes: &[crate::kinematics::Shape],
-    shape_jacobian: &DMatrix<f64>,
-    scale: &[f64],
-    dt: f64,
-    cfg: &LimitConfig,
-    dense_a: &mut DMatrix<f64>,
-    dense_b: &mut [f64],
-) -> usize {
-    let m = scale.len();
-    let mut a = [0.0; super::MAX_ACTUATORS];
-    let a = &mut a[..m];
-    let mut used = 0;
-    let mut push = |a: &[f64], gap: f64, margin: f64, recovery: f64, used: &mut usize| {
-        let bound = |reach| damper_bound(gap, reach, margin, cfg.gain, dt, recovery);
-        if write_row(dense_a, dense_b, *used, a, bound) {
-            *used += 1;
-        }
-    };
-    for (i, (spec, sh)) in robot.sections.iter().zip(shapes).enumerate() {
-        let kmax = spec.max_curvature;
-        // κ² ≤ κ_max², divided by 2 κ_max: (κx κ̇x + κy κ̇y)/κ_max ≤ γ (κ_max² − κ²)/(2 κ_max dt).
-        for (j, v) in a.iter_mut().enumerate() {
-            *v = (sh.kx * shape_jacobian[(3 * i + 1, j)] + sh.ky * shape_jacobian[(3 * i + 2, j)]) / kmax * scale[j];
-        }
-        let margin = cfg.influence_fraction * kmax;
-        let gap = (kmax * kmax - sh.kappa() * sh.kappa()) / (2.0 * kmax);
-        push(a, gap, margin, cfg.curvature_recovery, &mut used);
-        // s ≤ s_max.
-        for (j, v) in a.iter_mut().enumerate() {
-            *v = shape_jacobian[(3 * i, j)] * scale[j];
-        }
-        let margin = cfg.influence_fraction * (spec.length.max - spec.length.min);
-        push(a, spec.length.max - sh.s, margin, cfg.length_recovery, &mut used);
-        // −s ≤ −s_min.
-        for v in a.iter_mut() {
-            *v = -*v;
-        }
-        push(a, sh.s - spec.length.min, margin, cfg.length_recovery, &mut used);
+impl Constraint for ShapeLimits {
+    fn name(&self) -> &'static str {
+        "shape_limits"
     }
-    used
+
+    fn capacity(&self) -> RowCapacity {
+        RowCapacity::Kept(3 * self.sections)
+    }
+
+    fn kind(&self) -> ConstraintKind {
+        ConstraintKind::Shape
+    }
+
+    /// Writes the rows that can bind, in section order. `shape_jacobian` is J_f2 (3n × m).
+    fn write(&mut self, ctx: &mut TickContext, rows: &mut Rows) {
+        let (cfg, dt, scale) = (&ctx.config.limits, ctx.dt, ctx.scale);
+        let shape_jacobian = ctx.state.shape_jacobian();
+        let m = scale.len();
+        let mut a = [0.0; super::MAX_ACTUATORS];
+        let a = &mut a[..m];
+        let mut push = |a: &[f64], gap: f64, margin: f64, recovery: f64| {
+            rows.push(a, |reach| damper_bound(gap, reach, margin, cfg.gain, dt, recovery));
+        };
+        for (i, (spec, sh)) in ctx.robot.sections.iter().zip(ctx.state.shapes()).enumerate() {
+            let kmax = spec.max_curvature;
+            // κ² ≤ κ_max², divided by 2 κ_max: (κx κ̇x + κy κ̇y)/κ_max ≤ γ (κ_max² − κ²)/(2 κ_max dt).
+            for (j, v) in a.iter_mut().enumerate() {
+                *v =
+                    (sh.kx * shape_jacobian[(3 * i + 1, j)] + sh.ky * shape_jacobian[(3 * i + 2, j)]) / kmax * scale[j];
+            }
+            let margin = cfg.influence_fraction * kmax;
+            let gap = (kmax * kmax - sh.kappa() * sh.kappa()) / (2.0 * kmax);
+            push(a, gap, margin, cfg.curvature_recovery);
+            // s ≤ s_max.
+            for (j, v) in a.iter_mut().enumerate() {
+                *v = shape_jacobian[(3 * i, j)] * scale[j];
+            }
+            let margin = cfg.influence_fraction * (spec.length.max - spec.length.min);
+            push(a, spec.length.max - sh.s, margin, cfg.length_recovery);
+            // −s ≤ −s_min.
+            for v in a.iter_mut() {
+                *v = -*v;
+            }
+            push(a, sh.s - spec.length.min, margin, cfg.length_recovery);
+        }
+    }
 }
 
 #[cfg(test)]
 mod tests {
+    use nalgebra::DMatrix;
+
     use super::*;
 
     fn robot() -> Robot {

@@ -1,22 +1,25 @@
-//! The objective ingredients: each task adds weighted least-squares rows ½ w² (a·x − v)² in the normalised rates
-//! x, the tip task's rows also feed the singularity damping, and a tiny regularisation keeps H positive definite.
+//! The objective the task ingredients ([`super::task`]) accumulate into: each adds weighted least-squares rows
+//! ½ w² (a·x − v)² in the normalised rates x, the tip tasks' rows also feed the singularity damping, and a tiny
+//! regularisation keeps H positive definite.
 //!
 //! ```text
-//! minimise ½ Σ_k w_k² (a_k·x − v_k)²  +  ½ (λ² + ε) ‖x‖²  +  ½ w_post² ‖x − x_post‖²
+//! minimise ½ Σ_k w_k² (a_k·x − v_k)²  +  ½ (λ² + ε) ‖x‖²
 //! ```
 //!
 //! a_k is a row of a task Jacobian with column j scaled by the rate limit r_j; v_k the desired task velocity.
+//! [`Objective::damp`] adds λ² (from the tip rows) and ε, [`Objective::normalise`] scales H and g to a unit largest
+//! diagonal.
 
 // Index loops over several parallel arrays (rows, columns, scales) read more clearly than zipped iterators here.
 #![allow(clippy::needless_range_loop)]
 
-use nalgebra::{DMatrix, Matrix3, Matrix6, Vector3};
+use nalgebra::{DMatrix, Matrix2, Matrix3, Matrix4, Matrix5, Matrix6, Matrix6xX, Vector3};
 
 use super::MAX_ACTUATORS;
-use super::command::{Command, TipCommand};
 use super::config::DampingConfig;
-use crate::kinematics::{BackbonePoint, Shape, rotation};
-use crate::robot::ArmState;
+
+/// Most weighted tip rows the singularity damping looks at (a full tip pose).
+pub const MAX_TIP_ROWS: usize = 6;
 
 /// H and g of ½ xᵀ H x + gᵀ x, accumulated row by row.
 pub struct Objective {
@@ -24,10 +27,9 @@ pub struct Objective {
     pub h: DMatrix<f64>,
     /// g.
     pub g: Vec<f64>,
-    /// Weighted tip rows (for σ_min), and how many there are (0, 3 or 6).
-    tip_rows: [[f64; MAX_ACTUATORS]; 6],
+    /// Weighted tip rows (for σ_min), and how many there are (at most [`MAX_TIP_ROWS`]; later ones are not kept).
+    tip_rows: [[f64; MAX_ACTUATORS]; MAX_TIP_ROWS],
     tip_count: usize,
-    jacobian: nalgebra::Matrix6xX<f64>,
 }
 
 /// Task errors found while building the objective (for diagnostics).
@@ -43,10 +45,12 @@ pub struct TaskErrors {
     pub curvature: f64,
     /// Largest point-target position error, m.
     pub point: f64,
+    /// Angle between the tip's camera axis and the pointing direction, rad ([`super::task::pointing`]).
+    pub pointing: f64,
 }
 
 /// Scales a desired velocity down to a maximum norm.
-fn saturate(v: Vector3<f64>, max: f64) -> Vector3<f64> {
+pub fn saturate(v: Vector3<f64>, max: f64) -> Vector3<f64> {
     let n = v.norm();
     if n > max { v * (max / n) } else { v }
 }
@@ -57,20 +61,20 @@ impl Objective {
         Objective {
             h: DMatrix::zeros(m, m),
             g: vec![0.0; m],
-            tip_rows: [[0.0; MAX_ACTUATORS]; 6],
+            tip_rows: [[0.0; MAX_ACTUATORS]; MAX_TIP_ROWS],
             tip_count: 0,
-            jacobian: nalgebra::Matrix6xX::zeros(m),
         }
     }
 
-    fn clear(&mut self) {
+    /// Starts a tick's objective: H = 0, g = 0, no tip rows.
+    pub fn clear(&mut self) {
         self.h.fill(0.0);
         self.g.fill(0.0);
         self.tip_count = 0;
     }
 
     /// Adds ½ w² (a·x − v)² for the row `a` (already scaled by the rate limits).
-    fn add_row(&mut self, a: &[f64], w: f64, v: f64) {
+    pub fn add_row(&mut self, a: &[f64], w: f64, v: f64) {
         if w == 0.0 {
             return;
         }
@@ -88,109 +92,36 @@ impl Objective {
         }
     }
 
-    /// Adds the rows `rows` of `self.jacobian` with weight `w` and desired velocities `v`, optionally recording them
-    /// as tip rows.
-    fn add_jacobian_rows(&mut self, rows: std::ops::Range<usize>, scale: &[f64], w: f64, v: &Vector3<f64>, tip: bool) {
+    /// Adds the rows `rows` of a 6 × m point Jacobian (over actuator rates; scaled here by `scale`) with weight `w`
+    /// and desired velocities `v`; `tip` records them for the singularity damping.
+    pub fn add_jacobian_rows(
+        &mut self,
+        jacobian: &Matrix6xX<f64>,
+        rows: std::ops::Range<usize>,
+        scale: &[f64],
+        w: f64,
+        v: &Vector3<f64>,
+        tip: bool,
+    ) {
         let m = scale.len();
         for (k, r) in rows.enumerate() {
             let mut a = [0.0; MAX_ACTUATORS];
             for j in 0..m {
-                a[j] = self.jacobian[(r, j)] * scale[j];
+                a[j] = jacobian[(r, j)] * scale[j];
             }
-            if tip && self.tip_count < 6 {
-                for j in 0..m {
-                    self.tip_rows[self.tip_count][j] = w * a[j];
-                }
-                self.tip_count += 1;
-            }
-            self.add_row(&a[..m], w, v[k]);
+            self.add_scaled_row(&a[..m], w, v[k], tip);
         }
     }
 
-    /// Builds H and g for a command at the current state. Returns the task errors.
-    pub fn build(&mut self, state: &mut ArmState, command: &Command, scale: &[f64]) -> TaskErrors {
-        self.clear();
-        let n = state.shapes().len();
-        let mut errors = TaskErrors::default();
-        let tip = BackbonePoint::tip(n);
-        match &command.tip {
-            TipCommand::None => {}
-            TipCommand::Pose(t) => {
-                let pose = state.point_jacobian(tip, &mut self.jacobian);
-                let e_p = t.pose.translation.vector - pose.translation.vector;
-                let target = t.pose.rotation.to_rotation_matrix();
-                let e_o = rotation::log(&(target.matrix() * pose.rotation.matrix().transpose()));
-                errors.position = e_p.norm();
-                errors.orientation = e_o.norm();
-                // One common scale for both parts, so position and orientation arrive together (a straight path in
-                // pose space) instead of the faster one finishing first and leaving the other to a contorted arm.
-                let (v, w) = (t.position_gain * e_p, t.orientation_gain * e_o);
-                let common = 1.0_f64.min(t.max_speed / v.norm()).min(t.max_angular_speed / w.norm());
-                let (v, w) = (v * common, w * common);
-                self.add_jacobian_rows(0..3, scale, t.position_weight, &v, true);
-                self.add_jacobian_rows(3..6, scale, t.orientation_weight, &w, true);
+    /// Adds ½ w² (a·x − v)² for a row `a` already scaled by the rate limits; `tip` records it for the damping.
+    pub fn add_scaled_row(&mut self, a: &[f64], w: f64, v: f64, tip: bool) {
+        if tip && self.tip_count < MAX_TIP_ROWS {
+            for j in 0..a.len() {
+                self.tip_rows[self.tip_count][j] = w * a[j];
             }
-            TipCommand::Position(t) => {
-                let pose = state.point_jacobian(tip, &mut self.jacobian);
-                let e_p = t.position - pose.translation.vector;
-                errors.position = e_p.norm();
-                let v = saturate(t.gain * e_p, t.max_speed);
-                self.add_jacobian_rows(0..3, scale, t.weight, &v, true);
-            }
-            TipCommand::Twist(t) => {
-                state.point_jacobian(tip, &mut self.jacobian);
-                self.add_jacobian_rows(0..3, scale, t.linear_weight, &t.linear, true);
-                if t.angular_weight > 0.0 {
-                    self.add_jacobian_rows(3..6, scale, t.angular_weight, &t.angular, true);
-                }
-            }
+            self.tip_count += 1;
         }
-        for p in &command.points {
-            let pose = state.point_jacobian(p.at, &mut self.jacobian);
-            let e = p.position - pose.translation.vector;
-            errors.point = errors.point.max(e.norm());
-            let v = saturate(p.gain * e, p.max_speed);
-            self.add_jacobian_rows(0..3, scale, p.weight, &v, false);
-        }
-        let m = scale.len();
-        for t in &command.shapes {
-            let Some(current) = state.shapes().get(t.section).copied() else { continue };
-            let jf2 = state.shape_jacobian();
-            let mut a = [0.0; MAX_ACTUATORS];
-            let row = |r: usize, a: &mut [f64; MAX_ACTUATORS]| {
-                for j in 0..m {
-                    a[j] = jf2[(3 * t.section + r, j)] * scale[j];
-                }
-            };
-            let mut rows: [(usize, f64, f64); 3] = [(0, 0.0, 0.0); 3];
-            let mut count = 0;
-            if let Some(s) = t.length {
-                errors.length = errors.length.max((s - current.s).abs());
-                rows[count] = (0, t.length_weight, t.gain * (s - current.s));
-                count += 1;
-            }
-            if let Some((kappa, phi)) = t.curvature {
-                let want = Shape::from_polar(current.s, kappa, phi);
-                let (ex, ey) = (want.kx - current.kx, want.ky - current.ky);
-                errors.curvature = errors.curvature.max(ex.hypot(ey));
-                rows[count] = (1, t.curvature_weight, t.gain * ex);
-                rows[count + 1] = (2, t.curvature_weight, t.gain * ey);
-                count += 2;
-            }
-            for &(r, w, v) in &rows[..count] {
-                row(r, &mut a);
-                self.add_row(&a[..m], w, v);
-            }
-        }
-        if let Some(p) = &command.posture {
-            let q = state.actuators();
-            for j in 0..m {
-                let mut a = [0.0; MAX_ACTUATORS];
-                a[j] = 1.0;
-                self.add_row(&a[..m], p.weight, p.gain * (p.actuators[j] - q[j]) / scale[j]);
-            }
-        }
-        errors
+        self.add_row(a, w, v);
     }
 
     /// Smallest singular value of the weighted tip rows (0 rows: none, returns `None`).
@@ -199,13 +130,12 @@ impl Objective {
         let gram = |i: usize, j: usize| rows[i].iter().zip(&rows[j]).map(|(a, b)| a * b).sum::<f64>();
         let smallest = match self.tip_count {
             0 => return None,
+            1 => gram(0, 0),
+            2 => Matrix2::from_fn(gram).symmetric_eigenvalues().min(),
             3 => Matrix3::from_fn(gram).symmetric_eigenvalues().min(),
-            6 => Matrix6::from_fn(gram).symmetric_eigenvalues().min(),
-            k => {
-                // Only 3 or 6 tip rows are ever recorded; anything else is handled conservatively.
-                debug_assert!(false, "unexpected tip row count {k}");
-                0.0
-            }
+            4 => Matrix4::from_fn(gram).symmetric_eigenvalues().min(),
+            5 => Matrix5::from_fn(gram).symmetric_eigenvalues().min(),
+            _ => Matrix6::from_fn(gram).symmetric_eigenvalues().min(),
         };
         Some(smallest.max(0.0).sqrt())
     }
@@ -230,6 +160,15 @@ impl Objective {
             }
         }
         (sigma.unwrap_or(f64::INFINITY), lambda2)
+    }
+
+    /// Scales H and g so that H's largest diagonal entry is 1: the solution is unchanged, the solver's tolerances
+    /// are then relative to a well-scaled problem.
+    pub fn normalise(&mut self) {
+        let m = self.g.len();
+        let h_scale = 1.0 / (0..m).map(|i| self.h[(i, i)]).fold(f64::MIN_POSITIVE, f64::max);
+        self.h.scale_mut(h_scale);
+        self.g.iter_mut().for_each(|v| *v *= h_scale);
     }
 }
 

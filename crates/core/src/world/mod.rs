@@ -12,6 +12,8 @@ pub mod proximity;
 pub mod tunnel;
 
 pub use object::GraspObject;
-pub use obstacle::{Obstacle, ObstacleEntry, ObstacleError, ObstacleId, ObstacleSet, ObstacleShape};
+pub use obstacle::{
+    Aabb3, Obstacle, ObstacleEntry, ObstacleError, ObstacleId, ObstacleSet, ObstacleShape, ObstacleSource,
+};
 pub use proximity::{Proximity, ProximityQuery};
 pub use tunnel::Tunnel;

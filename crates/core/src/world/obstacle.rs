@@ -1,6 +1,10 @@
 //! Obstacles: their description (what scenario files and the C API give), validated once into the geometry the
-//! proximity queries use, kept in an [`ObstacleSet`] with typed handles so that poses can change every tick without
-//! rebuilding anything.
+//! proximity queries use ([`ObstacleEntry`]), kept in an [`ObstacleSet`] with typed handles so that poses can change
+//! every tick without rebuilding anything.
+//!
+//! The controller reads obstacles through [`ObstacleSource`]: which entries may be near a box. [`ObstacleSet`]
+//! answers by testing every entry's bounding box; a broad phase (a BVH or grid over many entries) or a point cloud
+//! (entries made of its points or voxels) can implement it too, and the collision rows do not change.
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use parry3d_f64::bounding_volume::Aabb;
@@ -192,7 +196,9 @@ pub fn y_to_z() -> UnitQuaternion<f64> {
 }
 
 impl ObstacleEntry {
-    fn new(obstacle: Obstacle) -> Result<Self, ObstacleError> {
+    /// Validates an obstacle and builds its query geometry and bounding box (this allocates; do it once, then move
+    /// it with [`ObstacleEntry::set_pose`]).
+    pub fn new(obstacle: Obstacle) -> Result<Self, ObstacleError> {
         let (name, kind) = (obstacle.name.clone(), obstacle.shape.kind());
         let fail = |reason: String| ObstacleError { name: name.clone(), kind, reason };
         let geometry = match &obstacle.shape {
@@ -258,11 +264,21 @@ impl ObstacleEntry {
             velocity: Vector3::zeros(),
         };
         let pose = entry.obstacle.pose;
-        entry.set_pose(pose).map_err(fail)?;
+        entry.place(pose).map_err(fail)?;
         Ok(entry)
     }
 
-    fn set_pose(&mut self, pose: Isometry3<f64>) -> Result<(), String> {
+    /// Moves the obstacle (no allocation). A non-finite pose, or one beyond ±[`MAX_SIZE`], is an error and leaves
+    /// it where it was.
+    pub fn set_pose(&mut self, pose: Isometry3<f64>) -> Result<(), ObstacleError> {
+        self.place(pose).map_err(|reason| ObstacleError {
+            name: self.obstacle.name.clone(),
+            kind: self.obstacle.shape.kind(),
+            reason,
+        })
+    }
+
+    fn place(&mut self, pose: Isometry3<f64>) -> Result<(), String> {
         if !pose.translation.vector.iter().chain(pose.rotation.coords.iter()).all(|v| v.is_finite()) {
             return Err("pose is not finite".to_string());
         }
@@ -337,11 +353,7 @@ impl ObstacleSet {
             kind: "unknown",
             reason: "no such obstacle".into(),
         })?;
-        entry.set_pose(pose).map_err(|reason| ObstacleError {
-            name: entry.obstacle.name.clone(),
-            kind: entry.obstacle.shape.kind(),
-            reason,
-        })
+        entry.set_pose(pose)
     }
 
     /// Moves an obstacle and sets its linear velocity (m/s, same frame): the collision rows then keep the
@@ -383,6 +395,63 @@ impl ObstacleSet {
     /// Looks an obstacle up by name.
     pub fn find(&self, name: &str) -> Option<ObstacleId> {
         self.entries.iter().position(|e| e.obstacle.name == name).map(ObstacleId)
+    }
+}
+
+/// An axis-aligned box: min corner, max corner, base frame, m.
+pub type Aabb3 = (Vector3<f64>, Vector3<f64>);
+
+/// Euclidean distance between two axis-aligned boxes (0 if they overlap).
+pub fn aabb_gap(a: &Aabb3, b: &Aabb3) -> f64 {
+    let mut gap2 = 0.0;
+    for k in 0..3 {
+        let g = (a.0[k] - b.1[k]).max(b.0[k] - a.1[k]).max(0.0);
+        gap2 += g * g;
+    }
+    gap2.sqrt()
+}
+
+/// Where the controller's collision stage finds obstacles: the entries that may lie within a distance of a box
+/// (a capsule of the arm's body, inflated). [`ObstacleSet`] tests every entry's bounding box; a broad phase or a
+/// point cloud implements the same question faster or from other data. The exact distance is then the
+/// collision stage's ([`crate::world::ProximityQuery`]), so a source may report more entries than are near, but
+/// must not miss one.
+///
+/// Called every tick, on the real-time path: an implementation must not allocate. For deterministic ticks, report
+/// entries in the same order for the same query (the closest pairs are kept when rows run out, ties by order).
+pub trait ObstacleSource {
+    /// How many entries there are (the indices `near` reports are below it).
+    fn len(&self) -> usize;
+
+    /// True if there are none.
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Calls `visit(index, entry)` for every entry whose bounding box may come within `margin` of `aabb`.
+    fn near(&self, aabb: &Aabb3, margin: f64, visit: &mut dyn FnMut(usize, &ObstacleEntry));
+}
+
+impl ObstacleSource for ObstacleSet {
+    fn len(&self) -> usize {
+        self.entries.len()
+    }
+
+    /// Every entry whose bounding box is within `margin` of `aabb`, in index order.
+    fn near(&self, aabb: &Aabb3, margin: f64, visit: &mut dyn FnMut(usize, &ObstacleEntry)) {
+        for (index, entry) in self.entries.iter().enumerate() {
+            // Not `<=`: a NaN gap is visited (must not miss one), the exact query decides.
+            #[allow(clippy::neg_cmp_op_on_partial_ord)]
+            if !(aabb_gap(aabb, &entry.aabb) > margin) {
+                visit(index, entry);
+            }
+        }
+    }
+}
+
+impl std::fmt::Debug for dyn ObstacleSource + '_ {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "ObstacleSource({} entries)", self.len())
     }
 }
 
