@@ -98,6 +98,9 @@ impl Collisions {
         self.near = 0;
         self.queries = 0;
         self.max_approach = 0.0;
+        if obstacles.is_empty() {
+            return;
+        }
         let Collisions { capsules, pairs, capacity, query, min_clearance, near, queries, max_approach, .. } = self;
         for cap in capsules.iter() {
             let box_ = (cap.a.inf(&cap.b).add_scalar(-cap.radius), cap.a.sup(&cap.b).add_scalar(cap.radius));

@@ -143,6 +143,7 @@ impl<'a> Rows<'a> {
 
     /// Writes a·x ≤ bound(reach) as the next row ([`write_row`]: scaled to unit ∞-norm, skipped if no point of the
     /// unit box can violate it). Returns whether a row was written (false also when full).
+    #[inline]
     pub fn push(&mut self, a: &[f64], bound: impl FnOnce(f64) -> f64) -> bool {
         if self.is_full() {
             return false;

@@ -21,6 +21,8 @@
 //! [`ShapeLimits`] constraint ingredient. The box is not an ingredient: it is the solver's fixed first 2m rows, and
 //! the projection every answer goes through.
 
+use nalgebra::DMatrix;
+
 use super::config::LimitConfig;
 use super::ingredient::{Constraint, ConstraintKind, RowCapacity, Rows, TickContext};
 pub use super::ingredient::{damper_bound, write_row};
@@ -88,45 +90,56 @@ impl Constraint for ShapeLimits {
         ConstraintKind::Shape
     }
 
-    /// Writes the rows that can bind, in section order. `shape_jacobian` is J_f2 (3n × m).
+    /// Writes the rows that can bind, in section order.
     fn write(&mut self, ctx: &mut TickContext, rows: &mut Rows) {
-        let (cfg, dt, scale) = (&ctx.config.limits, ctx.dt, ctx.scale);
-        let shape_jacobian = ctx.state.shape_jacobian();
-        let m = scale.len();
-        let mut a = [0.0; super::MAX_ACTUATORS];
-        let a = &mut a[..m];
-        let mut push = |a: &[f64], gap: f64, margin: f64, recovery: f64| {
-            rows.push(a, |reach| damper_bound(gap, reach, margin, cfg.gain, dt, recovery));
-        };
-        for (i, (spec, sh)) in ctx.robot.sections.iter().zip(ctx.state.shapes()).enumerate() {
-            let kmax = spec.max_curvature;
-            // κ² ≤ κ_max², divided by 2 κ_max: (κx κ̇x + κy κ̇y)/κ_max ≤ γ (κ_max² − κ²)/(2 κ_max dt).
-            for (j, v) in a.iter_mut().enumerate() {
-                *v =
-                    (sh.kx * shape_jacobian[(3 * i + 1, j)] + sh.ky * shape_jacobian[(3 * i + 2, j)]) / kmax * scale[j];
-            }
-            let margin = cfg.influence_fraction * kmax;
-            let gap = (kmax * kmax - sh.kappa() * sh.kappa()) / (2.0 * kmax);
-            push(a, gap, margin, cfg.curvature_recovery);
-            // s ≤ s_max.
-            for (j, v) in a.iter_mut().enumerate() {
-                *v = shape_jacobian[(3 * i, j)] * scale[j];
-            }
-            let margin = cfg.influence_fraction * (spec.length.max - spec.length.min);
-            push(a, spec.length.max - sh.s, margin, cfg.length_recovery);
-            // −s ≤ −s_min.
-            for v in a.iter_mut() {
-                *v = -*v;
-            }
-            push(a, sh.s - spec.length.min, margin, cfg.length_recovery);
+        let state = &*ctx.state;
+        shape_rows(ctx.robot, state.shapes(), state.shape_jacobian(), ctx.scale, ctx.dt, &ctx.config.limits, rows);
+    }
+}
+
+/// The shape-limit rows of every section that can bind. `shape_jacobian` is J_f2 (3n × m), `scale` the rate limits.
+/// (Explicit arguments rather than the context: references passed as arguments let the compiler keep the Jacobian
+/// out of the rows' way.)
+fn shape_rows(
+    robot: &Robot,
+    shapes: &[crate::kinematics::Shape],
+    shape_jacobian: &DMatrix<f64>,
+    scale: &[f64],
+    dt: f64,
+    cfg: &LimitConfig,
+    rows: &mut Rows,
+) {
+    let m = scale.len();
+    let mut a = [0.0; super::MAX_ACTUATORS];
+    let a = &mut a[..m];
+    let mut push = |a: &[f64], gap: f64, margin: f64, recovery: f64| {
+        rows.push(a, |reach| damper_bound(gap, reach, margin, cfg.gain, dt, recovery));
+    };
+    for (i, (spec, sh)) in robot.sections.iter().zip(shapes).enumerate() {
+        let kmax = spec.max_curvature;
+        // κ² ≤ κ_max², divided by 2 κ_max: (κx κ̇x + κy κ̇y)/κ_max ≤ γ (κ_max² − κ²)/(2 κ_max dt).
+        for (j, v) in a.iter_mut().enumerate() {
+            *v = (sh.kx * shape_jacobian[(3 * i + 1, j)] + sh.ky * shape_jacobian[(3 * i + 2, j)]) / kmax * scale[j];
         }
+        let margin = cfg.influence_fraction * kmax;
+        let gap = (kmax * kmax - sh.kappa() * sh.kappa()) / (2.0 * kmax);
+        push(a, gap, margin, cfg.curvature_recovery);
+        // s ≤ s_max.
+        for (j, v) in a.iter_mut().enumerate() {
+            *v = shape_jacobian[(3 * i, j)] * scale[j];
+        }
+        let margin = cfg.influence_fraction * (spec.length.max - spec.length.min);
+        push(a, spec.length.max - sh.s, margin, cfg.length_recovery);
+        // −s ≤ −s_min.
+        for v in a.iter_mut() {
+            *v = -*v;
+        }
+        push(a, sh.s - spec.length.min, margin, cfg.length_recovery);
     }
 }
 
 #[cfg(test)]
 mod tests {
-    use nalgebra::DMatrix;
-
     use super::*;
 
     fn robot() -> Robot {

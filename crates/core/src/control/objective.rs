@@ -167,7 +167,8 @@ impl Objective {
     pub fn normalise(&mut self) {
         let m = self.g.len();
         let h_scale = 1.0 / (0..m).map(|i| self.h[(i, i)]).fold(f64::MIN_POSITIVE, f64::max);
-        self.h.scale_mut(h_scale);
+        // Element by element over the storage (the same products as `scale_mut`, without its strided iteration).
+        self.h.as_mut_slice().iter_mut().for_each(|v| *v *= h_scale);
         self.g.iter_mut().for_each(|v| *v *= h_scale);
     }
 }
