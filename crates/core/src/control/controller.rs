@@ -256,8 +256,20 @@ struct RowSpan {
     len: usize,
 }
 
+/// What the objective stage found.
+struct Assembled {
+    /// Task errors at the measured state.
+    errors: TaskErrors,
+    /// σ_min of the weighted tip rows (∞ without a tip task).
+    sigma_min: f64,
+    /// λ² applied.
+    damping: f64,
+}
+
 /// The dense block of one tick, as the constraint stage laid it out.
 struct Layout {
+    /// The planning period the rows were computed for, s.
+    dt: f64,
     /// Rows in use.
     used: usize,
     /// Rows of collision-kind constraints.
@@ -275,7 +287,7 @@ struct Solved {
     iterations: u32,
     relaxed: bool,
     solve_time: f64,
-    /// Binding shape and collision rows (travel and rate are counted after the projection).
+    /// Binding constraints (shape and collision rows here, travel and rate after the projection).
     active: ActiveConstraints,
 }
 
@@ -479,12 +491,11 @@ impl Controller {
             self.reject(input, InputFault::NoPhysicalShape, out);
             return self.finish(start, out);
         };
-        let (errors, sigma, lambda2) = self.assemble_objective(input, dt);
+        let objective = self.assemble_objective(input, dt);
         let layout = self.assemble_constraints(input, dt);
-        let solved = self.solve(&layout);
-        let (status, active) = self.send(&layout, solved.fallback, solved.active, out);
-        out.status = status;
-        self.report(input, &layout, &solved, active, (errors, sigma, lambda2), dt, out);
+        let mut solved = self.solve(&layout);
+        out.status = self.send(&layout, &mut solved, out);
+        self.report(input, &objective, &layout, &solved, out);
         self.finish(start, out)
     }
 
@@ -502,8 +513,8 @@ impl Controller {
     }
 
     /// Assemble the objective: every task adds its rows, then the damping (from the tip rows), the regularisation
-    /// and the scaling to a unit diagonal. Returns the task errors, σ_min and λ².
-    fn assemble_objective(&mut self, input: &Input, dt: f64) -> (TaskErrors, f64, f64) {
+    /// and the scaling to a unit diagonal.
+    fn assemble_objective(&mut self, input: &Input, dt: f64) -> Assembled {
         let mut ctx = TickContext {
             robot: &self.robot,
             config: &self.config,
@@ -518,9 +529,9 @@ impl Controller {
         for task in self.tasks {
             task.add(&mut ctx, input.command, &mut self.objective, &mut errors);
         }
-        let (sigma, lambda2) = self.objective.damp(&self.config.damping);
+        let (sigma_min, damping) = self.objective.damp(&self.config.damping);
         self.objective.normalise();
-        (errors, sigma, lambda2)
+        Assembled { errors, sigma_min, damping }
     }
 
     /// Assemble the constraints: every constraint prepares (the collision stage finds its near pairs; the monitor
@@ -573,7 +584,7 @@ impl Controller {
             }
         }
         let solver = forced.or_else(|| fits(used)).unwrap_or(solvers.len() - 1);
-        Layout { used, collision_rows, solver, clearance }
+        Layout { dt, used, collision_rows, solver, clearance }
     }
 
     /// Solve: load the problem into the solver picked and solve it; if rows demanding a return made it infeasible,
@@ -628,16 +639,11 @@ impl Controller {
     }
 
     /// Fallback and project: without a usable answer, the policy's rates scaled until the dense rows hold; then
-    /// the guarantee that does not depend on the solver, the box. Writes the rates; returns the status and the
-    /// binding constraints (travel and rate counted here).
-    fn send(
-        &mut self,
-        layout: &Layout,
-        mut fallback: Option<FallbackReason>,
-        mut active: ActiveConstraints,
-        out: &mut Output,
-    ) -> (Status, ActiveConstraints) {
+    /// the guarantee that does not depend on the solver, the box. Writes the rates, counts the travel and rate
+    /// bounds that bind, and returns the status.
+    fn send(&mut self, layout: &Layout, solved: &mut Solved, out: &mut Output) -> Status {
         let m = self.robot.actuator_count();
+        let (fallback, active) = (&mut solved.fallback, &mut solved.active);
         if fallback.is_some() {
             match self.config.fallback {
                 FallbackPolicy::Hold => self.x.fill(0.0),
@@ -665,33 +671,22 @@ impl Controller {
         if !out.rates.iter().all(|v| v.is_finite()) {
             // Unreachable with finite bounds, kept as the last line of defence.
             out.rates.fill(0.0);
-            fallback = Some(FallbackReason::NonFiniteSolution);
+            *fallback = Some(FallbackReason::NonFiniteSolution);
         }
-        let status = match fallback {
+        match *fallback {
             Some(reason) => Status::Fallback(reason),
             None if active.none() => Status::Ok,
             None => Status::LimitsActive,
-        };
-        (status, active)
+        }
     }
 
     /// Report: the diagnostics of the tick, and what the monitor remembers for the next one.
-    #[allow(clippy::too_many_arguments)]
-    fn report(
-        &mut self,
-        input: &Input,
-        layout: &Layout,
-        solved: &Solved,
-        active: ActiveConstraints,
-        (errors, sigma, lambda2): (TaskErrors, f64, f64),
-        dt: f64,
-        out: &mut Output,
-    ) {
+    fn report(&mut self, input: &Input, objective: &Assembled, layout: &Layout, solved: &Solved, out: &mut Output) {
         let c = &layout.clearance;
         out.diagnostics = Diagnostics {
-            errors,
-            sigma_min: sigma,
-            damping: lambda2,
+            errors: objective.errors,
+            sigma_min: objective.sigma_min,
+            damping: objective.damping,
             iterations: solved.iterations,
             solve_time: solved.solve_time,
             tick_time: 0.0,
@@ -702,10 +697,10 @@ impl Controller {
             row_capacity: self.last_solver_rows as u32,
             proximity_queries: c.queries as u32,
             relaxed: solved.relaxed,
-            active,
+            active: solved.active,
             faults: self.monitor.faults,
             stalled: self.monitor.stalled,
-            planning_period: dt,
+            planning_period: layout.dt,
         };
         self.monitor.record(input.actuators, &out.rates, input.dt);
     }
