@@ -68,7 +68,7 @@ impl Objective {
 
     /// Starts a tick's objective: H = 0, g = 0, no tip rows.
     pub fn clear(&mut self) {
-        self.h.fill(0.0);
+        self.h.as_mut_slice().fill(0.0);
         self.g.fill(0.0);
         self.tip_count = 0;
     }
@@ -79,14 +79,16 @@ impl Objective {
             return;
         }
         let w2 = w * w;
-        let m = a.len();
-        for j in 0..m {
+        let stride = self.h.nrows();
+        // H is column-major: column j's upper part, rows 0..=j, is one contiguous run of the storage.
+        let h = self.h.as_mut_slice();
+        for j in 0..a.len() {
             if a[j] == 0.0 {
                 continue;
             }
             let wa = w2 * a[j];
-            for i in 0..=j {
-                self.h[(i, j)] += wa * a[i];
+            for (h_ij, a_i) in h[j * stride..=j * stride + j].iter_mut().zip(&a[..=j]) {
+                *h_ij += wa * a_i;
             }
             self.g[j] -= wa * v;
         }
