@@ -12,11 +12,11 @@
 //! ([`super::ingredient::damper_bound`]): the classical velocity damper (approach speed falling linearly to zero at
 //! d_safe, v_reach the fastest approach the rates allow) capped by Drake's per-tick form (the next tick closes at
 //! most the fraction γ of the remaining margin, d + dt·nᵀJ_a u ≥ d_safe + (1 − γ)(d − d_safe)); inside d_safe a
-//! bounded separation speed is demanded. An obstacle moving at v_o (given with [`crate::world::ObstacleSet::set_motion`]) closes
-//! the gap by nᵀv_o by itself, which is subtracted from the bound. The obstacles are read through
-//! [`ObstacleSource`] (an [`crate::world::ObstacleSet`] prunes them by bounding boxes, a broad phase or a point cloud
-//! may do better) before the exact query; if more pairs are near than the solver picked has rows left, the closest
-//! are kept ([`RowCapacity::Budgeted`]).
+//! bounded separation speed is demanded. An obstacle moving at v_o (given with
+//! [`crate::world::ObstacleSet::set_motion`]) closes the gap by nᵀv_o by itself, which is subtracted from the bound.
+//! The obstacles are read through [`ObstacleSource`] (an [`crate::world::ObstacleSet`] prunes them by bounding boxes,
+//! a broad phase or a point cloud may do better) before the exact query; if more pairs are near than the solver
+//! picked has rows left, the closest are kept ([`RowCapacity::Budgeted`]).
 
 use nalgebra::{Matrix6xX, Vector3};
 
@@ -25,7 +25,7 @@ use super::config::CollisionConfig;
 use super::ingredient::{Clearance, Constraint, ConstraintKind, RowCapacity, Rows, TickContext, damper_bound};
 use crate::kinematics::{BackbonePoint, Capsule, backbone};
 use crate::robot::{ArmState, Robot};
-use crate::world::{ObstacleSource, ProximityQuery};
+use crate::world::{Aabb3, ObstacleEntry, ObstacleSet, ObstacleSource, ProximityQuery};
 
 /// One nearby pair.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -101,10 +101,19 @@ impl Collisions {
         if obstacles.is_empty() {
             return;
         }
+        // An obstacle set's bounding-box test runs inline; any other source is asked through its trait object.
+        match obstacles.as_set() {
+            Some(set) => self.query_candidates(set, cfg),
+            None => self.query_candidates(obstacles, cfg),
+        }
+    }
+
+    /// The exact query of every candidate the source reports near each capsule.
+    fn query_candidates<C: Candidates + ?Sized>(&mut self, obstacles: &C, cfg: &CollisionConfig) {
         let Collisions { capsules, pairs, capacity, query, min_clearance, near, queries, max_approach, .. } = self;
         for cap in capsules.iter() {
             let box_ = (cap.a.inf(&cap.b).add_scalar(-cap.radius), cap.a.sup(&cap.b).add_scalar(cap.radius));
-            obstacles.near(&box_, cfg.influence_distance, &mut |index, entry| {
+            obstacles.each(&box_, cfg.influence_distance, |index, entry| {
                 *queries += 1;
                 let Some(p) = query.capsule(&cap.a, &cap.b, cap.radius, entry, cfg.influence_distance) else {
                     return;
@@ -155,6 +164,25 @@ impl Collisions {
                 damper_bound(gap, reach, margin, cfg.gain, dt, cfg.max_recovery_speed) - approach
             });
         }
+    }
+}
+
+/// How the collision stage asks for candidates: statically for an [`ObstacleSet`], through the trait object for
+/// any other source.
+trait Candidates {
+    fn each(&self, aabb: &Aabb3, margin: f64, visit: impl FnMut(usize, &ObstacleEntry));
+}
+
+impl Candidates for ObstacleSet {
+    #[inline]
+    fn each(&self, aabb: &Aabb3, margin: f64, visit: impl FnMut(usize, &ObstacleEntry)) {
+        self.each_near(aabb, margin, visit);
+    }
+}
+
+impl Candidates for dyn ObstacleSource + '_ {
+    fn each(&self, aabb: &Aabb3, margin: f64, mut visit: impl FnMut(usize, &ObstacleEntry)) {
+        self.near(aabb, margin, &mut visit);
     }
 }
 

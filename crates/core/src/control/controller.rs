@@ -326,8 +326,8 @@ impl Controller {
             .sum();
         if max_rows < kept {
             return Err(ControllerError::Config(format!(
-                "collision.row_ladder tops out at {max_rows} rows; this {n}-section robot needs at least {kept} for its \
-                 shape limits"
+                "collision.row_ladder tops out at {max_rows} rows; this {n}-section robot needs at least {kept} for \
+                 its shape limits"
             )));
         }
         let solvers = config

@@ -15,15 +15,16 @@
 //! The problem is a list of ingredients over one [`ingredient::TickContext`] (the measured state, the rate scales,
 //! the planning period, the configuration, the obstacles):
 //!
-//! * Tasks ([`task::Task`], one file each in [`task`], registered in [`task::TASKS`]), adding weighted least-squares rows to H and g in this
-//!   order: [`task::TipPose`], [`task::TipPosition`], [`task::TipTwist`] (the tip, [`TipCommand`]),
-//!   [`task::PointTargets`], [`task::ShapeTargets`], [`task::PostureTask`] and [`task::Pointing`] (the camera axis
-//!   toward a direction or a point). Each checks its own part of the [`Command`]; the tip tasks' rows feed the
-//!   adaptive singularity damping λ² ([`config::DampingConfig`], [`objective`]).
+//! * Tasks ([`task::Task`], one file each in [`task`], registered in [`task::TASKS`]), adding weighted least-squares
+//!   rows to H and g in this order: [`task::TipPose`], [`task::TipPosition`], [`task::TipTwist`] (the tip,
+//!   [`TipCommand`]), [`task::PointTargets`], [`task::ShapeTargets`], [`task::PostureTask`] and [`task::Pointing`]
+//!   (the camera axis toward a direction or a point). Each checks its own part of the [`Command`]; the tip tasks'
+//!   rows feed the adaptive singularity damping λ² ([`config::DampingConfig`], [`objective`]).
 //! * Constraints ([`ingredient::Constraint`], registered in the controller's `constraints`), writing dense rows
-//!   A x ≤ b, each declaring its row capacity when the controller is built: [`limits::ShapeLimits`] (kept: every row that can bind, 3 per section) and
-//!   [`collision::Collisions`] (budgeted: the closest pairs, as many as the solver picked has rows left). The
-//!   collision stage reads the obstacles through [`crate::world::ObstacleSource`].
+//!   A x ≤ b, each declaring its row capacity when the controller is built: [`limits::ShapeLimits`] (kept: every
+//!   row that can bind, 3 per section) and [`collision::Collisions`] (budgeted: the closest pairs, as many as the
+//!   solver picked has rows left). The collision stage reads the obstacles through
+//!   [`crate::world::ObstacleSource`].
 //! * The box of rate and travel limits ([`limits::rate_box`]) is the solver's fixed first 2m rows, not an
 //!   ingredient; whatever the solver returns, the rates sent are clipped into it, so that guarantee does not
 //!   depend on the solver.

@@ -430,6 +430,27 @@ pub trait ObstacleSource {
 
     /// Calls `visit(index, entry)` for every entry whose bounding box may come within `margin` of `aabb`.
     fn near(&self, aabb: &Aabb3, margin: f64, visit: &mut dyn FnMut(usize, &ObstacleEntry));
+
+    /// The source as an [`ObstacleSet`], if it is one: the collision stage then runs the set's bounding-box test
+    /// inline rather than through `near` (a call per candidate saved on the real-time path). Default `None`.
+    fn as_set(&self) -> Option<&ObstacleSet> {
+        None
+    }
+}
+
+impl ObstacleSet {
+    /// Calls `visit(index, entry)` for every entry whose bounding box is within `margin` of `aabb`, in index
+    /// order: [`ObstacleSource::near`] of a set, statically dispatched.
+    #[inline]
+    pub fn each_near(&self, aabb: &Aabb3, margin: f64, mut visit: impl FnMut(usize, &ObstacleEntry)) {
+        for (index, entry) in self.entries.iter().enumerate() {
+            // Not `<=`: a NaN gap is visited (must not miss one), the exact query decides.
+            #[allow(clippy::neg_cmp_op_on_partial_ord)]
+            if !(aabb_gap(aabb, &entry.aabb) > margin) {
+                visit(index, entry);
+            }
+        }
+    }
 }
 
 impl ObstacleSource for ObstacleSet {
@@ -439,13 +460,11 @@ impl ObstacleSource for ObstacleSet {
 
     /// Every entry whose bounding box is within `margin` of `aabb`, in index order.
     fn near(&self, aabb: &Aabb3, margin: f64, visit: &mut dyn FnMut(usize, &ObstacleEntry)) {
-        for (index, entry) in self.entries.iter().enumerate() {
-            // Not `<=`: a NaN gap is visited (must not miss one), the exact query decides.
-            #[allow(clippy::neg_cmp_op_on_partial_ord)]
-            if !(aabb_gap(aabb, &entry.aabb) > margin) {
-                visit(index, entry);
-            }
-        }
+        self.each_near(aabb, margin, visit);
+    }
+
+    fn as_set(&self) -> Option<&ObstacleSet> {
+        Some(self)
     }
 }
 

@@ -2,15 +2,15 @@
 //! rows it adds. They are registered, in accumulation order, in [`TASKS`]; the [`Task`] trait and the [`Command`]
 //! that bundles their targets sit here, with them.
 //!
-//! | ingredient        | command field                 | rows                                   | error                |
-//! |-------------------|-------------------------------|----------------------------------------|----------------------|
-//! | [`TipPose`]       | `tip: TipCommand::Pose`       | 6: tip twist toward the pose           | position, orientation|
-//! | [`TipPosition`]   | `tip: TipCommand::Position`   | 3: tip linear velocity                 | position             |
-//! | [`TipTwist`]      | `tip: TipCommand::Twist`      | 3 or 6: the commanded twist            | –                    |
-//! | [`PointTargets`]  | `points`                      | 3 per backbone point                   | point                |
-//! | [`ShapeTargets`]  | `shapes`                      | 1–3 per section (length, curvature)    | length, curvature    |
-//! | [`PostureTask`]   | `posture`                     | m: one per actuator                    | –                    |
-//! | [`Pointing`]      | `pointing`                    | 2: tip axis toward a direction or point| pointing             |
+//! | ingredient       | command field               | rows                                    | error               |
+//! |------------------|-----------------------------|-----------------------------------------|---------------------|
+//! | [`TipPose`]      | `tip: TipCommand::Pose`     | 6: tip twist toward the pose            | position, orientation |
+//! | [`TipPosition`]  | `tip: TipCommand::Position` | 3: tip linear velocity                  | position            |
+//! | [`TipTwist`]     | `tip: TipCommand::Twist`    | 3 or 6: the commanded twist             | –                   |
+//! | [`PointTargets`] | `points`                    | 3 per backbone point                    | point               |
+//! | [`ShapeTargets`] | `shapes`                    | 1–3 per section (length, curvature)     | length, curvature   |
+//! | [`PostureTask`]  | `posture`                   | m: one per actuator                     | –                   |
+//! | [`Pointing`]     | `pointing`                  | 2: tip axis toward a direction or point | pointing            |
 //!
 //! Every task asks for a velocity v_k of some quantity with Jacobian J_k and adds ½ w_k² ‖J_k u − v_k‖² to the
 //! objective. For targets, v_k = K e saturated to a maximum speed, e the error. Weights set priorities (tip ≫ shape
