@@ -385,29 +385,8 @@ fn unknown_struct_sizes_are_refused() {
 #[test]
 fn the_c_diagnostics_carry_every_telemetry_field() {
     use wholearm::control::telemetry::{FIELDS, Telemetry};
-    use wholearm::control::{ActiveConstraints, Diagnostics, FaultSet};
     // A different, non-zero value in every published quantity.
-    let mut g = Diagnostics {
-        sigma_min: 0.031,
-        damping: 0.0021,
-        iterations: 9,
-        solve_time: 1.25e-4,
-        tick_time: 3.5e-4,
-        deadline_exceeded: true,
-        min_clearance: 0.017,
-        near_pairs: 3,
-        collision_rows: 5,
-        relaxed: true,
-        active: ActiveConstraints { travel: 1, rate: 2, shape: 4, collision: 6 },
-        faults: FaultSet::LATE_TICK,
-        stalled: 0b1010,
-        planning_period: 0.004,
-        ..Diagnostics::default()
-    };
-    g.errors.position = 0.11;
-    g.errors.orientation = 0.22;
-    g.errors.point = 0.33;
-    g.errors.curvature = 0.44;
+    let g = wholearm::control::telemetry::distinct_diagnostics();
     let d = diagnostics(WA_LIMITS_ACTIVE, &g);
     // The struct's fields as its derived Debug lists them: `WaDiagnostics { size: 160, status: 1, ... }`.
     let text = format!("{d:?}");

@@ -608,7 +608,7 @@ mod tests {
     use foxglove::Encode;
     use prost_reflect::{DescriptorPool, DynamicMessage, Kind as ProtoKind, MessageDescriptor, Value as ProtoValue};
     use wholearm_core::control::telemetry::{FIELDS, Kind};
-    use wholearm_core::control::{ActiveConstraints, Diagnostics, MAX_ACTUATORS};
+    use wholearm_core::control::{Diagnostics, MAX_ACTUATORS};
     use wholearm_core::kinematics::Shape;
     use wholearm_core::robot::file::MAX_SECTIONS;
 
@@ -623,28 +623,7 @@ mod tests {
 
     /// Diagnostics with a different value in every published field.
     fn distinct() -> Diagnostics {
-        let mut d = Diagnostics {
-            sigma_min: 0.031,
-            damping: 0.0021,
-            iterations: 9,
-            solve_time: 1.25e-4,
-            tick_time: 3.5e-4,
-            deadline_exceeded: true,
-            min_clearance: 0.017,
-            near_pairs: 3,
-            collision_rows: 5,
-            relaxed: true,
-            active: ActiveConstraints { travel: 1, rate: 2, shape: 4, collision: 6 },
-            faults: FaultSet::LATE_TICK,
-            stalled: 0b1010,
-            planning_period: 0.004,
-            ..Diagnostics::default()
-        };
-        d.errors.position = 0.11;
-        d.errors.orientation = 0.22;
-        d.errors.point = 0.33;
-        d.errors.curvature = 0.44;
-        d
+        wholearm_core::control::telemetry::distinct_diagnostics()
     }
 
     fn record(d: Diagnostics) -> TickRecord {

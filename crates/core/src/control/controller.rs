@@ -304,6 +304,22 @@ pub const MIN_PERIOD: f64 = 1e-6;
 /// Slack below which a row counts as binding, in normalised units.
 const ACTIVE_TOLERANCE: f64 = 1e-5;
 
+/// The tick context of the ingredients, borrowing the controller's fields one by one (so that the objective and
+/// the constraint buffers stay free to borrow beside it).
+macro_rules! tick_context {
+    ($c:ident, $input:expr, $dt:expr) => {
+        TickContext {
+            robot: &$c.robot,
+            config: &$c.config,
+            state: &mut $c.state,
+            scale: &$c.scale,
+            dt: $dt,
+            obstacles: $input.obstacles,
+            jacobian: &mut $c.jacobian,
+        }
+    };
+}
+
 impl Controller {
     /// Builds the controller: validates the configuration, builds the ingredients (each constraint declaring its
     /// row capacity), allocates every buffer and sets up one Clarabel solver per entry of the collision row ladder.
@@ -515,15 +531,7 @@ impl Controller {
     /// Assemble the objective: every task adds its rows, then the damping (from the tip rows), the regularisation
     /// and the scaling to a unit diagonal.
     fn assemble_objective(&mut self, input: &Input, dt: f64) -> Assembled {
-        let mut ctx = TickContext {
-            robot: &self.robot,
-            config: &self.config,
-            state: &mut self.state,
-            scale: &self.scale,
-            dt,
-            obstacles: input.obstacles,
-            jacobian: &mut self.jacobian,
-        };
+        let mut ctx = tick_context!(self, input, dt);
         self.objective.clear();
         let mut errors = TaskErrors::default();
         for task in self.tasks {
@@ -538,15 +546,7 @@ impl Controller {
     /// sees the clearance), the kept ones write their rows, the solver is picked from the ladder, and the budgeted
     /// ones fill what it has left.
     fn assemble_constraints(&mut self, input: &Input, dt: f64) -> Layout {
-        let mut ctx = TickContext {
-            robot: &self.robot,
-            config: &self.config,
-            state: &mut self.state,
-            scale: &self.scale,
-            dt,
-            obstacles: input.obstacles,
-            jacobian: &mut self.jacobian,
-        };
+        let mut ctx = tick_context!(self, input, dt);
         let mut clearance = Clearance::NONE;
         for c in &mut self.constraints {
             c.prepare(&mut ctx);

@@ -220,6 +220,35 @@ impl Field {
     }
 }
 
+/// Diagnostics with a different, non-zero value in every published field: the fixture of the carriers' tests (the
+/// C struct, the log's message), which check that each field arrives as itself and not as its neighbour.
+#[doc(hidden)]
+pub fn distinct_diagnostics() -> Diagnostics {
+    use super::{ActiveConstraints, FaultSet};
+    let mut d = Diagnostics {
+        sigma_min: 0.031,
+        damping: 0.0021,
+        iterations: 9,
+        solve_time: 1.25e-4,
+        tick_time: 3.5e-4,
+        deadline_exceeded: true,
+        min_clearance: 0.017,
+        near_pairs: 3,
+        collision_rows: 5,
+        relaxed: true,
+        active: ActiveConstraints { travel: 1, rate: 2, shape: 4, collision: 6 },
+        faults: FaultSet::LATE_TICK,
+        stalled: 0b1010,
+        planning_period: 0.004,
+        ..Diagnostics::default()
+    };
+    d.errors.position = 0.11;
+    d.errors.orientation = 0.22;
+    d.errors.point = 0.33;
+    d.errors.curvature = 0.44;
+    d
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -47,7 +47,7 @@ impl Default for ProximityQuery {
 }
 
 /// A unit vector perpendicular to `v` (any, deterministic), for degenerate normals.
-pub(crate) fn perpendicular(v: &Vector3<f64>) -> Vector3<f64> {
+pub fn perpendicular(v: &Vector3<f64>) -> Vector3<f64> {
     let other = if v.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
     let p = v.cross(&other);
     if p.norm() > 0.0 { p.normalize() } else { Vector3::z() }

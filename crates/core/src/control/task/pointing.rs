@@ -76,12 +76,6 @@ fn unit(v: &Vector3<f64>) -> Option<Vector3<f64>> {
     (n.is_finite() && n > 0.0).then(|| v / n)
 }
 
-/// A unit vector perpendicular to the unit vector `a`.
-fn perpendicular(a: &Vector3<f64>) -> Vector3<f64> {
-    let helper = if a.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
-    a.cross(&helper).normalize()
-}
-
 /// The pointing task.
 pub struct Pointing;
 
@@ -121,7 +115,7 @@ impl Task for Pointing {
         let cross = a.cross(&d);
         let theta = cross.norm().atan2(a.dot(&d));
         errors.pointing = theta;
-        let n = unit(&cross).unwrap_or_else(|| perpendicular(&a));
+        let n = unit(&cross).unwrap_or_else(|| crate::world::proximity::perpendicular(&a));
         let speed = (p.gain * theta).min(p.max_angular_speed);
         let m = ctx.scale.len();
         for (e, v) in [(n, speed), (a.cross(&n), 0.0)] {
