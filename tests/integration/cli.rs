@@ -116,3 +116,23 @@ fn a_short_soak_keeps_every_guarantee() {
     // The soak reaches the bad paths it is there for.
     assert!(out.contains("non_finite_measurement") && out.contains("outside_travel"), "{out}");
 }
+
+/// A task the planner refuses ends the run before the arm moves, with the reason said once on one line and exit 1.
+#[test]
+fn a_task_that_cannot_be_done_is_refused_once_with_its_reason() {
+    let root = std::env::current_dir().unwrap();
+    let text = std::fs::read_to_string("scenarios/hole-straight.toml").unwrap();
+    let robots = root.join("scenarios/robots/");
+    let text = text.replace("robots/", robots.to_str().unwrap()).replace("depth = 0.08", "depth = 5.0");
+    assert!(text.contains("depth = 5.0"), "the shipped hole's depth line changed");
+    let dir = std::env::temp_dir().join(format!("wholearm-cannot-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("too-deep.toml");
+    std::fs::write(&file, text).unwrap();
+    let out = dir.join("out");
+    let (code, _, err) = wholearm(&["run", file.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(code, 1, "{err}");
+    assert_eq!(err.matches("cannot do:").count(), 1, "{err}");
+    assert!(err.contains("beyond the end of tunnel") && err.trim_end().lines().count() == 1, "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}

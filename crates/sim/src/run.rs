@@ -31,23 +31,29 @@ pub const SCENE_PIECES: usize = 6;
 #[non_exhaustive]
 pub enum RunError {
     /// The controller could not be built.
-    #[error("{0}")]
+    #[error(transparent)]
     Controller(#[from] ControllerError),
     /// An obstacle is not valid for the controller.
-    #[error("{0}")]
+    #[error(transparent)]
     Obstacle(#[from] ObstacleError),
     /// The physics scene could not be built.
-    #[error("{0}")]
+    #[error(transparent)]
     Scene(#[from] SceneError),
     /// The start state is not physical.
     #[error("start state: {0}")]
-    Start(#[from] wholearm_core::actuation::ActuationError),
+    Start(wholearm_core::actuation::ActuationError),
     /// The planner refused the task before the arm moved.
-    #[error("{0}")]
+    #[error(transparent)]
     CannotDo(#[from] CannotDo),
     /// The log could not be written.
-    #[error("{0}")]
+    #[error(transparent)]
     Log(#[from] wholearm_log::LogError),
+}
+
+impl From<wholearm_core::actuation::ActuationError> for RunError {
+    fn from(e: wholearm_core::actuation::ActuationError) -> Self {
+        RunError::Start(e)
+    }
 }
 
 /// A request to stop, shared between whoever may ask (a Ctrl-C handler, a supervisor thread) and the runs and
