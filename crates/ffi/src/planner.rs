@@ -22,7 +22,7 @@ use wholearm_plan::{
 
 use crate::{
     SizedStruct, WA_ERR_CANNOT_DO, WA_ERR_INPUT, WA_ERR_INVALID, WA_ERR_NULL, WA_ERR_SIZE, WA_OK, WaController,
-    WaObstacle, WaPose, creation_failed, guard, obstacle_from_c, pose, read_sized,
+    WaObstacle, WaPose, creation_failed, declared_size, guard, obstacle_from_c, pose, read_sized,
 };
 
 /// Phase: reach the tip target (a reach's only phase).
@@ -343,13 +343,9 @@ pub unsafe extern "C" fn wa_planner_grasp(
     out: *mut *mut WaPlanner,
 ) -> i32 {
     create(controller, task, out, |t, robot| {
-        if t.object.size as usize != std::mem::size_of::<WaObstacle>() {
-            return Err(format!(
-                "object: WaObstacle.size = {}, expected sizeof(WaObstacle) = {}",
-                t.object.size,
-                std::mem::size_of::<WaObstacle>()
-            )
-            .into());
+        // The embedded object's size follows the same rule as a WaObstacle passed by pointer.
+        if let Err(e) = declared_size(&t.object) {
+            return Err(format!("object: {e}").into());
         }
         let body = obstacle_from_c(&t.object, "object")?;
         let task = GraspTask {
