@@ -11,13 +11,14 @@ use wholearm::stats::percentiles;
 
 /// Arguments of `wholearm bench`.
 #[derive(clap::Args)]
+#[command(after_help = super::ROBOTS_HELP)]
 pub struct BenchArgs {
     /// Ticks measured per workload (after 1000 warm-up ticks).
     #[arg(long, default_value_t = 100_000)]
     pub ticks: usize,
-    /// Directory holding the shipped robot files.
-    #[arg(long, default_value = "scenarios/robots")]
-    pub robots: PathBuf,
+    /// Directory holding the shipped robot files (default: see below).
+    #[arg(long, value_name = "DIR")]
+    pub robots: Option<PathBuf>,
     /// Only the workloads whose name contains this (e.g. "octarm/").
     #[arg(long)]
     pub only: Option<String>,
@@ -72,7 +73,8 @@ struct Report {
 }
 
 pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
-    let all = workloads(&args.robots).context("loading the benchmark robots")?;
+    let robots = super::robots_dir(args.robots.as_deref())?;
+    let all = workloads(&robots).with_context(|| format!("loading the benchmark robots from {}", robots.display()))?;
     let mut rows = Vec::new();
     for w in all.iter().filter(|w| args.only.as_ref().is_none_or(|o| w.name.contains(o.as_str()))) {
         eprintln!("bench: {} ({} ticks)", w.name, args.ticks);

@@ -9,12 +9,57 @@ mod run;
 mod soak;
 mod sweep;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use clap::{Args, Parser, Subcommand};
 
+/// The exit codes, as every command's help ends (README.md says the same).
+macro_rules! exit_codes {
+    () => {
+        "Exit codes:
+  0    success: every verdict as expected (an expected failure included); soak: no tick broke the guarantee
+  1    bad input or a failed computation (one line on stderr naming the file, field or flag, and the value)
+  2    usage error (unknown flag, missing argument)
+  3    run, sweep or merge with an unexpected verdict; soak in which a tick broke the guarantee
+  130  run or sweep stopped by a signal: SIGINT (Ctrl-C), SIGTERM (Slurm's time limit, scancel) or SIGHUP. Runs
+       stop at their next tick, their logs are finished and their summaries written with the verdict
+       \"interrupted\"; a sweep writes its report, listing the runs interrupted and the jobs that did not run.
+       Other commands end at once on a signal (the shell then reports 128 + its number: 130, 143, 129)."
+    };
+}
+
+const TOP_HELP: &str = exit_codes!();
+const RUN_HELP: &str = concat!(
+    "A family file ([family]) runs one instance at a time: `wholearm run FAMILY.toml --instance K` (the output says \
+     which instance and the values it drew); `wholearm sweep FAMILY.toml` runs them all.\n\n",
+    exit_codes!()
+);
+const SWEEP_HELP: &str = concat!(
+    "Writes the report (PATH.md, PATH.json), and beside it runs/<scenario>/ (log.mcap, summary.json, \
+     overview.png) and plots/. Two scenarios with the same name (the same run directory) are refused before \
+     anything runs.\n\n",
+    exit_codes!()
+);
+const MERGE_HELP: &str = concat!(
+    "Refuses (exit 1) reports that are not exactly the N shards of one sweep: a shard missing or given twice, \
+     shards of different splits, of different scenario files or file contents, or an interrupted shard.\n\n",
+    exit_codes!()
+);
+const ROBOTS_HELP: &str = concat!(
+    "Robot files: --robots DIR, else ./scenarios/robots if the working directory has one, else the repository's \
+     shipped robots where this binary was built (",
+    env!("CARGO_MANIFEST_DIR"),
+    "/scenarios/robots).\n\n",
+    exit_codes!()
+);
+
 #[derive(Parser)]
-#[command(name = "wholearm", version, about = "Whole-arm planning and control for multisection continuum robots")]
+#[command(
+    name = "wholearm",
+    version,
+    about = "Whole-arm planning and control for multisection continuum robots",
+    after_help = TOP_HELP
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -30,7 +75,8 @@ enum Command {
     Bench(bench::BenchArgs),
     /// Run one scenario, checked in the physics scene (exit code 3 if its verdict is unexpected).
     Run(run::RunArgs),
-    /// Run every scenario of a directory on all cores (exit code 3 on an unexpected verdict).
+    /// Run scenario files and directories of them (families expanded) on all cores (exit code 3 on an unexpected
+    /// verdict).
     Sweep(sweep::SweepArgs),
     /// Merge shard reports of a sweep into one (exit code 3 on an unexpected verdict).
     Merge(sweep::MergeArgs),
@@ -43,6 +89,7 @@ enum Command {
 
 /// Arguments of `wholearm fk`.
 #[derive(Args)]
+#[command(after_help = TOP_HELP)]
 pub struct FkArgs {
     /// Robot file (TOML), e.g. scenarios/robots/air-octor.toml.
     #[arg(long)]
@@ -71,6 +118,7 @@ pub struct FkInput {
 
 /// Arguments of `wholearm ik`.
 #[derive(Args)]
+#[command(after_help = TOP_HELP)]
 pub struct IkArgs {
     /// Robot file (TOML).
     #[arg(long)]
@@ -96,21 +144,49 @@ pub enum Outcome {
     Ok,
     /// A run or sweep had an unexpected verdict (exit code 3).
     Unexpected,
-    /// Interrupted by Ctrl-C (exit code 130).
+    /// Stopped by SIGINT, SIGTERM or SIGHUP (exit code 130).
     Interrupted,
+}
+
+/// The robot directory of `bench` and `soak`: `arg` if given; else `scenarios/robots` of the working directory if
+/// it exists; else the repository's shipped robots at the path this binary was built from; else an error that says
+/// where it looked.
+pub fn robots_dir(arg: Option<&Path>) -> anyhow::Result<PathBuf> {
+    if let Some(dir) = arg {
+        return Ok(dir.to_path_buf());
+    }
+    let here = Path::new("scenarios/robots");
+    let built = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/robots"));
+    [here, built].into_iter().find(|d| d.is_dir()).map(Path::to_path_buf).ok_or_else(|| {
+        anyhow::anyhow!(
+            "no robot directory: neither {} (in the working directory) nor {} (the repository this binary was built \
+             from) exists; pass --robots DIR",
+            here.display(),
+            built.display()
+        )
+    })
+}
+
+/// A stop token for `run` and `sweep`: SIGINT, SIGTERM and SIGHUP (ctrlc's `termination` feature) set it, and the
+/// runs end at their next tick with their logs and summaries written. Other commands keep the signals' default
+/// action (they end at once), so a signal never goes unheard.
+fn stop_on_signals() -> wholearm::run::Cancel {
+    let cancel = wholearm::run::Cancel::new();
+    let handler = {
+        let cancel = cancel.clone();
+        move || cancel.cancel()
+    };
+    if let Err(e) = ctrlc::set_handler(handler) {
+        eprintln!("warning: no signal handler ({e}): a signal will end the process without finishing its logs");
+    }
+    cancel
 }
 
 /// Parses the command line and runs the subcommand.
 pub fn run() -> anyhow::Result<Outcome> {
     let ok = |r: anyhow::Result<()>| r.map(|_| Outcome::Ok);
-    // Ctrl-C ends runs at their next tick; their logs and summaries are still written.
-    let cancel = wholearm::run::Cancel::new();
-    let _ = ctrlc::set_handler({
-        let cancel = cancel.clone();
-        move || cancel.cancel()
-    });
-    let verdict = |fine: bool| {
-        if cancel.is_cancelled() {
+    let verdict = |cancelled: bool, fine: bool| {
+        if cancelled {
             Outcome::Interrupted
         } else if fine {
             Outcome::Ok
@@ -122,10 +198,16 @@ pub fn run() -> anyhow::Result<Outcome> {
         Command::Fk(args) => ok(kinematics::fk(&args)),
         Command::Ik(args) => ok(kinematics::ik(&args)),
         Command::Bench(args) => ok(bench::bench(&args)),
-        Command::Run(args) => run::run_command(&args, &cancel).map(verdict),
-        Command::Sweep(args) => sweep::sweep(&args, &cancel).map(verdict),
-        Command::Merge(args) => sweep::merge(&args).map(verdict),
+        Command::Run(args) => {
+            let cancel = stop_on_signals();
+            run::run_command(&args, &cancel).map(|fine| verdict(cancel.is_cancelled(), fine))
+        }
+        Command::Sweep(args) => {
+            let cancel = stop_on_signals();
+            sweep::sweep(&args, &cancel).map(|fine| verdict(cancel.is_cancelled(), fine))
+        }
+        Command::Merge(args) => sweep::merge(&args).map(|fine| verdict(false, fine)),
         Command::Review(args) => ok(review::review(&args)),
-        Command::Soak(args) => soak::soak_command(&args).map(verdict),
+        Command::Soak(args) => soak::soak_command(&args).map(|fine| verdict(false, fine)),
     }
 }

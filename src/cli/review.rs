@@ -6,6 +6,7 @@ use wholearm::review;
 
 /// Arguments of `wholearm review`.
 #[derive(clap::Args)]
+#[command(after_help = super::TOP_HELP)]
 pub struct ReviewArgs {
     /// The run's log (log.mcap).
     pub log: PathBuf,

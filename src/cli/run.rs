@@ -3,6 +3,8 @@
 
 use std::path::{Path, PathBuf};
 
+use wholearm::scenario;
+
 use anyhow::Context;
 use wholearm::outcome::Summary;
 use wholearm::run::{Cancel, run, run_logged};
@@ -10,20 +12,20 @@ use wholearm::scenario::Scenario;
 
 /// Arguments of `wholearm run`.
 #[derive(clap::Args)]
+#[command(after_help = super::RUN_HELP)]
 pub struct RunArgs {
     /// Scenario file (TOML), e.g. scenarios/grasp-cylinder.toml.
     pub scenario: PathBuf,
-    /// Output directory (default: results/runs/<scenario name>).
+    /// For a family file ([family]): the instance to run, 0 ≤ K < family.count (required for a family; `sweep`
+    /// runs them all).
+    #[arg(long, value_name = "K")]
+    pub instance: Option<usize>,
+    /// Output directory (default: results/runs/<scenario name>, `#` as `_` for an instance).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Do not write log.mcap.
     #[arg(long)]
     pub no_log: bool,
-}
-
-/// The default output directory of a scenario's run.
-pub fn default_out(name: &str) -> PathBuf {
-    Path::new("results/runs").join(name.replace(['#', '/', ' '], "_"))
 }
 
 /// The human summary of a run.
@@ -90,8 +92,8 @@ pub fn summary_text(s: &Summary) -> String {
 
 /// Runs the scenario until its end or `cancel`.
 pub fn run_command(args: &RunArgs, cancel: &Cancel) -> anyhow::Result<bool> {
-    let scenario = Scenario::from_file(&args.scenario)?;
-    let out = args.out.clone().unwrap_or_else(|| default_out(&scenario.name));
+    let scenario = load(&args.scenario, args.instance)?;
+    let out = args.out.clone().unwrap_or_else(|| wholearm::sweep::run_dir(Path::new("results/runs"), &scenario.name));
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let context = || format!("running {}", args.scenario.display());
     let (summary, log) = if args.no_log {
@@ -100,6 +102,15 @@ pub fn run_command(args: &RunArgs, cancel: &Cancel) -> anyhow::Result<bool> {
         let (s, stats) = run_logged(&scenario, &out.join("log.mcap"), cancel).with_context(context)?;
         (s, Some(stats))
     };
+    if let Some((k, drawn)) = &scenario.instance {
+        let values: Vec<String> = drawn.iter().map(|(field, v)| format!("{field} = {v:.6}")).collect();
+        super::emit(&format!(
+            "instance {k} of family {} ({}): {}",
+            scenario.family_name.as_deref().unwrap_or("?"),
+            args.scenario.display(),
+            values.join(", ")
+        ))?;
+    }
     super::emit(summary_text(&summary).trim_end())?;
     if let Some(stats) = log {
         super::emit(&format!(
@@ -115,4 +126,32 @@ pub fn run_command(args: &RunArgs, cancel: &Cancel) -> anyhow::Result<bool> {
         .with_context(|| format!("writing {}", path.display()))?;
     super::emit(&format!("  summary                   {}", path.display()))?;
     Ok(!summary.unexpected)
+}
+
+/// The scenario `path` describes: the file itself, or instance `instance` of the family it declares. A family
+/// without `--instance`, or `--instance` on a file that is no family, is an error that says what to do.
+fn load(path: &Path, instance: Option<usize>) -> anyhow::Result<Scenario> {
+    let base = Scenario::from_file(path)?;
+    match (&base.family, instance) {
+        (None, None) => Ok(base),
+        (None, Some(k)) => {
+            anyhow::bail!("--instance {k}: {} declares no [family]; run it without --instance", path.display())
+        }
+        (Some(f), None) => anyhow::bail!(
+            "{} is a family of {} instances (family.count = {}): choose one with --instance K (0 ≤ K ≤ {}), or run \
+             them all with `wholearm sweep {}`",
+            path.display(),
+            f.count,
+            f.count,
+            f.count - 1,
+            path.display()
+        ),
+        (Some(f), Some(k)) if k >= f.count => anyhow::bail!(
+            "--instance {k}: {} has instances 0 to {} (family.count = {})",
+            path.display(),
+            f.count - 1,
+            f.count
+        ),
+        (Some(_), Some(k)) => Ok(scenario::instance(path, k)?),
+    }
 }

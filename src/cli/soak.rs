@@ -9,6 +9,7 @@ use wholearm::soak::{SoakConfig, soak};
 
 /// Arguments of `wholearm soak`.
 #[derive(clap::Args)]
+#[command(after_help = super::ROBOTS_HELP)]
 pub struct SoakArgs {
     /// Ticks in total (whole episodes of 1000).
     #[arg(long, default_value_t = 1_000_000)]
@@ -16,9 +17,9 @@ pub struct SoakArgs {
     /// Seed of the episodes.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Directory of the robot files to draw from.
-    #[arg(long, default_value = "scenarios/robots")]
-    pub robots: PathBuf,
+    /// Directory of the robot files to draw from (default: see below).
+    #[arg(long, value_name = "DIR")]
+    pub robots: Option<PathBuf>,
     /// Also write the report as JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -29,7 +30,8 @@ pub fn soak_command(args: &SoakArgs) -> anyhow::Result<bool> {
     if args.ticks == 0 || args.ticks > 10_000_000_000 {
         anyhow::bail!("--ticks {} must be between 1 and 1e10", args.ticks);
     }
-    let robots = SoakConfig::robots_in(&args.robots).map_err(anyhow::Error::msg).context("--robots")?;
+    let dir = super::robots_dir(args.robots.as_deref())?;
+    let robots = SoakConfig::robots_in(&dir).map_err(anyhow::Error::msg).context("--robots")?;
     let names: Vec<_> = robots.iter().map(|r| r.name.clone()).collect();
     let config =
         SoakConfig { ticks: args.ticks, seed: args.seed, robots, dt: 0.002, controller: ControllerConfig::default() };

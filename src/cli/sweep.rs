@@ -7,17 +7,20 @@ use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use wholearm::sweep::{self, Report};
 
-use super::run::default_out;
-
 /// Arguments of `wholearm sweep`.
 #[derive(clap::Args)]
+#[command(after_help = super::SWEEP_HELP)]
 pub struct SweepArgs {
-    /// Directory of scenario files (its subdirectories are not read).
-    pub dir: PathBuf,
+    /// Scenario files, or directories of them (a directory's *.toml files, not its subdirectories); files in the
+    /// order given, a directory's sorted by name.
+    #[arg(required = true)]
+    pub paths: Vec<PathBuf>,
     /// Run only the K-th of N disjoint slices of the sweep ("K/N", 1 ≤ K ≤ N).
     #[arg(long)]
     pub shard: Option<String>,
-    /// Report path without extension (default: results/sweep, or results/sweep-K-of-N for a shard).
+    /// Report path without extension (default: results/sweep, or results/sweep-K-of-N for a shard). Everything
+    /// else the sweep writes goes beside it: each run in runs/<scenario>/ and the overview plots in plots/ of the
+    /// report's directory.
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Worker threads (default: all cores).
@@ -27,11 +30,12 @@ pub struct SweepArgs {
 
 /// Arguments of `wholearm merge`.
 #[derive(clap::Args)]
+#[command(after_help = super::MERGE_HELP)]
 pub struct MergeArgs {
-    /// Shard reports (`.json`) written by `wholearm sweep --shard`.
+    /// Shard reports (`.json`) written by `wholearm sweep --shard K/N`: all N shards of one sweep, each once.
     #[arg(required = true)]
     pub reports: Vec<PathBuf>,
-    /// Report path without extension (default: results/sweep).
+    /// Report path without extension.
     #[arg(long, default_value = "results/sweep")]
     pub out: PathBuf,
 }
@@ -66,60 +70,87 @@ fn header(what: &str) -> String {
     format!(
         "# Sweep\n\n{what}. Machine: {cores} cores (`std::thread::available_parallelism`); every run at its scenario's \
          control rate with the physics check, no solver time limit (runs are reproducible). Per-run summaries: \
-         `results/runs/<scenario>/summary.json`."
+         `runs/<scenario>/summary.json` beside this report."
     )
 }
 
-/// Runs the sweep until its end or `cancel`.
+/// Runs the sweep until its end or `cancel`. On `cancel` (a signal) the running runs end at their next tick with
+/// their logs finished and their summaries written ("interrupted"), the jobs not started are listed in the report,
+/// and the overview plots are skipped so that the process ends quickly.
 pub fn sweep(args: &SweepArgs, cancel: &wholearm::run::Cancel) -> anyhow::Result<bool> {
-    let mut jobs = sweep::jobs(&args.dir)?;
-    let shard = match &args.shard {
-        Some(s) => {
-            let (k, n) = parse_shard(s)?;
-            jobs = sweep::shard(jobs, k, n);
-            Some((k, n))
-        }
-        None => None,
+    let mut plan = sweep::Sweep::of(&args.paths)?;
+    if let Some(s) = &args.shard {
+        let (k, n) = parse_shard(s)?;
+        plan = plan.shard(k, n);
+    }
+    let (k, n) = plan.slice;
+    let out = match (&args.out, args.shard.is_some()) {
+        (Some(o), _) => o.clone(),
+        (None, true) => format!("results/sweep-{k}-of-{n}").into(),
+        (None, false) => "results/sweep".into(),
     };
+    let root = out.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new(".")).to_path_buf();
+    let runs = root.join("runs");
     if let Some(t) = args.threads {
         rayon::ThreadPoolBuilder::new().num_threads(t.max(1)).build_global().context("setting up the thread pool")?;
     }
-    let bar = ProgressBar::new(jobs.len() as u64);
+    let bar = ProgressBar::new(plan.jobs.len() as u64);
     bar.set_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} scenarios {elapsed_precise}").expect("valid template"),
     );
-    for job in &jobs {
-        let dir = default_out(&job.scenario.name);
+    for job in &plan.jobs {
+        let dir = sweep::run_dir(&runs, &job.scenario.name);
         std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     }
-    let log = |job: &sweep::Job| default_out(&job.scenario.name).join("log.mcap");
-    let results = sweep::run_all(&jobs, log, cancel, || bar.inc(1));
-    bar.finish_and_clear();
-    for r in results.iter().flatten() {
-        let dir = default_out(&r.scenario);
-        std::fs::write(dir.join("summary.json"), serde_json::to_string_pretty(r)?)?;
-        // One overview plot per scenario: beside its log, and for stand-alone scenarios also in results/plots/.
-        let log = wholearm::log::read::read(&dir.join("log.mcap"))?;
-        let overview = dir.join("overview.png");
-        wholearm::review::overview(&log, &overview)?;
-        if !r.scenario.contains('#') {
-            let plots = Path::new("results/plots");
-            std::fs::create_dir_all(plots).with_context(|| format!("creating {}", plots.display()))?;
-            let copy = plots.join(format!("{}.png", r.scenario));
-            std::fs::copy(&overview, &copy).with_context(|| format!("writing {}", copy.display()))?;
+    let log = |job: &sweep::Job| sweep::run_dir(&runs, &job.scenario.name).join("log.mcap");
+    // Each summary is written as soon as its run ends, so that a sweep killed later still has it.
+    let write_errors = std::sync::Mutex::new(Vec::new());
+    let done = |job: &sweep::Job, r: &Result<wholearm::outcome::Summary, wholearm::run::RunError>| {
+        if let Ok(s) = r {
+            let path = sweep::run_dir(&runs, &job.scenario.name).join("summary.json");
+            let written = serde_json::to_string_pretty(s)
+                .map_err(anyhow::Error::from)
+                .and_then(|text| Ok(std::fs::write(&path, text)?))
+                .with_context(|| format!("writing {}", path.display()));
+            if let Err(e) = written {
+                write_errors.lock().unwrap_or_else(|p| p.into_inner()).push(e);
+            }
         }
-    }
-    let (label, out) = match shard {
-        Some((k, n)) => {
-            (format!("{k}/{n}"), args.out.clone().unwrap_or_else(|| format!("results/sweep-{k}-of-{n}").into()))
-        }
-        None => ("1/1".to_string(), args.out.clone().unwrap_or_else(|| "results/sweep".into())),
+        bar.inc(1);
     };
-    let report = sweep::report(label.clone(), &jobs, &results);
+    let results = sweep::run_all(&plan.jobs, log, cancel, done);
+    bar.finish_and_clear();
+    if let Some(e) = write_errors.into_inner().unwrap_or_else(|p| p.into_inner()).into_iter().next() {
+        return Err(e);
+    }
+    let label = format!("{k}/{n}");
+    let report = sweep::report(&plan, &results);
     let command = std::env::args().collect::<Vec<_>>().join(" ");
     let md = sweep::markdown(&report, &header(&format!("`{command}` (shard {label})")));
     super::emit(md.trim_end())?;
     write(&report, &out, &md)?;
+    if cancel.is_cancelled() {
+        return Ok(false);
+    }
+    // One overview plot per scenario: beside its log, and for stand-alone scenarios also in plots/.
+    let plots = root.join("plots");
+    for (job, r) in plan.jobs.iter().zip(&results) {
+        if cancel.is_cancelled() {
+            break;
+        }
+        if !matches!(r, Some(Ok(_))) {
+            continue;
+        }
+        let dir = sweep::run_dir(&runs, &job.scenario.name);
+        let log = wholearm::log::read::read(&dir.join("log.mcap"))?;
+        let overview = dir.join("overview.png");
+        wholearm::review::overview(&log, &overview)?;
+        if job.scenario.family_name.is_none() {
+            std::fs::create_dir_all(&plots).with_context(|| format!("creating {}", plots.display()))?;
+            let copy = plots.join(format!("{}.png", job.scenario.name));
+            std::fs::copy(&overview, &copy).with_context(|| format!("writing {}", copy.display()))?;
+        }
+    }
     Ok(report.unexpected == 0)
 }
 
@@ -127,11 +158,12 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<bool> {
     let mut reports = Vec::new();
     for path in &args.reports {
         let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-        let r: Report =
-            serde_json::from_str(&text).with_context(|| format!("{}: not a sweep report", path.display()))?;
-        reports.push(r);
+        let r: Report = serde_json::from_str(&text).with_context(|| {
+            format!("{}: not a sweep report of this version of wholearm (run the sweep again)", path.display())
+        })?;
+        reports.push((path.display().to_string(), r));
     }
-    let merged = sweep::merge(reports);
+    let merged = sweep::merge(reports)?;
     let names: Vec<String> = args.reports.iter().map(|p| p.display().to_string()).collect();
     let md = sweep::markdown(&merged, &header(&format!("Merged from {}", names.join(", "))));
     super::emit(md.trim_end())?;

@@ -149,11 +149,12 @@ fn families_are_reproducible_and_inside_their_ranges() {
 
 #[test]
 fn shards_partition_the_sweep() {
-    let all: Vec<String> = sweep::jobs(Path::new("scenarios")).unwrap().into_iter().map(|j| j.scenario.name).collect();
+    let whole = || sweep::Sweep::of(&[Path::new("scenarios")]).unwrap();
+    let all: Vec<String> = whole().jobs.into_iter().map(|j| j.scenario.name).collect();
     let mut seen = Vec::new();
     for k in 1..=3 {
-        let part = sweep::shard(sweep::jobs(Path::new("scenarios")).unwrap(), k, 3);
-        seen.extend(part.into_iter().map(|j| j.scenario.name));
+        let part = whole().shard(k, 3);
+        seen.extend(part.jobs.into_iter().map(|j| j.scenario.name));
     }
     seen.sort();
     let mut expected = all.clone();

@@ -11,9 +11,14 @@ use wholearm_core::rng::SplitMix64;
 use super::raw::RawFamily;
 use super::{Family, Validator};
 
+/// Most instances a family may have (`family.count`; documented in scenarios/README.md). A sweep holds every
+/// instance of every family in memory and gives each its own output directory, so the bound keeps a typo (one zero
+/// too many) from exhausting memory or the disk.
+pub const MAX_COUNT: usize = 10_000;
+
 pub(super) fn validate(v: &Validator, f: &RawFamily) -> Result<Family, FileError> {
-    if f.count == 0 || f.count > 100_000 {
-        return Err(v.invalid("family.count", f.count, "must be between 1 and 100000"));
+    if f.count == 0 || f.count > MAX_COUNT {
+        return Err(v.invalid("family.count", f.count, format!("must be between 1 and {MAX_COUNT} (the maximum)")));
     }
     let mut vary = Vec::new();
     let mut table: toml::Table = file::parse(v.text, &v.origin)?;
@@ -59,24 +64,26 @@ fn lookup<'a>(table: &'a mut toml::Table, path: &str) -> Option<&'a mut toml::Va
 }
 
 /// The TOML table of instance `k`: the file's `table` (its `text` parsed) with every varied field drawn from its
-/// range, and no `[family]`.
+/// range, and no `[family]`; and the values drawn (field path, value), in `fam.vary` order.
 pub(super) fn instance(
     table: &toml::Table,
     text: &str,
     fam: &Family,
     k: usize,
     origin: &str,
-) -> Result<toml::Table, FileError> {
+) -> Result<(toml::Table, Vec<(String, f64)>), FileError> {
     let mut table = table.clone();
     table.remove("family");
     let mut rng = SplitMix64::new(fam.seed, k);
+    let mut drawn = Vec::with_capacity(fam.vary.len());
     for (path, min, max) in &fam.vary {
         let value = rng.between(*min, *max);
         let slot = lookup(&mut table, path)
             .ok_or_else(|| file::invalid(origin, text, "family.vary", path, "names no field"))?;
         *slot = toml::Value::Float(value);
+        drawn.push((path.clone(), value));
     }
-    Ok(table)
+    Ok((table, drawn))
 }
 
 #[cfg(test)]

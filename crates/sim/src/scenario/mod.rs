@@ -9,6 +9,8 @@ mod family;
 pub mod faults;
 mod raw;
 
+pub use family::MAX_COUNT as MAX_FAMILY_COUNT;
+
 use std::path::{Path, PathBuf};
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
@@ -155,6 +157,9 @@ pub struct Scenario {
     pub family: Option<Family>,
     /// For a family instance: the family's name.
     pub family_name: Option<String>,
+    /// For a family instance: its index and the value drawn for each varied field (field path, value), in the
+    /// order of `[family.vary]`.
+    pub instance: Option<(usize, Vec<(String, f64)>)>,
 }
 
 impl Scenario {
@@ -201,25 +206,95 @@ pub fn instances(path: impl AsRef<Path>) -> Result<Vec<Scenario>, FileError> {
 /// [`instances`] of the scenario `base` already loaded from `path`.
 pub fn instances_of(base: Scenario, path: &Path) -> Result<Vec<Scenario>, FileError> {
     let Some(fam) = base.family.clone() else { return Ok(vec![base]) };
-    let text = file::read(path)?;
+    let source = FamilySource::read(path)?;
+    (0..fam.count).map(|k| source.instance(&fam, k)).collect()
+}
+
+/// Instance `k` (0-based) of the family the scenario file at `path` declares; an error naming the file if it
+/// declares none, or if `k` is not below its `family.count`.
+pub fn instance(path: impl AsRef<Path>, k: usize) -> Result<Scenario, FileError> {
+    let path = path.as_ref();
+    let base = Scenario::from_file(path)?;
     let origin = path.display().to_string();
-    let parsed: toml::Table = file::parse(&text, &origin)?;
-    (0..fam.count)
-        .map(|k| {
-            let table = family::instance(&parsed, &text, &fam, k, &origin)?;
-            let raw: RawScenario = table.try_into().map_err(|e: toml::de::Error| FileError::Syntax {
-                path: path.display().to_string(),
-                line: 1,
-                column: 1,
-                message: e.message().trim().to_string(),
-            })?;
-            let mut s = Validator { path, text: &text, origin: path.display().to_string() }.scenario(raw)?;
-            s.family_name = Some(s.name.clone());
-            s.name = format!("{}#{k}", s.name);
-            s.family = None;
-            Ok(s)
-        })
-        .collect()
+    let Some(fam) = base.family else {
+        return Err(FileError::Invalid {
+            path: origin,
+            line: None,
+            field: "family".into(),
+            value: "(none)".into(),
+            reason: format!("instance {k} was asked for, but this scenario declares no [family]"),
+        });
+    };
+    if k >= fam.count {
+        let text = file::read(path)?;
+        return Err(file::invalid(
+            &origin,
+            &text,
+            "family.count",
+            fam.count,
+            format!("instance {k} was asked for; the instances are 0 to {}", fam.count - 1),
+        ));
+    }
+    FamilySource::read(path)?.instance(&fam, k)
+}
+
+/// A family's file, read and parsed once, from which instances are drawn.
+struct FamilySource<'p> {
+    path: &'p Path,
+    text: String,
+    origin: String,
+    parsed: toml::Table,
+}
+
+impl<'p> FamilySource<'p> {
+    fn read(path: &'p Path) -> Result<FamilySource<'p>, FileError> {
+        let text = file::read(path)?;
+        let origin = path.display().to_string();
+        let parsed: toml::Table = file::parse(&text, &origin)?;
+        Ok(FamilySource { path, text, origin, parsed })
+    }
+
+    /// Instance `k` of `fam`: named `name#k`, with its family's name and the values it drew.
+    fn instance(&self, fam: &Family, k: usize) -> Result<Scenario, FileError> {
+        let (table, drawn) = family::instance(&self.parsed, &self.text, fam, k, &self.origin)?;
+        let raw: RawScenario = table.try_into().map_err(|e: toml::de::Error| FileError::Syntax {
+            path: self.origin.clone(),
+            line: 1,
+            column: 1,
+            message: e.message().trim().to_string(),
+        })?;
+        let mut s = Validator { path: self.path, text: &self.text, origin: self.origin.clone() }.scenario(raw)?;
+        s.family_name = Some(s.name.clone());
+        s.name = format!("{}#{k}", s.name);
+        s.family = None;
+        s.instance = Some((k, drawn));
+        Ok(s)
+    }
+}
+
+/// Longest scenario name, in characters.
+pub const MAX_NAME: usize = 100;
+
+/// Why `name` cannot name a scenario, if it cannot. A name names the run's output directory (`<runs>/<name>/`), so
+/// it must be one plain path component: not empty, at most [`MAX_NAME`] characters, no path separator (`/`, `\`),
+/// no `#` (kept for family instances, `name#k`), no control character, and not `.` or `..` nor starting with `.`.
+pub fn check_name(name: &str) -> Result<(), String> {
+    if name.trim().is_empty() {
+        return Err("must not be empty".into());
+    }
+    if name.chars().count() > MAX_NAME {
+        return Err(format!("must be at most {MAX_NAME} characters"));
+    }
+    if let Some(c) = name.chars().find(|c| matches!(c, '/' | '\\' | '#') || c.is_control()) {
+        return Err(format!(
+            "must not contain {c:?}: a name is one directory name (no path separator, no control character; `#` \
+             is kept for family instances)"
+        ));
+    }
+    if name.starts_with('.') {
+        return Err("must not start with '.' (it names a directory under the runs' directory)".into());
+    }
+    Ok(())
 }
 
 /// Rotation from roll, pitch, yaw in degrees about the fixed x, y, z axes: R = Rz(yaw) Ry(pitch) Rx(roll).
@@ -370,9 +445,7 @@ impl Validator<'_> {
     }
 
     fn scenario(&self, raw: RawScenario) -> Result<Scenario, FileError> {
-        if raw.name.trim().is_empty() {
-            return Err(self.invalid("name", raw.name, "must not be empty"));
-        }
+        check_name(&raw.name).map_err(|reason| self.invalid("name", &raw.name, reason))?;
         let dir = self.path.parent().unwrap_or(Path::new("."));
         let robot_path = dir.join(&raw.robot);
         let robot = Robot::from_file(&robot_path).map_err(|e| self.invalid("robot", &raw.robot, e.to_string()))?;
@@ -468,6 +541,7 @@ impl Validator<'_> {
             faults,
             family,
             family_name: None,
+            instance: None,
         })
     }
 
