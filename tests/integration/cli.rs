@@ -1,6 +1,7 @@
 //! Claims: `wholearm fk` and `wholearm ik` print the documented JSON, agree with the library and with each other,
 //! list violated limits, and reject wrong input with a non-zero exit and a one-line error.
 
+use std::path::Path;
 use std::process::Command;
 
 use serde_json::Value;
@@ -135,4 +136,94 @@ fn a_task_that_cannot_be_done_is_refused_once_with_its_reason() {
     assert_eq!(err.matches("cannot do:").count(), 1, "{err}");
     assert!(err.contains("beyond the end of tunnel") && err.trim_end().lines().count() == 1, "{err}");
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Every command's help ends with the exit codes, the signals included.
+#[test]
+fn every_help_lists_the_exit_codes() {
+    for cmd in [&[][..], &["run"], &["sweep"], &["merge"], &["bench"], &["soak"], &["review"], &["fk"], &["ik"]] {
+        let mut args = cmd.to_vec();
+        args.push("--help");
+        let (code, out, err) = wholearm(&args);
+        assert_eq!(code, 0, "{args:?}: {err}");
+        for needle in ["Exit codes:", "  3 ", "  130 ", "SIGTERM", "SIGHUP"] {
+            assert!(out.contains(needle), "{args:?} --help lacks {needle:?}:\n{out}");
+        }
+    }
+    // merge --out says its default once (clap's "[default: ...]"), not again in its text.
+    let (_, out, _) = wholearm(&["merge", "--help"]);
+    assert_eq!(out.matches("results/sweep").count(), 1, "{out}");
+    // sweep's help says where the runs go.
+    let (_, out, _) = wholearm(&["sweep", "--help"]);
+    assert!(out.contains("runs/<scenario>/"), "{out}");
+}
+
+/// Outside the repository, `bench` and `soak` still find the shipped robots (the path baked in at build time).
+#[test]
+fn bench_and_soak_find_the_shipped_robots_outside_the_repository() {
+    let t = crate::common::TempDir::new("robots-elsewhere");
+    let (code, out, err) = crate::common::wholearm_in(&t.0, &["soak", "--ticks", "2000", "--seed", "3"]);
+    assert_eq!(code, 0, "{out}{err}");
+    assert!(out.contains("verdict                   clean"), "{out}");
+    let (code, out, err) = crate::common::wholearm_in(&t.0, &["bench", "--ticks", "20", "--only", "/0"]);
+    assert_eq!(code, 0, "{out}{err}");
+    let v: Value = serde_json::from_str(&out).unwrap_or_else(|e| panic!("{e}: {out}"));
+    assert!(!v["rows"].as_array().unwrap().is_empty(), "{out}");
+    // A directory that does not exist is named in the error.
+    let (code, _, err) = crate::common::wholearm_in(&t.0, &["soak", "--ticks", "1000", "--robots", "nowhere"]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("--robots") && err.contains("nowhere"), "{err}");
+}
+
+/// A family file runs one instance at a time: without --instance it is an error that says how to choose; with it
+/// the run says which instance ran and the values it drew.
+#[test]
+fn a_family_instance_runs_alone_and_says_which() {
+    let t = crate::common::TempDir::new("instance");
+    let file = t.path("fam.toml");
+    crate::common::scenario_copy(
+        "reach-pillar.toml",
+        &file,
+        &[("name = \"reach-pillar\"", "name = \"fam\""), ("duration = 16.0", "duration = 0.2\nexpect = \"fail\"")],
+    );
+    let mut text = std::fs::read_to_string(&file).unwrap();
+    text.push_str("\n[family]\ncount = 4\nseed = 3\n\n[family.vary]\n\"task.position[0]\" = [0.42, 0.44]\n");
+    std::fs::write(&file, text).unwrap();
+    let f = file.to_str().unwrap();
+    let out_dir = t.str("out");
+
+    let (code, out, err) = wholearm(&["run", f, "--out", &out_dir]);
+    assert_eq!(code, 1, "{out}{err}");
+    assert!(err.contains("family of 4 instances") && err.contains("--instance K"), "{err}");
+    assert!(!t.path("out/summary.json").exists(), "nothing ran");
+
+    let (code, out, err) = wholearm(&["run", f, "--instance", "2", "--out", &out_dir]);
+    assert_eq!(code, 0, "{out}{err}");
+    let drawn = wholearm::scenario::instance(&file, 2).unwrap();
+    let (k, values) = drawn.instance.clone().unwrap();
+    assert_eq!((k, values.len()), (2, 1));
+    let line = format!("instance 2 of family fam ({f}): task.position[0] = {:.6}", values[0].1);
+    assert!(out.lines().next() == Some(line.as_str()), "expected {line:?} first in\n{out}");
+    let summary: Value = serde_json::from_str(&std::fs::read_to_string(t.path("out/summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["scenario"], "fam#2");
+    // The instance's target is the drawn one, not the base file's.
+    match drawn.task {
+        wholearm::scenario::Task::Reach { position, .. } => assert_eq!(position.x, values[0].1),
+        ref other => panic!("{other:?}"),
+    }
+    assert_ne!(values[0].1, 0.432);
+
+    for (k, says) in [("4", "instances 0 to 3"), ("0", "")] {
+        let plain = t.str("plain.toml");
+        if k == "0" {
+            crate::common::scenario_copy("reach-pillar.toml", Path::new(&plain), &[]);
+        }
+        let target = if k == "0" { plain.as_str() } else { f };
+        let (code, _, err) = wholearm(&["run", target, "--instance", k, "--no-log", "--out", &out_dir]);
+        assert_eq!(code, 1, "{err}");
+        assert!(err.contains(&format!("--instance {k}")) && err.contains(says), "{err}");
+        if k == "0" {
+            assert!(err.contains("declares no [family]"), "{err}");
+        }
+    }
 }

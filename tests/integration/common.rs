@@ -88,3 +88,58 @@ pub fn relative_error(a: &Matrix6xX<f64>, b: &Matrix6xX<f64>) -> f64 {
         .map(|c| (a.column(c) - b.column(c)).abs().max() / b.column(c).abs().max().max(floor))
         .fold(0.0, f64::max)
 }
+
+/// A directory under the system's temp dir, unique to this process and `tag`, removed when dropped: where the
+/// tests that spawn the binary put their inputs and outputs (never the repository's results/).
+pub struct TempDir(pub std::path::PathBuf);
+
+impl TempDir {
+    pub fn new(tag: &str) -> TempDir {
+        let dir = std::env::temp_dir().join(format!("wholearm-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        TempDir(dir)
+    }
+
+    pub fn path(&self, rel: &str) -> std::path::PathBuf {
+        self.0.join(rel)
+    }
+
+    pub fn str(&self, rel: &str) -> String {
+        self.path(rel).display().to_string()
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// Writes the shipped scenario `shipped` (e.g. "reach-pillar.toml") to `to` with its robot path made absolute and
+/// each `(from, to)` replacement applied (each must match, so a changed shipped file fails loudly).
+pub fn scenario_copy(shipped: &str, to: &std::path::Path, edits: &[(&str, &str)]) {
+    let root = std::env::current_dir().unwrap();
+    let mut text = std::fs::read_to_string(root.join("scenarios").join(shipped)).unwrap();
+    let robots = root.join("scenarios/robots/");
+    text = text.replace("\"robots/", &format!("\"{}", robots.display()));
+    for (from, with) in edits {
+        assert!(text.contains(from), "{shipped} no longer contains {from:?}");
+        text = text.replacen(from, with, 1);
+    }
+    if let Some(dir) = to.parent() {
+        std::fs::create_dir_all(dir).unwrap();
+    }
+    std::fs::write(to, text).unwrap();
+}
+
+/// Runs the binary with `args` in the working directory `cwd`: exit code (-1 if a signal ended it), stdout,
+/// stderr.
+pub fn wholearm_in(cwd: &std::path::Path, args: &[&str]) -> (i32, String, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_wholearm"))
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .expect("run wholearm");
+    (out.status.code().unwrap_or(-1), String::from_utf8(out.stdout).unwrap(), String::from_utf8(out.stderr).unwrap())
+}

@@ -11,3 +11,5 @@ mod logs;
 mod poses;
 mod robot_files;
 mod scenarios;
+mod signals;
+mod sweeps;

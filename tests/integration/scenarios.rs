@@ -290,3 +290,42 @@ fn a_task_the_planner_cannot_do_is_refused_before_the_run() {
     let text = e.to_string();
     assert!(text.starts_with("cannot do: the depth 0.5 m is beyond the end of tunnel \"tilted block\""), "{text}");
 }
+
+/// `family.count` is bounded by the documented maximum; the error names the file, the field, the value and the
+/// bound. The bound itself loads (without expanding anything).
+#[test]
+fn a_family_count_beyond_the_maximum_is_refused() {
+    let t = crate::common::TempDir::new("family-count");
+    let file = t.path("fam.toml");
+    for (count, ok) in [(wholearm::scenario::MAX_FAMILY_COUNT + 1, false), (1_000_000_000, false), (0, false)] {
+        crate::common::scenario_copy("hole-family.toml", &file, &[("count = 12", &format!("count = {count}"))]);
+        let e = Scenario::from_file(&file).err().unwrap_or_else(|| panic!("count {count} accepted")).to_string();
+        assert!(!ok);
+        assert!(e.contains("fam.toml") && e.contains(&format!("family.count = {count}")), "{e}");
+        assert!(e.contains("10000"), "the error says the maximum: {e}");
+    }
+    let max = wholearm::scenario::MAX_FAMILY_COUNT;
+    assert_eq!(max, 10_000, "scenarios/README.md documents this maximum");
+    crate::common::scenario_copy("hole-family.toml", &file, &[("count = 12", &format!("count = {max}"))]);
+    assert_eq!(Scenario::from_file(&file).unwrap().family.unwrap().count, max);
+    // One instance of the largest family, drawn alone, is the same as the sweep's.
+    let one = wholearm::scenario::instance(&file, max - 1).unwrap();
+    assert_eq!(one.name, format!("hole-family#{}", max - 1));
+}
+
+/// A scenario's name names its run directory, so it must be one plain path component.
+#[test]
+fn scenario_names_are_one_path_component() {
+    use wholearm::scenario::check_name;
+    for bad in ["", " ", ".", "..", "../x", "a/b", "a\\b", ".hidden", "a#1", "tab\there", &"n".repeat(101)] {
+        assert!(check_name(bad).is_err(), "{bad:?} accepted");
+    }
+    for good in ["reach-pillar", "grasp family 2", "a.b", "Ω-arm", &"n".repeat(100)] {
+        assert_eq!(check_name(good), Ok(()), "{good:?}");
+    }
+    let t = crate::common::TempDir::new("bad-name");
+    let file = t.path("x.toml");
+    crate::common::scenario_copy("reach-pillar.toml", &file, &[("name = \"reach-pillar\"", "name = \"..\"")]);
+    let e = Scenario::from_file(&file).err().expect("name \"..\" accepted").to_string();
+    assert!(e.contains("x.toml:4") && e.contains("name = \"..\""), "{e}");
+}
