@@ -525,3 +525,90 @@ pub fn markdown(r: &Report, header: &str) -> String {
     }
     o
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn line(job: usize) -> RunLine {
+        RunLine {
+            job,
+            scenario: format!("s{job}"),
+            family: None,
+            task: "reach".into(),
+            robot: "r".into(),
+            verdict: "pass".into(),
+            unexpected: false,
+            passed: true,
+            min_clearance: None,
+            max_penetration: 0.0,
+            headline: None,
+            tick_us: (1.0, 2.0),
+            wall_time: 1.0,
+            speedup: 1.0,
+        }
+    }
+
+    /// Shard k of n of a sweep of `jobs` stand-alone scenarios.
+    fn shard(k: usize, n: usize, jobs: usize) -> (String, Report) {
+        let inputs = (0..jobs)
+            .map(|i| Input {
+                path: format!("s{i}.toml"),
+                hash: content_hash(&[i as u8]),
+                name: format!("s{i}"),
+                instances: 1,
+                family: false,
+            })
+            .collect();
+        let runs = (0..jobs).filter(|i| i % n == k - 1).map(line).collect();
+        let parts = Parts { inputs, jobs, interrupted: false, not_run: Vec::new() };
+        (format!("{k}-of-{n}.json"), finish(format!("{k}/{n}"), (k, n), parts, runs, &BTreeMap::new()))
+    }
+
+    fn refused(reports: Vec<(String, Report)>) -> String {
+        match merge(reports) {
+            Err(SweepError::Merge(m)) => m,
+            other => panic!("merged: {other:?}"),
+        }
+    }
+
+    #[test]
+    fn merge_takes_exactly_the_shards_of_one_sweep() {
+        let m = merge(vec![shard(3, 3, 7), shard(1, 3, 7), shard(2, 3, 7)]).unwrap();
+        assert_eq!(m.runs.iter().map(|r| r.job).collect::<Vec<_>>(), (0..7).collect::<Vec<_>>());
+        assert_eq!((m.slice, m.shard.as_str(), m.jobs), ((1, 1), "merged", 7));
+
+        assert!(refused(vec![shard(1, 3, 7), shard(3, 3, 7)]).contains("missing shard 2/3"));
+        assert!(refused(vec![shard(1, 2, 7), shard(1, 2, 7)]).contains("shard 1/2 given twice"));
+        assert!(refused(vec![shard(1, 2, 7), shard(2, 3, 7)]).contains("shard of 3"));
+        assert!(refused(vec![shard(1, 2, 7), shard(2, 2, 6)]).contains("different sweeps"));
+        assert!(refused(vec![]).contains("no report"));
+        // A merged report is the whole sweep (1/1): merged with itself, it is a duplicate.
+        let whole = ("m.json".to_string(), m);
+        assert!(refused(vec![whole.clone(), whole]).contains("given twice"));
+
+        let (name, mut changed) = shard(2, 2, 7);
+        changed.inputs[4].hash = content_hash(b"edited");
+        let e = refused(vec![shard(1, 2, 7), (name, changed)]);
+        assert!(e.contains("s4.toml") && e.contains("2-of-2.json"), "{e}");
+
+        let (name, mut tampered) = shard(2, 2, 7);
+        tampered.runs.pop();
+        assert!(refused(vec![shard(1, 2, 7), (name, tampered)]).contains("are not the jobs of shard 2/2"));
+
+        let (name, mut stopped) = shard(2, 2, 7);
+        let last = stopped.runs.pop().unwrap();
+        stopped.interrupted = true;
+        stopped.not_run.push(last.scenario);
+        let e = refused(vec![shard(1, 2, 7), (name, stopped)]);
+        assert!(e.contains("interrupted") && e.contains("s5"), "{e}");
+    }
+
+    #[test]
+    fn run_directories_stay_one_component_below_the_runs() {
+        assert_eq!(run_dir(Path::new("r"), "fam#3"), Path::new("r/fam_3"));
+        assert_eq!(run_dir(Path::new("r"), "a b"), Path::new("r/a_b"));
+        assert_ne!(content_hash(b"a"), content_hash(b"b"));
+        assert_eq!(content_hash(b""), "cbf29ce484222325");
+    }
+}
