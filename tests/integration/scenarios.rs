@@ -297,10 +297,9 @@ fn a_task_the_planner_cannot_do_is_refused_before_the_run() {
 fn a_family_count_beyond_the_maximum_is_refused() {
     let t = crate::common::TempDir::new("family-count");
     let file = t.path("fam.toml");
-    for (count, ok) in [(wholearm::scenario::MAX_FAMILY_COUNT + 1, false), (1_000_000_000, false), (0, false)] {
+    for count in [wholearm::scenario::MAX_FAMILY_COUNT + 1, 1_000_000_000, 0] {
         crate::common::scenario_copy("hole-family.toml", &file, &[("count = 12", &format!("count = {count}"))]);
         let e = Scenario::from_file(&file).err().unwrap_or_else(|| panic!("count {count} accepted")).to_string();
-        assert!(!ok);
         assert!(e.contains("fam.toml") && e.contains(&format!("family.count = {count}")), "{e}");
         assert!(e.contains("10000"), "the error says the maximum: {e}");
     }
@@ -326,6 +325,6 @@ fn scenario_names_are_one_path_component() {
     let t = crate::common::TempDir::new("bad-name");
     let file = t.path("x.toml");
     crate::common::scenario_copy("reach-pillar.toml", &file, &[("name = \"reach-pillar\"", "name = \"..\"")]);
-    let e = Scenario::from_file(&file).err().expect("name \"..\" accepted").to_string();
+    let e = Scenario::from_file(&file).expect_err("name \"..\" accepted").to_string();
     assert!(e.contains("x.toml:4") && e.contains("name = \"..\""), "{e}");
 }

@@ -47,8 +47,8 @@ fn wait_for_ticking(child: &mut Child, logs: &[std::path::PathBuf]) -> std::path
         }
         std::thread::sleep(Duration::from_millis(50));
         // A writer that buffers longer than this is still ticking; signal anyway rather than wait forever.
-        if first.is_some() && start.elapsed() > Duration::from_secs(60) {
-            return first.unwrap().0;
+        if let Some((log, _)) = first.as_ref().filter(|_| start.elapsed() > Duration::from_secs(60)) {
+            return log.clone();
         }
     }
     let _ = child.kill();
