@@ -1,7 +1,7 @@
 //! Claim: after construction (and the output buffer), `Controller::tick` performs no heap allocation: checked with
 //! a counting global allocator over ticks that exercise every stage (a pose, shape and pointing target, obstacles
-//! of every kind near the arm and one penetrating it, the QP with collision rows, a relaxed re-solve, and the
-//! fallback path).
+//! of every kind near the arm and one penetrating it, three of every kind penetrating it at once and moving through
+//! it, the QP with collision rows, a relaxed re-solve, and the fallback path), on the Rust and the C path.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -146,6 +146,107 @@ fn tick_does_not_allocate() {
     }
 }
 
+/// Three obstacles of every kind at once, each overlapping the arm's backbone (centred on a backbone point, offset
+/// a little, turned), that move a little every tick: every tick runs many penetrating queries (EPA for boxes,
+/// cylinders, hulls and triangles), from ever new starting simplices.
+fn overlapping(home: &ArmState) -> ObstacleSet {
+    use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+    let mut points = Vec::new();
+    wholearm::kinematics::backbone::sample_points(home.chain(), 8, &mut points);
+    let mut obstacles = Vec::new();
+    let kinds = ["sphere", "box", "cylinder", "capsule", "hull", "wall", "tunnel"];
+    for (k, kind) in kinds.iter().enumerate() {
+        for j in 0..3 {
+            let n = k * 3 + j;
+            let p = points[(n * 5 + 2) % points.len()].1;
+            let offset = Vector3::new(0.004 * (j as f64 - 1.0), 0.003 * ((n % 3) as f64 - 1.0), 0.0);
+            let turn = UnitQuaternion::from_euler_angles(0.3 * n as f64, 0.2 * j as f64, 0.1 * k as f64);
+            let pose = Isometry3::from_parts(Translation3::from(p + offset), turn);
+            let shape = match *kind {
+                "sphere" => ObstacleShape::Sphere { radius: 0.03 },
+                "box" => ObstacleShape::Box { half_extents: Vector3::new(0.03, 0.04, 0.05) },
+                "cylinder" => ObstacleShape::Cylinder { radius: 0.03, half_length: 0.05 },
+                "capsule" => ObstacleShape::Capsule { radius: 0.02, half_length: 0.04 },
+                "hull" => ObstacleShape::ConvexMesh {
+                    points: vec![
+                        Vector3::new(0.04, 0.0, -0.03),
+                        Vector3::new(-0.03, 0.04, -0.03),
+                        Vector3::new(-0.03, -0.04, -0.03),
+                        Vector3::new(0.01, 0.01, 0.05),
+                        Vector3::new(0.0, -0.02, 0.04),
+                    ],
+                },
+                "wall" => ObstacleShape::TriMesh {
+                    vertices: vec![
+                        Vector3::new(-0.1, -0.1, 0.0),
+                        Vector3::new(0.1, -0.1, 0.0),
+                        Vector3::new(0.0, 0.1, 0.0),
+                        Vector3::new(0.0, 0.0, 0.08),
+                    ],
+                    triangles: vec![[0, 1, 2], [0, 1, 3], [1, 2, 3], [2, 0, 3]],
+                },
+                _ => ObstacleShape::Tunnel(Tunnel {
+                    block_half_extents: Vector3::new(0.1, 0.1, 0.03),
+                    centreline: vec![Vector3::new(0.02, 0.0, -0.05), Vector3::new(0.02, 0.0, 0.05)],
+                    radius: 0.03,
+                }),
+            };
+            obstacles.push(Obstacle { name: format!("{kind}{j}"), shape, pose });
+        }
+    }
+    ObstacleSet::from_obstacles(obstacles).unwrap()
+}
+
+/// The tester's case (issue 11): several obstacles overlapping the arm at once, of every kind, after warm-up. No
+/// tick allocates, on either robot, while the obstacles move through the arm.
+#[test]
+fn tick_does_not_allocate_with_many_obstacles_overlapping_the_arm() {
+    use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+    for path in ["scenarios/robots/octarm.toml", "scenarios/robots/air-octor.toml"] {
+        let robot = Robot::from_file(path).unwrap();
+        let home = ArmState::new(&robot).unwrap();
+        let mut q = home.actuators().to_vec();
+        let mut obstacles = overlapping(&home);
+        let poses: Vec<Isometry3<f64>> = obstacles.entries().iter().map(|e| e.obstacle().pose).collect();
+        let command = Command {
+            tip: TipCommand::Position(PositionTarget::new(home.chain().tip().translation.vector + Vector3::x() * 0.1)),
+            ..Command::default()
+        };
+        let config = ControllerConfig {
+            solver: SolverConfig { time_limit: f64::INFINITY, ..SolverConfig::default() },
+            ..ControllerConfig::default()
+        };
+        let mut controller = Controller::new(robot.clone(), config).unwrap();
+        let mut out = controller.output();
+        let (mut penetrating_ticks, mut most_near) = (0, 0);
+        for k in 0..300 {
+            // Every obstacle drifts and turns a little each tick (within a few millimetres of its start).
+            for (i, start) in poses.iter().enumerate() {
+                let phase = 0.37 * k as f64 + i as f64;
+                let shift = Translation3::new(0.003 * phase.sin(), 0.003 * phase.cos(), 0.002 * (2.0 * phase).sin());
+                let turn = UnitQuaternion::from_euler_angles(0.05 * phase.sin(), 0.04 * phase.cos(), 0.03 * phase);
+                let pose = Isometry3::from_parts(shift * start.translation, turn * start.rotation);
+                obstacles.set_pose(wholearm::world::ObstacleId(i), pose).unwrap();
+            }
+            ALLOCATIONS.store(0, Ordering::Relaxed);
+            COUNTING.with(|c| c.set(true));
+            let status = controller.tick(&Input::new(&q, 0.002, &command, &obstacles), &mut out);
+            COUNTING.with(|c| c.set(false));
+            let n = ALLOCATIONS.load(Ordering::Relaxed);
+            assert_eq!(n, 0, "{path}: tick {k} ({status:?}) allocated {n} times");
+            if out.diagnostics.faults.contains(FaultSet::PENETRATION) {
+                penetrating_ticks += 1;
+            }
+            most_near = most_near.max(out.diagnostics.near_pairs);
+            for (qi, r) in q.iter_mut().zip(&out.rates) {
+                *qi += r * 0.002;
+            }
+        }
+        assert!(penetrating_ticks > 250, "{path}: only {penetrating_ticks} ticks penetrated");
+        assert!(most_near >= 21, "{path}: at most {most_near} near pairs");
+    }
+}
+
 /// Queueing a tick's record for the log (the real-time policy: drop when full) allocates nothing either.
 #[test]
 fn queueing_a_log_record_does_not_allocate() {
@@ -238,6 +339,70 @@ fn the_c_abi_real_time_calls_do_not_allocate() {
         }
     }
     assert!(codes.contains(&WA_ERR_INPUT), "{codes:?}");
+    unsafe { wa_controller_free(c) };
+}
+
+/// Through the C ABI: three obstacles of each C kind overlapping the arm at once, moved through it every tick with
+/// `wa_set_obstacle_pose`; no `wa_tick` allocates.
+#[test]
+fn the_c_abi_tick_does_not_allocate_with_many_obstacles_overlapping_the_arm() {
+    use wholearm::ffi::*;
+    let c = c_controller();
+    let m = unsafe { wa_actuator_count(c) } as usize;
+    let mut q = vec![0.0; m];
+    unsafe { wa_home_actuators(c, q.as_mut_ptr(), m) };
+    let robot = Robot::from_file("scenarios/robots/octarm.toml").unwrap();
+    let home = ArmState::new(&robot).unwrap();
+    let mut points = Vec::new();
+    wholearm::kinematics::backbone::sample_points(home.chain(), 8, &mut points);
+    let kinds = [(WA_SPHERE, [0.03, 0.0, 0.0]), (WA_BOX, [0.03, 0.04, 0.05]), (WA_CYLINDER, [0.03, 0.05, 0.0])];
+    let kinds = [kinds[0], kinds[1], kinds[2], (WA_CAPSULE, [0.02, 0.04, 0.0])];
+    let mut obstacles = Vec::new();
+    for (k, (kind, dims)) in kinds.iter().enumerate() {
+        for j in 0..3 {
+            let n = k * 3 + j;
+            let p = points[(n * 5 + 2) % points.len()].1;
+            let half = 0.15 * n as f64;
+            obstacles.push(WaObstacle {
+                kind: *kind,
+                dims: *dims,
+                pose: WaPose {
+                    position: [p.x + 0.004 * (j as f64 - 1.0), p.y, p.z],
+                    quaternion: [half.sin(), 0.0, 0.0, half.cos()],
+                },
+                ..WaObstacle::default()
+            });
+        }
+    }
+    assert_eq!(unsafe { wa_set_obstacles(c, obstacles.as_ptr(), obstacles.len()) }, WA_OK);
+    let target = [home.chain().tip().translation.vector.x + 0.1, 0.0, home.chain().tip().translation.vector.z];
+    let (mut rates, mut d) = (vec![0.0; m], WaDiagnostics::default());
+    let mut penetrating = 0;
+    for k in 0..300 {
+        ALLOCATIONS.store(0, Ordering::Relaxed);
+        COUNTING.with(|c| c.set(true));
+        for (i, o) in obstacles.iter().enumerate() {
+            let phase = 0.37 * k as f64 + i as f64;
+            let mut pose = o.pose;
+            pose.position[0] += 0.003 * phase.sin();
+            pose.position[1] += 0.003 * phase.cos();
+            pose.quaternion = [(0.5 * phase).sin() * 0.2, 0.0, 0.0, 1.0];
+            unsafe { wa_set_obstacle_pose(c, i, &pose, std::ptr::null()) };
+        }
+        unsafe { wa_set_tip_position(c, target.as_ptr()) };
+        let code = unsafe { wa_tick(c, q.as_ptr(), m, 0.002, 0.002, rates.as_mut_ptr(), m, &mut d) };
+        COUNTING.with(|c| c.set(false));
+        let n = ALLOCATIONS.load(Ordering::Relaxed);
+        assert_eq!(n, 0, "tick {k} (code {code}) allocated {n} times");
+        assert!(code >= 0, "tick {k}: code {code}");
+        if d.faults & WA_FAULT_PENETRATION != 0 {
+            penetrating += 1;
+        }
+        for (qi, r) in q.iter_mut().zip(&rates) {
+            *qi += r * 0.002;
+        }
+    }
+    assert!(penetrating > 250, "only {penetrating} ticks penetrated");
     unsafe { wa_controller_free(c) };
 }
 

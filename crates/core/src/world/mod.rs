@@ -5,6 +5,7 @@
 //! wholearm's nalgebra types ([`convert`]).
 
 pub mod convert;
+pub mod epa;
 pub mod mesh;
 pub mod object;
 pub mod obstacle;

@@ -3,18 +3,18 @@
 //!
 //! The arm capsule is its axis segment plus a radius; balls and capsule obstacles are a core plus a radius too, so
 //! those distances are exact closed forms. Boxes, cylinders and convex meshes go through parry's GJK (separated)
-//! and EPA (penetrating); the EPA's buffers live in [`ProximityQuery`] and are reused, so that after warm-up no query
-//! allocates. Triangle meshes are searched through their BVH and treated triangle by triangle (as surfaces).
+//! and EPA (penetrating); the EPA ([`super::epa`]) has buffers of fixed capacity, allocated once in [`ProximityQuery`],
+//! so that no query allocates, however deep or many the penetrations. Triangle meshes are searched through their BVH and treated triangle by triangle (as surfaces).
 //! Tunnels use their own signed distance ([`super::tunnel`]), sampled along the capsule axis.
 
 use nalgebra::Vector3;
 use parry3d_f64::bounding_volume::Aabb;
 use parry3d_f64::math::Pose;
-use parry3d_f64::query::epa::EPA;
 use parry3d_f64::query::gjk::{self, CsoPoint, GJKResult, VoronoiSimplex};
-use parry3d_f64::shape::{Ball, Segment, SupportMap};
+use parry3d_f64::shape::{Segment, SupportMap};
 
 use super::convert::{from_glam, pose_from_glam, to_glam};
+use super::epa::Epa;
 use super::obstacle::{Geometry, ObstacleEntry};
 use super::tunnel::closest_on_segment;
 
@@ -37,7 +37,7 @@ const TUNNEL_SAMPLES: usize = 5;
 /// Scratch for proximity queries (GJK simplex, EPA buffers), owned by whoever queries every tick.
 pub struct ProximityQuery {
     simplex: VoronoiSimplex,
-    epa: EPA,
+    epa: Epa,
 }
 
 impl Default for ProximityQuery {
@@ -83,15 +83,9 @@ pub fn segment_segment(p0: &Vector3<f64>, p1: &Vector3<f64>, q0: &Vector3<f64>, 
 }
 
 impl ProximityQuery {
-    /// Scratch with the EPA's buffers grown by a deep-penetration query, so that later ones do not allocate.
+    /// Scratch with the EPA's buffers at their full capacity (this allocates; queries do not).
     pub fn new() -> Self {
-        let mut q = ProximityQuery { simplex: VoronoiSimplex::new(), epa: EPA::new() };
-        let ball = Ball::new(1.0);
-        let seg = Segment::new(to_glam(&Vector3::new(0.0, 0.0, -0.5)), to_glam(&Vector3::new(0.1, 0.05, 0.5)));
-        for _ in 0..4 {
-            let _ = q.support_map(&seg, &ball, &Pose::identity(), 10.0);
-        }
-        q
+        ProximityQuery { simplex: VoronoiSimplex::new(), epa: Epa::new() }
     }
 
     /// GJK (and EPA if the core penetrates) between the arm segment (world frame, identity pose) and a convex shape
@@ -273,10 +267,10 @@ mod tests {
         // A segment centred on the box: EPA panics.
         let centred =
             Segment::new(to_glam(&(centre - Vector3::z() * 0.025)), to_glam(&(centre + Vector3::z() * 0.025)));
-        assert!(raw_epa(&centred).is_err(), "parry's EPA no longer panics here");
+        assert!(raw_epa(&centred).is_err(), "the EPA (as parry's) no longer panics here");
         // A segment from the box's centre upwards: EPA returns NaN.
         let upwards = Segment::new(to_glam(&Vector3::zeros()), to_glam(&Vector3::new(0.0, 0.0, 0.05)));
-        assert!(matches!(raw_epa(&upwards), Ok(Some(false))), "parry's EPA no longer returns NaN here");
+        assert!(matches!(raw_epa(&upwards), Ok(Some(false))), "the EPA (as parry's) no longer returns NaN here");
 
         for seg in [centred, upwards] {
             let (d, point, normal) = q.support_map(&seg, &cuboid, &pose, 1.0).expect("an intersection is an answer");
