@@ -68,7 +68,8 @@
 #define WA_ERR_NULL -1
 
 /**
- * A buffer was shorter than needed, or a count did not match the robot.
+ * A buffer was shorter than needed, a count did not match the robot, a count was over its documented maximum
+ * (`WA_MAX_OBSTACLES`), or a struct's `size` is not one this library knows.
  */
 #define WA_ERR_SIZE -2
 
@@ -107,6 +108,12 @@
  * A planner refused its task before the arm moved (the error text says `cannot do: <reason>`).
  */
 #define WA_ERR_CANNOT_DO -9
+
+/**
+ * Most obstacles [`wa_set_obstacles`] takes (a larger `count` is `WA_ERR_SIZE`, and the obstacles are left as they
+ * were): every tick tests each obstacle against each arm capsule, so the count bounds a tick's work.
+ */
+#define WA_MAX_OBSTACLES 256
 
 /**
  * Obstacle kinds for [`WaObstacle`].
@@ -220,11 +227,12 @@ typedef struct WaConfig {
    */
   double deadline;
   /**
-   * 1: hold on a failed solve; 0: damped least squares made safe.
+   * 1: hold on a failed solve; 0: damped least squares made safe (another value is `WA_ERR_CONFIG`).
    */
   uint32_t fallback_hold;
   /**
-   * Longest dt accepted, s.
+   * Longest dt accepted, s; at least the shortest, 1e-6 s (below it every tick would be refused:
+   * `WA_ERR_CONFIG` at creation).
    */
   double max_period;
 } WaConfig;
@@ -576,8 +584,9 @@ int32_t wa_last_error(const struct WaController *controller,
 
 /**
  * Replaces the obstacle set with the `count` obstacles at `obstacles` (allocates: call it outside the control
- * loop, or when the world changes). Every element's `size` must be the same known size (else `WA_ERR_SIZE`):
- * the array's stride is that size.
+ * loop, or when the world changes). `count` is at most `WA_MAX_OBSTACLES` (else `WA_ERR_SIZE`). Every element's
+ * `size` must be the same known size (else `WA_ERR_SIZE`): the array's stride is that size. On any error the
+ * obstacles are left as they were and `wa_last_error` says which element and why.
  */
 int32_t wa_set_obstacles(struct WaController *controller,
                          const struct WaObstacle *obstacles,

@@ -49,8 +49,8 @@ pub struct FkArgs {
     pub robot: PathBuf,
     #[command(flatten)]
     pub input: FkInput,
-    /// Backbone points per section in the output.
-    #[arg(long, default_value_t = 10)]
+    /// Backbone points per section in the output, 1 to 10 000.
+    #[arg(long, default_value_t = 10, value_parser = parse::samples)]
     pub samples: usize,
 }
 

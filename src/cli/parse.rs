@@ -18,6 +18,18 @@ pub fn numbers(text: &str, what: &str) -> anyhow::Result<Vec<f64>> {
         .collect()
 }
 
+/// Most backbone points per section `fk --samples` gives (a polyline finer than a tenth of a millimetre on any
+/// shipped arm).
+pub const MAX_SAMPLES: usize = 10_000;
+
+/// Parses `--samples`: a whole number from 1 to [`MAX_SAMPLES`] (clap names the flag and the value).
+pub fn samples(text: &str) -> Result<usize, String> {
+    match text.trim().parse::<usize>() {
+        Ok(n) if (1..=MAX_SAMPLES).contains(&n) => Ok(n),
+        _ => Err(format!("must be a whole number from 1 to {MAX_SAMPLES} (points per section)")),
+    }
+}
+
 /// Parses "s,kappa,phi;s,kappa,phi;..." into shapes.
 pub fn shapes(text: &str, what: &str) -> anyhow::Result<Vec<Shape>> {
     text.trim_end_matches(';')
@@ -52,5 +64,15 @@ mod tests {
         let e = shapes("0.3,0", "--shape").unwrap_err().to_string();
         assert!(e.contains("section 0") && e.contains("three numbers"), "{e}");
         assert!(numbers("inf", "--pressures").is_err());
+    }
+
+    #[test]
+    fn samples_are_bounded() {
+        assert_eq!(samples("1"), Ok(1));
+        assert_eq!(samples("10000"), Ok(MAX_SAMPLES));
+        for bad in ["0", "10001", "100000000", "-1", "x", "1e3"] {
+            let e = samples(bad).unwrap_err();
+            assert!(e.contains("from 1 to 10000"), "{bad}: {e}");
+        }
     }
 }

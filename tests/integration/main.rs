@@ -1,6 +1,7 @@
 //! Integration tests, one binary with a module per claim family (shared helpers in `common`).
 
 mod actuation;
+mod bounds;
 mod cli;
 mod common;
 mod control;

@@ -48,7 +48,8 @@ pub const WA_LIMITS_ACTIVE: i32 = 1;
 pub const WA_FALLBACK: i32 = 2;
 /// A required pointer was null.
 pub const WA_ERR_NULL: i32 = -1;
-/// A buffer was shorter than needed, or a count did not match the robot.
+/// A buffer was shorter than needed, a count did not match the robot, a count was over its documented maximum
+/// (`WA_MAX_OBSTACLES`), or a struct's `size` is not one this library knows.
 pub const WA_ERR_SIZE: i32 = -2;
 /// An argument was out of range or not finite.
 pub const WA_ERR_INVALID: i32 = -3;
@@ -75,6 +76,12 @@ pub struct WaPose {
     /// Orientation quaternion (x, y, z, w); normalised by wholearm.
     pub quaternion: [f64; 4],
 }
+
+/// Most obstacles [`wa_set_obstacles`] takes (a larger `count` is `WA_ERR_SIZE`, and the obstacles are left as they
+/// were): every tick tests each obstacle against each arm capsule, so the count bounds a tick's work.
+pub const WA_MAX_OBSTACLES: u32 = 256;
+
+const _: () = assert!(WA_MAX_OBSTACLES as usize == wholearm_core::world::obstacle::MAX_OBSTACLES);
 
 /// Obstacle kinds for [`WaObstacle`].
 pub const WA_SPHERE: u32 = 0;
@@ -113,9 +120,10 @@ pub struct WaConfig {
     pub solver_time_limit: f64,
     /// Tick budget, s (ticks over it are flagged).
     pub deadline: f64,
-    /// 1: hold on a failed solve; 0: damped least squares made safe.
+    /// 1: hold on a failed solve; 0: damped least squares made safe (another value is `WA_ERR_CONFIG`).
     pub fallback_hold: u32,
-    /// Longest dt accepted, s.
+    /// Longest dt accepted, s; at least the shortest, 1e-6 s (below it every tick would be refused:
+    /// `WA_ERR_CONFIG` at creation).
     pub max_period: f64,
 }
 
@@ -381,17 +389,36 @@ pub(crate) fn creation_failed(code: i32, text: String) -> i32 {
     code
 }
 
-fn controller_config(c: Option<&WaConfig>) -> ControllerConfig {
+/// The controller's configuration from a caller's [`WaConfig`]: the fields the core does not check itself
+/// (`fallback_hold`) are checked here; the rest by [`ControllerConfig::validate`], with the C field names.
+fn controller_config(c: Option<&WaConfig>) -> Result<ControllerConfig, String> {
     let mut config = ControllerConfig::default();
     if let Some(c) = c {
         config.collision.safe_distance = c.safe_distance;
         config.collision.influence_distance = c.influence_distance;
         config.solver.time_limit = c.solver_time_limit;
         config.deadline = c.deadline;
-        config.fallback = if c.fallback_hold != 0 { FallbackPolicy::Hold } else { FallbackPolicy::DampedLeastSquares };
+        config.fallback = match c.fallback_hold {
+            0 => FallbackPolicy::DampedLeastSquares,
+            1 => FallbackPolicy::Hold,
+            other => return Err(format!("WaConfig.fallback_hold = {other} must be 0 or 1")),
+        };
         config.monitor.max_period = c.max_period;
     }
-    config
+    config.validate().map_err(|e| format!("WaConfig: {}", c_names(&e)))?;
+    Ok(config)
+}
+
+/// The C field names of [`WaConfig`] in a message of [`ControllerConfig::validate`].
+fn c_names(message: &str) -> String {
+    [
+        ("collision.safe_distance", "safe_distance"),
+        ("collision.influence_distance", "influence_distance"),
+        ("solver.time_limit", "solver_time_limit"),
+        ("monitor.max_period", "max_period"),
+    ]
+    .iter()
+    .fold(message.to_string(), |m, (rust, c)| m.replace(rust, c))
 }
 
 fn create(robot: Result<Robot, String>, config: Option<&WaConfig>, out: *mut *mut WaController) -> i32 {
@@ -399,7 +426,11 @@ fn create(robot: Result<Robot, String>, config: Option<&WaConfig>, out: *mut *mu
         Ok(r) => r,
         Err(e) => return creation_failed(WA_ERR_ROBOT, e),
     };
-    let controller = match Controller::new(robot, controller_config(config)) {
+    let config = match controller_config(config) {
+        Ok(c) => c,
+        Err(e) => return creation_failed(WA_ERR_CONFIG, e),
+    };
+    let controller = match Controller::new(robot, config) {
         Ok(c) => c,
         Err(e) => return creation_failed(WA_ERR_CONFIG, e.to_string()),
     };
@@ -661,8 +692,9 @@ pub(crate) fn obstacle_from_c(o: &WaObstacle, name: &str) -> Result<Obstacle, St
 }
 
 /// Replaces the obstacle set with the `count` obstacles at `obstacles` (allocates: call it outside the control
-/// loop, or when the world changes). Every element's `size` must be the same known size (else `WA_ERR_SIZE`):
-/// the array's stride is that size.
+/// loop, or when the world changes). `count` is at most `WA_MAX_OBSTACLES` (else `WA_ERR_SIZE`). Every element's
+/// `size` must be the same known size (else `WA_ERR_SIZE`): the array's stride is that size. On any error the
+/// obstacles are left as they were and `wa_last_error` says which element and why.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn wa_set_obstacles(
     controller: *mut WaController,
@@ -672,6 +704,10 @@ pub unsafe extern "C" fn wa_set_obstacles(
     with(controller, |c| {
         if obstacles.is_null() && count > 0 {
             return WA_ERR_NULL;
+        }
+        if count > WA_MAX_OBSTACLES as usize {
+            c.set_error(format_args!("obstacles: count = {count}, at most WA_MAX_OBSTACLES = {WA_MAX_OBSTACLES}"));
+            return WA_ERR_SIZE;
         }
         let stride = if count == 0 {
             0
@@ -898,8 +934,11 @@ pub unsafe extern "C" fn wa_tick(
         }
     }
     if !diagnostics.is_null() && diagnostics_size.is_ok() {
-        // The size was checked above; it cannot fail here.
-        let _ = write_sized(diagnostics, &self::diagnostics(code, &c.output.diagnostics));
+        // A tick refused before the controller ran (null, size, panic) has no telemetry of its own: the diagnostics
+        // say so (zero, with its code), never the previous tick's faults. The size was checked above.
+        let ran = code >= 0 || code == WA_ERR_INPUT;
+        let telemetry = if ran { &c.output.diagnostics } else { &Diagnostics::default() };
+        let _ = write_sized(diagnostics, &self::diagnostics(code, telemetry));
     }
     code
 }

@@ -143,7 +143,15 @@ impl MonitorConfig {
             return Err(format!("monitor.late_factor = {} must be finite and greater than 1", self.late_factor));
         }
         positive(self.late_memory, "monitor.late_memory")?;
-        positive(self.max_period, "monitor.max_period")
+        // A longest period below the shortest one would refuse every tick.
+        if !(self.max_period.is_finite() && self.max_period >= super::MIN_PERIOD) {
+            return Err(format!(
+                "monitor.max_period = {:?} must be finite and at least the shortest period {:?} s (MIN_PERIOD)",
+                self.max_period,
+                super::MIN_PERIOD
+            ));
+        }
+        Ok(())
     }
 
     /// The period a rejected tick's hold is planned for: `dt` if it is usable, clamped to `max_period`; else
@@ -302,6 +310,16 @@ impl Monitor {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A longest period below the shortest accepted one would refuse every tick: refused at creation instead.
+    #[test]
+    fn max_period_below_the_shortest_period_is_refused() {
+        let at = |max_period| MonitorConfig { max_period, ..MonitorConfig::default() }.validate();
+        let e = at(1e-9).unwrap_err();
+        assert_eq!(e, "monitor.max_period = 1e-9 must be finite and at least the shortest period 1e-6 s (MIN_PERIOD)");
+        assert!(at(f64::INFINITY).is_err() && at(f64::NAN).is_err());
+        assert_eq!(at(super::super::MIN_PERIOD), Ok(()));
+    }
 
     fn home(robot: &Robot) -> Vec<f64> {
         crate::robot::ArmState::new(robot).unwrap().actuators().to_vec()

@@ -98,7 +98,7 @@ impl Validator<'_> {
         file::Fields { origin: self.path, text: self.text }
     }
 
-    fn invalid(&self, field: String, value: impl std::fmt::Debug, reason: impl Into<String>) -> RobotFileError {
+    fn invalid(&self, field: String, value: impl file::Shown, reason: impl Into<String>) -> RobotFileError {
         self.fields().invalid(&field, value, reason)
     }
 
@@ -252,16 +252,15 @@ impl Validator<'_> {
                 (Some(c), None) => (f("length_polynomial"), [c; 3]),
                 (None, Some(cs)) => (f("actuator_polynomials"), cs),
                 (Some(_), Some(_)) => {
-                    return Err(self.invalid(
-                        f("actuator_polynomials"),
-                        "present",
+                    return Err(self.fields().invalid_as_written(
+                        &f("actuator_polynomials"),
                         "give length_polynomial or actuator_polynomials, not both",
                     ));
                 }
                 (None, None) => {
                     return Err(self.invalid(
                         f("length_polynomial"),
-                        "missing",
+                        file::Missing,
                         "is required for pneumatic sections (or actuator_polynomials)",
                     ));
                 }

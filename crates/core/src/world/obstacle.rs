@@ -93,6 +93,9 @@ pub struct ObstacleError {
     pub kind: &'static str,
     /// What is wrong.
     pub reason: String,
+    /// The field of the shape the reason is about (`radius`, `points[3]`, `triangles`), when it is one: where a file
+    /// reports it.
+    pub field: Option<String>,
 }
 
 /// The geometry a proximity query works on. Balls and capsules are kept as a core (point, segment) plus a radius
@@ -156,12 +159,18 @@ pub const MIN_SIZE: f64 = 1e-6;
 /// See [`MIN_SIZE`]; also the largest coordinate of a point of a mesh or centreline.
 pub const MAX_SIZE: f64 = 1e4;
 
-fn check_positive(v: f64, what: &str) -> Result<(), String> {
+/// The one size rule of every obstacle dimension (radius, half length, half extent), with its one text: `Err` says
+/// why `v` cannot be one. Scenario files and the C ABI report it at their own field.
+pub fn check_size(v: f64) -> Result<(), String> {
     if v.is_finite() && (MIN_SIZE..=MAX_SIZE).contains(&v) {
         Ok(())
     } else {
-        Err(format!("{what} = {v} must be between {MIN_SIZE} and {MAX_SIZE} m"))
+        Err(format!("must be between {MIN_SIZE:?} and {MAX_SIZE:?} m"))
     }
+}
+
+fn check_positive(v: f64, what: &str) -> Result<(), String> {
+    check_size(v).map_err(|reason| format!("{what} = {v:?} {reason}"))
 }
 
 fn check_points(points: &[Vector3<f64>], what: &str) -> Result<(), String> {
@@ -200,7 +209,22 @@ impl ObstacleEntry {
     /// it with [`ObstacleEntry::set_pose`]).
     pub fn new(obstacle: Obstacle) -> Result<Self, ObstacleError> {
         let (name, kind) = (obstacle.name.clone(), obstacle.shape.kind());
-        let fail = |reason: String| ObstacleError { name: name.clone(), kind, reason };
+        let fail = |reason: String| {
+            // The reason begins with the field it is about (`radius = …`, `points[3] = …`, `triangles[0] refers`),
+            // or says which (`the 4 points do not span…`, `invalid mesh`).
+            let head = reason.split([' ', '=']).next().unwrap_or_default();
+            let named = ["radius", "half_length", "half_extents", "block_half_extents", "points", "vertices"]
+                .iter()
+                .chain(&["triangles", "centreline"])
+                .find(|f| head == **f || head.starts_with(&format!("{f}[")));
+            let field = match named {
+                Some(_) => Some(head.to_string()),
+                None if reason.contains("points do not span") => Some("points".into()),
+                None if reason.starts_with("invalid mesh") => Some("triangles".into()),
+                None => None,
+            };
+            ObstacleError { name: name.clone(), kind, reason, field }
+        };
         let geometry = match &obstacle.shape {
             ObstacleShape::Sphere { radius } => {
                 check_positive(*radius, "radius").map_err(fail)?;
@@ -272,6 +296,7 @@ impl ObstacleEntry {
     /// it where it was.
     pub fn set_pose(&mut self, pose: Isometry3<f64>) -> Result<(), ObstacleError> {
         self.place(pose).map_err(|reason| ObstacleError {
+            field: None,
             name: self.obstacle.name.clone(),
             kind: self.obstacle.shape.kind(),
             reason,
@@ -312,6 +337,11 @@ impl ObstacleEntry {
     }
 }
 
+/// Most obstacles one [`ObstacleSet`] holds: every tick tests each against each arm capsule, so the count bounds a
+/// tick's work (and a C caller's `count`, `WA_MAX_OBSTACLES`). A broad phase over more is an
+/// [`ObstacleSource`] of its own.
+pub const MAX_OBSTACLES: usize = 256;
+
 /// The obstacles the controller avoids, built once (validation and geometry construction allocate) and then
 /// moved without allocation through [`ObstacleSet::set_pose`].
 #[derive(Clone, Default)]
@@ -331,8 +361,16 @@ impl ObstacleSet {
         ObstacleSet::default()
     }
 
-    /// Validates and adds an obstacle.
+    /// Validates and adds an obstacle; the set holds at most [`MAX_OBSTACLES`].
     pub fn add(&mut self, obstacle: Obstacle) -> Result<ObstacleId, ObstacleError> {
+        if self.entries.len() >= MAX_OBSTACLES {
+            return Err(ObstacleError {
+                field: None,
+                kind: obstacle.shape.kind(),
+                name: obstacle.name,
+                reason: format!("a set holds at most {MAX_OBSTACLES} obstacles"),
+            });
+        }
         self.entries.push(ObstacleEntry::new(obstacle)?);
         Ok(ObstacleId(self.entries.len() - 1))
     }
@@ -349,6 +387,7 @@ impl ObstacleSet {
     /// Moves an obstacle. Unknown handles and non-finite poses are errors.
     pub fn set_pose(&mut self, id: ObstacleId, pose: Isometry3<f64>) -> Result<(), ObstacleError> {
         let entry = self.entries.get_mut(id.0).ok_or_else(|| ObstacleError {
+            field: None,
             name: format!("#{}", id.0),
             kind: "unknown",
             reason: "no such obstacle".into(),
@@ -368,6 +407,7 @@ impl ObstacleSet {
         let entry = &mut self.entries[id.0];
         if !velocity.iter().all(|v| v.is_finite()) {
             return Err(ObstacleError {
+                field: None,
                 name: entry.obstacle.name.clone(),
                 kind: entry.obstacle.shape.kind(),
                 reason: "velocity is not finite".into(),
@@ -493,6 +533,19 @@ mod tests {
         assert!(
             ObstacleSet::new().add(Obstacle { name: "flat".into(), shape: flat, pose: at(0.0, 0.0, 0.0) }).is_err()
         );
+    }
+
+    #[test]
+    fn a_set_holds_at_most_max_obstacles() {
+        let ball = |i: usize| Obstacle {
+            name: format!("b{i}"),
+            shape: ObstacleShape::Sphere { radius: 0.01 },
+            pose: at(i as f64, 0.0, 0.0),
+        };
+        let mut set = ObstacleSet::from_obstacles((0..MAX_OBSTACLES).map(ball)).unwrap();
+        let e = set.add(ball(MAX_OBSTACLES)).unwrap_err().to_string();
+        assert_eq!(e, "obstacle \"b256\" (sphere): a set holds at most 256 obstacles");
+        assert_eq!(set.len(), MAX_OBSTACLES);
     }
 
     #[test]

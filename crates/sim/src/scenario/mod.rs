@@ -19,6 +19,7 @@ use wholearm_core::control::{ControllerConfig, SolverConfig};
 use wholearm_core::file::{self, FileError};
 use wholearm_core::kinematics::Shape;
 use wholearm_core::robot::Robot;
+use wholearm_core::world::obstacle::{MAX_OBSTACLES, check_size};
 use wholearm_core::world::{GraspObject, Obstacle, ObstacleSet, ObstacleShape, Tunnel};
 
 /// Whether a scenario is meant to succeed.
@@ -108,6 +109,10 @@ pub struct Family {
     /// Field paths and their [min, max] ranges.
     pub vary: Vec<(String, f64, f64)>,
 }
+
+/// Most control ticks a run may have (`duration` × `rate`): an hour at 500 Hz is 1.8 million. A run keeps figures
+/// per tick, so this bounds its memory.
+pub const MAX_TICKS: usize = 2_000_000;
 
 /// A validated scenario.
 #[derive(Clone, Debug)]
@@ -251,12 +256,19 @@ impl Validator<'_> {
         file::Fields { origin: self.origin_str(), text: self.text }
     }
 
-    fn invalid(&self, field: &str, value: impl std::fmt::Debug, reason: impl Into<String>) -> FileError {
+    fn invalid(&self, field: &str, value: impl file::Shown, reason: impl Into<String>) -> FileError {
         self.fields().invalid(field, value, reason)
     }
 
     fn positive(&self, field: &str, v: f64, max: f64) -> Result<f64, FileError> {
         self.fields().positive(field, v, max, "")
+    }
+
+    /// An obstacle's or object's dimension: the one size rule of every obstacle (`world::obstacle::check_size`),
+    /// reported at this field's own line.
+    fn size(&self, field: &str, v: f64) -> Result<f64, FileError> {
+        check_size(v).map_err(|reason| self.invalid(field, v, reason))?;
+        Ok(v)
     }
 
     fn finite3(&self, field: &str, v: Option<[f64; 3]>, bound: f64) -> Result<Option<[f64; 3]>, FileError> {
@@ -307,24 +319,21 @@ impl Validator<'_> {
         let shape = match r.shape.as_str() {
             "sphere" => {
                 self.absent(prefix, &present(&["radius"]), "sphere")?;
-                ObstacleShape::Sphere {
-                    radius: self.positive(&f("radius"), self.required(&f("radius"), r.radius, &why)?, 100.0)?,
-                }
+                ObstacleShape::Sphere { radius: self.size(&f("radius"), self.required(&f("radius"), r.radius, &why)?)? }
             }
             "box" => {
                 self.absent(prefix, &present(&["half_extents"]), "box")?;
                 let h = self.required(&f("half_extents"), r.half_extents, &why)?;
                 for (i, v) in h.iter().enumerate() {
-                    self.positive(&format!("{}[{i}]", f("half_extents")), *v, 100.0)?;
+                    self.size(&format!("{}[{i}]", f("half_extents")), *v)?;
                 }
                 ObstacleShape::Box { half_extents: vec3(h) }
             }
             kind @ ("cylinder" | "capsule") => {
                 self.absent(prefix, &present(&["radius", "half_length"]), kind)?;
-                let radius = self.positive(&f("radius"), self.required(&f("radius"), r.radius, &why)?, 100.0)?;
-                let half = r.half_length;
+                let radius = self.size(&f("radius"), self.required(&f("radius"), r.radius, &why)?)?;
                 let half_length =
-                    self.positive(&f("half_length"), self.required(&f("half_length"), half, &why)?, 100.0)?;
+                    self.size(&f("half_length"), self.required(&f("half_length"), r.half_length, &why)?)?;
                 if kind == "cylinder" {
                     ObstacleShape::Cylinder { radius, half_length }
                 } else {
@@ -343,10 +352,10 @@ impl Validator<'_> {
             }
             "tunnel" if !object => {
                 self.absent(prefix, &present(&["radius", "centreline", "block_half_extents"]), "tunnel")?;
-                let radius = self.positive(&f("radius"), self.required(&f("radius"), r.radius, &why)?, 100.0)?;
+                let radius = self.size(&f("radius"), self.required(&f("radius"), r.radius, &why)?)?;
                 let block = self.required(&f("block_half_extents"), r.block_half_extents, &why)?;
                 for (i, v) in block.iter().enumerate() {
-                    self.positive(&format!("{}[{i}]", f("block_half_extents")), *v, 100.0)?;
+                    self.size(&format!("{}[{i}]", f("block_half_extents")), *v)?;
                 }
                 let centreline = points("centreline", &r.centreline)?;
                 if centreline.len() < 2 {
@@ -364,8 +373,11 @@ impl Validator<'_> {
             }
         };
         let obstacle = Obstacle { name: r.name.clone(), shape, pose: pose(position, rotation) };
-        // Let the geometry's own checks speak (degenerate hulls, bad triangles), with this field's name.
-        ObstacleSet::new().add(obstacle.clone()).map_err(|e| self.invalid(&f("shape"), &r.shape, e.reason))?;
+        // Let the geometry's own checks speak (degenerate hulls, bad triangles), at the field they are about.
+        ObstacleSet::new().add(obstacle.clone()).map_err(|e| match &e.field {
+            Some(field) => self.fields().invalid_as_written(&f(field), e.reason),
+            None => self.invalid(&f("shape"), &r.shape, e.reason),
+        })?;
         Ok(obstacle)
     }
 
@@ -380,6 +392,23 @@ impl Validator<'_> {
         let rate = self.positive("rate", raw.rate, 10_000.0)?;
         if rate < 10.0 {
             return Err(self.invalid("rate", rate, "must be at least 10 Hz"));
+        }
+        // A run is `round(duration × rate)` ticks: at least one, and at most MAX_TICKS (the run keeps per-tick
+        // figures).
+        let ticks = (duration * rate).round();
+        if ticks < 1.0 {
+            return Err(self.invalid(
+                "duration",
+                duration,
+                format!("is less than one tick at rate = {rate:?} Hz (at least {:?} s is needed)", 1.0 / rate),
+            ));
+        }
+        if ticks > MAX_TICKS as f64 {
+            return Err(self.invalid(
+                "duration",
+                duration,
+                format!("× rate = {rate:?} Hz is {ticks} ticks; a run has at most {MAX_TICKS} ticks"),
+            ));
         }
         let ticks_per_step = match raw.physics_rate {
             None => 1,
@@ -407,11 +436,19 @@ impl Validator<'_> {
         let start = self.start(&raw, &robot)?;
         let mut names = std::collections::HashSet::new();
         let mut obstacles = Vec::new();
+        let bodies = raw.obstacles.len() + raw.objects.len();
+        if bodies > MAX_OBSTACLES {
+            return Err(self.invalid(
+                "obstacles",
+                bodies,
+                format!("obstacles and objects together: at most {MAX_OBSTACLES} (the controller's obstacle set)"),
+            ));
+        }
         for (i, r) in raw.obstacles.iter().enumerate() {
             let prefix = format!("obstacles[{i}]");
             if r.mass.is_some() || r.friction.is_some() {
                 let field = if r.mass.is_some() { "mass" } else { "friction" };
-                return Err(self.invalid(&format!("{prefix}.{field}"), "present", "applies to objects only"));
+                return Err(self.fields().invalid_as_written(&format!("{prefix}.{field}"), "applies to objects only"));
             }
             let o = self.shape(&prefix, r, false)?;
             if !names.insert(o.name.clone()) {
@@ -497,7 +534,7 @@ impl Validator<'_> {
                 robot.drive.shapes(a, &mut shapes).map_err(|e| self.invalid("start.actuators", a, e.to_string()))?;
                 q.copy_from_slice(a);
             }
-            _ => return Err(self.invalid("start", "shapes/actuators", "give exactly one of shapes or actuators")),
+            _ => return Err(self.invalid("start", file::Missing, "give exactly one of shapes or actuators")),
         }
         Ok(q)
     }
@@ -620,7 +657,7 @@ impl Validator<'_> {
                 max_speed = self.positive("controller.max_speed", v, 10.0)?;
             }
         }
-        config.validate().map_err(|e| self.invalid("controller", "…", e))?;
+        config.validate().map_err(|e| self.invalid("controller", file::Missing, e))?;
         Ok((config, max_speed))
     }
 }
