@@ -145,24 +145,20 @@ fn the_c_abi_obstacle_count_is_bounded() {
 /// Configurations that cannot work are refused at creation with the C field's name and the value.
 #[test]
 fn the_c_abi_refuses_configurations_that_cannot_work() {
-    let mut config = WaConfig::default();
-    config.max_period = 1e-9;
+    let config = WaConfig { max_period: 1e-9, ..WaConfig::default() };
     let (code, e) = controller(Some(&config)).unwrap_err();
     assert_eq!(code, WA_ERR_CONFIG);
     assert!(e.contains("max_period = 1e-9") && e.contains("1e-6"), "{e}");
     assert!(!e.contains("monitor."), "the C name: {e}");
-    let mut config = WaConfig::default();
-    config.fallback_hold = 7;
+    let config = WaConfig { fallback_hold: 7, ..WaConfig::default() };
     let (code, e) = controller(Some(&config)).unwrap_err();
     assert_eq!((code, e.as_str()), (WA_ERR_CONFIG, "WaConfig.fallback_hold = 7 must be 0 or 1"));
-    let mut config = WaConfig::default();
-    config.influence_distance = 0.001;
+    let config = WaConfig { influence_distance: 0.001, ..WaConfig::default() };
     let (code, e) = controller(Some(&config)).unwrap_err();
     assert_eq!(code, WA_ERR_CONFIG);
     assert!(e.starts_with("WaConfig: influence_distance = 0.001"), "{e}");
     // The shortest period itself is a valid longest period.
-    let mut config = WaConfig::default();
-    config.max_period = 1e-6;
+    let config = WaConfig { max_period: 1e-6, ..WaConfig::default() };
     unsafe { wa_controller_free(controller(Some(&config)).unwrap()) };
 }
 

@@ -369,16 +369,7 @@ mod tests {
     /// pairs from many starting simplices, and reaches no capacity on them.
     #[test]
     fn answers_as_parry_does() {
-        let shapes: [&dyn Fn(&Segment, &Pose, &mut VoronoiSimplex, &mut Epa, &mut parry3d_f64::query::epa::EPA); 2] = [
-            &|seg, pose, simplex, ours, theirs| {
-                let shape = Cuboid::new(Vector::new(0.03, 0.04, 0.05));
-                compare(seg, &shape, pose, simplex, ours, theirs)
-            },
-            &|seg, pose, simplex, ours, theirs| {
-                let shape = Cylinder::new(0.05, 0.03);
-                compare(seg, &shape, pose, simplex, ours, theirs)
-            },
-        ];
+        let (cuboid, cylinder) = (Cuboid::new(Vector::new(0.03, 0.04, 0.05)), Cylinder::new(0.05, 0.03));
         let (mut simplex, mut ours, mut theirs) =
             (VoronoiSimplex::new(), Epa::new(), parry3d_f64::query::epa::EPA::new());
         let mut compared = 0;
@@ -392,10 +383,9 @@ mod tests {
                 Vector::new(0.005 * (3.0 * t).sin(), 0.0, 0.01 * t.cos()),
                 parry3d_f64::math::Rotation::from_axis_angle(Vector::new(0.3, 0.2 * t.cos(), 0.1).normalize(), 0.3 * t),
             );
-            for f in &shapes {
-                f(&seg, &pose, &mut simplex, &mut ours, &mut theirs);
-                compared += 1;
-            }
+            compare(&seg, &cuboid, &pose, &mut simplex, &mut ours, &mut theirs);
+            compare(&seg, &cylinder, &pose, &mut simplex, &mut ours, &mut theirs);
+            compared += 2;
         }
         assert_eq!(compared, 800);
     }
