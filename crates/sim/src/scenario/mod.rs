@@ -226,7 +226,7 @@ pub fn instance(path: impl AsRef<Path>, k: usize) -> Result<Scenario, FileError>
             path: origin,
             line: None,
             field: "family".into(),
-            value: "(none)".into(),
+            value: None,
             reason: format!("instance {k} was asked for, but this scenario declares no [family]"),
         });
     };
