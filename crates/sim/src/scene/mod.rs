@@ -58,8 +58,8 @@ pub struct Scene {
     links: Vec<Link>,
     /// Obstacle colliders → index of their obstacle.
     statics: HashMap<ColliderHandle, usize>,
-    /// Per obstacle: its body and the offset of the collider frame from the obstacle pose.
-    obstacle_bodies: Vec<(RigidBodyHandle, Isometry3<f64>)>,
+    /// Per obstacle: its body (whose pose is the obstacle's).
+    obstacle_bodies: Vec<RigidBodyHandle>,
     objects: Vec<(RigidBodyHandle, ColliderHandle)>,
     object_colliders: HashMap<ColliderHandle, usize>,
     pieces: usize,
@@ -75,24 +75,26 @@ fn link_pose(base: &Isometry3<f64>, cap: &Capsule) -> (Isometry3<f64>, f64) {
     )
 }
 
-fn shape_collider(shape: &ObstacleShape) -> Result<(ColliderBuilder, Isometry3<f64>), String> {
-    let y_to_z = Isometry3::from_parts(Translation3::identity(), wholearm_core::world::obstacle::y_to_z());
+/// The collider of a shape, placed in its body's frame: a body's pose is then its obstacle's or object's pose, in
+/// both directions (what [`Scene::object_pose`] reads back is what the controller's geometry takes). Rapier's
+/// cylinder has its axis along its local y, ours along z: the collider carries that rotation inside the body.
+fn shape_collider(shape: &ObstacleShape) -> Result<ColliderBuilder, String> {
     Ok(match shape {
-        ObstacleShape::Sphere { radius } => (ColliderBuilder::ball(*radius), Isometry3::identity()),
-        ObstacleShape::Box { half_extents: h } => (ColliderBuilder::cuboid(h.x, h.y, h.z), Isometry3::identity()),
-        ObstacleShape::Cylinder { radius, half_length } => (ColliderBuilder::cylinder(*half_length, *radius), y_to_z),
-        ObstacleShape::Capsule { radius, half_length } => {
-            (ColliderBuilder::capsule_z(*half_length, *radius), Isometry3::identity())
+        ObstacleShape::Sphere { radius } => ColliderBuilder::ball(*radius),
+        ObstacleShape::Box { half_extents: h } => ColliderBuilder::cuboid(h.x, h.y, h.z),
+        ObstacleShape::Cylinder { radius, half_length } => {
+            let y_to_z = Isometry3::from_parts(Translation3::identity(), wholearm_core::world::obstacle::y_to_z());
+            ColliderBuilder::cylinder(*half_length, *radius).position(pose_to_glam(&y_to_z))
         }
+        ObstacleShape::Capsule { radius, half_length } => ColliderBuilder::capsule_z(*half_length, *radius),
         ObstacleShape::ConvexMesh { points } => {
             let pts: Vec<_> = points.iter().map(to_glam).collect();
-            (ColliderBuilder::convex_hull(&pts).ok_or("degenerate convex hull")?, Isometry3::identity())
+            ColliderBuilder::convex_hull(&pts).ok_or("degenerate convex hull")?
         }
-        ObstacleShape::TriMesh { vertices, triangles } => (
+        ObstacleShape::TriMesh { vertices, triangles } => {
             ColliderBuilder::trimesh(vertices.iter().map(to_glam).collect(), triangles.clone())
-                .map_err(|e| format!("{e:?}"))?,
-            Isometry3::identity(),
-        ),
+                .map_err(|e| format!("{e:?}"))?
+        }
         ObstacleShape::Tunnel(_) => return Err("a tunnel is several colliders: use `tunnel_colliders`".into()),
     })
 }
@@ -135,20 +137,17 @@ impl Scene {
         let mut obstacle_bodies = Vec::new();
         for (i, o) in obstacles.iter().enumerate() {
             let fail = |reason| SceneError { name: o.name.clone(), reason };
-            let (colliders, local) = match &o.shape {
-                ObstacleShape::Tunnel(t) => (tunnel_colliders(t).map_err(fail)?, Isometry3::identity()),
-                shape => {
-                    let (c, local) = shape_collider(shape).map_err(fail)?;
-                    (vec![c], local)
-                }
+            let colliders = match &o.shape {
+                ObstacleShape::Tunnel(t) => tunnel_colliders(t).map_err(fail)?,
+                shape => vec![shape_collider(shape).map_err(fail)?],
             };
             let builder = if moving.contains(&i) {
                 RigidBodyBuilder::kinematic_position_based()
             } else {
                 RigidBodyBuilder::fixed()
             };
-            let body = world.bodies.insert(builder.pose(pose_to_glam(&(o.pose * local))));
-            obstacle_bodies.push((body, local));
+            let body = world.bodies.insert(builder.pose(pose_to_glam(&o.pose)));
+            obstacle_bodies.push(body);
             for collider in colliders {
                 // A moving obstacle is kinematic like the arm: switch on kinematic–kinematic contacts for it alone
                 // (on the arm's own capsules they would also pair the arm with itself).
@@ -167,8 +166,8 @@ impl Scene {
         let mut object_colliders = HashMap::new();
         for (i, o) in objects.iter().enumerate() {
             let fail = |reason| SceneError { name: o.body.name.clone(), reason };
-            let (collider, local) = shape_collider(&o.body.shape).map_err(fail)?;
-            let body = RigidBodyBuilder::dynamic().pose(pose_to_glam(&(o.body.pose * local))).can_sleep(false);
+            let collider = shape_collider(&o.body.shape).map_err(fail)?;
+            let body = RigidBodyBuilder::dynamic().pose(pose_to_glam(&o.body.pose)).can_sleep(false);
             let (b, c) = world.insert(body, collider.mass(o.mass).friction(o.friction));
             objs.push((b, c));
             object_colliders.insert(c, i);
@@ -234,7 +233,7 @@ impl Scene {
         report
     }
 
-    /// Pose of graspable object `i` in the world.
+    /// Pose of graspable object `i` in the world: the pose it was given, moved by the physics (its body's pose).
     pub fn object_pose(&self, i: usize) -> Isometry3<f64> {
         self.objects
             .get(i)
@@ -245,11 +244,11 @@ impl Scene {
 
     /// Moves obstacle `i` (a moving one) to `pose` (world) by the next step. Fixed obstacles do not move.
     pub fn set_obstacle_pose(&mut self, i: usize, pose: &Isometry3<f64>) {
-        if let Some((handle, local)) = self.obstacle_bodies.get(i)
+        if let Some(handle) = self.obstacle_bodies.get(i)
             && let Some(body) = self.world.bodies.get_mut(*handle)
             && body.is_kinematic()
         {
-            body.set_next_kinematic_position(pose_to_glam(&(pose * local)));
+            body.set_next_kinematic_position(pose_to_glam(pose));
         }
     }
 
@@ -267,5 +266,151 @@ impl Scene {
     /// Number of arm capsules in the scene.
     pub fn arm_links(&self) -> usize {
         self.links.len()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Point3, UnitQuaternion, Vector3};
+    use wholearm_core::robot::{ArmState, Robot};
+    use wholearm_core::world::{ObstacleEntry, ProximityQuery};
+
+    fn octarm() -> Robot {
+        Robot::from_file(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/robots/octarm.toml")).unwrap()
+    }
+
+    /// Every shape a scenario's object may have (sphere, box, cylinder, capsule, convex mesh), none of them
+    /// symmetric under the rotations below (the convex mesh is off-centre).
+    fn object_shapes() -> Vec<ObstacleShape> {
+        let points = [[0.0, 0.0, 0.0], [0.09, 0.0, 0.0], [0.0, 0.05, 0.0], [0.0, 0.0, 0.12], [0.04, 0.03, 0.07]];
+        vec![
+            ObstacleShape::Sphere { radius: 0.05 },
+            ObstacleShape::Box { half_extents: Vector3::new(0.03, 0.05, 0.08) },
+            ObstacleShape::Cylinder { radius: 0.04, half_length: 0.09 },
+            ObstacleShape::Capsule { radius: 0.03, half_length: 0.07 },
+            ObstacleShape::ConvexMesh { points: points.iter().map(|p| Vector3::new(p[0], p[1], p[2])).collect() },
+        ]
+    }
+
+    fn rotations() -> Vec<UnitQuaternion<f64>> {
+        vec![
+            UnitQuaternion::identity(),
+            UnitQuaternion::from_euler_angles(std::f64::consts::FRAC_PI_2, 0.0, 0.0),
+            UnitQuaternion::from_euler_angles(0.0, 0.0, 2.0),
+            UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(Vector3::new(1.0, -2.0, 0.5)), 0.7),
+            UnitQuaternion::from_euler_angles(0.3, -1.1, 2.6),
+        ]
+    }
+
+    /// A scene with the objects and the arm 10 m away from them, stepping at `dt`.
+    fn scene(objects: &[GraspObject], dt: f64) -> Scene {
+        let robot = octarm();
+        let state = ArmState::new(&robot).unwrap();
+        let base = Isometry3::translation(10.0, 0.0, 0.0);
+        Scene::new(&[], &[], objects, base, state.chain(), &robot.body_radii(), 2, dt).unwrap()
+    }
+
+    fn object(shape: ObstacleShape, pose: Isometry3<f64>) -> GraspObject {
+        GraspObject { body: Obstacle { name: "o".into(), shape, pose }, mass: 0.3, friction: 0.9 }
+    }
+
+    /// What the run reads back from the scene is the pose the object was given, for every shape and rotation: before
+    /// the first step, and after one step of free fall (which moves it straight down without turning it).
+    #[test]
+    fn object_pose_round_trips_every_shape_and_rotation() {
+        for shape in object_shapes() {
+            for rotation in rotations() {
+                let pose = Isometry3::from_parts(Translation3::new(0.3, -0.2, 0.5), rotation);
+                let mut scene = scene(&[object(shape.clone(), pose)], 0.004);
+                let got = scene.object_pose(0);
+                let (dp, da) =
+                    ((got.translation.vector - pose.translation.vector).norm(), got.rotation.angle_to(&pose.rotation));
+                assert!(
+                    dp < 1e-12 && da < 1e-12,
+                    "{} at {rotation:?}: read back {got:?} ({dp} m, {da} rad)",
+                    shape.kind()
+                );
+                let robot = octarm();
+                let state = ArmState::new(&robot).unwrap();
+                scene.step(state.chain());
+                let got = scene.object_pose(0);
+                let d = got.translation.vector - pose.translation.vector;
+                assert!(d.xy().norm() < 1e-9 && d.z < 0.0, "{} at {rotation:?}: fell by {d:?}", shape.kind());
+                assert!(got.rotation.angle_to(&pose.rotation) < 1e-9, "{} at {rotation:?}: turned", shape.kind());
+            }
+        }
+    }
+
+    /// Asserts that `collider` (physics) and `seen` (the controller's geometry) are the same solid: signed
+    /// distances from 40 points on a sphere of 0.15 m around the pose's origin agree.
+    fn assert_same_solid(query: &mut ProximityQuery, collider: &Collider, seen: Obstacle, what: &str) {
+        let centre = seen.pose.translation.vector;
+        let inverse = seen.pose.inverse();
+        let entry = ObstacleEntry::new(seen).unwrap();
+        for k in 0..40 {
+            // Spread by the golden angle.
+            let z = 1.0 - 2.0 * (k as f64 + 0.5) / 40.0;
+            let a = k as f64 * 2.399_963;
+            let dir = Vector3::new((1.0 - z * z).sqrt() * a.cos(), (1.0 - z * z).sqrt() * a.sin(), z);
+            let p = centre + 0.15 * dir;
+            let physics = collider.shape().distance_to_point(collider.position(), to_glam(&p), true);
+            let core = query.capsule(&p, &p, 0.0, &entry, 1.0).map(|c| c.distance).unwrap();
+            let local = (inverse * Point3::from(p)).coords;
+            assert!((physics - core).abs() < 1e-6, "{what}, point {local:?}: physics {physics} m, controller {core} m");
+        }
+    }
+
+    /// The object the controller is given at the scene's pose (the core's query geometry) is the physics' collider.
+    #[test]
+    fn the_controller_sees_the_object_where_the_physics_has_it() {
+        let mut query = ProximityQuery::new();
+        for shape in object_shapes() {
+            for rotation in rotations() {
+                let pose = Isometry3::from_parts(Translation3::new(0.3, -0.2, 0.5), rotation);
+                let scene = scene(&[object(shape.clone(), pose)], 0.004);
+                let seen = Obstacle { name: "o".into(), shape: shape.clone(), pose: scene.object_pose(0) };
+                let collider = &scene.world.colliders[scene.objects[0].1];
+                assert_same_solid(&mut query, collider, seen, &format!("{} at {rotation:?}", shape.kind()));
+            }
+        }
+    }
+
+    /// Obstacles too, fixed and moving (moved by [`Scene::set_obstacle_pose`]), with the tunnel-free obstacle
+    /// shapes an object cannot have (a closed triangle mesh: a tetrahedron).
+    #[test]
+    fn fixed_and_moving_obstacles_are_where_the_controller_has_them() {
+        let mut query = ProximityQuery::new();
+        let tetra = ObstacleShape::TriMesh {
+            vertices: vec![
+                Vector3::zeros(),
+                Vector3::new(0.1, 0.0, 0.0),
+                Vector3::new(0.0, 0.08, 0.0),
+                Vector3::new(0.0, 0.0, 0.12),
+            ],
+            triangles: vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
+        };
+        let robot = octarm();
+        let state = ArmState::new(&robot).unwrap();
+        let base = Isometry3::translation(10.0, 0.0, 0.0);
+        let moved =
+            Isometry3::from_parts(Translation3::new(-0.4, 0.1, 0.2), UnitQuaternion::from_euler_angles(0.5, 0.2, -1.0));
+        for shape in object_shapes().into_iter().chain([tetra]) {
+            for rotation in rotations() {
+                let pose = Isometry3::from_parts(Translation3::new(0.3, -0.2, 0.5), rotation);
+                let obstacles: Vec<_> =
+                    ["fixed", "moving"].map(|name| Obstacle { name: name.into(), shape: shape.clone(), pose }).into();
+                let mut scene =
+                    Scene::new(&obstacles, &[1], &[], base, state.chain(), &robot.body_radii(), 2, 0.004).unwrap();
+                scene.set_obstacle_pose(1, &moved);
+                scene.step(state.chain());
+                for (i, at) in [(0, pose), (1, moved)] {
+                    let (&c, _) = scene.statics.iter().find(|(_, o)| **o == i).unwrap();
+                    let seen = Obstacle { pose: at, ..obstacles[i].clone() };
+                    let what = format!("{} obstacle {} at {rotation:?}", obstacles[i].name, shape.kind());
+                    assert_same_solid(&mut query, &scene.world.colliders[c], seen, &what);
+                }
+            }
+        }
     }
 }
