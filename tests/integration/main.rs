@@ -6,6 +6,7 @@ mod common;
 mod control;
 mod ffi;
 mod ffi_planner;
+mod grasps;
 mod jacobians;
 mod logs;
 mod poses;
