@@ -2,8 +2,19 @@
 //! object, the object still an obstacle); *wrap* (curvature targets κᵢ = (1 + squeeze)/(R + rᵢ) for the wrapping
 //! sections, R the object's wrap radius and rᵢ the section's body radius, bending toward the object, which stops
 //! being an obstacle); *settle*; *lift* (raise the wrap's start); *hold*; *done*.
+//!
+//! Holding the ring's orientation while lifting ([`GraspConfig::lift_orientation_weight`], off by default): the
+//! wrapped sections are a ring whose pose is the backbone frame at the wrap's start, and raising only that point
+//! leaves the base section free to turn it. With a weight, the lift's point target also carries the frame's
+//! orientation at the lift's start ([`PointTarget::rotation`]). It cannot be held exactly: that frame is the end of
+//! the base section(s) alone, three shape parameters each for six pose components, and raising the end of one arc
+//! that starts horizontally by h with its orientation fixed is impossible (fixed orientation fixes the bend, and
+//! extending the arc then moves its end along the chord); the least turn for a rise h is about 2h/s, s the arc's
+//! length (≈ 14° for 5.2 cm with OctArm's 0.45 m base section). The weight trades rise for tilt: on grasp-cylinder,
+//! 0 gives the wrap frame 19.6° of tilt (almost all of it about the horizontal axis toward the object) and 41.7 mm
+//! of object rise, 0.1 gives 17.6° and 37.3 mm, 0.3 gives 1.5° and no rise.
 
-use nalgebra::{Isometry3, Point3, Vector3};
+use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
 use wholearm_core::control::{Command, PointTarget, PositionTarget, ShapeTarget, TipCommand};
 use wholearm_core::kinematics::BackbonePoint;
 use wholearm_core::robot::Robot;
@@ -41,6 +52,9 @@ pub struct GraspConfig {
     pub lift_margin: f64,
     /// Lift ends this long after the lift target has arrived, s. Default 0.5.
     pub lift_overtime: f64,
+    /// Weight of the wrap frame's orientation, held from the lift's start while lifting and holding (per rad/s,
+    /// against 1 per m/s for its position); 0 leaves it free. Default 0: see the module doc for the trade.
+    pub lift_orientation_weight: f64,
     /// Smallest angle the wrapping sections must be able to go around the object, rad: an object that needs
     /// more arm than there is to enclose it is too large to wrap. Default π (half way round).
     pub min_wrap_angle: f64,
@@ -62,6 +76,7 @@ impl Default for GraspConfig {
             lift_speed: 0.02,
             lift_margin: 0.005,
             lift_overtime: 0.5,
+            lift_orientation_weight: 0.0,
             min_wrap_angle: std::f64::consts::PI,
         }
     }
@@ -89,6 +104,8 @@ pub struct GraspPlan {
     object_radius: f64,
     /// The wrap geometry, fixed at the first update.
     wrap: Option<Wrap>,
+    /// Orientation of the wrap's frame (base frame) when the lift began: held from then on.
+    ring: Option<UnitQuaternion<f64>>,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -111,6 +128,7 @@ impl Planner for GraspPlanner {
     fn plan(&self, task: &GraspTask, robot: &Robot) -> Result<GraspPlan, CannotDo> {
         let c = self.config;
         positive(&[("max_speed", c.max_speed), ("the lift", task.lift), ("the hold time", task.hold)])?;
+        not_negative("lift_orientation_weight", c.lift_orientation_weight, "")?;
         not_negative("the squeeze", task.squeeze, "")?;
         let n = robot.section_count();
         if task.sections == 0 || task.sections >= n {
@@ -155,6 +173,7 @@ impl Planner for GraspPlanner {
             radii,
             object_radius: radius,
             wrap: None,
+            ring: None,
         })
     }
 }
@@ -256,9 +275,17 @@ impl Plan for GraspPlan {
                     Phase::Hold | Phase::Done => top,
                     _ => 0.0,
                 };
-                command
-                    .points
-                    .push(PointTarget { max_speed: speed, ..PointTarget::new(start_point, hold_start(lift_target)) });
+                let mut target =
+                    PointTarget { max_speed: speed, ..PointTarget::new(start_point, hold_start(lift_target)) };
+                if c.lift_orientation_weight > 0.0
+                    && matches!(self.stage.phase, Phase::Lift | Phase::Hold | Phase::Done)
+                {
+                    let ring =
+                        *self.ring.get_or_insert_with(|| UnitQuaternion::from_rotation_matrix(&start_pose.rotation));
+                    target =
+                        PointTarget { orientation_weight: c.lift_orientation_weight, ..target.with_rotation(ring) };
+                }
+                command.points.push(target);
                 match self.stage.phase {
                     Phase::Wrap if worst < c.wrap_tolerance || in_phase > c.wrap_timeout => {
                         self.stage.enter(Phase::Settle, t)
@@ -280,5 +307,79 @@ impl Plan for GraspPlan {
     fn reserve(&self, command: &mut Command) {
         command.points.reserve(1usize.saturating_sub(command.points.len()));
         command.shapes.reserve(self.task.sections.saturating_sub(command.shapes.len()));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use wholearm_core::kinematics::Shape;
+    use wholearm_core::robot::ArmState;
+    use wholearm_core::world::{GraspObject, Obstacle, ObstacleShape};
+
+    fn octarm() -> Robot {
+        Robot::from_file(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/robots/octarm.toml")).unwrap()
+    }
+
+    fn task() -> GraspTask {
+        let can = Obstacle {
+            name: "can".into(),
+            shape: ObstacleShape::Cylinder { radius: 0.09, half_length: 0.1 },
+            pose: Isometry3::translation(0.375, 0.165, 0.3),
+        };
+        GraspTask {
+            base: Isometry3::new(Vector3::new(0.0, 0.0, 0.3), Vector3::new(0.0, std::f64::consts::FRAC_PI_2, 0.0)),
+            object: GraspObject { body: can, mass: 0.3, friction: 0.9 },
+            sections: 2,
+            squeeze: 0.05,
+            lift: 0.06,
+            hold: 2.0,
+        }
+    }
+
+    /// The lift's point target (the wrap's start) with `weight`, at two states: entering the lift with the base
+    /// section bent one way, then with it bent another.
+    fn lift_targets(weight: f64) -> (PointTarget, PointTarget, [UnitQuaternion<f64>; 2]) {
+        let robot = octarm();
+        let config = GraspConfig { lift_orientation_weight: weight, ..GraspConfig::default() };
+        let mut plan = GraspPlanner { config }.plan(&task(), &robot).unwrap();
+        let mut state = ArmState::new(&robot).unwrap();
+        let mut command = Command::default();
+        plan.update(&Observation { t: 0.0, state: &state, object: None }, &mut command);
+        plan.stage.enter(Phase::Lift, 1.0);
+        let mut out = Vec::new();
+        let mut frames = Vec::new();
+        for (t, phi) in [(1.0, 0.3), (1.5, 1.4)] {
+            let mut shapes = robot.home_shapes();
+            shapes[0] = Shape::from_polar(0.4, 0.8, phi);
+            state.set_shapes(&robot, &shapes).unwrap();
+            frames.push(UnitQuaternion::from_rotation_matrix(&state.chain().frame(1).rotation));
+            plan.update(&Observation { t, state: &state, object: None }, &mut command);
+            assert_eq!(command.points.len(), 1);
+            out.push(command.points[0].clone());
+        }
+        (out[0].clone(), out[1].clone(), [frames[0], frames[1]])
+    }
+
+    /// With a weight, the lift holds the wrap frame's orientation at the lift's start (not the current one); without,
+    /// the orientation is free, as the lift was before the option.
+    #[test]
+    fn the_lift_holds_the_wrap_frame_orientation_from_its_start() {
+        let (first, later, frames) = lift_targets(0.3);
+        assert!(frames[0].angle_to(&frames[1]) > 0.1, "the two states must differ");
+        for target in [&first, &later] {
+            let held = target.rotation.expect("an orientation while lifting");
+            assert!(held.angle_to(&frames[0]) < 1e-12, "{held:?} is not the frame at the lift's start {:?}", frames[0]);
+            assert_eq!(target.orientation_weight, 0.3);
+        }
+        let (first, later, _) = lift_targets(0.0);
+        assert_eq!((first.rotation, later.rotation), (None, None));
+    }
+
+    #[test]
+    fn a_negative_lift_orientation_weight_is_refused() {
+        let config = GraspConfig { lift_orientation_weight: -0.1, ..GraspConfig::default() };
+        let e = GraspPlanner { config }.plan(&task(), &octarm()).unwrap_err();
+        assert!(e.to_string().contains("lift_orientation_weight -0.1"), "{e}");
     }
 }

@@ -7,7 +7,7 @@
 //! | [`TipPose`]      | `tip: TipCommand::Pose`     | 6: tip twist toward the pose            | position, orientation |
 //! | [`TipPosition`]  | `tip: TipCommand::Position` | 3: tip linear velocity                  | position            |
 //! | [`TipTwist`]     | `tip: TipCommand::Twist`    | 3 or 6: the commanded twist             | –                   |
-//! | [`PointTargets`] | `points`                    | 3 per backbone point                    | point               |
+//! | [`PointTargets`] | `points`                    | 3 per point; +3 with a rotation (pose)  | point (position)    |
 //! | [`ShapeTargets`] | `shapes`                    | 1–3 per section (length, curvature)     | length, curvature   |
 //! | [`PostureTask`]  | `posture`                   | m: one per actuator                     | –                   |
 //! | [`Pointing`]     | `pointing`                  | 2: tip axis toward a direction or point | pointing            |
