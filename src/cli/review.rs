@@ -18,15 +18,24 @@ pub struct ReviewArgs {
 }
 
 pub fn review(args: &ReviewArgs) -> anyhow::Result<()> {
-    let (r, log) = review::review_file(&args.log)?;
-    super::emit(review::text(&r).trim_end())?;
+    // One streaming pass for the summary (and the plots' series), one more for the CSV's columns and one for its
+    // rows: memory stays bounded by what the review keeps, whatever the log's size.
+    let mut reviewer = review::Reviewer::default();
+    let mut figures = args.plot.as_ref().map(|_| review::Figures::default());
+    let end = wholearm::log::read::stream(&args.log, |m| {
+        reviewer.add(&m);
+        if let Some(f) = figures.as_mut() {
+            f.add(&m);
+        }
+    })?;
+    super::emit(review::text(&reviewer.finish(&end)).trim_end())?;
     if let Some(dir) = &args.csv {
-        for f in review::write_csv(&log, dir).map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))? {
+        for f in review::write_csv(&args.log, dir)? {
             super::emit(&format!("  wrote {}", f.display()))?;
         }
     }
-    if let Some(dir) = &args.plot {
-        for f in review::plot(&log, dir)? {
+    if let (Some(dir), Some(f)) = (&args.plot, &figures) {
+        for f in review::plot(f, dir)? {
             super::emit(&format!("  wrote {}", f.display()))?;
         }
     }

@@ -99,9 +99,8 @@ pub fn sweep(args: &SweepArgs, cancel: &wholearm::run::Cancel) -> anyhow::Result
         let dir = default_out(&r.scenario);
         std::fs::write(dir.join("summary.json"), serde_json::to_string_pretty(r)?)?;
         // One overview plot per scenario: beside its log, and for stand-alone scenarios also in results/plots/.
-        let log = wholearm::log::read::read(&dir.join("log.mcap"))?;
         let overview = dir.join("overview.png");
-        wholearm::review::overview(&log, &overview)?;
+        wholearm::review::overview(&dir.join("log.mcap"), &overview)?;
         if !r.scenario.contains('#') {
             let plots = Path::new("results/plots");
             std::fs::create_dir_all(plots).with_context(|| format!("creating {}", plots.display()))?;

@@ -1,7 +1,8 @@
 //! Claims about the MCAP log of a run: it opens in an independent reader (the `mcap` crate) with the documented
 //! channels, schemas and encodings; every message decodes with the schema embedded in the file; its values agree
 //! with the run's summary; it is finished when the run ends in a panic or on Ctrl-C, and still readable up to the
-//! cut when the process is killed outright.
+//! cut when the process is killed outright, losing at most about a second of run; a full disk is one error with
+//! its OS reason; "nothing near" is logged as NaN, not as a clearance of 0.
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -77,6 +78,10 @@ fn log_has_the_channels_and_agrees_with_the_summary() {
         .filter_map(|m| m.f64(MIN_CLEARANCE.log_name))
         .fold(f64::INFINITY, f64::min);
     assert_eq!(Some(min_clear), summary.min_clearance);
+    // "Nothing within the influence distance" is NaN in the log (the old log wrote 0: "touching").
+    let none_near: Vec<_> = states.iter().filter(|m| m.f64(NEAR_PAIRS.log_name).unwrap() == 0.0).collect();
+    assert!(none_near.iter().all(|m| m.f64(MIN_CLEARANCE.log_name).unwrap().is_nan()));
+    assert!(!none_near.is_empty(), "the approach starts with nothing near");
     let phases: Vec<String> = states.iter().filter_map(|m| m.str(state::PHASE)).fold(Vec::new(), |mut v, p| {
         if v.last() != Some(&p) {
             v.push(p);
@@ -101,6 +106,8 @@ fn log_has_the_channels_and_agrees_with_the_summary() {
     let review = wholearm::review::review(&log);
     assert_eq!(review.ticks, summary.ticks);
     assert_eq!(review.verdict, summary.verdict);
+    assert_eq!(review.min_clearance.map(|c| c.0), summary.min_clearance);
+    assert_eq!(wholearm::review::review_file(&path).unwrap(), review, "streaming and in-memory reviews agree");
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -209,5 +216,121 @@ fn faults_and_dropped_ticks_are_logged_as_the_summary_counts_them() {
 
     let events: Vec<String> = log.topic(topic::LOG).filter_map(|m| m.str("message")).collect();
     assert!(events.iter().any(|e| e.contains("fault late_tick")), "{events:?}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A copy of reach-pillar lasting `duration` s at `rate` Hz, in `dir` (the robot file by absolute path).
+fn reach_pillar_for(dir: &std::path::Path, duration: f64, rate: f64) -> PathBuf {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let text = std::fs::read_to_string(format!("{root}/scenarios/reach-pillar.toml")).unwrap();
+    let text: String = text
+        .lines()
+        .map(|l| {
+            if l.starts_with("duration =") {
+                format!("duration = {duration}")
+            } else if l.starts_with("rate =") {
+                format!("rate = {rate:.1}")
+            } else if let Some(rest) = l.strip_prefix("robot = \"") {
+                format!("robot = \"{root}/scenarios/{rest}")
+            } else {
+                l.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    let path = dir.join("long.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// Every thread of a process is stopped (after SIGSTOP).
+fn stopped(pid: u32) -> bool {
+    let Ok(tasks) = std::fs::read_dir(format!("/proc/{pid}/task")) else { return false };
+    tasks.flatten().all(|t| {
+        let stat = std::fs::read_to_string(t.path().join("stat")).unwrap_or_default();
+        // The state follows the parenthesised command name.
+        stat.rsplit_once(") ").is_some_and(|(_, rest)| rest.starts_with('T') || rest.starts_with('t'))
+    })
+}
+
+fn signal(pid: u32, sig: &str) {
+    assert!(std::process::Command::new("kill").args([sig, &pid.to_string()]).status().unwrap().success());
+}
+
+/// What a SIGKILL loses, bounded in run time: the process is frozen (SIGSTOP: every thread stops, so the file is
+/// exactly what a SIGKILL at that instant would leave, and the tolerant reader reads it); then Ctrl-C and SIGCONT
+/// let the run stop at its next tick and finish the log, which says how far the run had got. A long offline run
+/// (faster than real time) could keep its 4096-record queue full, about 8 s of run at 500 Hz; now the loss is the
+/// quarter-second queue plus at most a second unflushed. No wall time is asserted: the waits only let the run get
+/// going.
+#[cfg(target_os = "linux")]
+#[test]
+fn a_killed_run_loses_at_most_about_a_second_of_run() {
+    let dir = temp("loss");
+    // At 100 Hz the 3-D frames come every other tick, so the writer, not the run, sets the pace and the queue
+    // stays full (4096 records were 41 s of run).
+    let scenario = reach_pillar_for(&dir, 600.0, 100.0);
+    let out = dir.join("out");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_wholearm"))
+        .arg("run")
+        .arg(&scenario)
+        .arg("--out")
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let log = out.join("log.mcap");
+    wait_for_log(&log);
+    std::thread::sleep(Duration::from_secs(4));
+    let pid = child.id();
+    signal(pid, "-STOP");
+    for _ in 0..500 {
+        if stopped(pid) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert!(stopped(pid), "the run did not stop");
+    let cut = dir.join("cut.mcap");
+    std::fs::copy(&log, &cut).unwrap();
+    signal(pid, "-INT");
+    signal(pid, "-CONT");
+    assert_eq!(child.wait().unwrap().code(), Some(130));
+
+    let last_t = |l: &wholearm::log::read::Log| l.topic(topic::STATE).last().and_then(|m| m.f64(state::T));
+    let killed = read(&cut).unwrap();
+    assert!(!killed.finished);
+    let reached = read(&log).unwrap();
+    assert!(reached.finished);
+    let (kept, reached) = (last_t(&killed).expect("ticks before the cut"), last_t(&reached).unwrap());
+    assert!(reached > 2.0, "the run got to t = {reached} s");
+    assert!(reached - kept < 2.0, "a kill at t = {reached:.3} s leaves the log at t = {kept:.3} s");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A log on a full disk (its path a link to /dev/full, which answers ENOSPC) fails the run with one error that
+/// names the file and the OS reason, once, instead of the MCAP writer's "attempted another write after a write
+/// method failed".
+#[cfg(target_os = "linux")]
+#[test]
+fn a_full_disk_is_one_error_with_its_os_reason() {
+    let dir = temp("full");
+    let scenario = reach_pillar_for(&dir, 1.0, 500.0);
+    let out = dir.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    std::os::unix::fs::symlink("/dev/full", out.join("log.mcap")).unwrap();
+    let run = std::process::Command::new(env!("CARGO_BIN_EXE_wholearm"))
+        .arg("run")
+        .arg(&scenario)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(1), "{stderr}");
+    assert_eq!(stderr.matches("No space left on device").count(), 1, "{stderr}");
+    assert!(stderr.contains(&format!("{}: writing the log failed", out.join("log.mcap").display())), "{stderr}");
+    assert!(!stderr.contains("attempted another write"), "{stderr}");
     std::fs::remove_dir_all(&dir).ok();
 }

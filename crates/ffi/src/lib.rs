@@ -146,7 +146,8 @@ pub struct WaDiagnostics {
     pub solve_time: f64,
     /// Whole tick time, s.
     pub tick_time: f64,
-    /// Smallest clearance to an obstacle within the influence distance, m (valid if `near_pairs` > 0).
+    /// Smallest clearance to an obstacle within the influence distance, m; INFINITY if nothing is within it
+    /// (`near_pairs` is 0).
     pub min_clearance: f64,
     /// Capsule–obstacle pairs within the influence distance.
     pub near_pairs: u32,

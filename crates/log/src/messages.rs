@@ -104,7 +104,8 @@ pub struct ControllerState {
     pub solve_time_us: f64,
     /// Whole tick time, µs.
     pub tick_time_us: f64,
-    /// Smallest clearance to an obstacle within the influence distance, m (meaningful if `near_pairs` > 0).
+    /// Smallest clearance to an obstacle within the influence distance, m; NaN if nothing is within it
+    /// (`near_pairs` is 0: "none near", a gap in a plot, not a clearance of 0).
     pub min_clearance: f64,
     /// Capsule–obstacle pairs within the influence distance.
     pub near_pairs: u32,

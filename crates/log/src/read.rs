@@ -12,12 +12,12 @@ use prost_reflect::{DescriptorPool, DynamicMessage, MessageDescriptor, ReflectMe
 #[non_exhaustive]
 pub enum ReadError {
     /// The file could not be read.
-    #[error("{path}: cannot read: {source}")]
+    #[error("{path}: cannot read: {error}")]
     Io {
         /// The file.
         path: String,
-        /// The OS error.
-        source: std::io::Error,
+        /// The OS error (in the message, not a separate cause, so that it is said once).
+        error: std::io::Error,
     },
     /// The file is not MCAP, or a record could not be parsed.
     #[error("{path}: not a readable MCAP file: {message}")]
@@ -91,7 +91,18 @@ fn number(v: &Value) -> Option<f64> {
     }
 }
 
-/// A whole log, decoded.
+/// How reading a log ended: what [`stream`] reports once every message has been handed out.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Ending {
+    /// Whether the file had its summary section (it was finished); a killed writer leaves none.
+    pub finished: bool,
+    /// If reading stopped early (a truncated file), why.
+    pub truncated: Option<String>,
+    /// File size, bytes.
+    pub bytes: u64,
+}
+
+/// A whole log, decoded (every message held at once: for small logs and tests; reviews use [`stream`]).
 #[derive(Clone, Debug, Default)]
 pub struct Log {
     /// Every message, in file order.
@@ -111,26 +122,38 @@ impl Log {
     }
 }
 
-/// Reads and decodes a log. A file cut short (a killed process) yields the messages before the cut, with
-/// `truncated` set; a file that is not MCAP at all is an error.
+/// Reads and decodes a whole log into memory (see [`stream`], which this collects).
 pub fn read(path: &Path) -> Result<Log, ReadError> {
+    let mut messages = Vec::new();
+    let end = stream(path, |m| messages.push(m))?;
+    Ok(Log { messages, finished: end.finished, truncated: end.truncated, bytes: end.bytes })
+}
+
+/// Reads a log from the file, decodes each message in file order and hands it to `each`, one at a time: the
+/// reader holds one chunk of the file and one message, never the whole file, so memory does not grow with the
+/// log. A file cut short (a killed process) yields the messages before the cut, with [`Ending::truncated`] set; a
+/// file that is not MCAP at all is an error.
+pub fn stream(path: &Path, mut each: impl FnMut(Decoded)) -> Result<Ending, ReadError> {
+    use std::io::{Read, Seek};
     let p = path.display().to_string();
-    let data = std::fs::read(path).map_err(|source| ReadError::Io { path: p.clone(), source })?;
+    let io = |error: std::io::Error| ReadError::Io { path: p.clone(), error };
+    let mut file = std::fs::File::open(path).map_err(io)?;
+    let bytes = file.metadata().map_err(io)?.len();
     // The stream reader reports a missing magic only as its first item: check it here, so that a file that is not
     // MCAP is an error rather than an empty, "truncated" log.
-    if !data.starts_with(mcap::MAGIC) {
+    let mut magic = [0u8; 8];
+    let starts = file.read_exact(&mut magic).is_ok() && magic.as_slice() == mcap::MAGIC;
+    if !starts {
         return Err(ReadError::Mcap {
             path: p,
             message: "not an MCAP file (it does not start with the MCAP magic)".into(),
         });
     }
-    let finished = matches!(mcap::Summary::read(&data), Ok(Some(_)));
-    let stream =
-        mcap::MessageStream::new(&data).map_err(|e| ReadError::Mcap { path: p.clone(), message: e.to_string() })?;
+    let finished = has_summary(&mut file, bytes);
+    file.rewind().map_err(io)?;
     let mut descriptors: HashMap<(u16, String), MessageDescriptor> = HashMap::new();
-    let mut messages = Vec::new();
     let mut truncated = None;
-    for m in stream {
+    for m in mcap::io::MessageReader::new(std::io::BufReader::new(file)) {
         let m = match m {
             Ok(m) => m,
             Err(e) => {
@@ -164,7 +187,7 @@ pub fn read(path: &Path) -> Result<Log, ReadError> {
         let desc = descriptors[&key].clone();
         let message = DynamicMessage::decode(desc, m.data.as_ref()).map_err(|e| err(e.to_string()))?;
         debug_assert_eq!(message.descriptor().full_name(), schema.name);
-        messages.push(Decoded {
+        each(Decoded {
             topic: m.channel.topic.clone(),
             schema: schema.name.clone(),
             schema_encoding: schema.encoding.clone(),
@@ -173,5 +196,27 @@ pub fn read(path: &Path) -> Result<Log, ReadError> {
             message,
         });
     }
-    Ok(Log { messages, finished, truncated, bytes: data.len() as u64 })
+    Ok(Ending { finished, truncated, bytes })
+}
+
+/// Whether the file has a readable summary section (it was finished), read from its end (the footer and the
+/// summary only, seeking, not the data).
+fn has_summary(file: &mut std::fs::File, bytes: u64) -> bool {
+    use mcap::sans_io::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
+    use std::io::{Read, Seek};
+    let mut reader = SummaryReader::new_with_options(SummaryReaderOptions::default().with_file_size(bytes));
+    while let Some(event) = reader.next_event() {
+        match event {
+            Ok(SummaryReadEvent::ReadRequest(n)) => match file.read(reader.insert(n)) {
+                Ok(read) => reader.notify_read(read),
+                Err(_) => return false,
+            },
+            Ok(SummaryReadEvent::SeekRequest(to)) => match file.seek(to) {
+                Ok(pos) => reader.notify_seeked(pos),
+                Err(_) => return false,
+            },
+            Err(_) => return false,
+        }
+    }
+    reader.finish().is_some()
 }

@@ -2,6 +2,10 @@
 //!
 //! Everything here comes from [`crate::read`], which decodes the file with its embedded schemas: reviewing
 //! needs the log and nothing else (not the scenario, not the robot file).
+//!
+//! Everything streams ([`crate::read::stream`]): a review keeps its figures ([`Reviewer`]), the plots their
+//! per-tick series of a few f64s ([`Figures`]), the CSV nothing but its columns; no decoded message is kept, so
+//! memory does not grow with the size of the messages or the log, only (by a few f64s a tick) with its length.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -15,7 +19,7 @@ use wholearm_core::stats::percentiles;
 use wholearm_core::control::telemetry::{MIN_CLEARANCE, NEAR_PAIRS, POINT_ERROR, POSITION_ERROR, TICK_TIME};
 
 use crate::messages::{limits, result, state, topic};
-use crate::read::{Decoded, Log, ReadError, read};
+use crate::read::{Decoded, Ending, Log, ReadError, stream};
 
 /// What a log says about its run.
 #[derive(Clone, Debug, Serialize, PartialEq)]
@@ -50,59 +54,128 @@ pub struct Review {
     pub bytes: u64,
 }
 
-/// Reads a log and reviews it.
-pub fn review_file(path: &Path) -> Result<(Review, Log), ReadError> {
-    let log = read(path)?;
-    Ok((review(&log), log))
+/// Why a review, its CSV or its plots could not be made.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ReviewError {
+    /// The log could not be read.
+    #[error(transparent)]
+    Read(#[from] ReadError),
+    /// An output file could not be written.
+    #[error("{path}: cannot write: {error}")]
+    Write {
+        /// The file or directory.
+        path: String,
+        /// The OS error (in the message, not a separate cause, so that it is said once).
+        error: std::io::Error,
+    },
+    /// A plot could not be drawn.
+    #[error("{path}: cannot draw the plot: {message}")]
+    Plot {
+        /// The file.
+        path: String,
+        /// What failed.
+        message: String,
+    },
 }
 
-/// Reviews a decoded log.
-pub fn review(log: &Log) -> Review {
-    let states: Vec<&Decoded> = log.topic(topic::STATE).collect();
-    let mut phases: Vec<(String, f64, f64)> = Vec::new();
-    let (mut min_clearance, mut max_penetration) = (None::<(f64, f64)>, (0.0, 0.0));
-    let (mut fallbacks, mut rejected) = (0, 0);
-    let mut ticks_us = Vec::with_capacity(states.len());
-    for s in &states {
-        let t = s.f64(state::T).unwrap_or(0.0);
-        let phase = s.str(state::PHASE).unwrap_or_default();
-        match phases.last_mut() {
+fn write_err(path: &Path) -> impl Fn(std::io::Error) -> ReviewError + '_ {
+    move |error| ReviewError::Write { path: path.display().to_string(), error }
+}
+
+/// The clearance a state message reports, if something was within the influence distance: `None` for "none near"
+/// (logged as NaN; older logs logged 0 with `near_pairs` = 0).
+fn clearance_of(m: &Decoded) -> Option<f64> {
+    let near = m.f64(NEAR_PAIRS.log_name).unwrap_or(0.0) > 0.0;
+    m.f64(MIN_CLEARANCE.log_name).filter(|c| near && c.is_finite())
+}
+
+/// A review built one message at a time ([`Reviewer::add`]), keeping only its figures: the phases, the extremes,
+/// the counts, and one f64 per tick (the tick times, for their percentiles) — never the messages.
+#[derive(Clone, Debug, Default)]
+pub struct Reviewer {
+    phases: Vec<(String, f64, f64)>,
+    min_clearance: Option<(f64, f64)>,
+    max_penetration: (f64, f64),
+    fallbacks: usize,
+    rejected: usize,
+    tick_us: Vec<f64>,
+    duration: f64,
+    result: Option<(String, String, u64)>,
+}
+
+impl Reviewer {
+    /// Takes one message into account (messages of other topics than the state and the result are ignored).
+    pub fn add(&mut self, m: &Decoded) {
+        if m.topic == topic::RESULT {
+            self.result = Some((
+                m.str(result::SCENARIO).unwrap_or_default(),
+                m.str(result::VERDICT).unwrap_or_default(),
+                m.f64(result::DROPPED).unwrap_or(0.0) as u64,
+            ));
+            return;
+        }
+        if m.topic != topic::STATE {
+            return;
+        }
+        let t = m.f64(state::T).unwrap_or(0.0);
+        self.duration = t;
+        let phase = m.str(state::PHASE).unwrap_or_default();
+        match self.phases.last_mut() {
             Some(p) if p.0 == phase => p.2 = t,
-            _ => phases.push((phase, t, t)),
+            _ => self.phases.push((phase, t, t)),
         }
-        if s.f64(NEAR_PAIRS.log_name).unwrap_or(0.0) > 0.0 {
-            let c = s.f64(MIN_CLEARANCE.log_name).unwrap_or(f64::INFINITY);
-            if min_clearance.is_none_or(|(m, _)| c < m) {
-                min_clearance = Some((c, t));
-            }
+        if let Some(c) = clearance_of(m)
+            && self.min_clearance.is_none_or(|(min, _)| c < min)
+        {
+            self.min_clearance = Some((c, t));
         }
-        let pen = s.f64(state::PENETRATION).unwrap_or(0.0);
-        if pen > max_penetration.0 {
-            max_penetration = (pen, t);
+        let pen = m.f64(state::PENETRATION).unwrap_or(0.0);
+        if pen > self.max_penetration.0 {
+            self.max_penetration = (pen, t);
         }
-        let status = s.str(state::STATUS).unwrap_or_default();
-        fallbacks += usize::from(status.starts_with("fallback"));
-        rejected += usize::from(status == "invalid_input");
-        ticks_us.push(s.f64(TICK_TIME.log_name).unwrap_or(0.0));
+        let status = m.str(state::STATUS).unwrap_or_default();
+        self.fallbacks += usize::from(status.starts_with("fallback"));
+        self.rejected += usize::from(status == "invalid_input");
+        self.tick_us.push(m.f64(TICK_TIME.log_name).unwrap_or(0.0));
     }
-    let [p50, p99, _, max] = percentiles(&mut ticks_us);
-    let result = log.topic(topic::RESULT).last();
-    Review {
-        scenario: result.and_then(|r| r.str(result::SCENARIO)).unwrap_or_default(),
-        verdict: result.and_then(|r| r.str(result::VERDICT)).unwrap_or_else(|| "interrupted".into()),
-        duration: states.last().and_then(|s| s.f64(state::T)).unwrap_or(0.0),
-        ticks: states.len(),
-        phases,
-        min_clearance,
-        max_penetration,
-        tick_us: [p50, p99, max].map(|v| if v.is_finite() { v } else { 0.0 }),
-        fallbacks,
-        rejected,
-        dropped: result.and_then(|r| r.f64(result::DROPPED)).unwrap_or(0.0) as u64,
-        finished: log.finished,
-        truncated: log.truncated.clone(),
-        bytes: log.bytes,
+
+    /// The review, given how reading ended.
+    pub fn finish(mut self, end: &Ending) -> Review {
+        let ticks = self.tick_us.len();
+        let [p50, p99, _, max] = percentiles(&mut self.tick_us);
+        let (scenario, verdict, dropped) = self.result.unwrap_or_else(|| (String::new(), "interrupted".into(), 0));
+        Review {
+            scenario,
+            verdict,
+            duration: self.duration,
+            ticks,
+            phases: self.phases,
+            min_clearance: self.min_clearance,
+            max_penetration: self.max_penetration,
+            tick_us: [p50, p99, max].map(|v| if v.is_finite() { v } else { 0.0 }),
+            fallbacks: self.fallbacks,
+            rejected: self.rejected,
+            dropped,
+            finished: end.finished,
+            truncated: end.truncated.clone(),
+            bytes: end.bytes,
+        }
     }
+}
+
+/// Reads a log, streaming, and reviews it.
+pub fn review_file(path: &Path) -> Result<Review, ReadError> {
+    let mut r = Reviewer::default();
+    let end = stream(path, |m| r.add(&m))?;
+    Ok(r.finish(&end))
+}
+
+/// Reviews a log already decoded in memory.
+pub fn review(log: &Log) -> Review {
+    let mut r = Reviewer::default();
+    log.messages.iter().for_each(|m| r.add(m));
+    r.finish(&Ending { finished: log.finished, truncated: log.truncated.clone(), bytes: log.bytes })
 }
 
 /// The review as text.
@@ -138,41 +211,82 @@ pub fn text(r: &Review) -> String {
     o
 }
 
-/// Writes `state.csv` (every `/controller/state` field, arrays as `name[i]` columns) and `command.csv` to `dir`.
-pub fn write_csv(log: &Log, dir: &Path) -> std::io::Result<Vec<PathBuf>> {
-    std::fs::create_dir_all(dir)?;
+/// One CSV cell: numbers as they are (an absent value, NaN — e.g. `min_clearance` with nothing near, or a free
+/// shape target — as an empty cell), strings quoted when they hold a comma or a quote.
+fn cell(v: Option<f64>, s: impl FnOnce() -> Option<String>) -> String {
+    match v {
+        Some(x) if x.is_nan() => String::new(),
+        Some(x) => x.to_string(),
+        None => match s() {
+            Some(s) if s.contains([',', '"', '\n']) => format!("\"{}\"", s.replace('"', "\"\"")),
+            Some(s) => s,
+            None => String::new(),
+        },
+    }
+}
+
+/// Writes `state.csv` (every `/controller/state` field, arrays as `name[i]` columns) and `command.csv` to `dir`,
+/// streaming: one pass over the log finds the columns (repeated fields widened to their longest length), a second
+/// writes the rows as they are read.
+pub fn write_csv(log: &Path, dir: &Path) -> Result<Vec<PathBuf>, ReviewError> {
+    let files = [(topic::STATE, "state.csv"), (topic::COMMAND, "command.csv")];
+    // Per file: the schema's fields (name, repeated) and each repeated field's longest length.
+    let mut fields: [Option<Vec<(String, bool, usize)>>; 2] = [None, None];
+    stream(log, |m| {
+        let Some(k) = files.iter().position(|(t, _)| *t == m.topic) else { return };
+        let f = fields[k].get_or_insert_with(|| {
+            m.message.descriptor().fields().map(|f| (f.name().to_string(), f.is_list(), 0)).collect()
+        });
+        for (name, _, len) in f.iter_mut().filter(|f| f.1) {
+            *len = (*len).max(m.f64s(name).len());
+        }
+    })?;
+    std::fs::create_dir_all(dir).map_err(write_err(dir))?;
     let mut out = Vec::new();
-    for (topic, name) in [(topic::STATE, "state.csv"), (topic::COMMAND, "command.csv")] {
-        let msgs: Vec<&Decoded> = log.topic(topic).collect();
-        let Some(first) = msgs.first() else { continue };
-        // Columns from the schema's fields; repeated fields widened to their longest length.
-        let fields: Vec<_> = first.message.descriptor().fields().collect();
-        let mut columns: Vec<(String, String, Option<usize>)> = Vec::new();
-        for f in &fields {
-            if f.is_list() {
-                let len = msgs.iter().map(|m| m.f64s(f.name()).len()).max().unwrap_or(0);
-                for i in 0..len {
-                    columns.push((format!("{}[{i}]", f.name()), f.name().to_string(), Some(i)));
+    let mut writers: [Option<std::io::BufWriter<std::fs::File>>; 2] = [None, None];
+    let mut columns: [Vec<(String, Option<usize>)>; 2] = [vec![], vec![]];
+    for (k, f) in fields.iter().enumerate() {
+        let Some(f) = f else { continue };
+        let mut header = Vec::new();
+        for (name, list, len) in f {
+            if *list {
+                for i in 0..*len {
+                    header.push(format!("{name}[{i}]"));
+                    columns[k].push((name.clone(), Some(i)));
                 }
             } else {
-                columns.push((f.name().to_string(), f.name().to_string(), None));
+                header.push(name.clone());
+                columns[k].push((name.clone(), None));
             }
         }
-        let path = dir.join(name);
-        let mut w = std::io::BufWriter::new(std::fs::File::create(&path)?);
-        writeln!(w, "{}", columns.iter().map(|c| c.0.as_str()).collect::<Vec<_>>().join(","))?;
-        for m in msgs {
-            let cells: Vec<String> = columns
-                .iter()
-                .map(|(_, field, index)| match index {
-                    Some(i) => m.f64s(field).get(*i).map(|v| v.to_string()).unwrap_or_default(),
-                    None => m.f64(field).map(|v| v.to_string()).or_else(|| m.str(field)).unwrap_or_default(),
-                })
-                .collect();
-            writeln!(w, "{}", cells.join(","))?;
-        }
-        w.flush()?;
+        let path = dir.join(files[k].1);
+        let mut w = std::io::BufWriter::new(std::fs::File::create(&path).map_err(write_err(&path))?);
+        writeln!(w, "{}", header.join(",")).map_err(write_err(&path))?;
+        writers[k] = Some(w);
         out.push(path);
+    }
+    let mut failed: Option<ReviewError> = None;
+    stream(log, |m| {
+        let Some(k) = files.iter().position(|(t, _)| *t == m.topic) else { return };
+        let Some(w) = writers[k].as_mut().filter(|_| failed.is_none()) else { return };
+        let cells: Vec<String> = columns[k]
+            .iter()
+            .map(|(field, index)| match index {
+                Some(i) => cell(m.f64s(field).get(*i).copied(), || None),
+                None => cell(m.f64(field), || m.str(field)),
+            })
+            .collect();
+        if let Err(e) = writeln!(w, "{}", cells.join(",")) {
+            failed = Some(write_err(&dir.join(files[k].1))(e));
+        }
+    })?;
+    if let Some(e) = failed {
+        return Err(e);
+    }
+    for (k, w) in writers.iter_mut().enumerate() {
+        if let Some(w) = w {
+            w.flush().map_err(write_err(&dir.join(files[k].1)))?;
+        }
     }
     Ok(out)
 }
@@ -203,26 +317,93 @@ fn font() -> bool {
     })
 }
 
-type Series = Vec<(String, Vec<(f64, f64)>)>;
-
-/// Why a plot could not be drawn.
-#[derive(Debug, thiserror::Error)]
-#[error("{path}: cannot draw the plot: {message}")]
-pub struct PlotError {
-    /// The file.
-    pub path: String,
-    /// What failed.
-    pub message: String,
+/// The per-tick series the plots draw, gathered one message at a time ([`Figures::add`]): a few f64s per tick
+/// (time, two task errors, clearance, penetration, tick time, and each actuator's fraction of travel), so
+/// O(ticks) but small — about 8 × (6 + actuators) bytes a tick, 36 MB for 300 000 ticks of a nine-actuator arm —
+/// and never the messages.
+#[derive(Clone, Debug, Default)]
+pub struct Figures {
+    travel: Option<(Vec<f64>, Vec<f64>)>,
+    t: Vec<f64>,
+    position_error: Vec<f64>,
+    point_error: Vec<f64>,
+    /// NaN where nothing is within the influence distance.
+    clearance: Vec<f64>,
+    penetration: Vec<f64>,
+    tick_us: Vec<f64>,
+    /// Per actuator, its value as a fraction of its travel (0 = min, 1 = max); empty without `/robot/limits`.
+    actuators: Vec<Vec<f64>>,
 }
 
-fn series(log: &Log, field: &str, keep: impl Fn(&Decoded) -> bool) -> Vec<(f64, f64)> {
-    log.topic(topic::STATE).filter(|m| keep(m)).filter_map(|m| Some((m.f64(state::T)?, m.f64(field)?))).collect()
+impl Figures {
+    /// Takes one message into account (the limits and the states; others are ignored).
+    pub fn add(&mut self, m: &Decoded) {
+        if m.topic == topic::LIMITS && self.travel.is_none() {
+            let (min, max) = (m.f64s(limits::MIN), m.f64s(limits::MAX));
+            self.actuators = vec![Vec::new(); min.len()];
+            self.travel = Some((min, max));
+            return;
+        }
+        if m.topic != topic::STATE {
+            return;
+        }
+        let Some(t) = m.f64(state::T) else { return };
+        let nan = f64::NAN;
+        self.t.push(t);
+        self.position_error.push(m.f64(POSITION_ERROR.log_name).unwrap_or(nan));
+        self.point_error.push(m.f64(POINT_ERROR.log_name).unwrap_or(nan));
+        self.clearance.push(clearance_of(m).unwrap_or(nan));
+        self.penetration.push(m.f64(state::PENETRATION).unwrap_or(nan));
+        self.tick_us.push(m.f64(TICK_TIME.log_name).unwrap_or(nan));
+        if let Some((min, max)) = &self.travel {
+            let q = m.f64s(state::ACTUATORS);
+            for (i, s) in self.actuators.iter_mut().enumerate() {
+                s.push(q.get(i).map_or(nan, |q| (q - min[i]) / (max[i] - min[i])));
+            }
+        }
+    }
+
+    /// Ticks gathered.
+    pub fn ticks(&self) -> usize {
+        self.t.len()
+    }
+}
+
+/// Reads a log, streaming, into the plots' series.
+pub fn figures(log: &Path) -> Result<Figures, ReadError> {
+    let mut f = Figures::default();
+    stream(log, |m| f.add(&m))?;
+    Ok(f)
+}
+
+/// Named series over a shared time axis.
+type Series<'a> = Vec<(String, &'a [f64])>;
+
+/// The maximal runs of finite points of a series (a gap — NaN, "none near" — breaks the line).
+fn segments<'a>(x: &'a [f64], y: &'a [f64]) -> impl Iterator<Item = Vec<(f64, f64)>> + 'a {
+    let finite = move |i: usize| x[i].is_finite() && y[i].is_finite();
+    let n = x.len().min(y.len());
+    let mut i = 0;
+    std::iter::from_fn(move || {
+        while i < n && !finite(i) {
+            i += 1;
+        }
+        if i == n {
+            return None;
+        }
+        let start = i;
+        while i < n && finite(i) {
+            i += 1;
+        }
+        Some((start..i).map(|k| (x[k], y[k])).collect())
+    })
 }
 
 fn line_chart<DB: DrawingBackend>(
     area: &DrawingArea<DB, plotters::coord::Shift>,
     title: &str,
     y_label: &str,
+    x: &[f64],
     data: &Series,
     bounds: Option<(f64, f64)>,
 ) -> Result<(), String>
@@ -230,11 +411,12 @@ where
     DB::ErrorType: 'static,
 {
     let text = font();
-    let points = data.iter().flat_map(|(_, s)| s.iter());
     let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
-    for &(x, y) in points.clone() {
-        if x.is_finite() && y.is_finite() {
-            (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
+    for (_, s) in data {
+        for (&x, &y) in x.iter().zip(s.iter()) {
+            if x.is_finite() && y.is_finite() {
+                (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
+            }
         }
     }
     if let Some((a, b)) = bounds {
@@ -261,14 +443,13 @@ where
     mesh.draw().map_err(|e| e.to_string())?;
     for (i, (name, s)) in data.iter().enumerate() {
         let c = Palette99::pick(i).to_rgba();
-        let drawn = chart
-            .draw_series(LineSeries::new(
-                s.iter().copied().filter(|(x, y)| x.is_finite() && y.is_finite()),
-                c.stroke_width(2),
-            ))
-            .map_err(|e| e.to_string())?;
-        if text {
-            drawn.label(name.clone()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], c));
+        let mut labelled = false;
+        for seg in segments(x, s) {
+            let drawn = chart.draw_series(LineSeries::new(seg, c.stroke_width(2))).map_err(|e| e.to_string())?;
+            if text && !labelled {
+                drawn.label(name.clone()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], c));
+                labelled = true;
+            }
         }
     }
     if let Some((a, b)) = bounds {
@@ -289,53 +470,32 @@ where
     Ok(())
 }
 
-fn errors(log: &Log) -> Series {
-    vec![
-        ("tip position error (m)".into(), series(log, POSITION_ERROR.log_name, |_| true)),
-        ("point target error (m)".into(), series(log, POINT_ERROR.log_name, |_| true)),
-    ]
+fn errors(f: &Figures) -> Series<'_> {
+    vec![("tip position error (m)".into(), &f.position_error), ("point target error (m)".into(), &f.point_error)]
 }
 
-fn clearance(log: &Log) -> Series {
-    vec![
-        (
-            "clearance (m)".into(),
-            series(log, MIN_CLEARANCE.log_name, |m| m.f64(NEAR_PAIRS.log_name).unwrap_or(0.0) > 0.0),
-        ),
-        ("penetration (m)".into(), series(log, state::PENETRATION, |_| true)),
-    ]
+fn clearance(f: &Figures) -> Series<'_> {
+    vec![("clearance (m)".into(), &f.clearance), ("penetration (m)".into(), &f.penetration)]
 }
 
 /// Actuator values normalised to their travel (0 = min, 1 = max), from `/robot/limits`.
-fn actuators(log: &Log) -> Series {
-    let Some(travel) = log.topic(topic::LIMITS).next() else { return vec![] };
-    let (min, max) = (travel.f64s(limits::MIN), travel.f64s(limits::MAX));
-    (0..min.len())
-        .map(|i| {
-            let s = log
-                .topic(topic::STATE)
-                .filter_map(|m| {
-                    let q = *m.f64s(state::ACTUATORS).get(i)?;
-                    Some((m.f64(state::T)?, (q - min[i]) / (max[i] - min[i])))
-                })
-                .collect();
-            (format!("actuator {i}"), s)
-        })
-        .collect()
+fn actuators(f: &Figures) -> Series<'_> {
+    f.actuators.iter().enumerate().map(|(i, s)| (format!("actuator {i}"), s.as_slice())).collect()
 }
 
-fn latency<DB: DrawingBackend>(area: &DrawingArea<DB, plotters::coord::Shift>, log: &Log) -> Result<(), String>
+fn latency<DB: DrawingBackend>(area: &DrawingArea<DB, plotters::coord::Shift>, f: &Figures) -> Result<(), String>
 where
     DB::ErrorType: 'static,
 {
     let text = font();
-    let values: Vec<f64> = log.topic(topic::STATE).filter_map(|m| m.f64(TICK_TIME.log_name)).collect();
-    let mut sorted = values.clone();
+    let values = || f.tick_us.iter().copied().filter(|v| v.is_finite());
+    let mut sorted: Vec<f64> = values().collect();
     let top = percentiles(&mut sorted)[2].max(1.0) * 1.2;
+    drop(sorted);
     let bins = 60usize;
     let width = top / bins as f64;
     let mut counts = vec![0u32; bins];
-    for v in &values {
+    for v in values() {
         counts[((v / width) as usize).min(bins - 1)] += 1;
     }
     let peak = counts.iter().copied().max().unwrap_or(1).max(1);
@@ -365,8 +525,8 @@ fn draw(
     path: &Path,
     size: (u32, u32),
     f: impl FnOnce(&DrawingArea<BitMapBackend, plotters::coord::Shift>) -> Result<(), String>,
-) -> Result<(), PlotError> {
-    let err = |message: String| PlotError { path: path.display().to_string(), message };
+) -> Result<(), ReviewError> {
+    let err = |message: String| ReviewError::Plot { path: path.display().to_string(), message };
     let root = BitMapBackend::new(path, size).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
     f(&root).map_err(err)?;
@@ -374,36 +534,39 @@ fn draw(
 }
 
 /// Renders `tip_error.png`, `clearance.png`, `actuators.png` and `tick_latency.png` into `dir`.
-pub fn plot(log: &Log, dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
-    std::fs::create_dir_all(dir).map_err(|e| PlotError { path: dir.display().to_string(), message: e.to_string() })?;
+pub fn plot(f: &Figures, dir: &Path) -> Result<Vec<PathBuf>, ReviewError> {
+    std::fs::create_dir_all(dir).map_err(write_err(dir))?;
     let size = (900, 500);
-    let files = ["tip_error.png", "clearance.png", "actuators.png", "tick_latency.png"].map(|f| dir.join(f));
-    draw(&files[0], size, |a| line_chart(a, "task errors", "m", &errors(log), None))?;
-    draw(&files[1], size, |a| line_chart(a, "clearance and penetration", "m", &clearance(log), None))?;
+    let files = ["tip_error.png", "clearance.png", "actuators.png", "tick_latency.png"].map(|n| dir.join(n));
+    let t = &f.t;
+    draw(&files[0], size, |a| line_chart(a, "task errors", "m", t, &errors(f), None))?;
+    draw(&files[1], size, |a| line_chart(a, "clearance and penetration", "m", t, &clearance(f), None))?;
     draw(&files[2], size, |a| {
-        line_chart(a, "actuators against their travel", "fraction of travel", &actuators(log), Some((0.0, 1.0)))
+        line_chart(a, "actuators against their travel", "fraction of travel", t, &actuators(f), Some((0.0, 1.0)))
     })?;
-    draw(&files[3], size, |a| latency(a, log))?;
+    draw(&files[3], size, |a| latency(a, f))?;
     Ok(files.to_vec())
 }
 
-/// One overview figure of a run: the four plots in a 2 × 2 grid.
-pub fn overview(log: &Log, path: &Path) -> Result<(), PlotError> {
+/// One overview figure of a run, from its log (streamed): the four plots in a 2 × 2 grid.
+pub fn overview(log: &Path, path: &Path) -> Result<(), ReviewError> {
+    let f = figures(log)?;
     if let Some(dir) = path.parent() {
-        std::fs::create_dir_all(dir)
-            .map_err(|e| PlotError { path: dir.display().to_string(), message: e.to_string() })?;
+        std::fs::create_dir_all(dir).map_err(write_err(dir))?;
     }
+    let t = &f.t;
     draw(path, (1000, 640), |root| {
         let areas = root.split_evenly((2, 2));
-        line_chart(&areas[0], "task errors", "m", &errors(log), None)?;
-        line_chart(&areas[1], "clearance and penetration", "m", &clearance(log), None)?;
+        line_chart(&areas[0], "task errors", "m", t, &errors(&f), None)?;
+        line_chart(&areas[1], "clearance and penetration", "m", t, &clearance(&f), None)?;
         line_chart(
             &areas[2],
             "actuators against their travel",
             "fraction of travel",
-            &actuators(log),
+            t,
+            &actuators(&f),
             Some((0.0, 1.0)),
         )?;
-        latency(&areas[3], log)
+        latency(&areas[3], &f)
     })
 }

@@ -5,17 +5,28 @@
 //! [`Backpressure::Drop`] a full queue drops the record and counts it (a real-time loop must not wait); with
 //! [`Backpressure::Wait`] the run loop waits for room (an offline run loses nothing). The count is in the file.
 //! Dropping the [`Recorder`] — including while a panic unwinds — finishes the file (summary and index written).
+//!
+//! What a killed process (SIGKILL: nothing runs after it) loses is what was queued but not yet written plus what
+//! was written but not yet flushed. The writer flushes (closing the current MCAP chunk) at least every second of
+//! run *and* every second of wall time, so the unflushed part is at most a second of run; the queued part is at most
+//! [`LogSetup::queue`] records, so a queue sized in run time bounds it (offline runs, faster than real time, keep
+//! their queue full: `wholearm-sim` sizes it to a quarter of a second of run). Measured: results/log-loss.md.
+//!
+//! The first I/O error of the file (a full disk, say) is the one reported, with its OS reason: the MCAP writer
+//! answers every later write with "attempted another write after a write method failed", and the Foxglove sink
+//! drops the errors of its logging calls, so the writer watches the file itself and stops at the first failure.
 
 use std::fs::File;
-use std::io::BufWriter;
+use std::io::{BufWriter, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError, sync_channel};
+use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
 
 use foxglove::messages::log::Level;
-use foxglove::messages::{FrameTransforms, Log, PoseInFrame, PosesInFrame, SceneUpdate};
+use foxglove::messages::{FrameTransforms, Log, Pose, PosesInFrame, SceneUpdate};
 use foxglove::{Channel, Context, McapCompression, McapWriteOptions, McapWriter};
 use nalgebra::Isometry3;
 use wholearm_core::control::telemetry::{self, Telemetry};
@@ -35,14 +46,22 @@ use super::scene::{self, WORLD, color, stamp};
 #[non_exhaustive]
 pub enum LogError {
     /// The file could not be created.
-    #[error("{path}: cannot create the log: {source}")]
+    #[error("{path}: cannot create the log: {error}")]
     Create {
         /// The file.
         path: String,
-        /// The OS error.
-        source: std::io::Error,
+        /// The OS error (in the message, not a separate cause, so that it is said once).
+        error: std::io::Error,
     },
-    /// The MCAP writer failed.
+    /// Writing the file failed: the first I/O error, with its OS reason (e.g. no space left on the device).
+    #[error("{path}: writing the log failed: {error}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The first OS error (in the message, not a separate cause, so that it is said once).
+        error: std::io::Error,
+    },
+    /// The MCAP writer failed for another reason than an I/O error.
     #[error("{path}: writing the log failed: {message}")]
     Write {
         /// The file.
@@ -82,7 +101,8 @@ pub struct LogSetup {
     pub moving: Vec<usize>,
     /// 3-D scene messages (arm, objects, targets, frames) every this many ticks.
     pub scene_every: usize,
-    /// Queue length, records.
+    /// Queue length, records. With [`Backpressure::Wait`] an offline run keeps it full, so this many records are
+    /// what a killed process loses beyond the last flush: size it in run time (see the module's docs).
     pub queue: usize,
     /// Full-queue policy.
     pub backpressure: Backpressure,
@@ -121,10 +141,9 @@ impl Recorder {
         let path = setup.path.clone();
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir)
-                .map_err(|source| LogError::Create { path: path.display().to_string(), source })?;
+                .map_err(|error| LogError::Create { path: path.display().to_string(), error })?;
         }
-        let file =
-            File::create(&path).map_err(|source| LogError::Create { path: path.display().to_string(), source })?;
+        let file = File::create(&path).map_err(|error| LogError::Create { path: path.display().to_string(), error })?;
         let (tx, rx) = sync_channel(setup.queue.max(1));
         let dropped = Arc::new(AtomicU64::new(0));
         let counter = Arc::clone(&dropped);
@@ -132,7 +151,7 @@ impl Recorder {
         let thread = std::thread::Builder::new()
             .name("wholearm-log".into())
             .spawn(move || write(setup, file, rx, counter))
-            .map_err(|source| LogError::Create { path: path.display().to_string(), source })?;
+            .map_err(|error| LogError::Create { path: path.display().to_string(), error })?;
         Ok(Recorder { tx: Some(tx), dropped, backpressure, thread: Some(thread), path })
     }
 
@@ -189,39 +208,148 @@ impl Drop for Recorder {
     }
 }
 
-fn fail(path: &Path, e: impl std::fmt::Display) -> LogError {
-    LogError::Write { path: path.display().to_string(), message: e.to_string() }
+/// The writer flushes at least this often, in run time and in wall time.
+const FLUSH_EVERY: Duration = Duration::from_secs(1);
+
+/// The file under the MCAP writer, keeping its first I/O error (see the module's docs).
+struct Watched {
+    file: File,
+    first: Arc<Mutex<Option<std::io::Error>>>,
 }
 
-/// The writer thread: the fixed context, then each tick as it comes, then the verdict.
+impl Watched {
+    /// Keeps the first error and hands the MCAP writer a copy of it.
+    fn keep(&self, e: std::io::Error) -> std::io::Error {
+        let copy = match e.raw_os_error() {
+            Some(code) => std::io::Error::from_raw_os_error(code),
+            None => std::io::Error::new(e.kind(), e.to_string()),
+        };
+        if e.kind() != std::io::ErrorKind::Interrupted
+            && let Ok(mut first) = self.first.lock()
+            && first.is_none()
+        {
+            *first = Some(e);
+        }
+        copy
+    }
+}
+
+impl Write for Watched {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.file.write(buf).map_err(|e| self.keep(e))
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.file.flush().map_err(|e| self.keep(e))
+    }
+}
+
+impl Seek for Watched {
+    fn seek(&mut self, pos: SeekFrom) -> std::io::Result<u64> {
+        self.file.seek(pos).map_err(|e| self.keep(e))
+    }
+}
+
+/// The writer thread: the fixed context, then each tick as it comes, then the verdict. It stops at the first I/O
+/// error and reports that one.
 fn write(setup: LogSetup, file: File, rx: Receiver<Event>, dropped: Arc<AtomicU64>) -> Result<LogStats, LogError> {
     let path = setup.path.clone();
+    let first = Arc::new(Mutex::new(None));
+    let io_error = || first.lock().ok().and_then(|mut e| e.take());
+    // An error of the MCAP writer is reported as the file's first I/O error if there was one.
+    let fail = |e: &dyn std::fmt::Display| match io_error() {
+        Some(error) => LogError::Io { path: path.display().to_string(), error },
+        None => LogError::Write { path: path.display().to_string(), message: e.to_string() },
+    };
     let ctx = Context::new();
     let options = McapWriteOptions::new().compression(Some(McapCompression::Zstd)).chunk_size(Some(256 * 1024));
+    let watched = Watched { file, first: Arc::clone(&first) };
     let handle =
-        McapWriter::with_options(options).context(&ctx).create(BufWriter::new(file)).map_err(|e| fail(&path, e))?;
+        McapWriter::with_options(options).context(&ctx).create(BufWriter::new(watched)).map_err(|e| fail(&e))?;
     let mut w = Writer::new(&setup, Channels::open(&ctx));
     w.static_scene();
     let mut summary = None;
-    while let Ok(event) = rx.recv() {
-        let r = match event {
-            Event::Tick(r) => r,
-            Event::Finish(s) => {
+    let (mut last_flush, mut unflushed) = (Instant::now(), false);
+    loop {
+        let event = match rx.recv_timeout(FLUSH_EVERY.saturating_sub(last_flush.elapsed())) {
+            Ok(event) => Some(event),
+            Err(RecvTimeoutError::Timeout) => None,
+            Err(RecvTimeoutError::Disconnected) => break,
+        };
+        match event {
+            Some(Event::Tick(r)) => {
+                w.tick(&r);
+                unflushed = true;
+            }
+            Some(Event::Finish(s)) => {
                 summary = s;
                 break;
             }
-        };
-        w.tick(&r);
-        // Flush about every second of run, so a killed process leaves most of its log readable.
-        if w.ticks.is_multiple_of(w.per_second) {
-            handle.flush().map_err(|e| fail(&path, e))?;
+            None => {}
+        }
+        // Flush every second of run and every second of wall time, so a killed process leaves all but the last
+        // second of its log readable (and the queue: see the module's docs).
+        let wall_due = last_flush.elapsed() >= FLUSH_EVERY;
+        if unflushed && (w.ticks.is_multiple_of(w.per_second) || wall_due) {
+            handle.flush().map_err(|e| fail(&e))?;
+            (last_flush, unflushed) = (Instant::now(), false);
+        } else if wall_due {
+            last_flush = Instant::now();
+        }
+        // The Foxglove sink drops the errors of logging calls: stop at the file's first one.
+        if let Some(error) = io_error() {
+            return Err(LogError::Io { path: path.display().to_string(), error });
         }
     }
     let lost = dropped.load(Ordering::Relaxed);
     w.result(summary.as_deref(), lost);
-    handle.close().map_err(|e| fail(&path, e))?;
+    handle.close().map_err(|e| fail(&e))?;
+    if let Some(error) = io_error() {
+        return Err(LogError::Io { path: path.display().to_string(), error });
+    }
     let bytes = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
     Ok(LogStats { ticks: w.ticks, dropped: lost, bytes })
+}
+
+/// Poses a `/tip_path` message carries at most, however long the run.
+pub const TIP_PATH_POSES: usize = 256;
+
+/// The tip path, bounded: every `stride`-th sample of the tip, the stride doubling (every other kept pose
+/// dropped) whenever the path would exceed [`TIP_PATH_POSES`] with the current pose, so a message shows the
+/// whole path from the start at a resolution that coarsens as the run goes on.
+#[derive(Debug, Default)]
+struct TipPath {
+    kept: Vec<Pose>,
+    stride: u64,
+    seen: u64,
+}
+
+impl TipPath {
+    fn push(&mut self, pose: Pose) {
+        self.stride = self.stride.max(1);
+        if self.seen.is_multiple_of(self.stride) {
+            if self.kept.len() + 1 >= TIP_PATH_POSES {
+                let mut i = 0;
+                self.kept.retain(|_| {
+                    i += 1;
+                    i % 2 == 1
+                });
+                self.stride *= 2;
+            }
+            if self.seen.is_multiple_of(self.stride) {
+                self.kept.push(pose);
+            }
+        }
+        self.seen += 1;
+    }
+
+    /// The path to send: the kept samples and the current pose (at most [`TIP_PATH_POSES`]).
+    fn poses(&self, current: Pose) -> Vec<Pose> {
+        let mut poses = self.kept.clone();
+        if poses.last() != Some(&current) {
+            poses.push(current);
+        }
+        poses
+    }
 }
 
 /// Every channel of a log (see the table in the crate's docs), opened once.
@@ -281,7 +409,9 @@ struct Writer<'a> {
     /// The chain, evaluated only for the ticks the 3-D channels draw.
     chain: ChainState,
     capsules: Vec<Capsule>,
-    tip_path: Vec<PoseInFrame>,
+    tip_path: TipPath,
+    /// 3-D frames written.
+    frames: u64,
 }
 
 impl<'a> Writer<'a> {
@@ -302,7 +432,8 @@ impl<'a> Writer<'a> {
             radii: setup.robot.body_radii(),
             chain: ChainState::new(&setup.robot.home_shapes()),
             capsules: Vec::new(),
-            tip_path: Vec::new(),
+            tip_path: TipPath::default(),
+            frames: 0,
         }
     }
 
@@ -458,17 +589,15 @@ impl<'a> Writer<'a> {
         self.targets(r, ns);
         self.ch.tf.log_with_time(&FrameTransforms { transforms: scene::transforms(&setup.base, &self.chain, ns) }, ns);
         let tip = setup.base * wholearm_core::world::convert::to_isometry(self.chain.tip());
-        self.tip_path.push(PoseInFrame {
-            timestamp: Some(stamp(ns)),
-            frame_id: WORLD.into(),
-            pose: Some(scene::pose(&tip)),
-        });
-        if self.tip_path.len() % 10 == 1 {
-            let poses = self.tip_path.iter().filter_map(|p| p.pose).collect();
+        let tip = scene::pose(&tip);
+        self.tip_path.push(tip);
+        if self.frames.is_multiple_of(10) {
+            let poses = self.tip_path.poses(tip);
             self.ch
                 .tip_path
                 .log_with_time(&PosesInFrame { timestamp: Some(stamp(ns)), frame_id: WORLD.into(), poses }, ns);
         }
+        self.frames += 1;
     }
 
     /// Target markers (replacing the previous set) and target poses.
@@ -534,17 +663,23 @@ fn reported_faults(r: &TickRecord) -> FaultSet {
 
 /// A `ControllerState` from the run's fields (`run`) and a [`Telemetry`] destructured whole, so that a field added
 /// to the table does not compile until it is listed here: `same` fields are logged as they are, `scaled` ones under
-/// their log name in their log unit, and `dropped` ones not from the table (a run's field reports them).
+/// their log name in their log unit, `infinite_as_nan` ones with an "absent" +∞ as NaN, and `dropped` ones not from the table (a run's field reports them).
 macro_rules! controller_state {
     (
         $telemetry:expr;
         same: $($same:ident),+;
         scaled: $($from:ident => $to:ident * $scale:expr),+;
+        infinite_as_nan: $($absent:ident),+;
         dropped: $($drop:ident),+;
         run: $($field:ident: $value:expr),+ $(,)?
     ) => {{
-        let Telemetry { $($same,)+ $($from,)+ $($drop: _,)+ } = $telemetry;
-        ControllerState { $($same,)+ $($to: $from * $scale,)+ $($field: $value,)+ }
+        let Telemetry { $($same,)+ $($from,)+ $($absent,)+ $($drop: _,)+ } = $telemetry;
+        ControllerState {
+            $($same,)+
+            $($to: $from * $scale,)+
+            $($absent: if $absent.is_infinite() { f64::NAN } else { $absent },)+
+            $($field: $value,)+
+        }
     }};
 }
 
@@ -555,10 +690,12 @@ fn controller_state(r: &TickRecord) -> ControllerState {
     let shapes = &r.shapes[..r.n];
     controller_state!(Telemetry::of(&r.diagnostics);
         same: position_error, orientation_error, point_error, curvature_error, sigma_min, damping, iterations,
-            min_clearance, near_pairs, collision_rows, active_travel, active_rate, active_shape, active_collision,
+            near_pairs, collision_rows, active_travel, active_rate, active_shape, active_collision,
             relaxed, deadline_exceeded, stalled, planning_period;
         scaled: solve_time => solve_time_us * telemetry::SOLVE_TIME.log_scale,
             tick_time => tick_time_us * telemetry::TICK_TIME.log_scale;
+        // "Nothing within the influence distance" (+∞ in the telemetry) is NaN in the log: a gap in a plot.
+        infinite_as_nan: min_clearance;
         // The log reports the faults of the record (`reported_faults`), not the table's.
         dropped: faults;
         run: t: r.t,
@@ -702,5 +839,140 @@ mod tests {
         dropped.dropped = true;
         let s = controller_state(&dropped);
         assert_eq!((s.fault_bits, s.faults.as_str(), s.status.as_str()), (0, "none", "dropped"));
+    }
+
+    fn setup(path: &Path, queue: usize) -> LogSetup {
+        let robot =
+            Robot::from_file(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/robots/octarm.toml")).unwrap();
+        LogSetup {
+            path: path.to_path_buf(),
+            scenario: "synthetic".into(),
+            robot,
+            base: Isometry3::identity(),
+            obstacles: vec![],
+            objects: vec![],
+            dt: 0.002,
+            moving: vec![],
+            scene_every: 10,
+            queue,
+            backpressure: Backpressure::Wait,
+        }
+    }
+
+    /// A record of tick `k` (t = k·dt) whose arm bends a little more each tick, so the tip moves.
+    fn tick(k: u64, robot: &Robot) -> TickRecord {
+        let mut r = record(Diagnostics { min_clearance: f64::INFINITY, ..distinct() });
+        r.t = k as f64 * 0.002;
+        let home = robot.home_shapes();
+        r.n = home.len();
+        for (i, h) in home.iter().enumerate() {
+            r.shapes[i] = Shape { s: h.s, kx: 1e-4 * k as f64, ky: 0.0 };
+        }
+        r
+    }
+
+    fn temp(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("wholearm-writer-{}-{name}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        dir.join("log.mcap")
+    }
+
+    /// However long the run, a `/tip_path` message carries at most `TIP_PATH_POSES` poses, from the path's start to
+    /// the current tip (the old writer re-sent every pose of the path in each message).
+    #[test]
+    fn tip_path_messages_stay_bounded_and_span_the_whole_path() {
+        let mut path = TipPath::default();
+        let pose =
+            |x: f64| Pose { position: Some(foxglove::messages::Vector3 { x, y: 0.0, z: 0.0 }), orientation: None };
+        for k in 0..100_000u64 {
+            path.push(pose(k as f64));
+            let poses = path.poses(pose(k as f64));
+            if k % 997 == 0 || k == 99_999 {
+                assert!(poses.len() <= TIP_PATH_POSES, "{} poses at sample {k}", poses.len());
+                assert_eq!(poses[0], pose(0.0));
+                assert_eq!(*poses.last().unwrap(), pose(k as f64));
+                let x: Vec<f64> = poses.iter().map(|p| p.position.unwrap().x).collect();
+                assert!(x.windows(2).all(|w| w[0] < w[1]), "in order, no repeats");
+            }
+        }
+        assert!(path.poses(pose(1e9)).len() > TIP_PATH_POSES / 2, "the resolution halves, never more");
+
+        // Through the writer: a 40 s synthetic run, 2 000 frames.
+        let file = temp("tip-path");
+        let s = setup(&file, 64);
+        let robot = s.robot.clone();
+        let recorder = Recorder::start(s).unwrap();
+        for k in 0..20_000 {
+            recorder.record(&tick(k, &robot));
+        }
+        recorder.finish(None).unwrap();
+        let log = crate::read::read(&file).unwrap();
+        let sizes: Vec<usize> = log
+            .topic(topic::TIP_PATH)
+            .map(|m| m.message.get_field_by_name("poses").unwrap().as_list().unwrap().len())
+            .collect();
+        assert!(sizes.len() >= 190, "{} tip path messages", sizes.len());
+        assert!(sizes.iter().all(|&n| n <= TIP_PATH_POSES), "largest {:?}", sizes.iter().max());
+        assert!(*sizes.last().unwrap() > TIP_PATH_POSES / 2);
+        std::fs::remove_dir_all(file.parent().unwrap()).ok();
+    }
+
+    /// "Nothing within the influence distance" (+∞ in the diagnostics) is logged as NaN, distinct from a clearance
+    /// of 0 (touching), which the old log wrote for it.
+    #[test]
+    fn none_near_is_logged_as_nan_not_as_touching() {
+        let far = controller_state(&record(Diagnostics { min_clearance: f64::INFINITY, near_pairs: 0, ..distinct() }));
+        assert!(far.min_clearance.is_nan(), "{}", far.min_clearance);
+        let touching = controller_state(&record(Diagnostics { min_clearance: 0.0, near_pairs: 1, ..distinct() }));
+        assert_eq!(touching.min_clearance, 0.0);
+        let inside = controller_state(&record(Diagnostics { min_clearance: -0.003, near_pairs: 2, ..distinct() }));
+        assert_eq!(inside.min_clearance, -0.003);
+    }
+
+    /// A full disk (/dev/full gives ENOSPC) is reported once, as the OS says it, with the path — not as the MCAP
+    /// writer's "attempted another write after a write method failed".
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn a_full_disk_is_reported_with_its_os_reason_and_the_path() {
+        let s = setup(Path::new("/dev/full"), 64);
+        let robot = s.robot.clone();
+        let recorder = Recorder::start(s).unwrap();
+        for k in 0..3_000 {
+            recorder.record(&tick(k, &robot));
+        }
+        let err = recorder.finish(None).unwrap_err();
+        let text = err.to_string();
+        assert!(matches!(err, LogError::Io { .. }), "{err:?}");
+        assert!(text.starts_with("/dev/full: writing the log failed: "), "{text}");
+        assert!(text.contains("No space left on device"), "{text}");
+        assert!(!text.contains("attempted another write"), "{text}");
+        if let LogError::Io { error, .. } = &err {
+            assert_eq!(error.raw_os_error(), Some(28), "ENOSPC");
+        }
+    }
+
+    /// Records that arrive slower than a second of run per second (here: a few ticks, then nothing) are on disk
+    /// within about a second of wall time: the old writer flushed only every 500 ticks, so these 20 stayed in
+    /// memory until the end. (The loop waits for them for up to a minute: no timing is asserted.)
+    #[test]
+    fn the_writer_flushes_on_wall_time_too() {
+        let file = temp("wall-flush");
+        let s = setup(&file, 64);
+        let robot = s.robot.clone();
+        let recorder = Recorder::start(s).unwrap();
+        for k in 0..20 {
+            recorder.record(&tick(k, &robot));
+        }
+        let mut states = 0;
+        for _ in 0..600 {
+            std::thread::sleep(Duration::from_millis(100));
+            states = crate::read::read(&file).map_or(0, |l| l.topic(topic::STATE).count());
+            if states == 20 {
+                break;
+            }
+        }
+        assert_eq!(states, 20, "the ticks never reached the file before the run ended");
+        recorder.finish(None).unwrap();
+        std::fs::remove_dir_all(file.parent().unwrap()).ok();
     }
 }

@@ -112,8 +112,10 @@ pub fn run_logged_with(
     Ok((summary, stats))
 }
 
-/// The log of a scenario run at `path`: its robot, scene and moving obstacles, 3-D channels at about 50 Hz, a
-/// queue of 4096 records and the waiting policy (offline runs lose nothing).
+/// The log of a scenario run at `path`: its robot, scene and moving obstacles, 3-D channels at about 50 Hz, and
+/// the waiting policy (offline runs lose nothing) with a queue of a quarter of a second of run: an offline run goes
+/// faster than real time and keeps the queue full, so its length is run that a killed process loses on top of the
+/// writer's last second (see `wholearm_log::writer`).
 pub fn log_setup(s: &Scenario, path: &std::path::Path) -> LogSetup {
     LogSetup {
         path: path.to_path_buf(),
@@ -125,7 +127,7 @@ pub fn log_setup(s: &Scenario, path: &std::path::Path) -> LogSetup {
         dt: 1.0 / s.rate,
         moving: s.faults.moving.iter().map(|m| m.obstacle).collect(),
         scene_every: (s.rate / 50.0).round().max(1.0) as usize,
-        queue: 4096,
+        queue: (s.rate / 4.0).ceil().max(16.0) as usize,
         backpressure: Backpressure::Wait,
     }
 }

@@ -187,8 +187,8 @@ table! {
     SOLVE_TIME solve_time: f64 ["s"] log solve_time_us ["µs"] * 1e6 = |d| d.solve_time;
     /// Whole tick time, s.
     TICK_TIME tick_time: f64 ["s"] log tick_time_us ["µs"] * 1e6 = |d| d.tick_time;
-    /// Smallest clearance to an obstacle within the influence distance, m (0, and meaningless, if `near_pairs` is 0).
-    MIN_CLEARANCE min_clearance: f64 ["m"] = |d| finite_or_zero(d.min_clearance);
+    /// Smallest clearance to an obstacle within the influence distance, m; +∞ if nothing is within it (`near_pairs` is 0).
+    MIN_CLEARANCE min_clearance: f64 ["m"] = |d| d.min_clearance;
     /// Capsule–obstacle pairs within the influence distance.
     NEAR_PAIRS near_pairs: u32 [""] = |d| d.near_pairs;
     /// Collision rows in the QP.
@@ -273,7 +273,8 @@ mod tests {
         assert_eq!(t.values()[FIELDS.len() - 1], Value::F64(0.25));
     }
 
-    /// Each field reads its own quantity of the diagnostics, and the "absent" infinities are published as 0.
+    /// Each field reads its own quantity of the diagnostics; an absent σ_min is published as 0, and "nothing within
+    /// the influence distance" as a clearance of +∞ (not 0, which would read as touching).
     #[test]
     fn fields_read_their_quantity() {
         let mut d = Diagnostics {
@@ -289,7 +290,7 @@ mod tests {
         d.errors.point = 0.125;
         d.errors.curvature = 0.5;
         let t = Telemetry::of(&d);
-        assert_eq!((t.sigma_min, t.min_clearance), (0.0, 0.0));
+        assert_eq!((t.sigma_min, t.min_clearance), (0.0, f64::INFINITY));
         assert_eq!((t.solve_time, t.tick_time), (1.5e-4, 2.5e-4));
         assert_eq!((t.active_travel, t.active_rate, t.active_shape, t.active_collision), (1, 2, 3, 4));
         assert_eq!((t.faults, t.stalled), (FaultSet::LATE_TICK.0, 0b101));
