@@ -315,7 +315,8 @@ typedef struct WaDiagnostics {
    */
   double tick_time;
   /**
-   * Smallest clearance to an obstacle within the influence distance, m (valid if `near_pairs` > 0).
+   * Smallest clearance to an obstacle within the influence distance, m; INFINITY if nothing is within it
+   * (`near_pairs` is 0).
    */
   double min_clearance;
   /**

@@ -4,13 +4,13 @@
 //!
 //! | topic | schema | rate |
 //! | --- | --- | --- |
-//! | `/controller/state` | `controllerstate.ControllerState` | every tick: actuators, rates, shapes, errors, QP status, iterations, times, clearance, rows, penetration |
+//! | `/controller/state` | `controllerstate.ControllerState` | every tick: actuators, rates, shapes, errors, QP status, iterations, times, clearance (NaN: nothing within the influence distance), rows, penetration |
 //! | `/controller/command` | `commandstate.CommandState` | every tick: the tip, point and shape targets (world frame) |
 //! | `/robot/limits` | `actuatorlimits.ActuatorLimits` | once: travel and rate limits |
 //! | `/scene/obstacles` | `foxglove.SceneUpdate` | once |
 //! | `/scene/objects`, `/scene/arm`, `/scene/targets` | `foxglove.SceneUpdate` | 3-D frames: objects' poses, backbone and capsules, target markers |
 //! | `/tf` | `foxglove.FrameTransforms` | 3-D frames: world → base → each section's end, base → tip (the camera frame) |
-//! | `/targets`, `/tip_path` | `foxglove.PosesInFrame` | 3-D frames; the tip path accumulates |
+//! | `/targets`, `/tip_path` | `foxglove.PosesInFrame` | 3-D frames; `/tip_path` (every tenth frame) is the whole path so far in at most [`writer::TIP_PATH_POSES`] poses, sampled more coarsely as the run goes on |
 //! | `/log` | `foxglove.Log` | phase changes, fallbacks, rejected input, dropped records, the verdict |
 //! | `/run/result` | `runresult.RunResult` | once, last: verdict and the summary as JSON |
 //!
