@@ -142,9 +142,8 @@ pub fn sweep(args: &SweepArgs, cancel: &wholearm::run::Cancel) -> anyhow::Result
             continue;
         }
         let dir = sweep::run_dir(&runs, &job.scenario.name);
-        let log = wholearm::log::read::read(&dir.join("log.mcap"))?;
         let overview = dir.join("overview.png");
-        wholearm::review::overview(&log, &overview)?;
+        wholearm::review::overview(&dir.join("log.mcap"), &overview)?;
         if job.scenario.family_name.is_none() {
             std::fs::create_dir_all(&plots).with_context(|| format!("creating {}", plots.display()))?;
             let copy = plots.join(format!("{}.png", job.scenario.name));
