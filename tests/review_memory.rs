@@ -10,9 +10,9 @@ use std::cell::Cell;
 use std::path::{Path, PathBuf};
 
 use nalgebra::{Isometry3, Vector3};
-use wholearm::control::{Diagnostics, MAX_ACTUATORS, Status};
+use wholearm::control::{Diagnostics, MAX_ACTUATORS};
 use wholearm::kinematics::Shape;
-use wholearm::log::record::{MAX_OBJECTS, MAX_POINTS, MAX_SHAPES, TipTarget};
+use wholearm::log::record::TipTarget;
 use wholearm::log::{Backpressure, LogSetup, Recorder, TickRecord};
 use wholearm::robot::Robot;
 use wholearm::robot::file::MAX_SECTIONS;
@@ -98,25 +98,13 @@ fn synthetic_log(dir: &Path, ticks: u64) -> PathBuf {
         recorder.record(&TickRecord {
             t: k as f64 * 0.002,
             phase: if k < ticks / 2 { "reach" } else { "hold" },
-            status: Status::Ok,
             diagnostics,
             m,
             actuators: [0.1; MAX_ACTUATORS],
-            rates: [0.0; MAX_ACTUATORS],
             n: home.len(),
             shapes,
-            objects_len: 0,
-            objects: [Isometry3::identity(); MAX_OBJECTS],
             tip: TipTarget::Position(Vector3::new(0.1, 0.0, 0.5)),
-            points_len: 0,
-            points: [Vector3::zeros(); MAX_POINTS],
-            shapes_len: 0,
-            shape_targets: [(0, f64::NAN, f64::NAN); MAX_SHAPES],
-            penetration: 0.0,
-            moving_len: 0,
-            moving: [Isometry3::identity(); MAX_OBJECTS],
-            object_slipped: false,
-            dropped: false,
+            ..TickRecord::default()
         });
     }
     recorder.finish(None).unwrap();

@@ -76,6 +76,35 @@ pub struct TickRecord {
     pub dropped: bool,
 }
 
+/// A tick with nothing in it: no actuators, sections, objects or targets (shape targets NaN), at t = 0.
+impl Default for TickRecord {
+    fn default() -> Self {
+        TickRecord {
+            t: 0.0,
+            phase: "",
+            status: Status::default(),
+            diagnostics: Diagnostics::default(),
+            m: 0,
+            actuators: [0.0; MAX_ACTUATORS],
+            rates: [0.0; MAX_ACTUATORS],
+            n: 0,
+            shapes: [Shape::default(); MAX_SECTIONS],
+            objects_len: 0,
+            objects: [Isometry3::identity(); MAX_OBJECTS],
+            tip: TipTarget::None,
+            points_len: 0,
+            points: [Vector3::zeros(); MAX_POINTS],
+            shapes_len: 0,
+            shape_targets: [(0, f64::NAN, f64::NAN); MAX_SHAPES],
+            penetration: 0.0,
+            moving_len: 0,
+            moving: [Isometry3::identity(); MAX_OBJECTS],
+            object_slipped: false,
+            dropped: false,
+        }
+    }
+}
+
 impl TickRecord {
     /// Copies a tick of the run loop; `base` places the robot in the world.
     pub fn new(v: &TickView, base: &Isometry3<f64>) -> Self {
@@ -85,22 +114,13 @@ impl TickRecord {
             status: v.output.status,
             diagnostics: v.output.diagnostics,
             m: v.output.rates.len().min(MAX_ACTUATORS),
-            actuators: [0.0; MAX_ACTUATORS],
-            rates: [0.0; MAX_ACTUATORS],
             n: v.state.shapes().len().min(MAX_SECTIONS),
-            shapes: [Shape::default(); MAX_SECTIONS],
             objects_len: v.objects.len().min(MAX_OBJECTS),
-            objects: [Isometry3::identity(); MAX_OBJECTS],
-            tip: TipTarget::None,
-            points_len: 0,
-            points: [Vector3::zeros(); MAX_POINTS],
-            shapes_len: 0,
-            shape_targets: [(0, f64::NAN, f64::NAN); MAX_SHAPES],
             penetration: v.penetration,
             moving_len: v.moving.len().min(MAX_OBJECTS),
-            moving: [Isometry3::identity(); MAX_OBJECTS],
             object_slipped: v.object_slipped,
             dropped: v.dropped,
+            ..TickRecord::default()
         };
         r.moving[..r.moving_len].copy_from_slice(&v.moving[..r.moving_len]);
         r.actuators[..r.m].copy_from_slice(&v.state.actuators()[..r.m]);

@@ -744,12 +744,9 @@ mod tests {
     use crate::messages::{limits, result, state};
     use foxglove::Encode;
     use prost_reflect::{DescriptorPool, DynamicMessage, Kind as ProtoKind, MessageDescriptor, Value as ProtoValue};
+    use wholearm_core::control::Diagnostics;
     use wholearm_core::control::telemetry::{FIELDS, Kind};
-    use wholearm_core::control::{Diagnostics, MAX_ACTUATORS};
     use wholearm_core::kinematics::Shape;
-    use wholearm_core::robot::file::MAX_SECTIONS;
-
-    use crate::record::{MAX_OBJECTS, MAX_POINTS, MAX_SHAPES};
 
     /// The message descriptor of a channel type, from the schema the log embeds.
     fn descriptor<T: Encode>() -> MessageDescriptor {
@@ -764,29 +761,7 @@ mod tests {
     }
 
     fn record(d: Diagnostics) -> TickRecord {
-        TickRecord {
-            t: 1.5,
-            phase: "reach",
-            status: Status::Ok,
-            diagnostics: d,
-            m: 0,
-            actuators: [0.0; MAX_ACTUATORS],
-            rates: [0.0; MAX_ACTUATORS],
-            n: 0,
-            shapes: [Shape::default(); MAX_SECTIONS],
-            objects_len: 0,
-            objects: [Isometry3::identity(); MAX_OBJECTS],
-            tip: TipTarget::None,
-            points_len: 0,
-            points: [nalgebra::Vector3::zeros(); MAX_POINTS],
-            shapes_len: 0,
-            shape_targets: [(0, f64::NAN, f64::NAN); MAX_SHAPES],
-            penetration: 0.0,
-            moving_len: 0,
-            moving: [Isometry3::identity(); MAX_OBJECTS],
-            object_slipped: false,
-            dropped: false,
-        }
+        TickRecord { t: 1.5, phase: "reach", diagnostics: d, ..TickRecord::default() }
     }
 
     /// Every telemetry field is in the `ControllerState` schema under its log name with its type, and the
