@@ -46,7 +46,7 @@ fn planner_error(p: *const WaPlanner) -> String {
 }
 
 fn grasp_task(s: &Scenario) -> WaGraspTask {
-    let TaskSpec::Grasp(task, _) = TaskSpec::of(s) else { panic!("{} is not a grasp", s.name) };
+    let TaskSpec::Grasp(task, _, _) = TaskSpec::of(s) else { panic!("{} is not a grasp", s.name) };
     let ObstacleShape::Cylinder { radius, half_length } = task.object.body.shape else { panic!("not a cylinder") };
     WaGraspTask {
         size: std::mem::size_of::<WaGraspTask>() as u32,
@@ -74,7 +74,7 @@ fn a_grasp_planned_through_the_c_abi_drives_the_controller_as_the_rust_plan_does
     let mut p = null_mut();
     assert_eq!(unsafe { wa_planner_grasp(c, &grasp_task(&s), &mut p) }, WA_OK, "{}", creation_error());
 
-    let TaskSpec::Grasp(task, object) = TaskSpec::of(&s) else { unreachable!() };
+    let TaskSpec::Grasp(task, object, _) = TaskSpec::of(&s) else { unreachable!() };
     let config = GraspConfig { max_speed: s.max_speed, ..GraspConfig::default() };
     let mut plan = GraspPlanner { config }.plan(&task, &s.robot).unwrap();
     let mut config = ControllerConfig::default();

@@ -1,9 +1,12 @@
 //! Claims about grasps in the physics scene: the controller sees the object where the physics has it (a can stands
 //! upright for both, from the first tick to the last), so nothing reports a clearance change or a penetration while
-//! nothing moves or touches — on the shipped can and on one close beside the arm.
+//! nothing moves or touches — on the shipped can and on one close beside the arm. With two sections below the wrap
+//! (octarm4), the lift raises the wrapped ring level: its tilt stays within 5° and the object rises at least 80 % of
+//! the commanded lift, beside the arm and off to its side; without the orientation hold it tilts 8° and more.
 
+use nalgebra::UnitQuaternion;
 use wholearm::run::{Cancel, run_with};
-use wholearm::scenario::Scenario;
+use wholearm::scenario::{Scenario, Task};
 
 /// grasp-cylinder with the can (and its table) moved to `x`, `y`.
 fn cylinder_at(x: f64, y: f64) -> Scenario {
@@ -42,4 +45,69 @@ fn a_can_close_beside_the_arm_is_not_seen_inside_it() {
     let clearance = summary.min_clearance.unwrap();
     assert!(clearance > 0.004, "smallest clearance {clearance} m");
     assert!(!summary.faults.contains_key("penetration"), "{:?}", summary.faults);
+}
+
+/// A grasp run's largest tilt of the wrapped ring over lift and hold (the angle between the wrap frame's orientation
+/// at the lift's first tick and at each later one), rad, and the object's rise at the end over the commanded lift,
+/// with the scenario's ring weight replaced by `ring_weight` if given.
+fn ring_tilt_and_rise(path: &str, ring_weight: Option<f64>) -> (f64, f64) {
+    let mut s = Scenario::from_file(path).unwrap_or_else(|e| panic!("{e}"));
+    let n = s.robot.section_count();
+    let Task::Grasp { sections, lift, ring_weight: w, .. } = &mut s.task else { panic!("{path} is not a grasp") };
+    if ring_weight.is_some() {
+        *w = ring_weight;
+    }
+    let (first, lift) = (n - *sections, *lift);
+    let (mut start, mut tilt, mut z) = (None::<UnitQuaternion<f64>>, 0.0_f64, Vec::new());
+    let mut phases = Vec::new();
+    run_with(&s, &Cancel::new(), |v| {
+        z.push(v.objects[0].translation.z);
+        if phases.last() != Some(&v.phase) {
+            phases.push(v.phase);
+        }
+        if matches!(v.phase, "lift" | "hold" | "done") {
+            let q = UnitQuaternion::from_rotation_matrix(&v.state.chain().frame(first).rotation);
+            tilt = tilt.max(start.get_or_insert(q).angle_to(&q));
+        }
+    })
+    .unwrap_or_else(|e| panic!("{path}: {e}"));
+    assert_eq!(phases, ["approach", "wrap", "settle", "lift", "hold", "done"], "{path}");
+    (tilt, (z[z.len() - 1] - z[0]) / lift)
+}
+
+const OCTARM4_GRASPS: [&str; 2] = ["scenarios/grasp-cylinder-octarm4.toml", "scenarios/grasp-side-octarm4.toml"];
+
+/// octarm4 wraps with its distal two sections and lifts with the proximal two, six shape parameters for the wrap
+/// frame's six pose values: holding its orientation (the planner's default there), the ring stays within 5° of
+/// level and the can rises at least 80 % of the commanded 6 cm (measured: 0.4° and 96 % beside the arm, 1.2° and
+/// 87 % off to its side).
+#[test]
+fn on_octarm4_the_lift_raises_the_ring_level() {
+    for path in OCTARM4_GRASPS {
+        let (tilt, rise) = ring_tilt_and_rise(path, None);
+        assert!(tilt <= 5f64.to_radians(), "{path}: the ring tilts {:.2}°", tilt.to_degrees());
+        assert!(rise >= 0.8, "{path}: the can rises {:.0} % of the lift", 100.0 * rise);
+    }
+}
+
+/// The same lifts without the orientation hold (weight 0, the planner before it): raising only the wrap's start
+/// lets the bent proximal sections turn the ring (8.2° and 8.7°), and off to the side the can rises only 77 %.
+#[test]
+fn on_octarm4_without_the_orientation_hold_the_ring_tilts() {
+    for path in OCTARM4_GRASPS {
+        let (tilt, _) = ring_tilt_and_rise(path, Some(0.0));
+        assert!(tilt > 6f64.to_radians(), "{path}: the ring tilts only {:.2}°", tilt.to_degrees());
+    }
+    let (_, rise) = ring_tilt_and_rise(OCTARM4_GRASPS[1], Some(0.0));
+    assert!(rise < 0.8, "the can off to the side rises {:.0} % of the lift", 100.0 * rise);
+}
+
+/// On the three-section octarm one section lies below the wrap: its end cannot rise without turning, so the
+/// planner leaves the ring free by default and grasp-cylinder lifts with the ring tilted (measured: 19.6° and 69 %
+/// of the commanded lift; the scenario asks for 3 of 6 cm).
+#[test]
+fn on_octarm_the_lift_tilts_the_ring_as_documented() {
+    let (tilt, rise) = ring_tilt_and_rise("scenarios/grasp-cylinder.toml", None);
+    assert!((15f64.to_radians()..25f64.to_radians()).contains(&tilt), "the ring tilts {:.2}°", tilt.to_degrees());
+    assert!((0.5..0.8).contains(&rise), "the can rises {:.0} % of the lift", 100.0 * rise);
 }

@@ -36,6 +36,14 @@ fn grasp_cylinder() {
 }
 
 #[test]
+fn grasp_cylinder_octarm4() {
+    for path in ["scenarios/grasp-cylinder-octarm4.toml", "scenarios/grasp-side-octarm4.toml"] {
+        let s = check(path);
+        assert!(s.object_rise.unwrap() >= 0.048 && s.held_for.unwrap() >= 1.5, "{path}: {s:?}");
+    }
+}
+
+#[test]
 fn grasp_sphere() {
     check("scenarios/grasp-sphere.toml");
 }
@@ -176,6 +184,7 @@ fn bad_scenario_files_name_file_line_field_value() {
         ("sections = 2 ", "sections = 3 ", "task.sections = 3"),
         ("shape = \"cylinder\"", "shape = \"torus\"", "objects[0].shape = \"torus\""),
         ("duration = 14.0", "duration = -1.0", "duration = -1.0"),
+        ("squeeze = 0.05", "ring_weight = -0.3\nsqueeze = 0.05", "task.ring_weight = -0.3"),
     ];
     for (from, to, expected) in cases {
         assert!(text.contains(from), "{from}");

@@ -3,16 +3,28 @@
 //! sections, R the object's wrap radius and rᵢ the section's body radius, bending toward the object, which stops
 //! being an obstacle); *settle*; *lift* (raise the wrap's start); *hold*; *done*.
 //!
-//! Holding the ring's orientation while lifting ([`GraspConfig::lift_orientation_weight`], off by default): the
-//! wrapped sections are a ring whose pose is the backbone frame at the wrap's start, and raising only that point
-//! leaves the base section free to turn it. With a weight, the lift's point target also carries the frame's
-//! orientation at the lift's start ([`PointTarget::rotation`]). It cannot be held exactly: that frame is the end of
-//! the base section(s) alone, three shape parameters each for six pose components, and raising the end of one arc
-//! that starts horizontally by h with its orientation fixed is impossible (fixed orientation fixes the bend, and
-//! extending the arc then moves its end along the chord); the least turn for a rise h is about 2h/s, s the arc's
-//! length (≈ 14° for 5.2 cm with OctArm's 0.45 m base section). The weight trades rise for tilt: on grasp-cylinder,
-//! 0 gives the wrap frame 19.6° of tilt (almost all of it about the horizontal axis toward the object) and 41.7 mm
-//! of object rise, 0.1 gives 17.6° and 37.3 mm, 0.3 gives 1.5° and no rise.
+//! Holding the ring's orientation while lifting: the wrapped sections are a ring whose pose is the backbone frame
+//! at the wrap's start, and raising only that point leaves the sections below free to turn it (the tip end drops,
+//! the object rises less). The lift's point target therefore also carries the frame's orientation at the lift's
+//! start ([`PointTarget::rotation`]), weighted by the number of sections below the wrap:
+//!
+//! - **Two or more** ([`GraspConfig::lift_orientation_weight`], default 0.3): six or more shape parameters for the
+//!   frame's six pose values, so it can rise without turning. On octarm4 (wrap on the distal two sections,
+//!   `scenarios/grasp-cylinder-octarm4.toml`) the ring's largest tilt over lift and hold is 0.4° and the can rises
+//!   57 mm of 60 (96 %); off to the side (`grasp-side-octarm4.toml`, the proximal sections bent sideways) 1.2°
+//!   and 87 %. Without the hold: 8.2° and 89 %, 8.7° and 77 %. Any weight from 0.05 to 1 gives 0.4° beside the
+//!   arm; above 1 the position rows lose ground (3: 85 %), so 0.3 sits in the flat part.
+//! - **One** ([`GraspConfig::lift_orientation_weight_one_below`], default 0: free): **the ring cannot be held
+//!   level.** That frame is the end of the base section alone, three shape parameters for six pose values, and
+//!   raising the end of one arc that starts horizontally by h with its orientation fixed is impossible (fixed
+//!   orientation fixes the bend, and extending the arc then moves its end along the chord); the least turn for a
+//!   rise h is about 2h/s, s the arc's length (≈ 14° for 5.2 cm with OctArm's 0.45 m base section). The plan still
+//!   lifts, with tilt, and says so ([`GraspPlan::note`]). A weight only trades rise for tilt: on grasp-cylinder
+//!   (3-section octarm), 0 gives the wrap frame 19.6° of tilt (almost all of it about the horizontal axis toward
+//!   the object) and 41.7 mm of object rise of the commanded 60 (69 %), 0.1 gives 17.6° and 37.3 mm, 0.3 gives
+//!   1.5° and no rise.
+//!
+//! (Measured with `cargo run --release --example ring_tilt -- SCENARIO [ring_weight]`.)
 
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
 use wholearm_core::control::{Command, PointTarget, PositionTarget, ShapeTarget, TipCommand};
@@ -53,8 +65,12 @@ pub struct GraspConfig {
     /// Lift ends this long after the lift target has arrived, s. Default 0.5.
     pub lift_overtime: f64,
     /// Weight of the wrap frame's orientation, held from the lift's start while lifting and holding (per rad/s,
-    /// against 1 per m/s for its position); 0 leaves it free. Default 0: see the module doc for the trade.
+    /// against 1 per m/s for its position), where at least two sections lie below the wrap; 0 leaves it free.
+    /// Default 0.3 (see the module doc for the measurements).
     pub lift_orientation_weight: f64,
+    /// The same where one section alone lies below the wrap: it cannot raise the wrap's frame without turning it,
+    /// and any weight trades rise for tilt. Default 0 (free: the ring tilts, the object rises).
+    pub lift_orientation_weight_one_below: f64,
     /// Smallest angle the wrapping sections must be able to go around the object, rad: an object that needs
     /// more arm than there is to enclose it is too large to wrap. Default π (half way round).
     pub min_wrap_angle: f64,
@@ -76,7 +92,8 @@ impl Default for GraspConfig {
             lift_speed: 0.02,
             lift_margin: 0.005,
             lift_overtime: 0.5,
-            lift_orientation_weight: 0.0,
+            lift_orientation_weight: 0.3,
+            lift_orientation_weight_one_below: 0.0,
             min_wrap_angle: std::f64::consts::PI,
         }
     }
@@ -106,6 +123,8 @@ pub struct GraspPlan {
     wrap: Option<Wrap>,
     /// Orientation of the wrap's frame (base frame) when the lift began: held from then on.
     ring: Option<UnitQuaternion<f64>>,
+    /// Weight of that orientation (0: free), for the number of sections below the wrap.
+    ring_weight: f64,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -129,6 +148,7 @@ impl Planner for GraspPlanner {
         let c = self.config;
         positive(&[("max_speed", c.max_speed), ("the lift", task.lift), ("the hold time", task.hold)])?;
         not_negative("lift_orientation_weight", c.lift_orientation_weight, "")?;
+        not_negative("lift_orientation_weight_one_below", c.lift_orientation_weight_one_below, "")?;
         not_negative("the squeeze", task.squeeze, "")?;
         let n = robot.section_count();
         if task.sections == 0 || task.sections >= n {
@@ -174,6 +194,7 @@ impl Planner for GraspPlanner {
             object_radius: radius,
             wrap: None,
             ring: None,
+            ring_weight: if first >= 2 { c.lift_orientation_weight } else { c.lift_orientation_weight_one_below },
         })
     }
 }
@@ -182,6 +203,21 @@ impl GraspPlan {
     /// Its settings.
     pub fn config(&self) -> &GraspConfig {
         &self.config
+    }
+
+    /// Weight of the wrap frame's orientation while lifting and holding (0: free), chosen by the number of
+    /// sections below the wrap.
+    pub fn ring_weight(&self) -> f64 {
+        self.ring_weight
+    }
+
+    /// What the plan cannot do that the task might expect, or `None`: with one section below the wrap, the lift
+    /// tilts the ring (see the module doc).
+    pub fn note(&self) -> Option<&'static str> {
+        (self.first < 2).then_some(
+            "one section below the wrap: its end cannot rise without turning, so the lift tilts the wrapped ring \
+             (about 2h/s for a rise h, s the section's length) and the object rises less than commanded",
+        )
     }
 }
 
@@ -277,13 +313,10 @@ impl Plan for GraspPlan {
                 };
                 let mut target =
                     PointTarget { max_speed: speed, ..PointTarget::new(start_point, hold_start(lift_target)) };
-                if c.lift_orientation_weight > 0.0
-                    && matches!(self.stage.phase, Phase::Lift | Phase::Hold | Phase::Done)
-                {
+                if self.ring_weight > 0.0 && matches!(self.stage.phase, Phase::Lift | Phase::Hold | Phase::Done) {
                     let ring =
                         *self.ring.get_or_insert_with(|| UnitQuaternion::from_rotation_matrix(&start_pose.rotation));
-                    target =
-                        PointTarget { orientation_weight: c.lift_orientation_weight, ..target.with_rotation(ring) };
+                    target = PointTarget { orientation_weight: self.ring_weight, ..target.with_rotation(ring) };
                 }
                 command.points.push(target);
                 match self.stage.phase {
@@ -341,7 +374,7 @@ mod tests {
     /// section bent one way, then with it bent another.
     fn lift_targets(weight: f64) -> (PointTarget, PointTarget, [UnitQuaternion<f64>; 2]) {
         let robot = octarm();
-        let config = GraspConfig { lift_orientation_weight: weight, ..GraspConfig::default() };
+        let config = GraspConfig { lift_orientation_weight_one_below: weight, ..GraspConfig::default() };
         let mut plan = GraspPlanner { config }.plan(&task(), &robot).unwrap();
         let mut state = ArmState::new(&robot).unwrap();
         let mut command = Command::default();
@@ -374,6 +407,21 @@ mod tests {
         }
         let (first, later, _) = lift_targets(0.0);
         assert_eq!((first.rotation, later.rotation), (None, None));
+    }
+
+    /// With one section below the wrap (octarm) the ring is free by default and the plan says it cannot hold it
+    /// level; with two (octarm4, wrap on the distal two) it holds the ring by default and has nothing to say.
+    #[test]
+    fn the_ring_is_held_by_default_only_with_two_sections_below_the_wrap() {
+        let plan = GraspPlanner::default().plan(&task(), &octarm()).unwrap();
+        assert_eq!(plan.ring_weight(), 0.0);
+        assert!(plan.note().is_some_and(|n| n.contains("cannot rise without turning")), "{:?}", plan.note());
+        let octarm4 =
+            Robot::from_file(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/robots/octarm4.toml")).unwrap();
+        let plan = GraspPlanner::default().plan(&task(), &octarm4).unwrap();
+        assert_eq!(plan.ring_weight(), GraspConfig::default().lift_orientation_weight);
+        assert!(plan.ring_weight() > 0.0);
+        assert_eq!(plan.note(), None);
     }
 
     #[test]

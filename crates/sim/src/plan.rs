@@ -16,8 +16,9 @@ pub enum TaskSpec {
     Reach(ReachTask),
     /// Explore a tunnel.
     Explore(ExploreTask),
-    /// Grasp an object (its index among the scenario's objects, whose poses the run tracks).
-    Grasp(GraspTask, usize),
+    /// Grasp an object (its index among the scenario's objects, whose poses the run tracks), with the scenario's
+    /// ring weight if it sets one.
+    Grasp(GraspTask, usize, Option<f64>),
 }
 
 impl TaskSpec {
@@ -29,9 +30,10 @@ impl TaskSpec {
             Task::Explore { tunnel, depth, speed, standoff } => {
                 TaskSpec::Explore(ExploreTask { base, tunnel: s.obstacles[tunnel].clone(), depth, speed, standoff })
             }
-            Task::Grasp { object, sections, squeeze, lift, hold } => TaskSpec::Grasp(
+            Task::Grasp { object, sections, squeeze, lift, hold, ring_weight } => TaskSpec::Grasp(
                 GraspTask { base, object: s.objects[object].clone(), sections, squeeze, lift, hold },
                 object,
+                ring_weight,
             ),
         }
     }
@@ -57,8 +59,12 @@ impl TaskSpec {
                 let config = ExploreConfig { max_speed, ..ExploreConfig::default() };
                 Box::new(ExplorePlanner { config }.plan(task, &s.robot)?)
             }
-            TaskSpec::Grasp(task, _) => {
-                let config = GraspConfig { max_speed, ..GraspConfig::default() };
+            TaskSpec::Grasp(task, _, ring_weight) => {
+                let mut config = GraspConfig { max_speed, ..GraspConfig::default() };
+                if let Some(w) = *ring_weight {
+                    config.lift_orientation_weight = w;
+                    config.lift_orientation_weight_one_below = w;
+                }
                 Box::new(GraspPlanner { config }.plan(task, &s.robot)?)
             }
         })

@@ -73,7 +73,7 @@ pub fn probe_for(s: &Scenario, task: &TaskSpec) -> Box<dyn Probe> {
             max_depth: f64::NEG_INFINITY,
             outside_passage: 0,
         }),
-        TaskSpec::Grasp(_, object) => Box::new(GraspProbe {
+        TaskSpec::Grasp(_, object, _) => Box::new(GraspProbe {
             object: *object,
             rest: s.objects[*object].body.pose.translation.vector.z,
             criteria: c,

@@ -269,7 +269,7 @@ impl<'s> Harness<'s> {
             plan: task.plan(s)?,
             probe: probe_for(s, &task),
             grasped: match task {
-                TaskSpec::Grasp(_, object) => Some(object),
+                TaskSpec::Grasp(_, object, _) => Some(object),
                 _ => None,
             },
             out: controller.output(),

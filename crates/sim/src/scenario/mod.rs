@@ -63,6 +63,9 @@ pub enum Task {
         lift: f64,
         /// Time to hold after lifting, s.
         hold: f64,
+        /// Weight of the ring's orientation while lifting and holding; `None`: the planner's default for the
+        /// robot (see `wholearm_plan::GraspConfig`).
+        ring_weight: Option<f64>,
     },
 }
 
@@ -524,11 +527,12 @@ impl Validator<'_> {
             ("squeeze", t.squeeze.is_some()),
             ("lift", t.lift.is_some()),
             ("hold", t.hold.is_some()),
+            ("ring_weight", t.ring_weight.is_some()),
         ];
         let own: &[&str] = match kind {
             "reach" => &["position", "rotation_deg"],
             "explore" => &["tunnel", "depth", "speed", "standoff"],
-            "grasp" => &["object", "sections", "squeeze", "lift", "hold"],
+            "grasp" => &["object", "sections", "squeeze", "lift", "hold", "ring_weight"],
             other => return Err(self.invalid("task.kind", other, "must be reach, explore or grasp")),
         };
         let others: Vec<_> = fields.into_iter().filter(|(f, _)| !own.contains(f)).collect();
@@ -574,7 +578,13 @@ impl Validator<'_> {
                 }
                 let lift = self.positive("task.lift", t.lift.unwrap_or(0.03), 1.0)?;
                 let hold = self.positive("task.hold", t.hold.unwrap_or(2.0), 600.0)?;
-                Task::Grasp { object: index, sections, squeeze, lift, hold }
+                let ring_weight = match t.ring_weight {
+                    Some(w) if !(w.is_finite() && (0.0..=10.0).contains(&w)) => {
+                        return Err(self.invalid("task.ring_weight", w, "must be between 0 and 10"));
+                    }
+                    w => w,
+                };
+                Task::Grasp { object: index, sections, squeeze, lift, hold, ring_weight }
             }
         })
     }

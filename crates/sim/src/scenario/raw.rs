@@ -79,6 +79,7 @@ pub struct RawTask {
     pub squeeze: Option<f64>,
     pub lift: Option<f64>,
     pub hold: Option<f64>,
+    pub ring_weight: Option<f64>,
 }
 
 #[derive(Deserialize)]
