@@ -80,7 +80,7 @@ const OCTARM4_GRASPS: [&str; 2] = ["scenarios/grasp-cylinder-octarm4.toml", "sce
 /// octarm4 wraps with its distal two sections and lifts with the proximal two, six shape parameters for the wrap
 /// frame's six pose values: holding its orientation (the planner's default there), the ring stays within 5° of
 /// level and the can rises at least 80 % of the commanded 6 cm (measured: 0.4° and 96 % beside the arm, 1.2° and
-/// 87 % off to its side).
+/// 88 % off to its side).
 #[test]
 fn on_octarm4_the_lift_raises_the_ring_level() {
     for path in OCTARM4_GRASPS {

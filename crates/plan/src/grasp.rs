@@ -8,12 +8,13 @@
 //! the object rises less). The lift's point target therefore also carries the frame's orientation at the lift's
 //! start ([`PointTarget::rotation`]), weighted by the number of sections below the wrap:
 //!
-//! - **Two or more** ([`GraspConfig::lift_orientation_weight`], default 0.3): six or more shape parameters for the
+//! - **Two or more** ([`GraspConfig::lift_orientation_weight`], default 0.1): six or more shape parameters for the
 //!   frame's six pose values, so it can rise without turning. On octarm4 (wrap on the distal two sections,
 //!   `scenarios/grasp-cylinder-octarm4.toml`) the ring's largest tilt over lift and hold is 0.4° and the can rises
-//!   57 mm of 60 (96 %); off to the side (`grasp-side-octarm4.toml`, the proximal sections bent sideways) 1.2°
-//!   and 87 %. Without the hold: 8.2° and 89 %, 8.7° and 77 %. Any weight from 0.05 to 1 gives 0.4° beside the
-//!   arm; above 1 the position rows lose ground (3: 85 %), so 0.3 sits in the flat part.
+//!   57.4 mm of 60 (96 %); off to the side (`grasp-side-octarm4.toml`, the proximal sections bent sideways) 1.2°
+//!   and 52.6 mm (88 %). Without the hold: 8.2° and 89 %, 8.7° and 77 %. Weights from 0.02 to 0.2 give the same
+//!   figures; heavier ones take rise from the position rows (side: 0.5 → 85 %, 1 → 78 %, 3 → 4 %), lighter ones
+//!   start to let the ring go (0.01 → 0.5° beside the arm), so 0.1 sits in the middle of the flat part.
 //! - **One** ([`GraspConfig::lift_orientation_weight_one_below`], default 0: free): **the ring cannot be held
 //!   level.** That frame is the end of the base section alone, three shape parameters for six pose values, and
 //!   raising the end of one arc that starts horizontally by h with its orientation fixed is impossible (fixed
@@ -66,7 +67,7 @@ pub struct GraspConfig {
     pub lift_overtime: f64,
     /// Weight of the wrap frame's orientation, held from the lift's start while lifting and holding (per rad/s,
     /// against 1 per m/s for its position), where at least two sections lie below the wrap; 0 leaves it free.
-    /// Default 0.3 (see the module doc for the measurements).
+    /// Default 0.1 (see the module doc for the measurements).
     pub lift_orientation_weight: f64,
     /// The same where one section alone lies below the wrap: it cannot raise the wrap's frame without turning it,
     /// and any weight trades rise for tilt. Default 0 (free: the ring tilts, the object rises).
@@ -92,7 +93,7 @@ impl Default for GraspConfig {
             lift_speed: 0.02,
             lift_margin: 0.005,
             lift_overtime: 0.5,
-            lift_orientation_weight: 0.3,
+            lift_orientation_weight: 0.1,
             lift_orientation_weight_one_below: 0.0,
             min_wrap_angle: std::f64::consts::PI,
         }
