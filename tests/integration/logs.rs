@@ -269,7 +269,8 @@ fn a_killed_run_loses_at_most_about_a_second_of_run() {
     let dir = temp("loss");
     // At 100 Hz the 3-D frames come every other tick, so the writer, not the run, sets the pace and the queue
     // stays full (4096 records were 41 s of run).
-    let scenario = reach_pillar_for(&dir, 600.0, 100.0);
+    // An hour of run: long enough that the run is still going when it is frozen, however fast the machine.
+    let scenario = reach_pillar_for(&dir, 3600.0, 100.0);
     let out = dir.join("out");
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_wholearm"))
         .arg("run")
@@ -281,8 +282,14 @@ fn a_killed_run_loses_at_most_about_a_second_of_run() {
         .spawn()
         .unwrap();
     let log = out.join("log.mcap");
-    wait_for_log(&log);
-    std::thread::sleep(Duration::from_secs(4));
+    // Let the run get going: a few tens of seconds of run in the file (about 22 kB per second of run).
+    for _ in 0..3000 {
+        if std::fs::metadata(&log).map(|m| m.len() > 1_000_000).unwrap_or(false) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(child.try_wait().unwrap().is_none(), "the run ended before it was frozen");
     let pid = child.id();
     signal(pid, "-STOP");
     for _ in 0..500 {
