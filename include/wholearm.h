@@ -111,9 +111,10 @@
 
 /**
  * Most obstacles [`wa_set_obstacles`] takes (a larger `count` is `WA_ERR_SIZE`, and the obstacles are left as they
- * were): every tick tests each obstacle against each arm capsule, so the count bounds a tick's work.
+ * were). Every tick tests each obstacle against each arm capsule (about 0.1–0.15 µs per obstacle, near or not),
+ * so more than about 10 000 obstacles do not fit a 2 ms period.
  */
-#define WA_MAX_OBSTACLES 256
+#define WA_MAX_OBSTACLES 100000
 
 /**
  * Obstacle kinds for [`WaObstacle`].

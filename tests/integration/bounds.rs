@@ -132,7 +132,7 @@ fn the_c_abi_obstacle_count_is_bounded() {
     let max = WA_MAX_OBSTACLES as usize;
     assert_eq!(unsafe { wa_set_obstacles(c, many.as_ptr(), max) }, WA_OK);
     assert_eq!(unsafe { wa_set_obstacles(c, many.as_ptr(), max + 1) }, WA_ERR_SIZE);
-    assert_eq!(handle_error(c), "obstacles: count = 257, at most WA_MAX_OBSTACLES = 256");
+    assert_eq!(handle_error(c), "obstacles: count = 100001, at most WA_MAX_OBSTACLES = 100000");
     // The set of 256 is still there: the last one can be moved, one more cannot.
     let pose = many[0].pose;
     assert_eq!(unsafe { wa_set_obstacle_pose(c, max - 1, &pose, null()) }, WA_OK);
@@ -216,10 +216,13 @@ fn scenario_obstacle_count_is_bounded() {
     let ball = |i: usize| {
         format!("[[obstacles]]\nname = \"b{i}\"\nshape = \"sphere\"\nradius = 0.01\nposition = [{i}.0, 5.0, 0.0]\n")
     };
-    let many: String = (0..257).map(ball).collect();
+    // The shipped file's own obstacle plus MAX_OBSTACLES more.
+    let max = wholearm::world::obstacle::MAX_OBSTACLES;
+    let many: String = (0..max).map(ball).collect();
     let path = dir.scenario("many.toml", "[[obstacles]]", &format!("{many}\n[[obstacles]]"));
     let e = Scenario::from_file(&path).unwrap_err().to_string();
-    assert!(e.contains("obstacles = 258: obstacles and objects together: at most 256"), "{e}");
+    let expected = format!("obstacles = {}: obstacles and objects together: at most {max}", max + 1);
+    assert!(e.contains(&expected), "{e}");
 }
 
 /// The tester's three leaks and the wrong line, each as the file writes it now.

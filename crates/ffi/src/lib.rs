@@ -78,8 +78,9 @@ pub struct WaPose {
 }
 
 /// Most obstacles [`wa_set_obstacles`] takes (a larger `count` is `WA_ERR_SIZE`, and the obstacles are left as they
-/// were): every tick tests each obstacle against each arm capsule, so the count bounds a tick's work.
-pub const WA_MAX_OBSTACLES: u32 = 256;
+/// were). Every tick tests each obstacle against each arm capsule (about 0.1–0.15 µs per obstacle, near or not),
+/// so more than about 10 000 obstacles do not fit a 2 ms period.
+pub const WA_MAX_OBSTACLES: u32 = 100_000;
 
 const _: () = assert!(WA_MAX_OBSTACLES as usize == wholearm_core::world::obstacle::MAX_OBSTACLES);
 

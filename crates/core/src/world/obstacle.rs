@@ -337,10 +337,11 @@ impl ObstacleEntry {
     }
 }
 
-/// Most obstacles one [`ObstacleSet`] holds: every tick tests each against each arm capsule, so the count bounds a
-/// tick's work (and a C caller's `count`, `WA_MAX_OBSTACLES`). A broad phase over more is an
-/// [`ObstacleSource`] of its own.
-pub const MAX_OBSTACLES: usize = 256;
+/// Most obstacles one [`ObstacleSet`] holds (and a C caller's `count`, `WA_MAX_OBSTACLES`): a bound against a
+/// garbage count, at the scale of a sensor's obstacle set. Every tick tests each obstacle against each arm capsule
+/// (about 0.1–0.15 µs per obstacle, near or not), so a set this large costs 10–15 ms a tick: past a 2 ms period
+/// beyond about 10 000 obstacles. A broad phase over more is an [`ObstacleSource`] of its own.
+pub const MAX_OBSTACLES: usize = 100_000;
 
 /// The obstacles the controller avoids, built once (validation and geometry construction allocate) and then
 /// moved without allocation through [`ObstacleSet::set_pose`].
@@ -540,11 +541,11 @@ mod tests {
         let ball = |i: usize| Obstacle {
             name: format!("b{i}"),
             shape: ObstacleShape::Sphere { radius: 0.01 },
-            pose: at(i as f64, 0.0, 0.0),
+            pose: at((i % 1000) as f64, (i / 1000) as f64, 0.0),
         };
         let mut set = ObstacleSet::from_obstacles((0..MAX_OBSTACLES).map(ball)).unwrap();
         let e = set.add(ball(MAX_OBSTACLES)).unwrap_err().to_string();
-        assert_eq!(e, "obstacle \"b256\" (sphere): a set holds at most 256 obstacles");
+        assert_eq!(e, "obstacle \"b100000\" (sphere): a set holds at most 100000 obstacles");
         assert_eq!(set.len(), MAX_OBSTACLES);
     }
 
