@@ -45,6 +45,9 @@ pub fn summary_text(s: &Summary) -> String {
             c.kind
         );
     }
+    if let Some(note) = s.plan_note {
+        line!("  plan note                 {note}");
+    }
     let clearance = s.min_clearance.map_or("none within influence".to_string(), |c| format!("{:.4} m", c));
     line!("  smallest clearance        {clearance}");
     let pen = match &s.penetrated {

@@ -107,6 +107,10 @@ fn on_octarm4_without_the_orientation_hold_the_ring_tilts() {
 /// of the commanded lift; the scenario asks for 3 of 6 cm).
 #[test]
 fn on_octarm_the_lift_tilts_the_ring_as_documented() {
+    let summary = |path: &str| run_with(&Scenario::from_file(path).unwrap(), &Cancel::new(), |_| {}).unwrap();
+    let note = summary("scenarios/grasp-cylinder.toml").plan_note;
+    assert!(note.is_some_and(|n| n.contains("tilts the wrapped ring")), "the summary says so: {note:?}");
+    assert_eq!(summary(OCTARM4_GRASPS[0]).plan_note, None, "octarm4 holds the ring: nothing to say");
     let (tilt, rise) = ring_tilt_and_rise("scenarios/grasp-cylinder.toml", None);
     assert!((15f64.to_radians()..25f64.to_radians()).contains(&tilt), "the ring tilts {:.2}°", tilt.to_degrees());
     assert!((0.5..0.8).contains(&rise), "the can rises {:.0} % of the lift", 100.0 * rise);

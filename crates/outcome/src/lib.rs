@@ -112,6 +112,8 @@ pub struct Summary {
     pub unexpected: bool,
     /// Per criterion.
     pub criteria: Vec<Criterion>,
+    /// What the plan said, before the arm moved, it would not do that the task may expect (`Plan::note`).
+    pub plan_note: Option<&'static str>,
     /// Smallest clearance between the arm's capsules and any obstacle the controller saw, m (None: never within
     /// its influence distance).
     pub min_clearance: Option<f64>,

@@ -211,18 +211,17 @@ impl GraspPlan {
     pub fn ring_weight(&self) -> f64 {
         self.ring_weight
     }
+}
 
-    /// What the plan cannot do that the task might expect, or `None`: with one section below the wrap, the lift
-    /// tilts the ring (see the module doc).
-    pub fn note(&self) -> Option<&'static str> {
+impl Plan for GraspPlan {
+    /// With one section below the wrap, the lift tilts the ring (see the module doc).
+    fn note(&self) -> Option<&'static str> {
         (self.first < 2).then_some(
             "one section below the wrap: its end cannot rise without turning, so the lift tilts the wrapped ring \
              (about 2h/s for a rise h, s the section's length) and the object rises less than commanded",
         )
     }
-}
 
-impl Plan for GraspPlan {
     fn update(&mut self, o: &Observation, command: &mut Command) -> Step {
         crate::clear(command);
         let c = self.config;

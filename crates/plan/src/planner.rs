@@ -108,6 +108,13 @@ pub trait Plan: Send {
     /// Grows the command's target lists to the most this plan ever fills, so that [`Plan::update`] then
     /// allocates nothing (call it once, outside the real-time loop).
     fn reserve(&self, command: &mut Command);
+
+    /// What this plan will not do that its task may lead a user to expect (a lift that tilts the wrapped ring,
+    /// say), known when the plan is made, before the arm moves; `None` when there is nothing to say. A task the
+    /// robot cannot do at all is a [`CannotDo`] instead.
+    fn note(&self) -> Option<&'static str> {
+        None
+    }
 }
 
 /// Turns a task description into a [`Plan`], checking before the arm moves that the robot can do it.

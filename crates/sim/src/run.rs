@@ -368,6 +368,7 @@ impl<'s> Harness<'s> {
             verdict,
             unexpected,
             criteria,
+            plan_note: self.plan.note(),
             min_clearance: safety.min_clearance.is_finite().then_some(safety.min_clearance),
             max_penetration: safety.max_penetration,
             penetrated: safety.penetrated.map(|i| s.obstacles[i].name.clone()),
