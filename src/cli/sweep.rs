@@ -153,10 +153,14 @@ pub fn sweep(args: &SweepArgs, cancel: &wholearm::run::Cancel) -> anyhow::Result
     Ok(report.unexpected == 0)
 }
 
+/// Most bytes of one report `merge` reads: a sweep's report is some hundreds of bytes a run, so this holds
+/// hundreds of thousands of runs and refuses an endless file.
+const MAX_REPORT_BYTES: u64 = 256 * 1024 * 1024;
+
 pub fn merge(args: &MergeArgs) -> anyhow::Result<bool> {
     let mut reports = Vec::new();
     for path in &args.reports {
-        let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        let text = wholearm::file::read_limited(path, MAX_REPORT_BYTES)?;
         let r: Report = serde_json::from_str(&text).with_context(|| {
             format!("{}: not a sweep report of this version of wholearm (run the sweep again)", path.display())
         })?;

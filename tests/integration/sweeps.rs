@@ -154,6 +154,8 @@ fn merge_refuses_missing_duplicated_and_mismatched_shards() {
     refused(&[&s12, &s12], &["given twice", &s12]);
     refused(&[&s12, &s13], &["shard of 3", &s12, &s13]);
     refused(&[&merged, &merged], &["given twice", &merged]);
+    // Not a report at all, and one without end: refused by name, read only up to a bound.
+    refused(&[&s12, "/dev/zero"], &["/dev/zero", "larger than"]);
 
     // The same split of other file contents.
     let text = std::fs::read_to_string(t.path("in/a.toml")).unwrap();
