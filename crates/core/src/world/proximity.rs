@@ -3,8 +3,8 @@
 //!
 //! The arm capsule is its axis segment plus a radius; balls and capsule obstacles are a core plus a radius too, so
 //! those distances are exact closed forms. Boxes, cylinders and convex meshes go through parry's GJK (separated)
-//! and EPA (penetrating); the EPA ([`super::epa`]) has buffers of fixed capacity, allocated once in [`ProximityQuery`],
-//! so that no query allocates, however deep or many the penetrations. Triangle meshes are searched through their BVH and treated triangle by triangle (as surfaces).
+//! and our EPA (penetrating, [`super::epa`], written from van den Bergen's description), whose buffers have fixed
+//! capacity, allocated once in [`ProximityQuery`], so that no query allocates, however deep or many the penetrations. Triangle meshes are searched through their BVH and treated triangle by triangle (as surfaces).
 //! Tunnels use their own signed distance ([`super::tunnel`]), sampled along the capsule axis.
 
 use nalgebra::Vector3;
@@ -99,9 +99,9 @@ impl ProximityQuery {
     ) -> Option<(f64, Vector3<f64>, Vector3<f64>)> {
         let dir = (pose.translation - 0.5 * (seg.a + seg.b)).try_normalize().unwrap_or(parry3d_f64::math::Vector::X);
         self.simplex.reset(CsoPoint::from_shapes(pose, seg, shape, dir));
-        // parry's GJK and EPA can fail on degenerate geometry (found by fuzzing: EPA panics, GJK returns NaN); a
-        // failure here must not take the control tick down. Then the pair is taken as touching, the normal away
-        // from the shape's centre: a row that demands separation.
+        // GJK and EPA can fail on degenerate geometry (found by fuzzing: parry's EPA panicked, GJK returns NaN; our
+        // EPA answers None there); a failure here must not take the control tick down. Then the pair is taken as
+        // touching, the normal away from the shape's centre: a row that demands separation.
         let touching = || {
             let mid = 0.5 * from_glam(seg.a + seg.b);
             let normal = (mid - from_glam(pose.translation)).try_normalize(1e-12).unwrap_or_else(Vector3::z);
@@ -119,12 +119,12 @@ impl ProximityQuery {
                     self.epa.closest_points(pose, seg, shape, &self.simplex)
                 }));
                 match epa {
-                    Ok(found) => {
-                        let (p1, p2, n) = found?;
+                    Ok(Some((p1, p2, n))) => {
                         let n = from_glam(n);
                         Some(((from_glam(p2) - from_glam(p1)).dot(&n), from_glam(p1), -n))
                     }
-                    Err(_) => return touching(),
+                    // GJK found the pair penetrating but the EPA has no answer (degenerate geometry).
+                    Ok(None) | Err(_) => return touching(),
                 }
             }
             GJKResult::Proximity(_) | GJKResult::NoIntersection(_) => None,
@@ -242,8 +242,9 @@ mod tests {
     }
 
     /// The degenerate box the tick fuzzer found (1.9e176 × 4.4e-306 × 0.17 m, now refused by the obstacle set)
-    /// breaks parry's EPA both ways: from one starting simplex it panics, from another it returns NaN. The query
-    /// still answers both times: touching, with a finite unit normal (a row that demands separation).
+    /// broke parry's EPA both ways: from one starting simplex it panicked, from another it returned NaN. Our EPA
+    /// does neither, and the query answers both times: touching, with a finite unit normal (a row that demands
+    /// separation).
     #[test]
     fn degenerate_geometry_gives_a_touching_answer() {
         use parry3d_f64::shape::Cuboid;
@@ -251,7 +252,7 @@ mod tests {
         let centre = Vector3::new(5.43230890175e-312, 0.0, 0.0);
         let pose = Pose::from_translation(to_glam(&centre));
         let mut q = ProximityQuery::new();
-        // What parry's EPA does on the simplex `support_map` starts from for `seg`.
+        // What the EPA does on the simplex `support_map` starts from for `seg`: None, or a finite answer.
         let mut raw_epa = |seg: &Segment| {
             let dir =
                 (pose.translation - 0.5 * (seg.a + seg.b)).try_normalize().unwrap_or(parry3d_f64::math::Vector::X);
@@ -264,13 +265,13 @@ mod tests {
                     .map(|(p1, p2, n)| p1.is_finite() && p2.is_finite() && n.is_finite())
             }))
         };
-        // A segment centred on the box: EPA panics.
+        // A segment centred on the box (parry's EPA panicked), and one from the box's centre upwards (NaN).
         let centred =
             Segment::new(to_glam(&(centre - Vector3::z() * 0.025)), to_glam(&(centre + Vector3::z() * 0.025)));
-        assert!(raw_epa(&centred).is_err(), "the EPA (as parry's) no longer panics here");
-        // A segment from the box's centre upwards: EPA returns NaN.
         let upwards = Segment::new(to_glam(&Vector3::zeros()), to_glam(&Vector3::new(0.0, 0.0, 0.05)));
-        assert!(matches!(raw_epa(&upwards), Ok(Some(false))), "the EPA (as parry's) no longer returns NaN here");
+        for seg in [&centred, &upwards] {
+            assert!(matches!(raw_epa(seg), Ok(None | Some(true))), "the EPA panicked or answered NaN");
+        }
 
         for seg in [centred, upwards] {
             let (d, point, normal) = q.support_map(&seg, &cuboid, &pose, 1.0).expect("an intersection is an answer");
