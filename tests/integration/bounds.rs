@@ -11,7 +11,7 @@ use std::ptr::{null, null_mut};
 use wholearm::ffi::*;
 use wholearm::scenario::Scenario;
 
-use crate::common::ROBOTS;
+use crate::common::{ROBOTS, TempDir, scenario_copy};
 
 const OCTARM: &str = "scenarios/robots/octarm.toml";
 
@@ -32,32 +32,11 @@ fn handle_error(c: *const WaController) -> String {
     unsafe { CStr::from_ptr(buf.as_ptr()) }.to_string_lossy().into_owned()
 }
 
-/// A directory of its own for one test's files, removed at the end.
-struct Scratch(std::path::PathBuf);
-
-impl Scratch {
-    fn new(name: &str) -> Scratch {
-        let dir = std::env::temp_dir().join(format!("wholearm-bounds-{name}-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        Scratch(dir)
-    }
-
-    /// Writes the shipped reach-pillar scenario with `from` replaced by `to` (its robot path made absolute).
-    fn scenario(&self, name: &str, from: &str, to: &str) -> std::path::PathBuf {
-        let text = std::fs::read_to_string("scenarios/reach-pillar.toml").unwrap();
-        assert!(text.contains(from), "the shipped scenario no longer has {from:?}");
-        let robots = std::env::current_dir().unwrap().join("scenarios/robots/");
-        let text = text.replace("robots/", robots.to_str().unwrap()).replacen(from, to, 1);
-        let path = self.0.join(name);
-        std::fs::write(&path, text).unwrap();
-        path
-    }
-}
-
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        std::fs::remove_dir_all(&self.0).ok();
-    }
+/// The shipped reach-pillar scenario written to `dir` as `name`, with `from` replaced by `to`.
+fn reach_pillar(dir: &TempDir, name: &str, from: &str, to: &str) -> std::path::PathBuf {
+    let path = dir.path(name);
+    scenario_copy("reach-pillar.toml", &path, &[(from, to)]);
+    path
 }
 
 #[test]
@@ -193,33 +172,33 @@ fn a_size_error_tick_clears_the_diagnostics() {
 
 #[test]
 fn scenario_duration_times_rate_is_bounded() {
-    let dir = Scratch::new("duration");
-    let short = dir.scenario("short.toml", "duration = 16.0", "duration = 1e-9");
+    let dir = TempDir::new("bounds-duration");
+    let short = reach_pillar(&dir, "short.toml", "duration = 16.0", "duration = 1e-9");
     let e = Scenario::from_file(&short).unwrap_err().to_string();
     assert!(
         e.ends_with(":7: duration = 1e-9: is less than one tick at rate = 500.0 Hz (at least 0.002 s is needed)"),
         "{e}"
     );
-    let long = dir.scenario("long.toml", "rate = 500.0", "rate = 10000.0");
+    let long = reach_pillar(&dir, "long.toml", "rate = 500.0", "rate = 10000.0");
     let long_text = std::fs::read_to_string(&long).unwrap().replace("duration = 16.0", "duration = 3600.0");
     std::fs::write(&long, long_text).unwrap();
     let e = Scenario::from_file(&long).unwrap_err().to_string();
     assert!(e.contains("duration = 3600.0: × rate = 10000.0 Hz is 36000000 ticks; a run has at most 2000000"), "{e}");
     // One tick is enough.
-    let one = dir.scenario("one.toml", "duration = 16.0", "duration = 0.002");
+    let one = reach_pillar(&dir, "one.toml", "duration = 16.0", "duration = 0.002");
     assert!(Scenario::from_file(&one).is_ok());
 }
 
 #[test]
 fn scenario_obstacle_count_is_bounded() {
-    let dir = Scratch::new("count");
+    let dir = TempDir::new("bounds-count");
     let ball = |i: usize| {
         format!("[[obstacles]]\nname = \"b{i}\"\nshape = \"sphere\"\nradius = 0.01\nposition = [{i}.0, 5.0, 0.0]\n")
     };
     // The shipped file's own obstacle plus MAX_OBSTACLES more.
     let max = wholearm::world::obstacle::MAX_OBSTACLES;
     let many: String = (0..max).map(ball).collect();
-    let path = dir.scenario("many.toml", "[[obstacles]]", &format!("{many}\n[[obstacles]]"));
+    let path = reach_pillar(&dir, "many.toml", "[[obstacles]]", &format!("{many}\n[[obstacles]]"));
     let e = Scenario::from_file(&path).unwrap_err().to_string();
     let expected = format!("obstacles = {}: obstacles and objects together: at most {max}", max + 1);
     assert!(e.contains(&expected), "{e}");
@@ -228,8 +207,9 @@ fn scenario_obstacle_count_is_bounded() {
 /// The tester's three leaks and the wrong line, each as the file writes it now.
 #[test]
 fn messages_show_values_as_written_at_their_own_line() {
-    let dir = Scratch::new("messages");
-    let path = dir.scenario(
+    let dir = TempDir::new("bounds-messages");
+    let path = reach_pillar(
+        &dir,
         "shapes.toml",
         "shapes = [[0.35, 0.0, 0.0], [0.35, 0.0, 0.0]]",
         "shapes = [[0.35, 1000000.0, 0.0], [0.35, 0.0, 0.0]]",
@@ -238,19 +218,19 @@ fn messages_show_values_as_written_at_their_own_line() {
     assert!(e.contains(":11: start.shapes = [[0.35, 1000000.0, 0.0], [0.35, 0.0, 0.0]]: "), "{e}");
     assert!(!e.contains("Some("), "{e}");
     // A 1e-12 radius: at the radius line (16), with the one size rule of every obstacle.
-    let path = dir.scenario("radius.toml", "radius = 0.025", "radius = 1e-12");
+    let path = reach_pillar(&dir, "radius.toml", "radius = 0.025", "radius = 1e-12");
     let e = Scenario::from_file(&path).unwrap_err().to_string();
     assert!(e.ends_with(":16: obstacles[0].radius = 1e-12: must be between 1e-6 and 10000.0 m"), "{e}");
-    let path = dir.scenario("huge.toml", "radius = 0.025", "radius = 20000.0");
+    let path = reach_pillar(&dir, "huge.toml", "radius = 0.025", "radius = 20000.0");
     let e = Scenario::from_file(&path).unwrap_err().to_string();
     assert!(e.ends_with(":16: obstacles[0].radius = 20000.0: must be between 1e-6 and 10000.0 m"), "{e}");
     // A field that does not apply: its value as written, not "present".
-    let path = dir.scenario("mass.toml", "half_length = 0.225", "half_length = 0.225\nmass = 2.5");
+    let path = reach_pillar(&dir, "mass.toml", "half_length = 0.225", "half_length = 0.225\nmass = 2.5");
     let e = Scenario::from_file(&path).unwrap_err().to_string();
     assert!(e.ends_with(":18: obstacles[0].mass = 2.5: applies to objects only"), "{e}");
     // A family range that is not two numbers: TOML, not toml's debug form.
     let family = "[family]\ncount = 2\nseed = 1\n[family.vary]\n\"obstacles[0].radius\" = [0.45, \"x\"]\n";
-    let path = dir.scenario("family.toml", "[task]", &format!("{family}\n[task]"));
+    let path = reach_pillar(&dir, "family.toml", "[task]", &format!("{family}\n[task]"));
     let e = Scenario::from_file(&path).unwrap_err().to_string();
     assert!(e.contains(": family.vary.\"obstacles[0].radius\" = [0.45, \"x\"]: must be [min, max]"), "{e}");
     assert!(!e.contains("Array(") && !e.contains("Float("), "{e}");

@@ -221,25 +221,13 @@ fn faults_and_dropped_ticks_are_logged_as_the_summary_counts_them() {
 
 /// A copy of reach-pillar lasting `duration` s at `rate` Hz, in `dir` (the robot file by absolute path).
 fn reach_pillar_for(dir: &std::path::Path, duration: f64, rate: f64) -> PathBuf {
-    let root = env!("CARGO_MANIFEST_DIR");
-    let text = std::fs::read_to_string(format!("{root}/scenarios/reach-pillar.toml")).unwrap();
-    let text: String = text
-        .lines()
-        .map(|l| {
-            if l.starts_with("duration =") {
-                format!("duration = {duration}")
-            } else if l.starts_with("rate =") {
-                format!("rate = {rate:.1}")
-            } else if let Some(rest) = l.strip_prefix("robot = \"") {
-                format!("robot = \"{root}/scenarios/{rest}")
-            } else {
-                l.to_string()
-            }
-        })
-        .collect::<Vec<_>>()
-        .join("\n");
     let path = dir.join("long.toml");
-    std::fs::write(&path, text).unwrap();
+    let (duration, rate) = (format!("duration = {duration:?}"), format!("rate = {rate:?}"));
+    crate::common::scenario_copy(
+        "reach-pillar.toml",
+        &path,
+        &[("duration = 16.0", &duration), ("rate = 500.0", &rate)],
+    );
     path
 }
 

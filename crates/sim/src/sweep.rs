@@ -254,12 +254,13 @@ impl Sweep {
         let mut dirs: BTreeMap<String, (String, String)> = BTreeMap::new();
         for file in files {
             let origin = file.display().to_string();
-            let bytes = std::fs::read(&file).map_err(|source| FileError::Io { path: origin.clone(), source })?;
-            let base = Scenario::from_file(&file)?;
+            // Read once (within the input-file bound): the hash and the scenario are of the same text.
+            let text = wholearm_core::file::read(&file)?;
+            let base = Scenario::from_toml(&text, &file)?;
             let min_success = base.family.as_ref().map(|f| f.min_success);
             inputs.push(Input {
                 path: origin.clone(),
-                hash: content_hash(&bytes),
+                hash: content_hash(text.as_bytes()),
                 name: base.name.clone(),
                 instances: base.family.as_ref().map_or(1, |f| f.count),
                 family: base.family.is_some(),

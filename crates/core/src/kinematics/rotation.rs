@@ -26,6 +26,12 @@ pub fn log(r: &Matrix3<f64>) -> Vector3<f64> {
     axis * angle
 }
 
+/// The orientation error from `current` to `target` (both in one frame): log(R* Rᵀ), the rotation vector, in that
+/// frame, that turns `current` into `target`. What an orientation task drives to zero.
+pub fn error(target: &Matrix3<f64>, current: &Matrix3<f64>) -> Vector3<f64> {
+    log(&(target * current.transpose()))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -99,7 +99,7 @@ impl Task for PointTargets {
             let v = saturate(p.gain * e, p.max_speed);
             objective.add_jacobian_rows(ctx.jacobian, 0..3, ctx.scale, p.weight, &v, false);
             if let Some(target) = &p.rotation {
-                let e_o = rotation::log(&(target.to_rotation_matrix().matrix() * pose.rotation.matrix().transpose()));
+                let e_o = rotation::error(target.to_rotation_matrix().matrix(), pose.rotation.matrix());
                 let w = saturate(p.orientation_gain * e_o, p.max_angular_speed);
                 objective.add_jacobian_rows(ctx.jacobian, 3..6, ctx.scale, p.orientation_weight, &w, false);
             }

@@ -130,7 +130,7 @@ impl Task for TipPose {
         let pose = ctx.state.point_jacobian(tip, ctx.jacobian);
         let e_p = t.pose.translation.vector - pose.translation.vector;
         let target = t.pose.rotation.to_rotation_matrix();
-        let e_o = rotation::log(&(target.matrix() * pose.rotation.matrix().transpose()));
+        let e_o = rotation::error(target.matrix(), pose.rotation.matrix());
         errors.position = e_p.norm();
         errors.orientation = e_o.norm();
         // One common scale for both parts, so position and orientation arrive together (a straight path in pose
