@@ -995,6 +995,7 @@ mod tests {
                 moving: &[],
                 object_slipped: false,
                 dropped: false,
+                sensors: wholearm_core::control::Sensors::NONE,
             };
             recorder.record(&TickRecord::new(&view, &base));
         }

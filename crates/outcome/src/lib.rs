@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 
 use nalgebra::Isometry3;
 use serde::Serialize;
-use wholearm_core::control::{Command, Output};
+use wholearm_core::control::{Command, Output, Sensors};
 use wholearm_core::kinematics::Body;
 use wholearm_core::robot::ArmState;
 use wholearm_core::stats::percentiles_us;
@@ -271,6 +271,9 @@ pub struct TickView<'a> {
     pub object_slipped: bool,
     /// The tick was dropped (an injected fault): the controller did not run and `output` is the last tick's.
     pub dropped: bool,
+    /// The sensor readings the controller was given this tick (the latest of each sensor in the loop; none
+    /// without sensors).
+    pub sensors: Sensors<'a>,
 }
 
 #[cfg(test)]

@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use nalgebra::Isometry3;
-use wholearm_core::control::{Command, Controller, ControllerError, Input, Output};
+use wholearm_core::control::{Command, Controller, ControllerError, Input, Output, Sensors};
 use wholearm_core::kinematics::Body;
 use wholearm_core::robot::ArmState;
 use wholearm_core::world::{ObstacleError, ObstacleId, ObstacleSet};
@@ -368,6 +368,7 @@ impl<'s> Harness<'s> {
             moving,
             object_slipped: slipped,
             dropped: !delivered,
+            sensors: Sensors::NONE,
         });
         Ok(())
     }

@@ -14,6 +14,16 @@
 //! most the fraction γ of the remaining margin, d + dt·nᵀJ_a u ≥ d_safe + (1 − γ)(d − d_safe)); inside d_safe a
 //! bounded separation speed is demanded. An obstacle moving at v_o (given with
 //! [`crate::world::ObstacleSet::set_motion`]) closes the gap by nᵀv_o by itself, which is subtracted from the bound.
+//!
+//! With sensors in the loop ([`super::sensing`]) the capsules are the *estimated* backbone's (the model's, moved by
+//! the sensed offsets) and d_safe grows by the estimate's margin; the Jacobians stay the model's.
+//!
+//! An obstacle the arm may touch ([`crate::world::ContactBound`]: the object being wrapped, a tunnel wall) keeps
+//! no clearance. Its contact force is estimated from the model, F̂ = k·max(0, −d) with d the *commanded* (model)
+//! shape's signed distance and k the contact stiffness (the bound's, else the arm's lateral stiffness at the
+//! point, [`crate::robot::Robot::lateral_stiffness`], else `contact_stiffness`), and bounded by the same damper
+//! with d_safe = −F_max / k: the commanded penetration stays at most F_max / k.
+//!
 //! The obstacles are read through [`ObstacleSource`] (an [`crate::world::ObstacleSet`] prunes them by bounding boxes,
 //! a broad phase or a point cloud may do better) before the exact query; if more pairs are near than the solver
 //! picked has rows left, the closest are kept ([`RowCapacity::Budgeted`]).
@@ -23,9 +33,10 @@ use nalgebra::{Matrix6xX, Vector3};
 use super::MAX_ACTUATORS;
 use super::config::CollisionConfig;
 use super::ingredient::{Clearance, Constraint, ConstraintKind, RowCapacity, Rows, TickContext, damper_bound};
+use super::sensing::Estimate;
 use crate::kinematics::{BackbonePoint, Capsule, backbone};
 use crate::robot::{ArmState, Robot};
-use crate::world::{Aabb3, ObstacleEntry, ObstacleSet, ObstacleSource, ProximityQuery};
+use crate::world::{Aabb3, ContactBound, ObstacleEntry, ObstacleSet, ObstacleSource, ProximityQuery};
 
 /// One nearby pair.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -42,12 +53,20 @@ pub struct NearPair {
     pub obstacle: usize,
     /// The obstacle's approach speed along the normal, nᵀ v_o (positive: toward the arm), m/s.
     pub approach: f64,
+    /// If the arm may touch the obstacle: how hard (the distance is then the model's, not the estimate's).
+    pub contact: Option<ContactBound>,
 }
 
 /// The collision constraint ingredient: buffers and scratch for the collision stage, allocated once.
 pub struct Collisions {
     radii: Vec<f64>,
+    /// The estimated backbone's capsules (the model's without sensors), and the model's when they differ.
     capsules: Vec<Capsule>,
+    model_capsules: Vec<Capsule>,
+    shifted: bool,
+    /// Added to the safe distance this tick (the estimate's margin), m.
+    margin: f64,
+    lengths: Vec<f64>,
     pairs: Vec<NearPair>,
     capacity: usize,
     query: ProximityQuery,
@@ -60,6 +79,8 @@ pub struct Collisions {
     pub queries: usize,
     /// Fastest approach of a near obstacle toward the arm this tick, m/s (0 if none moves closer).
     pub max_approach: f64,
+    /// Largest contact force the model predicts on an obstacle the arm may touch this tick, N (0 if none).
+    pub contact_force: f64,
 }
 
 impl Collisions {
@@ -69,6 +90,10 @@ impl Collisions {
         Collisions {
             radii: robot.body_radii(),
             capsules: Vec::with_capacity(sections * cfg.capsules_per_section),
+            model_capsules: Vec::with_capacity(sections * cfg.capsules_per_section),
+            shifted: false,
+            margin: 0.0,
+            lengths: vec![0.0; sections],
             pairs: Vec::with_capacity(capacity),
             capacity,
             query: ProximityQuery::new(),
@@ -77,6 +102,7 @@ impl Collisions {
             near: 0,
             queries: 0,
             max_approach: 0.0,
+            contact_force: 0.0,
         }
     }
 
@@ -90,10 +116,27 @@ impl Collisions {
         &self.pairs
     }
 
-    /// Finds the nearby pairs at the current state, keeping the `capacity` closest.
-    pub fn gather(&mut self, state: &ArmState, obstacles: &dyn ObstacleSource, cfg: &CollisionConfig) {
+    /// Finds the nearby pairs at the current state (the backbone as `estimate` has it), keeping the `capacity`
+    /// closest.
+    pub fn gather(
+        &mut self,
+        state: &ArmState,
+        obstacles: &dyn ObstacleSource,
+        cfg: &CollisionConfig,
+        estimate: &Estimate,
+    ) {
         backbone::capsules(state.chain(), &self.radii, cfg.capsules_per_section, &mut self.capsules);
+        self.shifted = !estimate.is_model();
+        self.margin = estimate.margin();
+        if self.shifted {
+            self.model_capsules.clone_from(&self.capsules);
+            for cap in &mut self.capsules {
+                cap.a += estimate.offset(cap.start.section as f64 + cap.start.fraction);
+                cap.b += estimate.offset(cap.end.section as f64 + cap.end.fraction);
+            }
+        }
         self.pairs.clear();
+        self.contact_force = 0.0;
         self.min_clearance = f64::INFINITY;
         self.near = 0;
         self.queries = 0;
@@ -110,16 +153,27 @@ impl Collisions {
 
     /// The exact query of every candidate the source reports near each capsule.
     fn query_candidates<C: Candidates + ?Sized>(&mut self, obstacles: &C, cfg: &CollisionConfig) {
-        let Collisions { capsules, pairs, capacity, query, min_clearance, near, queries, max_approach, .. } = self;
-        for cap in capsules.iter() {
-            let box_ = (cap.a.inf(&cap.b).add_scalar(-cap.radius), cap.a.sup(&cap.b).add_scalar(cap.radius));
+        let Collisions {
+            capsules, model_capsules, shifted, pairs, capacity, query, min_clearance, near, queries, ..
+        } = self;
+        let max_approach = &mut self.max_approach;
+        for (i, estimated) in capsules.iter().enumerate() {
+            let model = if *shifted { &model_capsules[i] } else { estimated };
+            let bounds = |c: &Capsule| (c.a.inf(&c.b).add_scalar(-c.radius), c.a.sup(&c.b).add_scalar(c.radius));
+            let (e, m) = (bounds(estimated), bounds(model));
+            let box_ = (e.0.inf(&m.0), e.1.sup(&m.1));
             obstacles.each(&box_, cfg.influence_distance, |index, entry| {
                 *queries += 1;
+                // A touchable obstacle is measured against the commanded shape (its force is the model's).
+                let contact = entry.contact();
+                let cap = if contact.is_some() { model } else { estimated };
                 let Some(p) = query.capsule(&cap.a, &cap.b, cap.radius, entry, cfg.influence_distance) else {
                     return;
                 };
                 *near += 1;
-                *min_clearance = min_clearance.min(p.distance);
+                if contact.is_none() {
+                    *min_clearance = min_clearance.min(p.distance);
+                }
                 let fraction = cap.start.fraction + p.t * (cap.end.fraction - cap.start.fraction);
                 let pair = NearPair {
                     distance: p.distance,
@@ -128,6 +182,7 @@ impl Collisions {
                     normal: p.normal,
                     obstacle: index,
                     approach: p.normal.dot(&entry.velocity),
+                    contact,
                 };
                 *max_approach = max_approach.max(pair.approach);
                 if pairs.len() < *capacity {
@@ -142,13 +197,54 @@ impl Collisions {
         }
     }
 
-    /// Writes the rows of the kept pairs that can bind, closest first, until `rows` is full.
-    pub fn rows(&mut self, state: &mut ArmState, scale: &[f64], dt: f64, cfg: &CollisionConfig, rows: &mut Rows) {
+    /// The contact stiffness of a touchable pair, N/m: the bound's, else the arm's lateral stiffness at the point,
+    /// else the configured default.
+    fn stiffness(&self, robot: &Robot, pair: &NearPair, bound: &ContactBound, cfg: &CollisionConfig) -> f64 {
+        bound.stiffness.or_else(|| robot.lateral_stiffness(&self.lengths, pair.at)).unwrap_or(cfg.contact_stiffness)
+    }
+
+    /// The least distance a pair must keep, m: the safe distance and the estimate's margin, or for an obstacle the
+    /// arm may touch minus the penetration its force bound allows. Also returns the contact force the model
+    /// predicts for it, N.
+    fn keep(&self, robot: &Robot, pair: &NearPair, cfg: &CollisionConfig) -> (f64, f64) {
+        match &pair.contact {
+            None => (cfg.safe_distance + self.margin, 0.0),
+            Some(bound) => {
+                let k = self.stiffness(robot, pair, bound, cfg);
+                (-bound.max_force / k, k * (-pair.distance).max(0.0))
+            }
+        }
+    }
+
+    /// Writes the rows of the kept pairs that can bind, most urgent (smallest gap) first, until `rows` is full.
+    pub fn rows(&mut self, ctx: &mut TickContext, rows: &mut Rows) {
+        let (robot, scale, dt, cfg) = (ctx.robot, ctx.scale, ctx.dt, &ctx.config.collision);
+        let state = &mut *ctx.state;
         let m = scale.len();
-        self.pairs.sort_unstable_by(|a, b| a.distance.total_cmp(&b.distance));
+        for (l, shape) in self.lengths.iter_mut().zip(state.shapes()) {
+            *l = shape.s;
+        }
+        // Moved out for the sort (no copy), so that the gaps can read the rest. Ties are broken by obstacle and
+        // backbone point, so that the rows do not depend on the order a source reports its obstacles in.
+        let mut pairs = std::mem::take(&mut self.pairs);
+        let tie = |a: &NearPair, b: &NearPair| {
+            a.obstacle
+                .cmp(&b.obstacle)
+                .then(a.at.section.cmp(&b.at.section))
+                .then(a.at.fraction.total_cmp(&b.at.fraction))
+        };
+        if pairs.iter().any(|p| p.contact.is_some()) {
+            let gap = |p: &NearPair| p.distance - self.keep(robot, p, cfg).0;
+            pairs.sort_unstable_by(|a, b| gap(a).total_cmp(&gap(b)).then_with(|| tie(a, b)));
+        } else {
+            pairs.sort_unstable_by(|a, b| a.distance.total_cmp(&b.distance).then_with(|| tie(a, b)));
+        }
+        self.pairs = pairs;
         for pair in &self.pairs {
+            let (keep, force) = self.keep(robot, pair, cfg);
+            self.contact_force = self.contact_force.max(force);
             if rows.is_full() {
-                break;
+                continue;
             }
             state.point_jacobian(pair.at, &mut self.jacobian);
             let mut a = [0.0; MAX_ACTUATORS];
@@ -156,8 +252,8 @@ impl Collisions {
                 let col = self.jacobian.fixed_view::<3, 1>(0, j);
                 *v = -pair.normal.dot(&col) * scale[j];
             }
-            let gap = pair.distance - cfg.safe_distance;
-            let margin = cfg.influence_distance - cfg.safe_distance;
+            let gap = pair.distance - keep;
+            let margin = (cfg.influence_distance - keep).max(f64::EPSILON);
             // A moving obstacle closes the gap at nᵀv_o by itself: the arm must make up for it.
             let approach = pair.approach;
             rows.push(&a[..m], |reach| {
@@ -200,7 +296,7 @@ impl Constraint for Collisions {
     }
 
     fn prepare(&mut self, ctx: &mut TickContext) {
-        self.gather(ctx.state, ctx.obstacles, &ctx.config.collision);
+        self.gather(ctx.state, ctx.obstacles, &ctx.config.collision, ctx.estimate);
     }
 
     fn clearance(&self) -> Option<Clearance> {
@@ -209,10 +305,11 @@ impl Constraint for Collisions {
             near: self.near,
             queries: self.queries,
             max_approach: self.max_approach,
+            contact_force: self.contact_force,
         })
     }
 
     fn write(&mut self, ctx: &mut TickContext, rows: &mut Rows) {
-        self.rows(ctx.state, ctx.scale, ctx.dt, &ctx.config.collision, rows);
+        self.rows(ctx, rows);
     }
 }

@@ -36,6 +36,9 @@ pub struct CollisionConfig {
     pub gain: f64,
     /// Fastest separation speed demanded when a pair is already closer than d_safe, m/s. Default 0.02.
     pub max_recovery_speed: f64,
+    /// Stiffness of a contact the arm may make, N/m, when neither the obstacle's bound nor the robot's mechanics
+    /// give one ([`super::collision`]). Default 200.
+    pub contact_stiffness: f64,
     /// Inequality-row counts of the pre-built solvers. Each tick packs the shape-limit and collision rows that can
     /// bind into the smallest solver that holds them (keeping the closest pairs if the largest is too small).
     /// Ascending. Default [0, 4, 8, 16, 32, 48].
@@ -50,6 +53,7 @@ impl Default for CollisionConfig {
             influence_distance: 0.06,
             gain: 0.3,
             max_recovery_speed: 0.02,
+            contact_stiffness: 200.0,
             row_ladder: vec![0, 4, 8, 16, 32, 48],
         }
     }
@@ -121,6 +125,8 @@ pub struct ControllerConfig {
     pub fallback: FallbackPolicy,
     /// Fault monitor.
     pub monitor: super::monitor::MonitorConfig,
+    /// Sensors in the loop.
+    pub sensing: super::sensing::SensingConfig,
     /// Tick budget, s: ticks that take longer are flagged in the diagnostics. Default 0.002 (500 Hz).
     pub deadline: f64,
 }
@@ -134,6 +140,7 @@ impl Default for ControllerConfig {
             solver: SolverConfig::default(),
             fallback: FallbackPolicy::DampedLeastSquares,
             monitor: super::monitor::MonitorConfig::default(),
+            sensing: super::sensing::SensingConfig::default(),
             deadline: 0.002,
         }
     }
@@ -172,6 +179,7 @@ impl ControllerConfig {
         }
         fraction(c.gain, "collision.gain")?;
         positive(c.max_recovery_speed, "collision.max_recovery_speed")?;
+        positive(c.contact_stiffness, "collision.contact_stiffness")?;
         if c.row_ladder.is_empty()
             || c.row_ladder.windows(2).any(|w| w[0] >= w[1])
             || c.row_ladder.last().is_some_and(|&k| k > MAX_COLLISION_ROWS)
@@ -196,6 +204,7 @@ impl ControllerConfig {
             return Err(format!("solver.time_limit = {} must be positive (or infinite)", self.solver.time_limit));
         }
         positive(self.deadline, "deadline")?;
-        self.monitor.validate()
+        self.monitor.validate()?;
+        self.sensing.validate()
     }
 }

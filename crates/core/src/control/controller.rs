@@ -20,6 +20,7 @@ use super::limits::{project, rate_box};
 use super::monitor::{FaultSet, Monitor};
 use super::objective::{Objective, TaskErrors};
 use super::qp::{QpOutcome, QpProblem, QpSolver};
+use super::sensing::{Estimator, SensingReport, Sensors};
 use super::task::{Dims, TASKS, Task};
 use crate::actuation::ActuationError;
 use crate::robot::{ArmState, Robot};
@@ -58,12 +59,29 @@ pub struct Input<'a> {
     /// What to avoid: an [`crate::world::ObstacleSet`], or any other [`ObstacleSource`] (a broad phase, a point
     /// cloud).
     pub obstacles: &'a dyn ObstacleSource,
+    /// When the actuator values were measured, s, by the caller's clock (monotonic; the readings of `sensors` are
+    /// stamped on it). Default 0: without sensors it is not used.
+    pub time: f64,
+    /// The latest reading of each sensor in the loop, if any ([`super::sensing`]).
+    pub sensors: Sensors<'a>,
 }
 
 impl<'a> Input<'a> {
     /// An input with `elapsed` unknown.
     pub fn new(actuators: &'a [f64], dt: f64, command: &'a Command, obstacles: &'a dyn ObstacleSource) -> Self {
-        Input { actuators, dt, elapsed: 0.0, command, obstacles }
+        Input { actuators, dt, elapsed: 0.0, command, obstacles, time: 0.0, sensors: Sensors::NONE }
+    }
+
+    /// Sets the time of the measurement, by the clock the sensor readings are stamped on.
+    pub fn at(mut self, time: f64) -> Self {
+        self.time = time;
+        self
+    }
+
+    /// Sets the sensor readings.
+    pub fn sensors(mut self, sensors: Sensors<'a>) -> Self {
+        self.sensors = sensors;
+        self
     }
 
     /// Sets the time since the previous tick.
@@ -191,6 +209,8 @@ pub struct Diagnostics {
     pub min_clearance: f64,
     /// Capsule–obstacle pairs within the influence distance.
     pub near_pairs: u32,
+    /// Largest contact force the model predicts on an obstacle the arm may touch, N (0 if none is touched).
+    pub contact_force: f64,
     /// Collision rows given to the QP.
     pub collision_rows: u32,
     /// Row capacity of the solver used.
@@ -208,6 +228,8 @@ pub struct Diagnostics {
     pub stalled: u32,
     /// The period the travel, shape and collision bounds were computed for, s (≥ dt after late ticks).
     pub planning_period: f64,
+    /// What the sensors told this tick: the model's error and the readings' ages.
+    pub sensing: SensingReport,
 }
 
 /// One tick's output, allocated once by [`Controller::output`] and refilled by every tick.
@@ -244,6 +266,7 @@ pub struct Controller {
     solvers: Vec<QpSolver>,
     fallback: Fallback,
     monitor: Monitor,
+    estimator: Estimator,
     forced_rows: Option<usize>,
     last_rows: usize,
     last_solver_rows: usize,
@@ -316,6 +339,7 @@ macro_rules! tick_context {
             dt: $dt,
             obstacles: $input.obstacles,
             jacobian: &mut $c.jacobian,
+            estimate: $c.estimator.estimate(),
         }
     };
 }
@@ -371,6 +395,7 @@ impl Controller {
             solvers,
             fallback: Fallback::new(m),
             monitor: Monitor::new(m),
+            estimator: Estimator::new(&robot),
             state,
             robot,
             config,
@@ -396,6 +421,17 @@ impl Controller {
     /// (after the robot was repositioned by other means, or a fault was cleared).
     pub fn reset_faults(&mut self) {
         self.monitor.reset();
+    }
+
+    /// Forgets every sensor reading and the actuator history the estimate is built on (a sensor replaced or
+    /// re-registered, the arm moved by other means).
+    pub fn reset_sensors(&mut self) {
+        self.estimator.reset();
+    }
+
+    /// The estimate of the arm the last tick used (the model, corrected by the sensors).
+    pub fn estimate(&self) -> &super::sensing::Estimate {
+        self.estimator.estimate()
     }
 
     /// The task ingredients, in the order they add to the objective.
@@ -460,6 +496,7 @@ impl Controller {
         let max = self.config.monitor.max_period;
         if !(input.dt.is_finite() && input.dt >= MIN_PERIOD && input.dt <= max && input.elapsed.is_finite())
             || input.elapsed < 0.0
+            || !input.time.is_finite()
         {
             return Err(InputFault::BadPeriod);
         }
@@ -525,6 +562,10 @@ impl Controller {
         let dt = self.monitor.observe(&self.robot, input.actuators, input.dt, input.elapsed, &cfg.monitor);
         rate_box(&self.robot, input.actuators, dt, &cfg.limits, &mut self.lower, &mut self.upper);
         self.monitor.hold_stalled(&mut self.lower, &mut self.upper);
+        let chain = self.state.chain();
+        let sensed =
+            self.estimator.update(&self.robot, chain, input.actuators, input.time, &input.sensors, &cfg.sensing);
+        self.monitor.faults.insert(sensed);
         Some(dt)
     }
 
@@ -536,6 +577,10 @@ impl Controller {
         let mut errors = TaskErrors::default();
         for task in self.tasks {
             task.add(&mut ctx, input.command, &mut self.objective, &mut errors);
+        }
+        if ctx.estimate.holding() {
+            // A sensor the tasks rely on is silent: they ask for nothing (errors still reported), the arm holds.
+            self.objective.clear();
         }
         let (sigma_min, damping) = self.objective.damp(&self.config.damping);
         self.objective.normalise();
@@ -693,6 +738,7 @@ impl Controller {
             deadline_exceeded: false,
             min_clearance: c.min_clearance,
             near_pairs: c.near as u32,
+            contact_force: c.contact_force,
             collision_rows: layout.collision_rows as u32,
             row_capacity: self.last_solver_rows as u32,
             proximity_queries: c.queries as u32,
@@ -701,6 +747,7 @@ impl Controller {
             faults: self.monitor.faults,
             stalled: self.monitor.stalled,
             planning_period: layout.dt,
+            sensing: *self.estimator.report(),
         };
         self.monitor.record(input.actuators, &out.rates, input.dt);
     }

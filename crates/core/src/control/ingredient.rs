@@ -42,6 +42,9 @@ pub struct TickContext<'a> {
     pub obstacles: &'a dyn ObstacleSource,
     /// Scratch for a 6 × m point Jacobian ([`ArmState::point_jacobian`]), shared by the tasks.
     pub jacobian: &'a mut Matrix6xX<f64>,
+    /// The arm as the sensors correct the model ([`super::sensing`]): what task errors and clearances are measured
+    /// on. The Jacobians stay the model's.
+    pub estimate: &'a super::sensing::Estimate,
 }
 
 /// How many dense rows a constraint ingredient may write, declared when the controller is built.
@@ -76,11 +79,14 @@ pub struct Clearance {
     pub queries: usize,
     /// Fastest approach of a near obstacle toward the arm, m/s (0 if none moves closer).
     pub max_approach: f64,
+    /// Largest contact force the model predicts on an obstacle the arm may touch, N (0 if none).
+    pub contact_force: f64,
 }
 
 impl Clearance {
     /// Nothing near.
-    pub const NONE: Clearance = Clearance { min_clearance: f64::INFINITY, near: 0, queries: 0, max_approach: 0.0 };
+    pub const NONE: Clearance =
+        Clearance { min_clearance: f64::INFINITY, near: 0, queries: 0, max_approach: 0.0, contact_force: 0.0 };
 
     /// Both reports in one.
     pub fn merge(self, other: Clearance) -> Clearance {
@@ -89,6 +95,7 @@ impl Clearance {
             near: self.near + other.near,
             queries: self.queries + other.queries,
             max_approach: self.max_approach.max(other.max_approach),
+            contact_force: self.contact_force.max(other.contact_force),
         }
     }
 }

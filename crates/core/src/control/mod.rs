@@ -59,6 +59,7 @@ pub mod limits;
 pub mod monitor;
 pub mod objective;
 pub mod qp;
+pub mod sensing;
 pub mod task;
 pub mod telemetry;
 mod validate;
@@ -75,6 +76,9 @@ pub use controller::{
 pub use ingredient::{Constraint, TickContext};
 pub use monitor::{FaultSet, MonitorConfig};
 pub use qp::QpProblem;
+pub use sensing::{
+    Estimate, SensedPoint, SensingConfig, SensingReport, Sensors, ShapeReading, SilentPolicy, TipReading,
+};
 pub use task::Task;
 
 /// Most actuators a controlled robot may have (three per section, eight sections).

@@ -20,6 +20,9 @@
 //!   overlaps it (the collision rows then demand a separation).
 //! * `obstacle_approaching`: an obstacle within the influence distance moves toward the arm (its velocity, given
 //!   with the obstacle's pose, enters the collision rows: the arm yields).
+//! * `sensor_disagrees`, `sensor_silent`, `sensor_rejected`: a tip or shape sensor is farther from the model than
+//!   the bound, has gone quiet, or sent a reading that cannot be used ([`super::sensing`]: while one is silent the
+//!   tasks hold by default).
 //!
 //! The monitor keeps fixed-size state and allocates nothing after [`Monitor::new`].
 
@@ -45,9 +48,15 @@ impl FaultSet {
     pub const PENETRATION: FaultSet = FaultSet(1 << 5);
     /// An obstacle within the influence distance moves toward the arm.
     pub const OBSTACLE_APPROACHING: FaultSet = FaultSet(1 << 6);
+    /// A sensor's reading disagrees with the model by more than the bound ([`super::SensingConfig::disagreement`]).
+    pub const SENSOR_DISAGREES: FaultSet = FaultSet(1 << 7);
+    /// A sensor that was seen has sent nothing new for [`super::SensingConfig::silent_after`].
+    pub const SENSOR_SILENT: FaultSet = FaultSet(1 << 8);
+    /// A sensor reading was dropped: not finite, from the future, too old, or too many or disordered points.
+    pub const SENSOR_REJECTED: FaultSet = FaultSet(1 << 9);
 
     /// Every fault with its name, in bit order.
-    pub const ALL: [(FaultSet, &'static str); 7] = [
+    pub const ALL: [(FaultSet, &'static str); 10] = [
         (FaultSet::MEASUREMENT_INCONSISTENT, "measurement_inconsistent"),
         (FaultSet::ACTUATOR_STALLED, "actuator_stalled"),
         (FaultSet::LATE_TICK, "late_tick"),
@@ -55,6 +64,9 @@ impl FaultSet {
         (FaultSet::INSIDE_SAFE_DISTANCE, "inside_safe_distance"),
         (FaultSet::PENETRATION, "penetration"),
         (FaultSet::OBSTACLE_APPROACHING, "obstacle_approaching"),
+        (FaultSet::SENSOR_DISAGREES, "sensor_disagrees"),
+        (FaultSet::SENSOR_SILENT, "sensor_silent"),
+        (FaultSet::SENSOR_REJECTED, "sensor_rejected"),
     ];
 
     /// The empty set.

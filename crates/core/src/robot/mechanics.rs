@@ -86,6 +86,38 @@ impl Robot {
             _ => None,
         }
     }
+
+    /// The bending stiffness section `i` resists a bend with, N·m²: its body's EI, and for a tendon section the
+    /// position-held cables' too (three cables of axial stiffness EA_c at radius r, 120° apart: 1.5 EA_c r², while
+    /// they stay taut). `None` without mechanics.
+    pub fn effective_bending_stiffness(&self, i: usize) -> Option<f64> {
+        let m = self.sections.get(i)?.mechanics?;
+        match (&self.drive, m.strength) {
+            (Drive::Tendon(d), Strength::Tendon { cable_stiffness, .. }) => {
+                let r = d.section_geometry().get(i)?.cable_radius;
+                Some(m.bending_stiffness + 1.5 * cable_stiffness * r * r)
+            }
+            _ => Some(m.bending_stiffness),
+        }
+    }
+
+    /// Lateral stiffness of the arm at a backbone point, N/m: a force there, across the backbone, over the
+    /// deflection it makes, for the arm as a cantilever clamped at its base (Euler–Bernoulli, small deflection,
+    /// straightened to its current section lengths `lengths`): 1 / Σ_i ∫ (ℓ − u)² / EI_i du over the arc u up to the
+    /// point's arc length ℓ. `None` without mechanics, or at the base (infinitely stiff).
+    pub fn lateral_stiffness(&self, lengths: &[f64], at: crate::kinematics::BackbonePoint) -> Option<f64> {
+        let before: f64 = lengths.iter().take(at.section).sum();
+        let ell = before + at.fraction.clamp(0.0, 1.0) * lengths.get(at.section)?;
+        let mut compliance = 0.0;
+        let mut u = 0.0;
+        for (i, &len) in lengths.iter().enumerate().take(at.section + 1) {
+            let end = (u + len).min(ell);
+            let cube = |x: f64| x * x * x;
+            compliance += (cube(ell - u) - cube(ell - end)) / (3.0 * self.effective_bending_stiffness(i)?);
+            u = end;
+        }
+        (compliance > 0.0).then(|| 1.0 / compliance)
+    }
 }
 
 #[cfg(test)]
@@ -126,6 +158,25 @@ damping = 0.02
 max_tension = 40.0
 cable_stiffness = 2.0e4
 "#;
+
+    /// The lateral stiffness is the cantilever's: 3EI/ℓ³ at the tip of uniform sections, stiffer nearer the base,
+    /// and a position-held cable adds to a tendon section's EI.
+    #[test]
+    fn lateral_stiffness_is_the_cantilevers() {
+        use crate::kinematics::BackbonePoint;
+        let robot = Robot::from_toml(TENDON, "t.toml").unwrap();
+        let ei = robot.effective_bending_stiffness(0).unwrap();
+        assert!((ei - (0.5 + 1.5 * 2.0e4 * 0.03 * 0.03)).abs() < 1e-9, "{ei}");
+        let ei1 = robot.effective_bending_stiffness(1).unwrap();
+        let lengths = [0.3, 0.3];
+        let tip = robot.lateral_stiffness(&lengths, BackbonePoint::tip(2)).unwrap();
+        // Two sections of EI_0 and EI_1: the closed form of the integral.
+        let c = (0.6f64.powi(3) - 0.3f64.powi(3)) / (3.0 * ei) + 0.3f64.powi(3) / (3.0 * ei1);
+        assert!((tip - 1.0 / c).abs() < 1e-9 * tip, "{tip} vs {}", 1.0 / c);
+        let mid = robot.lateral_stiffness(&lengths, BackbonePoint { section: 0, fraction: 0.5 }).unwrap();
+        assert!((mid - 3.0 * ei / 0.15f64.powi(3)).abs() < 1e-6 * mid);
+        assert!(robot.lateral_stiffness(&lengths, BackbonePoint { section: 0, fraction: 0.0 }).is_none());
+    }
 
     const PNEUMATIC: &str = r#"
 name = "p"

@@ -14,7 +14,7 @@ pub mod tunnel;
 
 pub use object::GraspObject;
 pub use obstacle::{
-    Aabb3, Obstacle, ObstacleEntry, ObstacleError, ObstacleId, ObstacleSet, ObstacleShape, ObstacleSource,
+    Aabb3, ContactBound, Obstacle, ObstacleEntry, ObstacleError, ObstacleId, ObstacleSet, ObstacleShape, ObstacleSource,
 };
 pub use proximity::{Proximity, ProximityQuery};
 pub use tunnel::Tunnel;

@@ -134,6 +134,38 @@ pub struct ObstacleEntry {
     pub(crate) aabb: (Vector3<f64>, Vector3<f64>),
     /// Linear velocity, m/s (zero for a static obstacle).
     pub(crate) velocity: Vector3<f64>,
+    /// If the arm may touch it, how hard.
+    pub(crate) contact: Option<ContactBound>,
+}
+
+/// An obstacle the arm may touch (the object it wraps, a tunnel wall it leans on), and how hard.
+///
+/// The collision stage does not keep a clearance from it: it bounds the contact force the model predicts,
+/// stiffness × the penetration the commanded (model) shape makes, by `max_force` (a row of the QP), so the
+/// arm may press on it up to a penetration of `max_force / stiffness` ([`crate::control::collision`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactBound {
+    /// Largest contact force allowed, N.
+    pub max_force: f64,
+    /// Stiffness of the contact, N/m: how much force a millimetre of commanded penetration makes. `None`: the
+    /// arm's own lateral stiffness at the contact point, from the robot's mechanics
+    /// ([`crate::robot::Robot::lateral_stiffness`]; the configured default without mechanics).
+    pub stiffness: Option<f64>,
+}
+
+impl ContactBound {
+    /// Checks the bound's numbers; the error names the field and value.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.max_force.is_finite() && self.max_force > 0.0) {
+            return Err(format!("max_contact_force = {} must be positive and finite", self.max_force));
+        }
+        match self.stiffness {
+            Some(k) if !(k.is_finite() && k > 0.0) => {
+                Err(format!("contact_stiffness = {k} must be positive and finite"))
+            }
+            _ => Ok(()),
+        }
+    }
 }
 
 impl ObstacleEntry {
@@ -150,6 +182,11 @@ impl ObstacleEntry {
     /// Linear velocity, m/s.
     pub fn velocity(&self) -> Vector3<f64> {
         self.velocity
+    }
+
+    /// How hard the arm may touch it, if it may.
+    pub fn contact(&self) -> Option<ContactBound> {
+        self.contact
     }
 }
 
@@ -286,6 +323,7 @@ impl ObstacleEntry {
             query_pose: Pose::identity(),
             aabb: (Vector3::zeros(), Vector3::zeros()),
             velocity: Vector3::zeros(),
+            contact: None,
         };
         let pose = entry.obstacle.pose;
         entry.place(pose).map_err(fail)?;
@@ -387,13 +425,32 @@ impl ObstacleSet {
 
     /// Moves an obstacle. Unknown handles and non-finite poses are errors.
     pub fn set_pose(&mut self, id: ObstacleId, pose: Isometry3<f64>) -> Result<(), ObstacleError> {
-        let entry = self.entries.get_mut(id.0).ok_or_else(|| ObstacleError {
+        self.entry_mut(id)?.set_pose(pose)
+    }
+
+    /// The entry of a handle; an unknown handle is an error.
+    fn entry_mut(&mut self, id: ObstacleId) -> Result<&mut ObstacleEntry, ObstacleError> {
+        self.entries.get_mut(id.0).ok_or_else(|| ObstacleError {
             field: None,
             name: format!("#{}", id.0),
             kind: "unknown",
             reason: "no such obstacle".into(),
-        })?;
-        entry.set_pose(pose)
+        })
+    }
+
+    /// Lets the arm touch an obstacle up to a contact force (`None`: keep the safe distance from it again).
+    pub fn set_contact(&mut self, id: ObstacleId, contact: Option<ContactBound>) -> Result<(), ObstacleError> {
+        let entry = self.entry_mut(id)?;
+        if let Some(c) = &contact {
+            c.validate().map_err(|reason| ObstacleError {
+                field: Some("contact".into()),
+                name: entry.obstacle.name.clone(),
+                kind: entry.obstacle.shape.kind(),
+                reason,
+            })?;
+        }
+        entry.contact = contact;
+        Ok(())
     }
 
     /// Moves an obstacle and sets its linear velocity (m/s, same frame): the collision rows then keep the

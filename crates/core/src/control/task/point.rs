@@ -94,7 +94,7 @@ impl Task for PointTargets {
     fn add(&self, ctx: &mut TickContext, command: &Command, objective: &mut Objective, errors: &mut TaskErrors) {
         for p in &command.points {
             let pose = ctx.state.point_jacobian(p.at, ctx.jacobian);
-            let e = p.position - pose.translation.vector;
+            let e = p.position - ctx.estimate.point(p.at, &pose.translation.vector);
             errors.point = errors.point.max(e.norm());
             let v = saturate(p.gain * e, p.max_speed);
             objective.add_jacobian_rows(ctx.jacobian, 0..3, ctx.scale, p.weight, &v, false);

@@ -103,7 +103,8 @@ impl Task for Pointing {
     fn add(&self, ctx: &mut TickContext, command: &Command, objective: &mut Objective, errors: &mut TaskErrors) {
         let Some(p) = &command.pointing else { return };
         let tip = BackbonePoint::tip(ctx.state.shapes().len());
-        let pose = ctx.state.point_jacobian(tip, ctx.jacobian);
+        let model = ctx.state.point_jacobian(tip, ctx.jacobian);
+        let pose = ctx.estimate.tip(&model);
         // Checked: the axis and a direction are non-zero.
         let Some(axis) = unit(&p.axis) else { return };
         let a = pose.rotation * axis;
@@ -250,6 +251,7 @@ mod tests {
             dt: DT,
             obstacles: &none,
             jacobian: &mut jacobian,
+            estimate: &crate::control::Estimate::default(),
         };
         Pointing.add(&mut ctx, &command, &mut objective, &mut errors);
         let a = ctx.state.chain().tip().rotation * Vector3::z();

@@ -127,7 +127,9 @@ impl Task for TipPose {
     fn add(&self, ctx: &mut TickContext, command: &Command, objective: &mut Objective, errors: &mut TaskErrors) {
         let TipCommand::Pose(t) = &command.tip else { return };
         let tip = BackbonePoint::tip(ctx.state.shapes().len());
-        let pose = ctx.state.point_jacobian(tip, ctx.jacobian);
+        let model = ctx.state.point_jacobian(tip, ctx.jacobian);
+        // The error is measured (target − the sensed estimate); the Jacobian is the model's.
+        let pose = ctx.estimate.tip(&model);
         let e_p = t.pose.translation.vector - pose.translation.vector;
         let target = t.pose.rotation.to_rotation_matrix();
         let e_o = rotation::error(target.matrix(), pose.rotation.matrix());
@@ -162,8 +164,8 @@ impl Task for TipPosition {
     fn add(&self, ctx: &mut TickContext, command: &Command, objective: &mut Objective, errors: &mut TaskErrors) {
         let TipCommand::Position(t) = &command.tip else { return };
         let tip = BackbonePoint::tip(ctx.state.shapes().len());
-        let pose = ctx.state.point_jacobian(tip, ctx.jacobian);
-        let e_p = t.position - pose.translation.vector;
+        let model = ctx.state.point_jacobian(tip, ctx.jacobian);
+        let e_p = t.position - ctx.estimate.tip(&model).translation.vector;
         errors.position = e_p.norm();
         let v = saturate(t.gain * e_p, t.max_speed);
         objective.add_jacobian_rows(ctx.jacobian, 0..3, ctx.scale, t.weight, &v, true);
