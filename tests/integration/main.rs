@@ -14,5 +14,6 @@ mod logs;
 mod poses;
 mod robot_files;
 mod scenarios;
+mod sensing;
 mod signals;
 mod sweeps;
