@@ -62,6 +62,9 @@ pub fn summary_text(s: &Summary) -> String {
     if let Some(e) = s.final_tip_error {
         line!("  final tip error           {e:.5} m");
     }
+    if let Some(t) = &s.tracking_error {
+        line!("  tracking error            median {:.5} m, p95 {:.5} m, max {:.5} m", t.median, t.p95, t.max);
+    }
     if let Some(d) = s.max_depth {
         line!("  deepest tip depth         {d:.4} m");
     }

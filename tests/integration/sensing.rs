@@ -256,3 +256,49 @@ fn a_shape_sensor_keeps_the_true_body_clear() {
     assert!(blind < safe - 2e-3, "without the shape sensor the true body goes nearer than d_safe: {blind}");
     assert!(sensed >= safe - 1e-3, "with it the true body keeps d_safe = {safe}: {sensed}");
 }
+
+/// A target moving ±3 cm with a 4 s period, on the sagging arm with the tracker in the loop: with the target's
+/// velocity fed forward the true tip stays within 2 mm of it (median while it moves); a pure position loop lags it
+/// by about v/K.
+#[test]
+fn a_moving_target_is_tracked_with_its_velocity_fed_forward() {
+    let robot = robot(ROBOTS[1]);
+    let centre = target(&robot);
+    let (amplitude, period) = (Vector3::new(0.0, 0.03, 0.0), 4.0);
+    let none = ObstacleSet::new();
+    let track = |feedforward: bool| {
+        let mut c = Controller::new(robot.clone(), config()).unwrap();
+        let mut state = ArmState::new(&robot).unwrap();
+        let mut q = state.actuators().to_vec();
+        let mut tracker = Tracker::new(5, 2, (0.0, 0.0));
+        let mut out = c.output();
+        let mut errors = Vec::new();
+        for k in 0..9000 {
+            let t = k as f64 * DT;
+            // Moves from t = 8 s, once the reach has settled.
+            let phase = std::f64::consts::TAU * (t - 8.0).max(0.0) / period;
+            let w = std::f64::consts::TAU / period;
+            let moving = t >= 8.0;
+            let mut p = PositionTarget::new(centre + amplitude * phase.sin());
+            if feedforward && moving {
+                p.velocity = amplitude * (w * phase.cos());
+            }
+            let cmd = Command::tip(TipCommand::Position(p));
+            state.set_actuators(&robot, &q).unwrap();
+            let tip = tracker.tick(k, t, state.chain());
+            c.tick(&Input::new(&q, DT, &cmd, &none).at(t).sensors(Sensors { tip, shape: None }), &mut out);
+            q.iter_mut().zip(&out.rates).for_each(|(q, r)| *q += r * DT);
+            if t >= 9.0 {
+                state.set_actuators(&robot, &q).unwrap();
+                let goal = centre + amplitude * (std::f64::consts::TAU * (t + DT - 8.0) / period).sin();
+                errors.push((true_tip(state.chain()).translation.vector - goal).norm());
+            }
+        }
+        errors.sort_by(f64::total_cmp);
+        errors[errors.len() / 2]
+    };
+    let (with, without) = (track(true), track(false));
+    let lag = std::f64::consts::TAU / period * 0.03 / 4.0;
+    assert!(with < 2e-3, "fed forward, the median tracking error is {with} m");
+    assert!(without > 0.3 * lag && without > 3.0 * with, "a position loop lags: {without} m (v/K = {lag})");
+}

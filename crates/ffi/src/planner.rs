@@ -293,6 +293,7 @@ pub unsafe extern "C" fn wa_planner_reach(
             base: base(&t.base)?,
             position: target.translation.vector,
             rotation: (t.use_orientation != 0).then_some(target.rotation),
+            motion: None,
         };
         let config = ReachConfig { max_speed: t.max_speed, ..ReachConfig::default() };
         Ok(Box::new(ReachPlanner { config }.plan(&task, robot)?))

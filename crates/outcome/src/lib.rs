@@ -82,6 +82,17 @@ impl Latency {
     }
 }
 
+/// How far the tip stayed from a moving target, over every tick while it moved, m.
+#[derive(Clone, Copy, Debug, Serialize, PartialEq)]
+pub struct Tracking {
+    /// Median.
+    pub median: f64,
+    /// 95th percentile.
+    pub p95: f64,
+    /// Largest.
+    pub max: f64,
+}
+
 /// How often a fault was reported.
 #[derive(Clone, Copy, Debug, Serialize, PartialEq)]
 pub struct FaultTally {
@@ -132,8 +143,10 @@ pub struct Summary {
     pub max_penetration: f64,
     /// The obstacle of that penetration.
     pub penetrated: Option<String>,
-    /// Reach: final tip position error, m.
+    /// Reach: final tip position error, m (from where a moving target is at the end).
     pub final_tip_error: Option<f64>,
+    /// Reach of a moving target: the tip's distance from it while it moved.
+    pub tracking_error: Option<Tracking>,
     /// Explore: deepest tip depth along the centreline, m.
     pub max_depth: Option<f64>,
     /// Grasp: highest rise of the object's centre, m, and the longest time it stayed above the criterion, s.

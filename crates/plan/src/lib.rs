@@ -22,7 +22,7 @@
 //! let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/robots/air-octor.toml");
 //! let robot = Robot::from_file(path).unwrap();
 //! let state = ArmState::new(&robot).unwrap();
-//! let task = ReachTask { base: Isometry3::identity(), position: Vector3::new(0.2, 0.1, 0.5), rotation: None };
+//! let task = ReachTask { base: Isometry3::identity(), position: Vector3::new(0.2, 0.1, 0.5), rotation: None, motion: None };
 //! let mut plan = ReachPlanner::default().plan(&task, &robot).unwrap();
 //! let mut command = Command::default();
 //! // Once per tick, before the controller's tick:
@@ -47,7 +47,7 @@ pub use explore::{ExploreConfig, ExplorePlan, ExplorePlanner};
 pub use grasp::{GraspConfig, GraspPlan, GraspPlanner};
 pub use planner::{CannotDo, Observation, Phase, Plan, Planner, Step};
 pub use reach::{OutOfReach, ReachConfig, ReachPlan, ReachPlanner};
-pub use task::{ExploreTask, GraspTask, ReachTask, TunnelFrame};
+pub use task::{ExploreTask, GraspTask, ReachTask, TargetMotion, TunnelFrame};
 
 use wholearm_core::control::Command;
 

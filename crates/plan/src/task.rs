@@ -18,6 +18,32 @@ pub struct ReachTask {
     pub position: Vector3<f64>,
     /// Target tip orientation, world frame; `None`: position only.
     pub rotation: Option<UnitQuaternion<f64>>,
+    /// The target moves (position targets only); `None`: it stays.
+    pub motion: Option<TargetMotion>,
+}
+
+/// A target moving back and forth about its position: p(t) = p + a sin(2π (t − t₀) / T) from t₀ on (a moving
+/// object to follow, a tracking test).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TargetMotion {
+    /// Amplitude a, world frame, m.
+    pub amplitude: Vector3<f64>,
+    /// Period T, s.
+    pub period: f64,
+    /// Start t₀, s.
+    pub from: f64,
+}
+
+impl TargetMotion {
+    /// The target's offset from its position and its velocity at time `t`, world frame.
+    pub fn at(&self, t: f64) -> (Vector3<f64>, Vector3<f64>) {
+        if t < self.from {
+            return (Vector3::zeros(), Vector3::zeros());
+        }
+        let w = std::f64::consts::TAU / self.period;
+        let phase = w * (t - self.from);
+        (self.amplitude * phase.sin(), self.amplitude * (w * phase.cos()))
+    }
 }
 
 /// Align the tip with a tunnel's entrance, follow its centreline to a depth with the tip's z axis along it, dwell,

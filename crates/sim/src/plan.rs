@@ -26,7 +26,9 @@ impl TaskSpec {
     pub fn of(s: &Scenario) -> TaskSpec {
         let base = s.base;
         match s.task {
-            Task::Reach { position, rotation } => TaskSpec::Reach(ReachTask { base, position, rotation }),
+            Task::Reach { position, rotation, motion } => {
+                TaskSpec::Reach(ReachTask { base, position, rotation, motion })
+            }
             Task::Explore { tunnel, depth, speed, standoff } => {
                 TaskSpec::Explore(ExploreTask { base, tunnel: s.obstacles[tunnel].clone(), depth, speed, standoff })
             }

@@ -10,10 +10,12 @@ use wholearm_core::control::guarantee::{self, Breach};
 use wholearm_core::control::{Output, Status};
 use wholearm_core::kinematics::Body;
 use wholearm_core::robot::Robot;
+use wholearm_core::stats::percentiles;
 use wholearm_core::world::Obstacle;
 use wholearm_core::world::tunnel::box_signed_distance;
+use wholearm_outcome::Tracking;
 use wholearm_outcome::{ContactForces, Criterion, FaultTally, Peak};
-use wholearm_plan::{Phase, TunnelFrame};
+use wholearm_plan::{Phase, TargetMotion, TunnelFrame};
 
 use crate::plan::TaskSpec;
 use crate::scenario::faults::{Faults, reported_criterion};
@@ -26,6 +28,8 @@ pub const SLIP_DROP: f64 = 0.015;
 /// One tick as a task probe sees it, after the plant and the physics moved.
 #[derive(Clone, Copy, Debug)]
 pub struct TickFacts<'a> {
+    /// Time at the end of the tick, s.
+    pub t: f64,
     /// The period, s.
     pub dt: f64,
     /// The plan's phase this tick.
@@ -45,6 +49,8 @@ pub struct Findings {
     pub criteria: Vec<Criterion>,
     /// Reach: final tip position error, m.
     pub final_tip_error: Option<f64>,
+    /// Reach of a moving target: the tip's distance from it while it moved.
+    pub tracking_error: Option<Tracking>,
     /// Explore: deepest tip depth, m.
     pub max_depth: Option<f64>,
     /// Grasp: highest object rise, m.
@@ -65,7 +71,14 @@ pub trait Probe {
 pub fn probe_for(s: &Scenario, task: &TaskSpec) -> Box<dyn Probe> {
     let c = s.criteria.clone();
     match task {
-        TaskSpec::Reach(t) => Box::new(ReachProbe { position: t.position, rotation: t.rotation, criteria: c }),
+        TaskSpec::Reach(t) => Box::new(ReachProbe {
+            position: t.position,
+            rotation: t.rotation,
+            motion: t.motion,
+            criteria: c,
+            tracking: Vec::new(),
+            last: 0.0,
+        }),
         TaskSpec::Explore(t) => Box::new(ExploreProbe {
             frame: task.tunnel().and_then(Result::ok),
             depth: t.depth,
@@ -87,23 +100,49 @@ pub fn probe_for(s: &Scenario, task: &TaskSpec) -> Box<dyn Probe> {
     }
 }
 
-/// Reach: how far the tip ends from the target.
+/// Reach: how far the tip ends from the target (where the target is at the end, if it moves), and for a moving
+/// target how far the tip stays from it every tick while it moves.
 struct ReachProbe {
     position: Vector3<f64>,
     rotation: Option<UnitQuaternion<f64>>,
+    motion: Option<TargetMotion>,
     criteria: Criteria,
+    /// The tip's distance from the moving target, each tick once it moves, and the time of the last tick.
+    tracking: Vec<f64>,
+    last: f64,
+}
+
+impl ReachProbe {
+    /// The target at time `t`, world frame.
+    fn target(&self, t: f64) -> Vector3<f64> {
+        self.position + self.motion.map_or(Vector3::zeros(), |m| m.at(t).0)
+    }
 }
 
 impl Probe for ReachProbe {
-    fn observe(&mut self, _: &TickFacts) -> bool {
+    fn observe(&mut self, tick: &TickFacts) -> bool {
+        self.last = tick.t;
+        if let Some(m) = &self.motion
+            && tick.t >= m.from
+        {
+            let tip = tick.base * tick.body.tip;
+            self.tracking.push((tip.translation.vector - self.target(tick.t)).norm());
+        }
         false
     }
 
     fn finish(&self, body: &Body, base: &Isometry3<f64>, _: &Safety, out: &mut Findings) {
         let tip = base * body.tip;
-        let e = (tip.translation.vector - self.position).norm();
+        let e = (tip.translation.vector - self.target(self.last)).norm();
         out.final_tip_error = Some(e);
         out.criteria.push(Criterion::at_most("final_position_error", "goal", e, self.criteria.position_tolerance));
+        if self.motion.is_some() {
+            let mut samples = self.tracking.clone();
+            let [median, _, _, max] = percentiles(&mut samples);
+            let p95 = if samples.is_empty() { f64::NAN } else { samples[(samples.len() - 1) * 95 / 100] };
+            out.tracking_error = Some(Tracking { median, p95, max });
+            out.criteria.push(Criterion::at_most("tracking_error_p95", "goal", p95, self.criteria.tracking_tolerance));
+        }
         if let Some(r) = self.rotation {
             let a = (tip.rotation.inverse() * r).angle();
             out.criteria.push(Criterion::at_most(
@@ -395,6 +434,7 @@ mod tests {
         Criteria {
             max_penetration: 0.001,
             position_tolerance: 0.005,
+            tracking_tolerance: 0.005,
             orientation_tolerance: 0.05,
             min_clearance: 0.002,
             depth_tolerance: 0.005,
@@ -512,7 +552,14 @@ mod tests {
                 let phase = if k < 5 { phase_before } else { Phase::Lift };
                 let body = body_at(0.3 + if k < 5 { 0.0 } else { rise });
                 let objects = [Isometry3::translation(0.5, 0.1, 0.3 + object_follows * if k < 5 { 0.0 } else { rise })];
-                slipped.push(p.observe(&TickFacts { dt: 0.01, phase, body: &body, base: &base, objects: &objects }));
+                slipped.push(p.observe(&TickFacts {
+                    t: 0.0,
+                    dt: 0.01,
+                    phase,
+                    body: &body,
+                    base: &base,
+                    objects: &objects,
+                }));
             }
             slipped
         };
@@ -528,7 +575,14 @@ mod tests {
         let mut fell = false;
         for z in [0.30, 0.32, 0.34, 0.36, 0.34, 0.32] {
             let objects = [Isometry3::translation(0.5, 0.1, z)];
-            fell = p.observe(&TickFacts { dt: 0.01, phase: Phase::Hold, body: &body, base: &base, objects: &objects });
+            fell = p.observe(&TickFacts {
+                t: 0.0,
+                dt: 0.01,
+                phase: Phase::Hold,
+                body: &body,
+                base: &base,
+                objects: &objects,
+            });
         }
         assert!(fell);
     }

@@ -351,7 +351,7 @@ impl<'s> Harness<'s> {
         let report = *plant.report();
         self.safety.physics(t + dt, &report, scene.contact_forces());
         let (state, body, objects, moving) = (&self.state, &self.body, &self.world.objects, &self.world.moving);
-        let slipped = self.probe.observe(&TickFacts { dt, phase: step.phase, body, base: &s.base, objects });
+        let slipped = self.probe.observe(&TickFacts { t: t + dt, dt, phase: step.phase, body, base: &s.base, objects });
         if slipped {
             self.safety.tally(OBJECT_SLIPPED, t);
         }
@@ -411,6 +411,7 @@ impl<'s> Harness<'s> {
             max_penetration: safety.max_penetration,
             penetrated: safety.penetrated.map(|i| s.obstacles[i].name.clone()),
             final_tip_error: findings.final_tip_error,
+            tracking_error: findings.tracking_error,
             max_depth: findings.max_depth,
             object_rise: findings.object_rise,
             held_for: findings.held_for,

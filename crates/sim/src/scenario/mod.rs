@@ -42,6 +42,8 @@ pub enum Task {
         position: Vector3<f64>,
         /// Target tip orientation, world frame.
         rotation: Option<UnitQuaternion<f64>>,
+        /// The target's motion about `position` (`motion_amplitude`, `motion_period`, `motion_from`).
+        motion: Option<wholearm_plan::TargetMotion>,
     },
     /// Align with a tunnel's entrance, follow its centreline to a depth with the tip's z axis along it, retract.
     Explore {
@@ -90,6 +92,9 @@ pub struct Criteria {
     pub max_penetration: f64,
     /// Reach: final tip position error, m.
     pub position_tolerance: f64,
+    /// Reach of a moving target: the 95th percentile of the tip's distance from the moving target while it moves,
+    /// m. Default: `position_tolerance`.
+    pub tracking_tolerance: f64,
     /// Reach: final tip orientation error, rad.
     pub orientation_tolerance: f64,
     /// Explore: smallest clearance between the body and the tunnel wall, m.
@@ -417,6 +422,27 @@ impl Validator<'_> {
         self.fields().required(field, v, why)
     }
 
+    /// A reach target's motion: `motion_amplitude` (m, world frame) with `motion_period` (s) and `motion_from` (s,
+    /// default 0); none without an amplitude.
+    fn motion(&self, t: &raw::RawTask) -> Result<Option<wholearm_plan::TargetMotion>, FileError> {
+        let Some(amplitude) = self.finite3("task.motion_amplitude", t.motion_amplitude, 10.0)? else {
+            if t.motion_period.is_some() || t.motion_from.is_some() {
+                return Err(self.invalid("task.motion_period", "set", "needs task.motion_amplitude"));
+            }
+            return Ok(None);
+        };
+        if t.rotation_deg.is_some() {
+            return Err(self.invalid("task.motion_amplitude", "set", "a moving target takes no task.rotation_deg"));
+        }
+        let period = self.required("task.motion_period", t.motion_period, "with task.motion_amplitude")?;
+        let period = self.positive("task.motion_period", period, 3600.0)?;
+        let from = t.motion_from.unwrap_or(0.0);
+        if !(from.is_finite() && from >= 0.0) {
+            return Err(self.invalid("task.motion_from", from, "must be a non-negative time, s"));
+        }
+        Ok(Some(wholearm_plan::TargetMotion { amplitude: vec3(amplitude), period, from }))
+    }
+
     fn absent(&self, prefix: &str, fields: &[(&str, bool)], kind: &str) -> Result<(), FileError> {
         self.fields().absent(prefix, fields, &format!("a {kind}"))
     }
@@ -726,9 +752,12 @@ impl Validator<'_> {
             ("lift", t.lift.is_some()),
             ("hold", t.hold.is_some()),
             ("ring_weight", t.ring_weight.is_some()),
+            ("motion_amplitude", t.motion_amplitude.is_some()),
+            ("motion_period", t.motion_period.is_some()),
+            ("motion_from", t.motion_from.is_some()),
         ];
         let own: &[&str] = match kind {
-            "reach" => &["position", "rotation_deg"],
+            "reach" => &["position", "rotation_deg", "motion_amplitude", "motion_period", "motion_from"],
             "explore" => &["tunnel", "depth", "speed", "standoff"],
             "grasp" => &["object", "sections", "squeeze", "lift", "hold", "ring_weight"],
             other => return Err(self.invalid("task.kind", other, "must be reach, explore or grasp")),
@@ -744,6 +773,7 @@ impl Validator<'_> {
                     &why,
                 )?),
                 rotation: self.finite3("task.rotation_deg", t.rotation_deg, 1e4)?.map(rotation_deg),
+                motion: self.motion(t)?,
             },
             "explore" => {
                 let name = self.required("task.tunnel", t.tunnel.clone(), &why)?;
@@ -799,6 +829,11 @@ impl Validator<'_> {
         Ok(Criteria {
             max_penetration: get("max_penetration", c.and_then(|c| c.max_penetration), 0.001)?,
             position_tolerance: get("position_tolerance", c.and_then(|c| c.position_tolerance), 0.005)?,
+            tracking_tolerance: get(
+                "tracking_tolerance",
+                c.and_then(|c| c.tracking_tolerance.or(c.position_tolerance)),
+                0.005,
+            )?,
             orientation_tolerance: get("orientation_tolerance_deg", c.and_then(|c| c.orientation_tolerance_deg), 3.0)?
                 .to_radians(),
             min_clearance: get("min_clearance", c.and_then(|c| c.min_clearance), 0.002)?,
@@ -875,6 +910,32 @@ mod tests {
         let text = text.replace("[[obstacles]]", "[[obstacles]]\nname = \"wall\"\nshape = \"sphere\"\nradius = 0.05\nposition = [1.0, 1.0, 1.0]\n\n[[obstacles]]");
         let s = Scenario::from_toml(&text, path);
         (text, s)
+    }
+
+    /// A reach target's motion is read with its defaults; a period without an amplitude, a non-positive period or
+    /// a moving target with a rotation are refused naming the field.
+    #[test]
+    fn a_moving_target_is_read_and_checked() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/reach-pillar.toml");
+        let text = std::fs::read_to_string(path).unwrap();
+        let with = |fields: &str| Scenario::from_toml(&text.replace("[task]\n", &format!("[task]\n{fields}\n")), path);
+        let s = with("motion_amplitude = [0.0, 0.03, 0.0]\nmotion_period = 4.0").unwrap();
+        let Task::Reach { motion: Some(m), .. } = s.task else { panic!("{:?}", s.task) };
+        assert_eq!((m.amplitude.y, m.period, m.from), (0.03, 4.0, 0.0));
+        assert_eq!(s.criteria.tracking_tolerance, s.criteria.position_tolerance);
+        for (fields, field) in [
+            ("motion_period = 4.0", "task.motion_period"),
+            ("motion_amplitude = [0.0, 0.03, 0.0]\nmotion_period = 0.0", "task.motion_period"),
+            ("motion_amplitude = [0.0, 0.03, 0.0]", "task.motion_period"),
+            ("motion_amplitude = [0.0, 0.03, 0.0]\nmotion_period = 4.0\nmotion_from = -1.0", "task.motion_from"),
+            (
+                "motion_amplitude = [0.0, 0.03, 0.0]\nmotion_period = 4.0\nrotation_deg = [0.0, 0.0, 0.0]",
+                "task.motion_amplitude",
+            ),
+        ] {
+            let e = with(fields).unwrap_err().to_string();
+            assert!(e.contains(field) && e.contains("reach-pillar.toml"), "{fields}: {e}");
+        }
     }
 
     #[test]

@@ -76,6 +76,9 @@ pub struct RawTask {
     // reach
     pub position: Option<[f64; 3]>,
     pub rotation_deg: Option<[f64; 3]>,
+    pub motion_amplitude: Option<[f64; 3]>,
+    pub motion_period: Option<f64>,
+    pub motion_from: Option<f64>,
     // explore
     pub tunnel: Option<String>,
     pub depth: Option<f64>,
@@ -95,6 +98,7 @@ pub struct RawTask {
 pub struct RawCriteria {
     pub max_penetration: Option<f64>,
     pub position_tolerance: Option<f64>,
+    pub tracking_tolerance: Option<f64>,
     pub orientation_tolerance_deg: Option<f64>,
     pub min_clearance: Option<f64>,
     pub depth_tolerance: Option<f64>,

@@ -4,7 +4,7 @@
 //! ```text
 //! pose      v = c K_p (p* − p),  ω = c K_o log(R* Rᵀ),  c ≤ 1 one common scale for both speed limits
 //!           ½ w_p² ‖J_v diag(r) x − v‖² + ½ w_o² ‖J_ω diag(r) x − ω‖²
-//! position  ½ w² ‖J_v diag(r) x − sat(K (p* − p), v_max)‖²
+//! position  ½ w² ‖J_v diag(r) x − sat(v* + K (p* − p), v_max)‖²   v* the target's own velocity (feedforward)
 //! twist     ½ w_l² ‖J_v diag(r) x − v_cmd‖² + ½ w_a² ‖J_ω diag(r) x − ω_cmd‖²   (angular rows only if w_a > 0)
 //! ```
 
@@ -61,12 +61,15 @@ pub struct PositionTarget {
     pub weight: f64,
     /// Largest commanded speed, m/s. Default 0.1.
     pub max_speed: f64,
+    /// The target's own velocity, m/s, base frame: fed forward, so that a moving target is tracked without the lag
+    /// v/K a pure position loop has. Default zero.
+    pub velocity: Vector3<f64>,
 }
 
 impl PositionTarget {
     /// A position target with the default gain and weight.
     pub fn new(position: Vector3<f64>) -> Self {
-        PositionTarget { position, gain: 4.0, weight: 1.0, max_speed: 0.1 }
+        PositionTarget { position, gain: 4.0, weight: 1.0, max_speed: 0.1, velocity: Vector3::zeros() }
     }
 }
 
@@ -155,7 +158,7 @@ impl Task for TipPosition {
 
     fn check(&self, command: &Command, _dims: Dims) -> Result<(), &'static str> {
         let TipCommand::Position(p) = &command.tip else { return Ok(()) };
-        if !finite3(&p.position) || ![p.gain, p.weight, p.max_speed].into_iter().all(nonneg) {
+        if !finite3(&p.position) || !finite3(&p.velocity) || ![p.gain, p.weight, p.max_speed].into_iter().all(nonneg) {
             return Err("tip position target is not finite or has a negative gain or weight");
         }
         Ok(())
@@ -167,7 +170,7 @@ impl Task for TipPosition {
         let model = ctx.state.point_jacobian(tip, ctx.jacobian);
         let e_p = t.position - ctx.estimate.tip(&model).translation.vector;
         errors.position = e_p.norm();
-        let v = saturate(t.gain * e_p, t.max_speed);
+        let v = saturate(t.velocity + t.gain * e_p, t.max_speed);
         objective.add_jacobian_rows(ctx.jacobian, 0..3, ctx.scale, t.weight, &v, true);
     }
 }
