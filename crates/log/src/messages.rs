@@ -31,8 +31,15 @@ pub mod topic {
     pub const RESULT: &str = "/run/result";
     /// Every tick: [`super::ContactForces`] (logs written before issue 12 do not have it).
     pub const CONTACT: &str = "/physics/contact";
-    /// Every topic, in the order the writer opens them.
-    pub const ALL: [&str; 13] = [
+    /// Each new reading of the tip tracker: [`super::SensorTip`]. Only in logs of runs with a tracker (a channel
+    /// with no message is not in the file).
+    pub const SENSOR_TIP: &str = "/sensors/tip";
+    /// Each new reading of the shape sensor: [`super::SensorShape`]. Only in logs of runs with a shape sensor.
+    pub const SENSOR_SHAPE: &str = "/sensors/shape";
+    /// The channels only a run with sensors writes.
+    pub const SENSORS: [&str; 2] = [SENSOR_TIP, SENSOR_SHAPE];
+    /// Every topic, in the order the writer opens them (the [`SENSORS`] last: only runs with sensors have them).
+    pub const ALL: [&str; 15] = [
         STATE,
         COMMAND,
         LIMITS,
@@ -46,7 +53,33 @@ pub mod topic {
         LOG,
         RESULT,
         CONTACT,
+        SENSOR_TIP,
+        SENSOR_SHAPE,
     ];
+}
+
+/// Names of the [`SensorTip`] and [`SensorShape`] fields that readers look up.
+pub mod sensor {
+    /// Simulated time of the tick the reading was first given to the controller, s.
+    pub const T: &str = "t";
+    /// When the reading was measured, s.
+    pub const TIME: &str = "time";
+    /// Its age at the tick, s.
+    pub const AGE: &str = "age";
+    /// The tracker's tip position (x, y, z), world frame, m.
+    pub const POSITION: &str = "position";
+    /// The sensed points, flattened (x, y, z) triples, world frame, m.
+    pub const POINTS: &str = "points";
+    /// The controller's estimate of the model's error at the tick, m.
+    pub const MODEL_ERROR: &str = "model_error";
+}
+
+/// Names of the [`CommandState`] fields that readers look up.
+pub mod command {
+    /// "none", "pose", "position" or "twist".
+    pub const TIP: &str = "tip";
+    /// The tip target's position, world frame.
+    pub const TIP_POSITION: &str = "tip_position";
 }
 
 /// Names of the [`RunResult`] fields that readers look up.
@@ -242,6 +275,45 @@ pub struct ContactForces {
     pub obstacle_names: Vec<String>,
     /// The objects' names, in the order of `objects`: in the channel's first message only.
     pub object_names: Vec<String>,
+}
+
+/// A new reading of the tip tracker, logged once, at the tick the controller is first given it (its `time` newer
+/// than the last logged); the log time is the tick's, the measurement time is `time`.
+#[derive(foxglove::Encode, Clone, Debug, Default, PartialEq)]
+pub struct SensorTip {
+    /// Simulated time of the tick (its end, the log's clock), s.
+    pub t: f64,
+    /// When the pose was measured, s (the clock of the controller's input).
+    pub time: f64,
+    /// Its age at the tick, `t − time`, s.
+    pub age: f64,
+    /// The tip position the tracker measured (x, y, z), world frame, m.
+    pub position: Vec<f64>,
+    /// The tip orientation it measured (x, y, z, w), world frame.
+    pub orientation: Vec<f64>,
+    /// The controller's estimate of its model's tip error at the tick, |estimated − model tip|, m (the norm of
+    /// `SensingReport::tip_offset`).
+    pub model_error: f64,
+}
+
+/// A new reading of the shape sensor, logged once, as [`SensorTip`].
+#[derive(foxglove::Encode, Clone, Debug, Default, PartialEq)]
+pub struct SensorShape {
+    /// Simulated time of the tick (its end, the log's clock), s.
+    pub t: f64,
+    /// When the points were measured, s (the clock of the controller's input).
+    pub time: f64,
+    /// Their age at the tick, `t − time`, s.
+    pub age: f64,
+    /// The sensed points, base to tip, flattened (x, y, z) triples, world frame, m.
+    pub points: Vec<f64>,
+    /// Each point's section.
+    pub sections: Vec<u32>,
+    /// Each point's fraction of its section's length.
+    pub fractions: Vec<f64>,
+    /// The controller's largest offset of a sensed point from its model at the tick, m
+    /// (`SensingReport::shape_offset`).
+    pub model_error: f64,
 }
 
 /// The run's verdict, logged last.

@@ -3,8 +3,9 @@
 
 use nalgebra::{Isometry3, Vector3};
 
-use wholearm_core::control::{Command, Diagnostics, MAX_ACTUATORS, Status, TipCommand};
-use wholearm_core::kinematics::{Body, Shape};
+use wholearm_core::control::sensing::MAX_SHAPE_POINTS;
+use wholearm_core::control::{Command, Diagnostics, MAX_ACTUATORS, SensedPoint, Sensors, Status, TipCommand, TipReading};
+use wholearm_core::kinematics::{BackbonePoint, Body, Shape};
 use wholearm_core::robot::file::MAX_SECTIONS;
 use wholearm_outcome::{ContactForces, TickView};
 
@@ -130,6 +131,46 @@ impl BodyRecord {
     }
 }
 
+/// The sensor readings the controller was given in a tick (the latest of each sensor, repeated from tick to tick
+/// until a newer one comes), copied into fixed capacity: a shape reading's first [`MAX_SHAPE_POINTS`] points (the
+/// controller rejects a longer one).
+#[derive(Clone, Copy, Debug)]
+pub struct SensorsRecord {
+    /// The tip tracker's latest reading (base frame).
+    pub tip: Option<TipReading>,
+    /// The shape sensor's latest reading's time, s (`None`: no shape reading).
+    pub shape_time: Option<f64>,
+    /// Number of sensed points.
+    pub shape_len: usize,
+    /// The sensed points, base to tip (base frame).
+    pub shape: [SensedPoint; MAX_SHAPE_POINTS],
+}
+
+impl Default for SensorsRecord {
+    fn default() -> Self {
+        let none = SensedPoint { at: BackbonePoint { section: 0, fraction: 0.0 }, position: Vector3::zeros() };
+        SensorsRecord { tip: None, shape_time: None, shape_len: 0, shape: [none; MAX_SHAPE_POINTS] }
+    }
+}
+
+impl SensorsRecord {
+    /// Copies a tick's readings.
+    pub fn new(s: &Sensors) -> Self {
+        let mut r = SensorsRecord { tip: s.tip, ..SensorsRecord::default() };
+        if let Some(shape) = &s.shape {
+            r.shape_time = Some(shape.time);
+            r.shape_len = shape.points.len().min(MAX_SHAPE_POINTS);
+            r.shape[..r.shape_len].copy_from_slice(&shape.points[..r.shape_len]);
+        }
+        r
+    }
+
+    /// The sensed points.
+    pub fn shape_points(&self) -> &[SensedPoint] {
+        &self.shape[..self.shape_len]
+    }
+}
+
 /// The tip task of a tick, world frame.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub enum TipTarget {
@@ -193,6 +234,8 @@ pub struct TickRecord {
     pub contact: ContactRecord,
     /// The arm's true shape (base frame); empty: draw the constant-curvature shape of `shapes`.
     pub body: BodyRecord,
+    /// The sensor readings the controller was given.
+    pub sensors: SensorsRecord,
 }
 
 /// A tick with nothing in it: no actuators, sections, objects or targets (shape targets NaN), at t = 0.
@@ -222,6 +265,7 @@ impl Default for TickRecord {
             dropped: false,
             contact: ContactRecord::default(),
             body: BodyRecord::default(),
+            sensors: SensorsRecord::default(),
         }
     }
 }
@@ -243,6 +287,7 @@ impl TickRecord {
             dropped: v.dropped,
             contact: ContactRecord::new(v.contact),
             body: BodyRecord::new(v.body),
+            sensors: SensorsRecord::new(&v.sensors),
             ..TickRecord::default()
         };
         r.moving[..r.moving_len].copy_from_slice(&v.moving[..r.moving_len]);

@@ -12,6 +12,15 @@ use wholearm_core::world::{ObstacleShape, mesh};
 
 /// The world frame's id.
 pub const WORLD: &str = "world";
+/// The robot base's frame id (child of [`WORLD`]).
+pub const BASE: &str = "base";
+/// The arm's tip frame (child of [`BASE`]): the true tip where the log has the true shape; the camera frame.
+pub const TIP: &str = "tip";
+/// The tip tracker's latest reading (child of [`BASE`]), in logs of runs with a tracker.
+pub const TIP_SENSED: &str = "tip_sensed";
+/// The controller's estimate of the tip (child of [`BASE`]): the model's tip moved by the sensed offset, in the
+/// model's orientation; in logs of runs with sensors.
+pub const TIP_ESTIMATED: &str = "tip_estimated";
 
 fn v3(v: &Vector3<f64>) -> FVector3 {
     FVector3 { x: v.x, y: v.y, z: v.z }
@@ -201,6 +210,22 @@ pub fn model_entity(base: &Isometry3<f64>, chain: &ChainState, ns: u64) -> Scene
     e
 }
 
+/// What the sensors say of the arm as an entity (`sensed`): the sensed backbone as a green line from the base
+/// through the shape sensor's points (base frame, placed by `base`) and the tip tracker's position as a small
+/// sphere, either absent if that sensor has not been read.
+pub fn sensed_entity(base: &Isometry3<f64>, points: &[Vector3<f64>], tip: Option<&Vector3<f64>>, ns: u64) -> SceneEntity {
+    let mut e = arm("sensed", ns);
+    let c = color(0.1, 0.75, 0.3, 0.95);
+    if !points.is_empty() {
+        let line_points = std::iter::once(Vector3::zeros()).chain(points.iter().copied());
+        e.lines.push(line(line_points.map(|p| point(&(base * NPoint3::from(p)).coords)).collect(), 0.003, c));
+    }
+    if let Some(tip) = tip {
+        ball(&(base * NPoint3::from(*tip)).coords, 0.008, c, &mut e);
+    }
+    e
+}
+
 /// A small sphere marker (targets).
 pub fn marker(id: &str, at: &Vector3<f64>, radius: f64, c: Color, ns: u64) -> SceneEntity {
     SceneEntity {
@@ -216,22 +241,26 @@ pub fn marker(id: &str, at: &Vector3<f64>, radius: f64, c: Color, ns: u64) -> Sc
     }
 }
 
-/// The frames: world → base, base → each section's end (the model's), base → `tip`, the arm's tip (the true one where
-/// the log has the true shape; the tip frame is the camera frame).
-pub fn transforms(base: &Isometry3<f64>, chain: &ChainState, tip: &Isometry3<f64>, ns: u64) -> Vec<FrameTransform> {
-    let t = |parent: &str, child: String, iso: &Isometry3<f64>| FrameTransform {
+/// The transform of frame `child` in frame `parent`.
+pub fn frame(parent: &str, child: String, iso: &Isometry3<f64>, ns: u64) -> FrameTransform {
+    FrameTransform {
         timestamp: Some(stamp(ns)),
         parent_frame_id: parent.into(),
         child_frame_id: child,
         translation: Some(v3(&iso.translation.vector)),
         rotation: Some(quat(&iso.rotation)),
-    };
-    let mut out = vec![t(WORLD, "base".into(), base)];
+    }
+}
+
+/// The frames: world → base, base → each section's end (the model's), base → [`TIP`], the arm's tip (the true one
+/// where the log has the true shape; the tip frame is the camera frame).
+pub fn transforms(base: &Isometry3<f64>, chain: &ChainState, tip: &Isometry3<f64>, ns: u64) -> Vec<FrameTransform> {
+    let mut out = vec![frame(WORLD, BASE.into(), base, ns)];
     let n = chain.sections();
     for i in 0..n {
         let end = wholearm_core::world::convert::to_isometry(chain.frame(i + 1));
-        out.push(t("base", format!("section_{i}_end"), &end));
+        out.push(frame(BASE, format!("section_{i}_end"), &end, ns));
     }
-    out.push(t("base", "tip".into(), tip));
+    out.push(frame(BASE, TIP.into(), tip, ns));
     out
 }

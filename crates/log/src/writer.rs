@@ -28,7 +28,7 @@ use std::time::{Duration, Instant};
 use foxglove::messages::log::Level;
 use foxglove::messages::{FrameTransforms, Log, Pose, PosesInFrame, SceneUpdate};
 use foxglove::{Channel, Context, McapCompression, McapWriteOptions, McapWriter};
-use nalgebra::Isometry3;
+use nalgebra::{Isometry3, Translation3, Vector3};
 use wholearm_core::control::telemetry::{self, Telemetry};
 use wholearm_core::control::{FaultSet, Status};
 use wholearm_core::kinematics::ChainState;
@@ -37,7 +37,9 @@ use wholearm_core::robot::Robot;
 use wholearm_core::world::{GraspObject, Obstacle};
 use wholearm_outcome::Summary;
 
-use super::messages::{ActuatorLimits, CommandState, ContactForces, ControllerState, RunResult, topic};
+use super::messages::{
+    ActuatorLimits, CommandState, ContactForces, ControllerState, RunResult, SensorShape, SensorTip, topic,
+};
 use super::record::{MAX_FORCE_OBSTACLES, MAX_OBJECTS, TickRecord, TipTarget};
 use super::scene::{self, WORLD, color, stamp};
 
@@ -367,6 +369,8 @@ struct Channels {
     log: Channel<Log>,
     result: Channel<RunResult>,
     contact: Channel<ContactForces>,
+    sensor_tip: Channel<SensorTip>,
+    sensor_shape: Channel<SensorShape>,
 }
 
 impl Channels {
@@ -385,6 +389,8 @@ impl Channels {
             log: ctx.channel_builder(topic::LOG).build(),
             result: ctx.channel_builder(topic::RESULT).build(),
             contact: ctx.channel_builder(topic::CONTACT).build(),
+            sensor_tip: ctx.channel_builder(topic::SENSOR_TIP).build(),
+            sensor_shape: ctx.channel_builder(topic::SENSOR_SHAPE).build(),
         }
     }
 }
@@ -414,6 +420,12 @@ struct Writer<'a> {
     tip_path: TipPath,
     /// 3-D frames written.
     frames: u64,
+    /// The times of the last tip and shape readings logged, s.
+    last_tip_time: Option<f64>,
+    last_shape_time: Option<f64>,
+    /// The last tip reading logged (base frame), and the points of the last shape reading (base frame).
+    sensed_tip: Option<Isometry3<f64>>,
+    sensed_points: Vec<Vector3<f64>>,
 }
 
 impl<'a> Writer<'a> {
@@ -436,6 +448,10 @@ impl<'a> Writer<'a> {
             capsules: Vec::new(),
             tip_path: TipPath::default(),
             frames: 0,
+            last_tip_time: None,
+            last_shape_time: None,
+            sensed_tip: None,
+            sensed_points: Vec::new(),
         }
     }
 
@@ -496,6 +512,7 @@ impl<'a> Writer<'a> {
         self.ch.state.log_with_time(&controller_state(r), ns);
         self.ch.command.log_with_time(&command_state(r), ns);
         self.ch.contact.log_with_time(&contact_forces(r, self.setup, self.ticks == 0), ns);
+        self.sensors(r, ns);
         self.status_events(r, ns);
         self.fault_events(r, ns);
         if self.ticks.is_multiple_of(self.setup.scene_every.max(1) as u64) {
@@ -563,6 +580,55 @@ impl<'a> Writer<'a> {
         }
     }
 
+    /// The sensor channels: each reading once, at the first tick that gives it to the controller with a time newer
+    /// than the last one logged (a caller hands the latest reading every tick). A reading whose time is not finite
+    /// is not logged (the controller rejects it: `sensor_rejected` in the state).
+    fn sensors(&mut self, r: &TickRecord, ns: u64) {
+        let (base, sensing) = (&self.setup.base, &r.diagnostics.sensing);
+        let new = |time: f64, last: Option<f64>| time.is_finite() && last.is_none_or(|last| time > last);
+        if let Some(tip) = r.sensors.tip
+            && new(tip.time, self.last_tip_time)
+        {
+            let world = base * tip.pose;
+            let (p, q) = (world.translation.vector, world.rotation);
+            let message = SensorTip {
+                t: r.t,
+                time: tip.time,
+                age: r.t - tip.time,
+                position: vec![p.x, p.y, p.z],
+                orientation: vec![q.i, q.j, q.k, q.w],
+                model_error: sensing.tip_offset.norm(),
+            };
+            self.ch.sensor_tip.log_with_time(&message, ns);
+            (self.last_tip_time, self.sensed_tip) = (Some(tip.time), Some(tip.pose));
+        }
+        if let Some(time) = r.sensors.shape_time
+            && new(time, self.last_shape_time)
+        {
+            let points = r.sensors.shape_points();
+            self.sensed_points.clear();
+            self.sensed_points.extend(points.iter().map(|p| p.position));
+            let message = SensorShape {
+                t: r.t,
+                time,
+                age: r.t - time,
+                points: self
+                    .sensed_points
+                    .iter()
+                    .flat_map(|p| {
+                        let w = base * nalgebra::Point3::from(*p);
+                        [w.x, w.y, w.z]
+                    })
+                    .collect(),
+                sections: points.iter().map(|p| p.at.section.min(u32::MAX as usize) as u32).collect(),
+                fractions: points.iter().map(|p| p.at.fraction).collect(),
+                model_error: sensing.shape_offset,
+            };
+            self.ch.sensor_shape.log_with_time(&message, ns);
+            self.last_shape_time = Some(time);
+        }
+    }
+
     /// The sampled 3-D channels: moving obstacles, arm, objects, targets, frames and the tip path.
     fn frames(&mut self, r: &TickRecord, ns: u64) {
         let setup = self.setup;
@@ -587,7 +653,12 @@ impl<'a> Writer<'a> {
             backbone::capsules(&self.chain, &self.radii, 4, &mut self.capsules);
             scene::arm_entity(&setup.base, &self.chain, &self.capsules, ns)
         };
-        self.ch.arm.log_with_time(&SceneUpdate { deletions: vec![], entities: vec![arm, model] }, ns);
+        let mut entities = vec![arm, model];
+        if self.last_tip_time.is_some() || self.last_shape_time.is_some() {
+            let tip = self.sensed_tip.map(|p| p.translation.vector);
+            entities.push(scene::sensed_entity(&setup.base, &self.sensed_points, tip.as_ref(), ns));
+        }
+        self.ch.arm.log_with_time(&SceneUpdate { deletions: vec![], entities }, ns);
         let objects = setup
             .objects
             .iter()
@@ -599,7 +670,18 @@ impl<'a> Writer<'a> {
         // The tip frame and its path are the arm's true tip where the record has the true shape.
         let tip =
             if r.body.len >= 2 { r.body.tip } else { wholearm_core::world::convert::to_isometry(self.chain.tip()) };
-        let transforms = scene::transforms(&setup.base, &self.chain, &tip, ns);
+        let mut transforms = scene::transforms(&setup.base, &self.chain, &tip, ns);
+        if let Some(sensed) = &self.sensed_tip {
+            transforms.push(scene::frame(scene::BASE, scene::TIP_SENSED.into(), sensed, ns));
+        }
+        let sensing = &r.diagnostics.sensing;
+        if sensing.tip_age.is_finite() || sensing.shape_age.is_finite() {
+            // The controller's estimate: the model's tip moved by the sensed offset (the orientation the model's).
+            let model = wholearm_core::world::convert::to_isometry(self.chain.tip());
+            let moved = Translation3::from(model.translation.vector + sensing.tip_offset);
+            let estimated = Isometry3::from_parts(moved, model.rotation);
+            transforms.push(scene::frame(scene::BASE, scene::TIP_ESTIMATED.into(), &estimated, ns));
+        }
         self.ch.tf.log_with_time(&FrameTransforms { transforms }, ns);
         let tip = scene::pose(&(setup.base * tip));
         self.tip_path.push(tip);
