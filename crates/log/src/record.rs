@@ -4,7 +4,9 @@
 use nalgebra::{Isometry3, Vector3};
 
 use wholearm_core::control::sensing::MAX_SHAPE_POINTS;
-use wholearm_core::control::{Command, Diagnostics, MAX_ACTUATORS, SensedPoint, Sensors, Status, TipCommand, TipReading};
+use wholearm_core::control::{
+    Command, Diagnostics, MAX_ACTUATORS, SensedPoint, Sensors, Status, TipCommand, TipReading,
+};
 use wholearm_core::kinematics::{BackbonePoint, Body, Shape};
 use wholearm_core::robot::file::MAX_SECTIONS;
 use wholearm_outcome::{ContactForces, TickView};

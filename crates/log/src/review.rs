@@ -10,16 +10,18 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use plotters::prelude::*;
 use serde::Serialize;
 
 use prost_reflect::ReflectMessage;
 use wholearm_core::stats::percentiles;
 
-use wholearm_core::control::telemetry::{MIN_CLEARANCE, NEAR_PAIRS, POINT_ERROR, POSITION_ERROR, TICK_TIME};
+use wholearm_core::control::telemetry::{Field, MIN_CLEARANCE, NEAR_PAIRS, POINT_ERROR, POSITION_ERROR, TICK_TIME};
 
-use crate::messages::{contact, limits, result, state, topic};
+use crate::messages::{command, contact, limits, result, sensor, state, topic};
 use crate::read::{Decoded, Ending, Log, ReadError, stream};
+use crate::scene;
 
 /// What a log says about its run.
 #[derive(Clone, Debug, Serialize, PartialEq)]
@@ -54,6 +56,121 @@ pub struct Review {
     pub bytes: u64,
     /// Contact forces (`None`: the log has no `/physics/contact`, as logs written before it do not).
     pub contact: Option<ContactReview>,
+    /// Sensor readings (`None`: the run had no sensor, so the log has no `/sensors/*` channel).
+    pub sensors: Option<SensorReview>,
+}
+
+/// The sensor figures of a log: each sensor's readings, and the largest model error the controller estimated.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct SensorReview {
+    /// The tip tracker's readings (`None`: no tracker).
+    pub tip: Option<ReadingFigures>,
+    /// The shape sensor's readings (`None`: no shape sensor).
+    pub shape: Option<ReadingFigures>,
+    /// The largest model error the controller estimated — at a reading, from the sensor channels' `model_error`,
+    /// and at every tick where the state carries the telemetry's `tip_model_error` or `shape_model_error` —: the
+    /// sensor ("tip" or "shape"), the error (m) and when (s).
+    pub largest_model_error: Option<(String, f64, f64)>,
+}
+
+/// One sensor's readings in a log.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct ReadingFigures {
+    /// Readings logged (each once).
+    pub readings: usize,
+    /// The first and the last reading's measurement times, s.
+    pub first: f64,
+    /// See `first`.
+    pub last: f64,
+    /// The longest time between consecutive readings' measurement times, or from the last reading to the end of
+    /// the log, s: a dropout.
+    pub longest_gap: f64,
+    /// The measurement time of the reading the longest gap follows, s.
+    pub gap_after: f64,
+    /// The largest age of a reading at the tick it was first given to the controller, s.
+    pub max_age: f64,
+}
+
+/// One sensor's readings, gathered one message at a time.
+#[derive(Clone, Debug, Default)]
+struct ReadingSeries {
+    readings: usize,
+    first: f64,
+    last: f64,
+    longest_gap: f64,
+    gap_after: f64,
+    max_age: f64,
+}
+
+impl ReadingSeries {
+    fn add(&mut self, time: f64, age: f64) {
+        if self.readings == 0 {
+            self.first = time;
+        } else if time - self.last > self.longest_gap {
+            (self.longest_gap, self.gap_after) = (time - self.last, self.last);
+        }
+        self.last = time;
+        self.readings += 1;
+        self.max_age = self.max_age.max(age);
+    }
+
+    /// The figures, the log ending at `end` (s).
+    fn finish(&self, end: f64) -> ReadingFigures {
+        let (mut longest_gap, mut gap_after) = (self.longest_gap, self.gap_after);
+        if end - self.last > longest_gap {
+            (longest_gap, gap_after) = (end - self.last, self.last);
+        }
+        ReadingFigures {
+            readings: self.readings,
+            first: self.first,
+            last: self.last,
+            longest_gap,
+            gap_after,
+            max_age: self.max_age,
+        }
+    }
+}
+
+/// The sensor figures gathered from `/sensors/*` (and the state's model-error telemetry, where it has it).
+#[derive(Clone, Debug, Default)]
+struct SensorSeries {
+    tip: Option<ReadingSeries>,
+    shape: Option<ReadingSeries>,
+    largest_model_error: Option<(&'static str, f64, f64)>,
+}
+
+impl SensorSeries {
+    fn model_error(&mut self, sensor: &'static str, error: f64, t: f64) {
+        if error.is_finite() && self.largest_model_error.is_none_or(|(_, e, _)| error > e) {
+            self.largest_model_error = Some((sensor, error, t));
+        }
+    }
+
+    fn add(&mut self, m: &Decoded) {
+        let (series, name) =
+            if m.topic == topic::SENSOR_TIP { (&mut self.tip, "tip") } else { (&mut self.shape, "shape") };
+        let (time, age) = (m.f64(sensor::TIME).unwrap_or(f64::NAN), m.f64(sensor::AGE).unwrap_or(f64::NAN));
+        series.get_or_insert_with(ReadingSeries::default).add(time, age);
+        self.model_error(name, m.f64(sensor::MODEL_ERROR).unwrap_or(f64::NAN), m.f64(sensor::T).unwrap_or(0.0));
+    }
+
+    fn finish(&self, end: f64) -> SensorReview {
+        SensorReview {
+            tip: self.tip.as_ref().map(|s| s.finish(end)),
+            shape: self.shape.as_ref().map(|s| s.finish(end)),
+            largest_model_error: self.largest_model_error.map(|(s, e, t)| (s.to_string(), e, t)),
+        }
+    }
+}
+
+/// The controller telemetry's model errors a state message carries, m, by sensor: `tip_model_error` and
+/// `shape_model_error` where the telemetry table has them (looked up by name, so that logs and builds without
+/// them review as well).
+fn telemetry_model_errors(m: &Decoded) -> impl Iterator<Item = (&'static str, f64)> + '_ {
+    [("tip", "tip_model_error"), ("shape", "shape_model_error")].into_iter().filter_map(|(sensor, name)| {
+        let field = Field::named(name)?;
+        Some((sensor, m.f64(field.log_name)? / field.log_scale))
+    })
 }
 
 /// The contact-force figures of a log, N, over its ticks.
@@ -242,12 +359,17 @@ pub struct Reviewer {
     duration: f64,
     result: Option<(String, String, u64)>,
     contact: Option<ContactSeries>,
+    sensors: SensorSeries,
 }
 
 impl Reviewer {
-    /// Takes one message into account (messages of other topics than the state, the contact forces and the result
-    /// are ignored).
+    /// Takes one message into account (messages of other topics than the state, the contact forces, the sensors
+    /// and the result are ignored).
     pub fn add(&mut self, m: &Decoded) {
+        if topic::SENSORS.contains(&m.topic.as_str()) {
+            self.sensors.add(m);
+            return;
+        }
         if m.topic == topic::CONTACT {
             self.contact.get_or_insert_with(ContactSeries::default).add(m);
             return;
@@ -283,6 +405,9 @@ impl Reviewer {
         self.fallbacks += usize::from(status.starts_with("fallback"));
         self.rejected += usize::from(status == "invalid_input");
         self.tick_us.push(m.f64(TICK_TIME.log_name).unwrap_or(0.0));
+        for (sensor, e) in telemetry_model_errors(m) {
+            self.sensors.model_error(sensor, e, t);
+        }
     }
 
     /// The review, given how reading ended.
@@ -306,6 +431,8 @@ impl Reviewer {
             truncated: end.truncated.clone(),
             bytes: end.bytes,
             contact: self.contact.map(ContactSeries::finish),
+            sensors: (self.sensors.tip.is_some() || self.sensors.shape.is_some())
+                .then(|| self.sensors.finish(self.duration)),
         }
     }
 }
@@ -355,6 +482,18 @@ pub fn text(r: &Review) -> String {
             }
         }
     }
+    if let Some(s) = &r.sensors {
+        for (name, f) in [("tip tracker", &s.tip), ("shape sensor", &s.shape)] {
+            match f {
+                Some(f) => _ = writeln!(o, "  {name:<26}{}", readings_text(f)),
+                None => _ = writeln!(o, "  {name:<26}none"),
+            }
+        }
+        match &s.largest_model_error {
+            Some((sensor, e, t)) => _ = writeln!(o, "  largest model error       {e:.4} m ({sensor}, t = {t:.3} s)"),
+            None => _ = writeln!(o, "  largest model error       not logged"),
+        }
+    }
     let _ = writeln!(o, "  fallbacks                 {} ticks ({} with rejected input)", r.fallbacks, r.rejected);
     let _ = writeln!(
         o,
@@ -368,6 +507,19 @@ pub fn text(r: &Review) -> String {
         }
     );
     o
+}
+
+/// One sensor's readings as text.
+fn readings_text(f: &ReadingFigures) -> String {
+    format!(
+        "{} readings (t = {:.3}–{:.3} s), longest gap {:.3} s after t = {:.3} s, age up to {:.1} ms",
+        f.readings,
+        f.first,
+        f.last,
+        f.longest_gap,
+        f.gap_after,
+        f.max_age * 1e3
+    )
 }
 
 /// One force series' figures as text.
@@ -393,14 +545,22 @@ fn cell(v: Option<f64>, s: impl FnOnce() -> Option<String>) -> String {
     }
 }
 
-/// Writes `state.csv` (every `/controller/state` field, arrays as `name[i]` columns), `command.csv` and, when the
-/// log has contact forces, `contact.csv` (`/physics/contact`; the names, a list of strings, are not columns) to
-/// `dir`, streaming: one pass over the log finds the columns (repeated fields widened to their longest length), a
-/// second writes the rows as they are read.
+/// Writes `state.csv` (every `/controller/state` field, arrays as `name[i]` columns), `command.csv`, when the log
+/// has contact forces `contact.csv` (`/physics/contact`; the names, a list of strings, are not columns), and when
+/// it has sensor readings `sensor_tip.csv` and `sensor_shape.csv` (a row a reading) and `sensors.csv` (the sensors
+/// figure: a row a tick, see [`sensors_csv`]) to `dir`, streaming: one pass over the log finds the columns
+/// (repeated fields widened to their longest length), a second writes the rows as they are read (and, with
+/// sensors, a third gathers the figure's series).
 pub fn write_csv(log: &Path, dir: &Path) -> Result<Vec<PathBuf>, ReviewError> {
-    let files = [(topic::STATE, "state.csv"), (topic::COMMAND, "command.csv"), (topic::CONTACT, "contact.csv")];
+    let files = [
+        (topic::STATE, "state.csv"),
+        (topic::COMMAND, "command.csv"),
+        (topic::CONTACT, "contact.csv"),
+        (topic::SENSOR_TIP, "sensor_tip.csv"),
+        (topic::SENSOR_SHAPE, "sensor_shape.csv"),
+    ];
     // Per file: the schema's fields (name, repeated) and each repeated field's longest length.
-    let mut fields: [Option<Vec<(String, bool, usize)>>; 3] = [None, None, None];
+    let mut fields: [Option<Vec<(String, bool, usize)>>; 5] = Default::default();
     stream(log, |m| {
         let Some(k) = files.iter().position(|(t, _)| *t == m.topic) else { return };
         let f = fields[k].get_or_insert_with(|| {
@@ -412,8 +572,8 @@ pub fn write_csv(log: &Path, dir: &Path) -> Result<Vec<PathBuf>, ReviewError> {
     })?;
     std::fs::create_dir_all(dir).map_err(write_err(dir))?;
     let mut out = Vec::new();
-    let mut writers: [Option<std::io::BufWriter<std::fs::File>>; 3] = [None, None, None];
-    let mut columns: [Vec<(String, Option<usize>)>; 3] = [vec![], vec![], vec![]];
+    let mut writers: [Option<std::io::BufWriter<std::fs::File>>; 5] = Default::default();
+    let mut columns: [Vec<(String, Option<usize>)>; 5] = Default::default();
     for (k, f) in fields.iter().enumerate() {
         let Some(f) = f else { continue };
         let mut header = Vec::new();
@@ -457,7 +617,34 @@ pub fn write_csv(log: &Path, dir: &Path) -> Result<Vec<PathBuf>, ReviewError> {
             w.flush().map_err(write_err(&dir.join(files[k].1)))?;
         }
     }
+    if fields[3..].iter().any(Option::is_some) {
+        let path = dir.join("sensors.csv");
+        sensors_csv(&figures(log)?, &path)?;
+        out.push(path);
+    }
     Ok(out)
+}
+
+/// Writes the sensors figure as CSV, a row a tick: `t`, `true_tip_error` (at the 3-D frames: the arm's true tip,
+/// from `/tf`, against the tip target), `measured_tip_error` (the error the controller saw, its `position_error`),
+/// `tip_model_error` and `shape_model_error` (the controller's estimated model error, at the ticks a new tip or
+/// shape reading came); m, an empty cell where a series has no sample that tick.
+pub fn sensors_csv(f: &Figures, path: &Path) -> Result<(), ReviewError> {
+    let mut w = std::io::BufWriter::new(std::fs::File::create(path).map_err(write_err(path))?);
+    writeln!(w, "t,true_tip_error,measured_tip_error,tip_model_error,shape_model_error").map_err(write_err(path))?;
+    let mut cursors = [0usize; 3];
+    let indexed = [&f.true_tip_error, &f.tip_model_error, &f.shape_model_error];
+    for (k, (&t, &measured)) in f.t.iter().zip(&f.position_error).enumerate() {
+        let mut at = [None; 3];
+        for ((c, s), v) in cursors.iter_mut().zip(indexed).zip(&mut at) {
+            while let Some(&(i, x)) = s.get(*c).filter(|(i, _)| *i <= k) {
+                (*c, *v) = (*c + 1, (i == k).then_some(x));
+            }
+        }
+        let cells = [Some(t), at[0], Some(measured), at[1], at[2]].map(|v| cell(v, || None));
+        writeln!(w, "{}", cells.join(",")).map_err(write_err(path))?;
+    }
+    w.flush().map_err(write_err(path))
 }
 
 /// Loads a system font for plot labels, once; plots lose their text if none is found.
@@ -510,13 +697,43 @@ pub struct Figures {
     object_force: Vec<f64>,
     segment_force: Vec<f64>,
     obstacle_names: Vec<String>,
+    /// The sensors figure's series: the latest command's tip target (world frame), and per sample the index of its
+    /// tick in `t` and the value, m — the true tip error at each 3-D frame (`/tf`'s tip against the target), and
+    /// the controller's estimated model error at each tip and each shape reading (`/sensors/*`).
+    tip_target: Option<Vector3<f64>>,
+    true_tip_error: Vec<(usize, f64)>,
+    tip_model_error: Vec<(usize, f64)>,
+    shape_model_error: Vec<(usize, f64)>,
 }
 
 impl Figures {
-    /// Takes one message into account (the limits, the states and the contact forces; others are ignored).
+    /// Takes one message into account (the limits, the states, the commands, the contact forces, the frames and
+    /// the sensors; others are ignored).
     pub fn add(&mut self, m: &Decoded) {
         if m.topic == topic::CONTACT {
             self.contact(m);
+            return;
+        }
+        // A tick's messages follow its state: the sensors and the frames belong to the last state's tick.
+        let tick = self.t.len().checked_sub(1);
+        if m.topic == topic::COMMAND {
+            let tip = m.f64s(command::TIP_POSITION);
+            let has_target = matches!(m.str(command::TIP).as_deref(), Some("position" | "pose")) && tip.len() == 3;
+            self.tip_target = has_target.then(|| Vector3::new(tip[0], tip[1], tip[2]));
+            return;
+        }
+        if m.topic == topic::TF {
+            if let (Some(k), Some(target), Some(tip)) = (tick, self.tip_target, world_tip(m)) {
+                self.true_tip_error.push((k, (tip - target).norm()));
+            }
+            return;
+        }
+        if topic::SENSORS.contains(&m.topic.as_str()) {
+            let series =
+                if m.topic == topic::SENSOR_TIP { &mut self.tip_model_error } else { &mut self.shape_model_error };
+            if let Some(k) = tick {
+                series.push((k, m.f64(sensor::MODEL_ERROR).unwrap_or(f64::NAN)));
+            }
             return;
         }
         if m.topic == topic::LIMITS && self.travel.is_none() {
@@ -549,6 +766,31 @@ impl Figures {
         self.t.len()
     }
 
+    /// Sensor readings gathered, tip and shape (0 for a log without sensors: no sensors figure).
+    pub fn sensor_readings(&self) -> usize {
+        self.tip_model_error.len() + self.shape_model_error.len()
+    }
+
+    /// The sensors figure's series, each over its own ticks (times, values): the true tip error, the measured one
+    /// (the controller's `position_error`) and the model errors at the tip and shape readings.
+    fn sensor_series(&self) -> Vec<(&'static str, Vec<f64>, Vec<f64>)> {
+        let at = |s: &[(usize, f64)]| -> (Vec<f64>, Vec<f64>) { s.iter().map(|&(k, v)| (self.t[k], v)).unzip() };
+        let mut out = Vec::new();
+        let (x, y) = at(&self.true_tip_error);
+        out.push(("true tip error (m)", x, y));
+        out.push(("measured tip error, the controller's (m)", self.t.clone(), self.position_error.clone()));
+        for (name, s) in [
+            ("model error at the tip (m)", &self.tip_model_error),
+            ("model error along the shape (m)", &self.shape_model_error),
+        ] {
+            if !s.is_empty() {
+                let (x, y) = at(s);
+                out.push((name, x, y));
+            }
+        }
+        out
+    }
+
     /// Contact-force samples gathered (0 for a log without them).
     pub fn contact_ticks(&self) -> usize {
         self.contact_t.len()
@@ -576,6 +818,32 @@ impl Figures {
     }
 }
 
+/// The arm's tip in the world frame from a `/tf` message: world → base, then base → tip.
+fn world_tip(m: &Decoded) -> Option<Vector3<f64>> {
+    let list = m.message.get_field_by_name("transforms")?;
+    let (mut base, mut tip) = (None, None);
+    for t in list.as_list()? {
+        let t = t.as_message()?;
+        let name = |f: &str| t.get_field_by_name(f).and_then(|v| v.as_str().map(str::to_string));
+        let xyzw = |f: &str, c: &[&str]| -> Option<Vec<f64>> {
+            let v = t.get_field_by_name(f)?;
+            let v = v.as_message()?;
+            c.iter().map(|c| v.get_field_by_name(c).and_then(|x| x.as_f64())).collect()
+        };
+        let translation = || xyzw("translation", &["x", "y", "z"]).map(|v| Vector3::new(v[0], v[1], v[2]));
+        match (name("parent_frame_id").as_deref(), name("child_frame_id").as_deref()) {
+            (Some(scene::WORLD), Some(scene::BASE)) => {
+                let q = xyzw("rotation", &["x", "y", "z", "w"])?;
+                base = Some((translation()?, UnitQuaternion::from_quaternion(Quaternion::new(q[3], q[0], q[1], q[2]))));
+            }
+            (Some(scene::BASE), Some(scene::TIP)) => tip = translation(),
+            _ => {}
+        }
+    }
+    let ((origin, rotation), tip) = (base?, tip?);
+    Some(origin + rotation * tip)
+}
+
 /// Reads a log, streaming, into the plots' series.
 pub fn figures(log: &Path) -> Result<Figures, ReadError> {
     let mut f = Figures::default();
@@ -585,6 +853,9 @@ pub fn figures(log: &Path) -> Result<Figures, ReadError> {
 
 /// Named series over a shared time axis.
 type Series<'a> = Vec<(String, &'a [f64])>;
+
+/// Named series, each over its own time axis (times, values).
+type Lines<'a> = Vec<(String, &'a [f64], &'a [f64])>;
 
 /// The maximal runs of finite points of a series (a gap — NaN, "none near" — breaks the line).
 fn segments<'a>(x: &'a [f64], y: &'a [f64]) -> impl Iterator<Item = Vec<(f64, f64)>> + 'a {
@@ -606,6 +877,7 @@ fn segments<'a>(x: &'a [f64], y: &'a [f64]) -> impl Iterator<Item = Vec<(f64, f6
     })
 }
 
+/// A line chart of series over a shared time axis `x`.
 fn line_chart<DB: DrawingBackend>(
     area: &DrawingArea<DB, plotters::coord::Shift>,
     title: &str,
@@ -617,9 +889,24 @@ fn line_chart<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
+    let lines: Lines = data.iter().map(|(name, s)| (name.clone(), x, *s)).collect();
+    lines_chart(area, title, y_label, &lines, bounds)
+}
+
+/// A line chart of series, each over its own time axis; `bounds` drawn as horizontal lines.
+fn lines_chart<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    title: &str,
+    y_label: &str,
+    data: &Lines,
+    bounds: Option<(f64, f64)>,
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
     let text = font();
     let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
-    for (_, s) in data {
+    for (_, x, s) in data {
         for (&x, &y) in x.iter().zip(s.iter()) {
             if x.is_finite() && y.is_finite() {
                 (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
@@ -648,7 +935,7 @@ where
         mesh.disable_x_axis().disable_y_axis();
     }
     mesh.draw().map_err(|e| e.to_string())?;
-    for (i, (name, s)) in data.iter().enumerate() {
+    for (i, (name, x, s)) in data.iter().enumerate() {
         let c = Palette99::pick(i).to_rgba();
         let mut labelled = false;
         for seg in segments(x, s) {
@@ -756,8 +1043,9 @@ fn draw(
     root.present().map_err(|e| err(e.to_string()))
 }
 
-/// Renders `tip_error.png`, `clearance.png`, `actuators.png`, `tick_latency.png` and, when the log has contact
-/// forces, `contact.png` into `dir`.
+/// Renders `tip_error.png`, `clearance.png`, `actuators.png`, `tick_latency.png`, when the log has contact
+/// forces `contact.png`, and when it has sensor readings `sensors.png` (the true tip error, the controller's measured
+/// one and its estimated model errors) into `dir`.
 pub fn plot(f: &Figures, dir: &Path) -> Result<Vec<PathBuf>, ReviewError> {
     std::fs::create_dir_all(dir).map_err(write_err(dir))?;
     let size = (900, 500);
@@ -773,6 +1061,13 @@ pub fn plot(f: &Figures, dir: &Path) -> Result<Vec<PathBuf>, ReviewError> {
     if f.contact_ticks() > 0 {
         let path = dir.join("contact.png");
         draw(&path, size, |a| line_chart(a, "contact forces", "N", &f.contact_t, &contact_forces(f), None))?;
+        files.push(path);
+    }
+    if f.sensor_readings() > 0 {
+        let path = dir.join("sensors.png");
+        let series = f.sensor_series();
+        let lines: Lines = series.iter().map(|(name, x, y)| (name.to_string(), &x[..], &y[..])).collect();
+        draw(&path, size, |a| lines_chart(a, "tip errors with sensors", "m", &lines, None))?;
         files.push(path);
     }
     Ok(files)

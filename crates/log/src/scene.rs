@@ -213,7 +213,12 @@ pub fn model_entity(base: &Isometry3<f64>, chain: &ChainState, ns: u64) -> Scene
 /// What the sensors say of the arm as an entity (`sensed`): the sensed backbone as a green line from the base
 /// through the shape sensor's points (base frame, placed by `base`) and the tip tracker's position as a small
 /// sphere, either absent if that sensor has not been read.
-pub fn sensed_entity(base: &Isometry3<f64>, points: &[Vector3<f64>], tip: Option<&Vector3<f64>>, ns: u64) -> SceneEntity {
+pub fn sensed_entity(
+    base: &Isometry3<f64>,
+    points: &[Vector3<f64>],
+    tip: Option<&Vector3<f64>>,
+    ns: u64,
+) -> SceneEntity {
     let mut e = arm("sensed", ns);
     let c = color(0.1, 0.75, 0.3, 0.95);
     if !points.is_empty() {
