@@ -864,9 +864,9 @@ mod tests {
     use foxglove::Encode;
     use nalgebra::Vector3;
     use prost_reflect::{DescriptorPool, DynamicMessage, Kind as ProtoKind, MessageDescriptor, Value as ProtoValue};
-    use wholearm_core::control::Diagnostics;
     use wholearm_core::control::telemetry::{FIELDS, Kind};
-    use wholearm_core::kinematics::Shape;
+    use wholearm_core::control::{Diagnostics, SensedPoint, TipReading};
+    use wholearm_core::kinematics::{BackbonePoint, Shape};
 
     /// The message descriptor of a channel type, from the schema the log embeds.
     fn descriptor<T: Encode>() -> MessageDescriptor {
@@ -1180,6 +1180,214 @@ mod tests {
         let frame = 10 * (paths.len() - 1);
         let expected = base * nalgebra::Point3::from(sag(10 * frame).tip.translation.vector);
         assert!((xyz(&last, "position") - expected.coords).norm() < 1e-12, "the tip path ends off the true tip");
+        std::fs::remove_dir_all(file.parent().unwrap()).ok();
+    }
+
+    /// The readings of tick `k` of a synthetic run with sensors at 500 Hz: a tracker at 100 Hz (each reading handed
+    /// to the controller for five ticks, 3 ms old when it first comes) that drops out from t = 0.1 to 0.2 s, whose
+    /// reading at tick 30 is an old one handed again and whose reading at tick 60 has no finite time; and a shape
+    /// sensor at 50 Hz whose first reading comes at tick 10. `None`: no reading that tick.
+    fn sensed(k: usize) -> (Option<TipReading>, Option<(f64, Vec<SensedPoint>)>) {
+        let t = 0.002 * (k + 1) as f64;
+        let reading = |j: usize| {
+            let time = 0.01 * j as f64 - 0.003;
+            TipReading { pose: Isometry3::translation(0.01 * j as f64, 0.2, 0.9), time }
+        };
+        let j = (t / 0.01 + 1e-9).floor() as usize;
+        let tip = match k {
+            _ if j == 0 => None,
+            30 => Some(reading(1)),
+            60 => Some(TipReading { time: f64::NAN, ..reading(j) }),
+            // The dropout: the last reading before it is handed on.
+            _ if (10..20).contains(&j) => Some(reading(9)),
+            _ => Some(reading(j)),
+        };
+        let jj = (t / 0.02 + 1e-9).floor() as usize;
+        let shape = (k >= 10).then(|| {
+            let at = |section, fraction, z: f64| SensedPoint {
+                at: BackbonePoint { section, fraction },
+                position: Vector3::new(0.001 * jj as f64, 0.0, z),
+            };
+            (0.02 * jj as f64 - 0.001, vec![at(0, 1.0, 0.3), at(1, 0.5, 0.5), at(2, 1.0, 0.8)])
+        });
+        (tip, shape)
+    }
+
+    /// A run with a tracker and a shape sensor (TickViews with `sensors` filled in, through `TickRecord::new`): one
+    /// `/sensors/tip` message per new reading (not per tick: a reading handed again, an older one, one without a
+    /// finite time are not logged again), at the tick it first came, with its time, its age and the controller's
+    /// model error then; one `/sensors/shape` message per shape reading; the `sensed` entity in `/scene/arm` once a
+    /// sensor was read; the `tip_sensed` and `tip_estimated` frames in `/tf`.
+    #[test]
+    fn sensor_readings_are_logged_once_each_and_drawn() {
+        use crate::messages::sensor;
+        use wholearm_core::control::{Command, Output, SensingReport, Sensors, ShapeReading};
+        use wholearm_core::kinematics::Body;
+        use wholearm_core::robot::ArmState;
+        use wholearm_outcome::TickView;
+        let file = temp("sensors");
+        let mut s = setup(&file, 64);
+        s.base = Isometry3::translation(0.0, 0.0, 0.5);
+        let (robot, base) = (s.robot.clone(), s.base);
+        let state = ArmState::new(&robot).unwrap();
+        let body = Body::of_chain(state.chain(), 4);
+        let offset = |k: usize| Vector3::new(0.001 * k as f64, -0.002, 0.0);
+        let recorder = Recorder::start(s).unwrap();
+        let ticks = 200;
+        for k in 0..ticks {
+            let (tip, shape) = sensed(k);
+            let sensing = SensingReport {
+                tip_offset: offset(k),
+                shape_offset: 0.0005 * k as f64,
+                tip_age: if tip.is_some() { 0.003 } else { f64::INFINITY },
+                ..SensingReport::default()
+            };
+            let output = Output {
+                rates: vec![0.0; robot.actuator_count()],
+                status: Status::default(),
+                diagnostics: Diagnostics { sensing, ..Diagnostics::default() },
+            };
+            let sensors =
+                Sensors { tip, shape: shape.as_ref().map(|(time, points)| ShapeReading { points, time: *time }) };
+            let view = TickView {
+                t: 0.002 * (k + 1) as f64,
+                phase: "reach",
+                output: &output,
+                state: &state,
+                body: &body,
+                contact: &wholearm_outcome::ContactForces::default(),
+                objects: &[],
+                command: &Command::default(),
+                penetration: 0.0,
+                moving: &[],
+                object_slipped: false,
+                dropped: false,
+                sensors,
+            };
+            recorder.record(&TickRecord::new(&view, &base));
+        }
+        recorder.finish(None).unwrap();
+        let log = crate::read::read(&file).unwrap();
+
+        // The tip: each reading once, at the first tick it came.
+        let mut expected = Vec::new();
+        let mut last = f64::NEG_INFINITY;
+        for k in 0..ticks {
+            if let Some(r) = sensed(k).0
+                && r.time > last
+            {
+                expected.push((k, r));
+                last = r.time;
+            }
+        }
+        let tips: Vec<_> = log.topic(topic::SENSOR_TIP).collect();
+        // 40 readings at 100 Hz over 0.4 s, less the 10 of the dropout.
+        assert_eq!(tips.len(), 40 - 10, "one message a new reading, not one a tick ({ticks} ticks)");
+        assert_eq!(tips.len(), expected.len());
+        for (m, (k, r)) in tips.iter().zip(&expected) {
+            let t = 0.002 * (k + 1) as f64;
+            assert_eq!((m.f64(sensor::T), m.f64(sensor::TIME)), (Some(t), Some(r.time)), "tick {k}");
+            assert!((m.f64(sensor::AGE).unwrap() - (t - r.time)).abs() < 1e-15);
+            let world = (base * r.pose).translation.vector;
+            assert_eq!(m.f64s(sensor::POSITION), [world.x, world.y, world.z], "tick {k}");
+            assert_eq!(m.f64(sensor::MODEL_ERROR), Some(offset(*k).norm()), "tick {k}");
+            assert_eq!(m.log_time - log.topic(topic::STATE).nth(*k).unwrap().log_time, 0, "logged at its tick");
+        }
+        let times: Vec<f64> = tips.iter().map(|m| m.f64(sensor::TIME).unwrap()).collect();
+        assert!(times.windows(2).all(|w| w[0] < w[1]), "{times:?}");
+        assert!(times.windows(2).any(|w| w[1] - w[0] > 0.1 - 1e-9), "the dropout is a gap: {times:?}");
+
+        // The shape: every 20 ms from tick 10, points in the world frame with their sections and fractions.
+        let shapes: Vec<_> = log.topic(topic::SENSOR_SHAPE).collect();
+        assert_eq!(shapes.len(), 20);
+        for (i, m) in shapes.iter().enumerate() {
+            let j = i + 1;
+            assert_eq!(m.f64(sensor::TIME), Some(0.02 * j as f64 - 0.001));
+            let x = 0.001 * j as f64;
+            assert_eq!(m.f64s(sensor::POINTS), [x, 0.0, 0.8, x, 0.0, 1.0, x, 0.0, 1.3]);
+            assert_eq!(m.f64s("sections"), [0.0, 1.0, 2.0]);
+            assert_eq!(m.f64s("fractions"), [1.0, 0.5, 1.0]);
+        }
+        assert_eq!(shapes[0].f64(sensor::MODEL_ERROR), Some(0.0005 * 10.0), "at tick 10");
+
+        // The 3-D arm: `sensed` beside `arm` and `model` once a sensor was read, the line from the base through the
+        // last shape reading's points, a sphere at the last tip reading.
+        let frames: Vec<_> = log.topic(topic::ARM).collect();
+        assert_eq!(frames.len(), ticks / 10);
+        for (f, m) in frames.iter().enumerate() {
+            let entities = m.message.get_field_by_name("entities").unwrap();
+            let entities: Vec<_> =
+                entities.as_list().unwrap().iter().map(|e| e.as_message().unwrap().clone()).collect();
+            let ids: Vec<String> =
+                entities.iter().map(|e| e.get_field_by_name("id").unwrap().as_str().unwrap().into()).collect();
+            let k = 10 * f;
+            let (tip, shape) = (expected.iter().rfind(|(i, _)| *i <= k), sensed(k).1);
+            if tip.is_none() && shape.is_none() {
+                assert_eq!(ids, ["arm", "model"], "frame {f}");
+                continue;
+            }
+            assert_eq!(ids, ["arm", "model", "sensed"], "frame {f}");
+            let sensed = &entities[2];
+            let list =
+                |e: &DynamicMessage, field: &str| e.get_field_by_name(field).unwrap().as_list().unwrap().to_vec();
+            let xyz = |p: &ProtoValue| {
+                let p = p.as_message().unwrap();
+                let c = |c: &str| p.get_field_by_name(c).unwrap().as_f64().unwrap();
+                Vector3::new(c("x"), c("y"), c("z"))
+            };
+            let lines = list(sensed, "lines");
+            match &shape {
+                Some((_, points)) => {
+                    let line: Vec<Vector3<f64>> =
+                        list(lines[0].as_message().unwrap(), "points").iter().map(xyz).collect();
+                    let mut want = vec![base.translation.vector];
+                    want.extend(points.iter().map(|p| (base * nalgebra::Point3::from(p.position)).coords));
+                    assert_eq!(line, want, "frame {f}");
+                }
+                None => assert!(lines.is_empty(), "frame {f}: no shape read yet"),
+            }
+            let spheres = list(sensed, "spheres");
+            match tip {
+                Some((_, r)) => {
+                    let pose = spheres[0].as_message().unwrap().get_field_by_name("pose").unwrap();
+                    let centre = pose.as_message().unwrap().get_field_by_name("position").unwrap();
+                    assert_eq!(xyz(&centre), (base * r.pose).translation.vector, "frame {f}");
+                }
+                None => assert!(spheres.is_empty(), "frame {f}"),
+            }
+        }
+
+        // The frames: the last tip reading, and the estimate (the model's tip moved by the offset) when the
+        // controller had a tip reading.
+        let model_tip = wholearm_core::world::convert::to_isometry(state.chain().tip()).translation.vector;
+        for (f, m) in log.topic(topic::TF).enumerate() {
+            let k = 10 * f;
+            let list = m.message.get_field_by_name("transforms").unwrap();
+            let frame = |child: &str| {
+                list.as_list()
+                    .unwrap()
+                    .iter()
+                    .map(|t| t.as_message().unwrap().clone())
+                    .find(|t| t.get_field_by_name("child_frame_id").unwrap().as_str() == Some(child))
+            };
+            let translation = |t: &DynamicMessage| {
+                let v = t.get_field_by_name("translation").unwrap();
+                let v = v.as_message().unwrap();
+                let c = |c: &str| v.get_field_by_name(c).unwrap().as_f64().unwrap();
+                Vector3::new(c("x"), c("y"), c("z"))
+            };
+            match expected.iter().rfind(|(i, _)| *i <= k) {
+                Some((_, r)) => assert_eq!(translation(&frame(scene::TIP_SENSED).unwrap()), r.pose.translation.vector),
+                None => assert!(frame(scene::TIP_SENSED).is_none(), "frame {f}"),
+            }
+            match sensed(k).0 {
+                Some(_) => {
+                    let estimated = translation(&frame(scene::TIP_ESTIMATED).unwrap());
+                    assert!((estimated - (model_tip + offset(k))).norm() < 1e-12, "frame {f}");
+                }
+                None => assert!(frame(scene::TIP_ESTIMATED).is_none(), "frame {f}"),
+            }
+        }
         std::fs::remove_dir_all(file.parent().unwrap()).ok();
     }
 
