@@ -2,7 +2,8 @@
 //! channels, schemas and encodings; every message decodes with the schema embedded in the file; its values agree
 //! with the run's summary; it is finished when the run ends in a panic or on Ctrl-C, and still readable up to the
 //! cut when the process is killed outright, losing at most about a second of run; a full disk is one error with
-//! its OS reason; "nothing near" is logged as NaN, not as a clearance of 0.
+//! its OS reason; "nothing near" is logged as NaN, not as a clearance of 0; sensor readings are logged once each and
+//! reviewed (readings, dropouts, model error, the true against the measured tip error).
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -20,6 +21,10 @@ fn temp(name: &str) -> PathBuf {
     std::fs::create_dir_all(&dir).unwrap();
     dir
 }
+
+/// The channels a run with sensors adds, with their schemas.
+const SENSOR_CHANNELS: [(&str, &str); 2] =
+    [("/sensors/tip", "sensortip.SensorTip"), ("/sensors/shape", "sensorshape.SensorShape")];
 
 #[test]
 fn log_has_the_channels_and_agrees_with_the_summary() {
@@ -53,8 +58,10 @@ fn log_has_the_channels_and_agrees_with_the_summary() {
         ("/run/result", "runresult.RunResult"),
         ("/physics/contact", "contactforces.ContactForces"),
     ];
-    // The writer's and readers' constants are these topics (the names Foxglove layouts refer to), and only these.
-    assert_eq!(topic::ALL.to_vec(), expected.map(|(t, _)| t).to_vec());
+    // The writer's and readers' constants are these topics (the names Foxglove layouts refer to), and only these;
+    // the sensors' are in logs of runs with sensors only (this run has none).
+    assert_eq!(topic::ALL.to_vec(), expected.iter().chain(&SENSOR_CHANNELS).map(|(t, _)| *t).collect::<Vec<_>>());
+    assert_eq!(topic::SENSORS.to_vec(), SENSOR_CHANNELS.map(|(t, _)| t).to_vec());
     assert_eq!(channels.len(), expected.len(), "{channels:?}");
     for (topic, schema) in expected {
         let got = channels.get(topic).unwrap_or_else(|| panic!("no channel {topic}: {channels:?}"));
@@ -457,5 +464,220 @@ fn review_reports_contact_forces_and_old_logs_still_review() {
     assert!(!csv.iter().any(|p| p.ends_with("contact.csv")), "{csv:?}");
     let plots = review::plot(&review::figures(&old).unwrap(), &dir.join("old-plots")).unwrap();
     assert_eq!(plots.len(), 4, "{plots:?}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// What [`sensor_log`] gave the log, per tick: the true tip error (world), the measured error the controller
+/// reported, and the new tip reading's time and model error, if one came.
+struct SensorTick {
+    true_error: f64,
+    /// The same for the model's tip (the log must not draw the error from it).
+    model_tip_error: f64,
+    measured: f64,
+    tip: Option<(f64, f64)>,
+}
+
+/// A synthetic run of `ticks` ticks at 500 Hz toward a fixed tip target, the true arm sagging from its model more
+/// each tick, through `TickRecord::new` as the run logs it. With `sensors`: a tracker at 100 Hz, 2 ms late, that
+/// drops out from t = 1.0 to 1.5 s (its last reading handed on meanwhile), and a shape sensor at 25 Hz; the
+/// controller's estimated model error grows to its largest at t = 2.5 s and then shrinks.
+fn sensor_log(path: &std::path::Path, ticks: usize, sensors: bool) -> Vec<SensorTick> {
+    use nalgebra::{Isometry3, Vector3};
+    use wholearm::control::objective::TaskErrors;
+    use wholearm::control::{
+        Command, Diagnostics, Output, PositionTarget, SensedPoint, SensingReport, Sensors, ShapeReading, Status,
+        TipCommand, TipReading,
+    };
+    use wholearm::kinematics::{BackbonePoint, Body};
+    use wholearm::log::{Backpressure, LogSetup, Recorder, TickRecord};
+    use wholearm::outcome::{ContactForces, TickView};
+    use wholearm::robot::ArmState;
+    let robot = wholearm::robot::Robot::from_file("scenarios/robots/octarm.toml").unwrap();
+    let base = Isometry3::translation(0.1, 0.0, 0.5);
+    let recorder = Recorder::start(LogSetup {
+        path: path.to_path_buf(),
+        scenario: "sensors".into(),
+        robot: robot.clone(),
+        base,
+        obstacles: vec![],
+        objects: vec![],
+        dt: 0.002,
+        moving: vec![],
+        scene_every: 10,
+        queue: 64,
+        backpressure: Backpressure::Wait,
+    })
+    .unwrap();
+    let state = ArmState::new(&robot).unwrap();
+    let model = Body::of_chain(state.chain(), 4);
+    let target = Vector3::new(0.2, 0.1, 0.6);
+    let command = Command::tip(TipCommand::Position(PositionTarget::new(target)));
+    let model_error = |t: f64| 0.03 - (t - 2.5).abs() * 0.01;
+    let mut logged = Vec::new();
+    let mut last_tip = None;
+    for k in 0..ticks {
+        let t = 0.002 * (k + 1) as f64;
+        let mut body = model.clone();
+        for (i, p) in body.points.iter_mut().enumerate() {
+            p.z -= 1e-6 * (i * k) as f64;
+        }
+        body.tip.translation.vector = *body.points.last().unwrap();
+        let tip_reading = |j: usize| TipReading { pose: body.tip, time: 0.01 * j as f64 - 0.002 };
+        let j = (t / 0.01 + 1e-9).floor() as usize;
+        let tip = (sensors && j > 0).then(|| tip_reading(if (100..150).contains(&j) { 99 } else { j }));
+        let jj = (t / 0.04 + 1e-9).floor() as usize;
+        let points: Vec<SensedPoint> = body
+            .points
+            .iter()
+            .step_by(4)
+            .map(|p| SensedPoint { at: BackbonePoint { section: 0, fraction: 0.5 }, position: *p })
+            .collect();
+        let shape = (sensors && jj > 0).then(|| ShapeReading { points: &points, time: 0.04 * jj as f64 - 0.005 });
+        let measured = 0.05 / (1.0 + t);
+        let sensing = SensingReport {
+            tip_offset: Vector3::new(0.0, 0.0, -model_error(t)),
+            shape_offset: 0.5 * model_error(t),
+            tip_age: if tip.is_some() { 0.002 } else { f64::INFINITY },
+            ..SensingReport::default()
+        };
+        let output = Output {
+            rates: vec![0.0; robot.actuator_count()],
+            status: Status::default(),
+            diagnostics: Diagnostics {
+                errors: TaskErrors { position: measured, ..TaskErrors::default() },
+                sensing,
+                ..Diagnostics::default()
+            },
+        };
+        let view = TickView {
+            t,
+            phase: "reach",
+            output: &output,
+            state: &state,
+            body: &body,
+            contact: &ContactForces::default(),
+            objects: &[],
+            command: &command,
+            penetration: 0.0,
+            moving: &[],
+            object_slipped: false,
+            dropped: false,
+            sensors: Sensors { tip, shape },
+        };
+        recorder.record(&TickRecord::new(&view, &base));
+        let new = tip.filter(|r| last_tip.is_none_or(|l| r.time > l));
+        if let Some(r) = new {
+            last_tip = Some(r.time);
+        }
+        let true_tip = base * nalgebra::Point3::from(body.tip.translation.vector);
+        let world_target = (base * nalgebra::Point3::from(target)).coords;
+        let true_error = (true_tip.coords - world_target).norm();
+        let model_tip = base * nalgebra::Point3::from(model.tip.translation.vector);
+        let model_tip_error = (model_tip.coords - world_target).norm();
+        logged.push(SensorTick { true_error, model_tip_error, measured, tip: new.map(|r| (r.time, model_error(t))) });
+    }
+    recorder.finish(None).unwrap();
+    logged
+}
+
+/// A run with sensors: the independent reader (the `mcap` crate) finds the sensor channels with their schemas and
+/// one message per new reading (not per tick); `review` reports the readings per sensor, the dropout as the
+/// longest gap, the largest model error, and writes the sensors figure (`sensors.csv`: the true tip error at the
+/// 3-D frames, the measured one every tick, the model error at each reading; `sensors.png`). The same run without
+/// sensors has no sensor channel, no sensor lines in the review and no sensors figure.
+#[test]
+fn sensor_readings_are_logged_once_and_reviewed() {
+    use wholearm::review;
+    let dir = temp("sensors");
+    let (path, bare) = (dir.join("log.mcap"), dir.join("bare.mcap"));
+    let ticks = 2_000;
+    let logged = sensor_log(&path, ticks, true);
+    let readings: Vec<(f64, f64)> = logged.iter().filter_map(|s| s.tip).collect();
+    // 400 tracker readings in 4 s at 100 Hz, less the 50 of the dropout.
+    assert_eq!(readings.len(), 350);
+
+    // The independent reader.
+    let data = std::fs::read(&path).unwrap();
+    let summary = mcap::Summary::read(&data).unwrap().expect("a finished file");
+    let counts = &summary.stats.as_ref().unwrap().channel_message_counts;
+    for (topic, schema) in SENSOR_CHANNELS {
+        let (id, ch) = summary.channels.iter().find(|(_, c)| c.topic == topic).unwrap_or_else(|| panic!("{topic}"));
+        let s = ch.schema.as_ref().unwrap();
+        assert_eq!(
+            (s.name.as_str(), s.encoding.as_str(), ch.message_encoding.as_str()),
+            (schema, "protobuf", "protobuf")
+        );
+        let expected = if topic == topic::SENSOR_TIP { readings.len() } else { 100 };
+        assert_eq!(counts[id], expected as u64, "{topic}: one message a reading");
+    }
+    let log = read(&path).unwrap();
+    assert!(log.finished);
+    let times: Vec<f64> = log.topic(topic::SENSOR_TIP).map(|m| m.f64("time").unwrap()).collect();
+    assert_eq!(times, readings.iter().map(|r| r.0).collect::<Vec<_>>());
+
+    // The review.
+    let r = review::review_file(&path).unwrap();
+    let s = r.sensors.as_ref().expect("sensor figures");
+    let tip = s.tip.as_ref().unwrap();
+    assert_eq!(tip.readings, readings.len());
+    assert!((tip.longest_gap - 0.51).abs() < 1e-9 && (tip.gap_after - 0.988).abs() < 1e-9, "{tip:?}");
+    assert!((tip.max_age - 0.002).abs() < 1e-9, "2 ms old at the tick it first came: {tip:?}");
+    assert_eq!(s.shape.as_ref().unwrap().readings, 100);
+    let (sensor, largest, at) = s.largest_model_error.clone().unwrap();
+    let most = readings.iter().map(|r| r.1).fold(0.0, f64::max);
+    assert_eq!((sensor.as_str(), largest), ("tip", most));
+    assert!((at - 2.5).abs() < 0.011, "{at}");
+    let text = review::text(&r);
+    assert!(text.contains("tip tracker               350 readings"), "{text}");
+    assert!(text.contains("longest gap 0.510 s after t = 0.988 s"), "{text}");
+    assert!(text.contains(&format!("largest model error       {most:.4} m (tip, t = {at:.3} s)")), "{text}");
+
+    // The figure as CSV and PNG.
+    let csv = review::write_csv(&path, &dir.join("csv")).unwrap();
+    for name in ["sensors.csv", "sensor_tip.csv", "sensor_shape.csv"] {
+        assert!(csv.iter().any(|p| p.ends_with(name)), "{name}: {csv:?}");
+    }
+    let rows = std::fs::read_to_string(dir.join("csv/sensors.csv")).unwrap();
+    let mut lines = rows.lines();
+    assert_eq!(lines.next().unwrap(), "t,true_tip_error,measured_tip_error,tip_model_error,shape_model_error");
+    let value = |c: &str| (!c.is_empty()).then(|| c.parse::<f64>().unwrap());
+    let mut rows_seen = 0;
+    for (k, (line, tick)) in lines.zip(&logged).enumerate() {
+        let cells: Vec<Option<f64>> = line.split(',').map(value).collect();
+        assert_eq!(cells[0], Some(0.002 * (k + 1) as f64), "{line}");
+        match cells[1] {
+            Some(e) => {
+                assert!(k % 10 == 0 && (e - tick.true_error).abs() < 1e-12, "tick {k}: {e} against {}", tick.true_error)
+            }
+            None => assert!(k % 10 != 0, "tick {k}: a 3-D frame has the true error"),
+        }
+        assert_eq!(cells[2], Some(tick.measured), "tick {k}");
+        assert_eq!(cells[3], tick.tip.map(|t| t.1), "tick {k}");
+        rows_seen += 1;
+    }
+    assert_eq!(rows_seen, ticks);
+    let end = &logged[ticks - 1];
+    assert!((end.true_error - end.model_tip_error).abs() > 0.005, "the sag shows in the true error");
+    let plots = review::plot(&review::figures(&path).unwrap(), &dir.join("plots")).unwrap();
+    assert!(plots.iter().any(|p| p.ends_with("sensors.png")) && dir.join("plots/sensors.png").exists(), "{plots:?}");
+
+    // Without sensors.
+    sensor_log(&bare, ticks, false);
+    let data = std::fs::read(&bare).unwrap();
+    let summary = mcap::Summary::read(&data).unwrap().unwrap();
+    assert!(summary.channels.values().all(|c| !topic::SENSORS.contains(&c.topic.as_str())), "no sensor channel");
+    let arm = read(&bare).unwrap();
+    let arm = arm.topic(topic::ARM).last().unwrap();
+    assert_eq!(arm.message.get_field_by_name("entities").unwrap().as_list().unwrap().len(), 2, "arm and model only");
+    let r = review::review_file(&bare).unwrap();
+    assert_eq!((r.sensors.as_ref(), r.ticks), (None, ticks));
+    let text = review::text(&r);
+    assert!(!text.contains("tip tracker") && !text.contains("model error"), "{text}");
+    let csv = review::write_csv(&bare, &dir.join("bare-csv")).unwrap();
+    let names: Vec<_> = csv.iter().map(|p| p.file_name().unwrap().to_str().unwrap().to_string()).collect();
+    assert_eq!(names, ["state.csv", "command.csv", "contact.csv"]);
+    let plots = review::plot(&review::figures(&bare).unwrap(), &dir.join("bare-plots")).unwrap();
+    let names: Vec<_> = plots.iter().map(|p| p.file_name().unwrap().to_str().unwrap().to_string()).collect();
+    assert_eq!(names, ["tip_error.png", "clearance.png", "actuators.png", "tick_latency.png", "contact.png"]);
     std::fs::remove_dir_all(&dir).ok();
 }
