@@ -104,6 +104,12 @@ struct ReadingSeries {
 
 impl ReadingSeries {
     fn add(&mut self, time: f64, age: f64) {
+        self.max_age = self.max_age.max(age);
+        if !time.is_finite() {
+            // Not from this writer (it logs finite times only): counted, out of the gaps.
+            self.readings += 1;
+            return;
+        }
         if self.readings == 0 {
             self.first = time;
         } else if time - self.last > self.longest_gap {
@@ -111,7 +117,6 @@ impl ReadingSeries {
         }
         self.last = time;
         self.readings += 1;
-        self.max_age = self.max_age.max(age);
     }
 
     /// The figures, the log ending at `end` (s).
@@ -1099,6 +1104,21 @@ pub fn overview(log: &Path, path: &Path) -> Result<(), ReviewError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A sensor's longest gap is the longest time between readings, or from the last one to the end of the log (a
+    /// sensor that went silent for good), with the reading it follows.
+    #[test]
+    fn the_longest_gap_between_readings_counts_a_silent_end() {
+        let mut s = ReadingSeries::default();
+        for (time, age) in [(0.1, 0.002), (0.2, 0.004), (0.45, 0.003), (0.5, 0.002)] {
+            s.add(time, age);
+        }
+        let f = s.finish(0.6);
+        assert_eq!((f.readings, f.first, f.last, f.max_age), (4, 0.1, 0.5, 0.004));
+        assert!((f.longest_gap - 0.25).abs() < 1e-12 && f.gap_after == 0.2, "{f:?}");
+        let f = s.finish(1.5);
+        assert!((f.longest_gap - 1.0).abs() < 1e-12 && f.gap_after == 0.5, "silent from 0.5 s: {f:?}");
+    }
 
     /// The histogram's p99 is the exact one (the rank `percentiles` takes) to within a bin: never below it, at most
     /// 1 % above, never above the largest; zeros count as ticks without force.
