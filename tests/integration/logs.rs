@@ -354,32 +354,42 @@ fn a_full_disk_is_one_error_with_its_os_reason() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// The setup of a synthetic log of the OctArm at 500 Hz, 3-D frames every 10 ticks, at the origin, with nothing
+/// around it, nothing dropped.
+fn synthetic_setup(path: &std::path::Path, scenario: &str) -> wholearm::log::LogSetup {
+    wholearm::log::LogSetup {
+        path: path.to_path_buf(),
+        scenario: scenario.into(),
+        robot: wholearm::robot::Robot::from_file("scenarios/robots/octarm.toml").unwrap(),
+        base: nalgebra::Isometry3::identity(),
+        obstacles: vec![],
+        objects: vec![],
+        dt: 0.002,
+        moving: vec![],
+        scene_every: 10,
+        queue: 64,
+        backpressure: wholearm::log::Backpressure::Wait,
+    }
+}
+
 /// A synthetic log of `ticks` ticks at 500 Hz with contact forces on the obstacles "wall" and "curtain" and on an
 /// object; the forces it logged per tick (wall, curtain, object).
 fn contact_log(path: &std::path::Path, ticks: usize) -> Vec<[f64; 3]> {
     use wholearm::log::record::ContactRecord;
-    use wholearm::log::{Backpressure, LogSetup, Recorder, TickRecord};
+    use wholearm::log::{LogSetup, Recorder, TickRecord};
     use wholearm::world::{GraspObject, Obstacle, ObstacleShape};
-    let robot = wholearm::robot::Robot::from_file("scenarios/robots/octarm.toml").unwrap();
     let ball = |name: &str| Obstacle {
         name: name.into(),
         shape: ObstacleShape::Sphere { radius: 0.05 },
         pose: nalgebra::Isometry3::translation(1.0, 0.0, 0.0),
     };
-    let recorder = Recorder::start(LogSetup {
-        path: path.to_path_buf(),
-        scenario: "contact".into(),
-        robot: robot.clone(),
-        base: nalgebra::Isometry3::identity(),
+    let setup = LogSetup {
         obstacles: vec![ball("wall"), ball("curtain")],
         objects: vec![GraspObject { body: ball("can"), mass: 0.2, friction: 0.8 }],
-        dt: 0.002,
-        moving: vec![],
-        scene_every: 10,
-        queue: 64,
-        backpressure: Backpressure::Wait,
-    })
-    .unwrap();
+        ..synthetic_setup(path, "contact")
+    };
+    let robot = setup.robot.clone();
+    let recorder = Recorder::start(setup).unwrap();
     let mut logged = Vec::new();
     for k in 0..ticks {
         // The wall is touched in the second half, hardest at tick 3/4; the curtain all along; the object lightly.
@@ -489,25 +499,13 @@ fn sensor_log(path: &std::path::Path, ticks: usize, sensors: bool) -> Vec<Sensor
         TipCommand, TipReading,
     };
     use wholearm::kinematics::{BackbonePoint, Body};
-    use wholearm::log::{Backpressure, LogSetup, Recorder, TickRecord};
+    use wholearm::log::{LogSetup, Recorder, TickRecord};
     use wholearm::outcome::{ContactForces, TickView};
     use wholearm::robot::ArmState;
-    let robot = wholearm::robot::Robot::from_file("scenarios/robots/octarm.toml").unwrap();
     let base = Isometry3::translation(0.1, 0.0, 0.5);
-    let recorder = Recorder::start(LogSetup {
-        path: path.to_path_buf(),
-        scenario: "sensors".into(),
-        robot: robot.clone(),
-        base,
-        obstacles: vec![],
-        objects: vec![],
-        dt: 0.002,
-        moving: vec![],
-        scene_every: 10,
-        queue: 64,
-        backpressure: Backpressure::Wait,
-    })
-    .unwrap();
+    let setup = LogSetup { base, ..synthetic_setup(path, "sensors") };
+    let robot = setup.robot.clone();
+    let recorder = Recorder::start(setup).unwrap();
     let state = ArmState::new(&robot).unwrap();
     let model = Body::of_chain(state.chain(), 4);
     let target = Vector3::new(0.2, 0.1, 0.6);

@@ -1012,6 +1012,34 @@ mod tests {
         std::fs::remove_dir_all(file.parent().unwrap()).ok();
     }
 
+    /// Tick `k` of a run loop at 500 Hz (t = 0.002·(k + 1)), reaching with no command, no objects and no sensor.
+    fn view<'a>(
+        k: usize,
+        output: &'a wholearm_core::control::Output,
+        state: &'a wholearm_core::robot::ArmState,
+        body: &'a wholearm_core::kinematics::Body,
+        contact: &'a wholearm_outcome::ContactForces,
+    ) -> wholearm_outcome::TickView<'a> {
+        use wholearm_core::control::{Command, TipCommand};
+        static NO_COMMAND: Command =
+            Command { tip: TipCommand::None, shapes: Vec::new(), points: Vec::new(), posture: None, pointing: None };
+        wholearm_outcome::TickView {
+            t: 0.002 * (k + 1) as f64,
+            phase: "reach",
+            output,
+            state,
+            body,
+            contact,
+            objects: &[],
+            command: &NO_COMMAND,
+            penetration: 0.0,
+            moving: &[],
+            object_slipped: false,
+            dropped: false,
+            sensors: wholearm_core::control::Sensors::NONE,
+        }
+    }
+
     /// Contact forces of tick `k`: they differ from tick to tick and from entry to entry.
     fn forces(k: usize) -> wholearm_outcome::ContactForces {
         let f = |i: usize, scale: f64| scale * (1.0 + i as f64) + 0.25 * (k % 7) as f64;
@@ -1027,7 +1055,7 @@ mod tests {
     /// each step, and the names once; `/scene/arm` draws the true shape (`arm`) and the model (`model`).
     #[test]
     fn contact_forces_and_the_true_shape_round_trip() {
-        use wholearm_core::control::{Command, Output};
+        use wholearm_core::control::Output;
         use wholearm_core::kinematics::Body;
         use wholearm_core::robot::ArmState;
         use wholearm_core::world::{GraspObject, ObstacleShape};
@@ -1064,21 +1092,7 @@ mod tests {
         let ticks = 40;
         for k in 0..ticks {
             let (contact, body) = (forces(k), sag(k));
-            let view = TickView {
-                t: 0.002 * (k + 1) as f64,
-                phase: "reach",
-                output: &output,
-                state: &state,
-                body: &body,
-                contact: &contact,
-                objects: &poses,
-                command: &Command::default(),
-                penetration: 0.0,
-                moving: &[],
-                object_slipped: false,
-                dropped: false,
-                sensors: wholearm_core::control::Sensors::NONE,
-            };
+            let view = TickView { objects: &poses, ..view(k, &output, &state, &body, &contact) };
             recorder.record(&TickRecord::new(&view, &base));
         }
         recorder.finish(None).unwrap();
@@ -1221,7 +1235,7 @@ mod tests {
     #[test]
     fn sensor_readings_are_logged_once_each_and_drawn() {
         use crate::messages::sensor;
-        use wholearm_core::control::{Command, Output, SensingReport, Sensors, ShapeReading};
+        use wholearm_core::control::{Output, SensingReport, Sensors, ShapeReading};
         use wholearm_core::kinematics::Body;
         use wholearm_core::robot::ArmState;
         use wholearm_outcome::TickView;
@@ -1249,21 +1263,8 @@ mod tests {
             };
             let sensors =
                 Sensors { tip, shape: shape.as_ref().map(|(time, points)| ShapeReading { points, time: *time }) };
-            let view = TickView {
-                t: 0.002 * (k + 1) as f64,
-                phase: "reach",
-                output: &output,
-                state: &state,
-                body: &body,
-                contact: &wholearm_outcome::ContactForces::default(),
-                objects: &[],
-                command: &Command::default(),
-                penetration: 0.0,
-                moving: &[],
-                object_slipped: false,
-                dropped: false,
-                sensors,
-            };
+            let contact = wholearm_outcome::ContactForces::default();
+            let view = TickView { sensors, ..view(k, &output, &state, &body, &contact) };
             recorder.record(&TickRecord::new(&view, &base));
         }
         recorder.finish(None).unwrap();
