@@ -582,8 +582,12 @@ impl<'a> Writer<'a> {
 
     /// The sensor channels: each reading once, at the first tick that gives it to the controller with a time newer
     /// than the last one logged (a caller hands the latest reading every tick). A reading whose time is not finite
-    /// is not logged (the controller rejects it: `sensor_rejected` in the state).
+    /// is not logged (the controller rejects it: `sensor_rejected` in the state), nor are the readings of a dropped
+    /// tick (the controller did not run: it gets them, or newer ones, at a later tick).
     fn sensors(&mut self, r: &TickRecord, ns: u64) {
+        if r.dropped {
+            return;
+        }
         let (base, sensing) = (&self.setup.base, &r.diagnostics.sensing);
         let new = |time: f64, last: Option<f64>| time.is_finite() && last.is_none_or(|last| time > last);
         if let Some(tip) = r.sensors.tip
@@ -1200,7 +1204,10 @@ mod tests {
     /// The readings of tick `k` of a synthetic run with sensors at 500 Hz: a tracker at 100 Hz (each reading handed
     /// to the controller for five ticks, 3 ms old when it first comes) that drops out from t = 0.1 to 0.2 s, whose
     /// reading at tick 30 is an old one handed again and whose reading at tick 60 has no finite time; and a shape
-    /// sensor at 50 Hz whose first reading comes at tick 10. `None`: no reading that tick.
+    /// sensor at 50 Hz whose first reading comes at tick 10. `None`: no reading that tick. Tick [`DROPPED`], when the
+    /// tracker's fifth reading first comes, is dropped.
+    const DROPPED: usize = 24;
+
     fn sensed(k: usize) -> (Option<TipReading>, Option<(f64, Vec<SensedPoint>)>) {
         let t = 0.002 * (k + 1) as f64;
         let reading = |j: usize| {
@@ -1229,7 +1236,7 @@ mod tests {
 
     /// A run with a tracker and a shape sensor (TickViews with `sensors` filled in, through `TickRecord::new`): one
     /// `/sensors/tip` message per new reading (not per tick: a reading handed again, an older one, one without a
-    /// finite time are not logged again), at the tick it first came, with its time, its age and the controller's
+    /// finite time are not logged again), at the tick it first came (the next if that one was dropped), with its time, its age and the controller's
     /// model error then; one `/sensors/shape` message per shape reading; the `sensed` entity in `/scene/arm` once a
     /// sensor was read; the `tip_sensed` and `tip_estimated` frames in `/tf`.
     #[test]
@@ -1264,7 +1271,7 @@ mod tests {
             let sensors =
                 Sensors { tip, shape: shape.as_ref().map(|(time, points)| ShapeReading { points, time: *time }) };
             let contact = wholearm_outcome::ContactForces::default();
-            let view = TickView { sensors, ..view(k, &output, &state, &body, &contact) };
+            let view = TickView { sensors, dropped: k == DROPPED, ..view(k, &output, &state, &body, &contact) };
             recorder.record(&TickRecord::new(&view, &base));
         }
         recorder.finish(None).unwrap();
@@ -1273,7 +1280,7 @@ mod tests {
         // The tip: each reading once, at the first tick it came.
         let mut expected = Vec::new();
         let mut last = f64::NEG_INFINITY;
-        for k in 0..ticks {
+        for k in (0..ticks).filter(|&k| k != DROPPED) {
             if let Some(r) = sensed(k).0
                 && r.time > last
             {
