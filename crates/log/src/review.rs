@@ -680,9 +680,10 @@ fn font() -> bool {
 
 /// The per-tick series the plots draw, gathered one message at a time ([`Figures::add`]): a few f64s per tick
 /// (time, two task errors, clearance, penetration, tick time, and each actuator's fraction of travel; with contact
-/// forces, their time, each obstacle's force, the objects' total and the largest segment force), so O(ticks) but
-/// small — about 8 × (6 + actuators + 3 + obstacles) bytes a tick, 50 MB for 300 000 ticks of a nine-actuator arm
-/// among three obstacles — and never the messages.
+/// forces, their time, each obstacle's force, the objects' total and the largest segment force; with a tip target,
+/// the true tip error at each 3-D frame, and with sensors the model error at each reading, 16 bytes a sample), so
+/// O(ticks) but small — about 8 × (6 + actuators + 3 + obstacles) bytes a tick, 50 MB for 300 000 ticks of a
+/// nine-actuator arm among three obstacles — and never the messages.
 #[derive(Clone, Debug, Default)]
 pub struct Figures {
     travel: Option<(Vec<f64>, Vec<f64>)>,
