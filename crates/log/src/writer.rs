@@ -28,7 +28,7 @@ use std::time::{Duration, Instant};
 use foxglove::messages::log::Level;
 use foxglove::messages::{FrameTransforms, Log, Pose, PosesInFrame, SceneUpdate};
 use foxglove::{Channel, Context, McapCompression, McapWriteOptions, McapWriter};
-use nalgebra::Isometry3;
+use nalgebra::{Isometry3, Translation3, Vector3};
 use wholearm_core::control::telemetry::{self, Telemetry};
 use wholearm_core::control::{FaultSet, Status};
 use wholearm_core::kinematics::ChainState;
@@ -37,7 +37,9 @@ use wholearm_core::robot::Robot;
 use wholearm_core::world::{GraspObject, Obstacle};
 use wholearm_outcome::Summary;
 
-use super::messages::{ActuatorLimits, CommandState, ContactForces, ControllerState, RunResult, topic};
+use super::messages::{
+    ActuatorLimits, CommandState, ContactForces, ControllerState, RunResult, SensorShape, SensorTip, topic,
+};
 use super::record::{MAX_FORCE_OBSTACLES, MAX_OBJECTS, TickRecord, TipTarget};
 use super::scene::{self, WORLD, color, stamp};
 
@@ -367,6 +369,8 @@ struct Channels {
     log: Channel<Log>,
     result: Channel<RunResult>,
     contact: Channel<ContactForces>,
+    sensor_tip: Channel<SensorTip>,
+    sensor_shape: Channel<SensorShape>,
 }
 
 impl Channels {
@@ -385,6 +389,8 @@ impl Channels {
             log: ctx.channel_builder(topic::LOG).build(),
             result: ctx.channel_builder(topic::RESULT).build(),
             contact: ctx.channel_builder(topic::CONTACT).build(),
+            sensor_tip: ctx.channel_builder(topic::SENSOR_TIP).build(),
+            sensor_shape: ctx.channel_builder(topic::SENSOR_SHAPE).build(),
         }
     }
 }
@@ -414,6 +420,12 @@ struct Writer<'a> {
     tip_path: TipPath,
     /// 3-D frames written.
     frames: u64,
+    /// The times of the last tip and shape readings logged, s.
+    last_tip_time: Option<f64>,
+    last_shape_time: Option<f64>,
+    /// The last tip reading logged (base frame), and the points of the last shape reading (base frame).
+    sensed_tip: Option<Isometry3<f64>>,
+    sensed_points: Vec<Vector3<f64>>,
 }
 
 impl<'a> Writer<'a> {
@@ -436,6 +448,10 @@ impl<'a> Writer<'a> {
             capsules: Vec::new(),
             tip_path: TipPath::default(),
             frames: 0,
+            last_tip_time: None,
+            last_shape_time: None,
+            sensed_tip: None,
+            sensed_points: Vec::new(),
         }
     }
 
@@ -496,6 +512,7 @@ impl<'a> Writer<'a> {
         self.ch.state.log_with_time(&controller_state(r), ns);
         self.ch.command.log_with_time(&command_state(r), ns);
         self.ch.contact.log_with_time(&contact_forces(r, self.setup, self.ticks == 0), ns);
+        self.sensors(r, ns);
         self.status_events(r, ns);
         self.fault_events(r, ns);
         if self.ticks.is_multiple_of(self.setup.scene_every.max(1) as u64) {
@@ -563,6 +580,59 @@ impl<'a> Writer<'a> {
         }
     }
 
+    /// The sensor channels: each reading once, at the first tick that gives it to the controller with a time newer
+    /// than the last one logged (a caller hands the latest reading every tick). A reading whose time is not finite
+    /// is not logged (the controller rejects it: `sensor_rejected` in the state), nor are the readings of a dropped
+    /// tick (the controller did not run: it gets them, or newer ones, at a later tick).
+    fn sensors(&mut self, r: &TickRecord, ns: u64) {
+        if r.dropped {
+            return;
+        }
+        let (base, sensing) = (&self.setup.base, &r.diagnostics.sensing);
+        let new = |time: f64, last: Option<f64>| time.is_finite() && last.is_none_or(|last| time > last);
+        if let Some(tip) = r.sensors.tip
+            && new(tip.time, self.last_tip_time)
+        {
+            let world = base * tip.pose;
+            let (p, q) = (world.translation.vector, world.rotation);
+            let message = SensorTip {
+                t: r.t,
+                time: tip.time,
+                age: r.t - tip.time,
+                position: vec![p.x, p.y, p.z],
+                orientation: vec![q.i, q.j, q.k, q.w],
+                model_error: sensing.tip_offset.norm(),
+            };
+            self.ch.sensor_tip.log_with_time(&message, ns);
+            (self.last_tip_time, self.sensed_tip) = (Some(tip.time), Some(tip.pose));
+        }
+        if let Some(time) = r.sensors.shape_time
+            && new(time, self.last_shape_time)
+        {
+            let points = r.sensors.shape_points();
+            self.sensed_points.clear();
+            self.sensed_points.extend(points.iter().map(|p| p.position));
+            let message = SensorShape {
+                t: r.t,
+                time,
+                age: r.t - time,
+                points: self
+                    .sensed_points
+                    .iter()
+                    .flat_map(|p| {
+                        let w = base * nalgebra::Point3::from(*p);
+                        [w.x, w.y, w.z]
+                    })
+                    .collect(),
+                sections: points.iter().map(|p| p.at.section.min(u32::MAX as usize) as u32).collect(),
+                fractions: points.iter().map(|p| p.at.fraction).collect(),
+                model_error: sensing.shape_offset,
+            };
+            self.ch.sensor_shape.log_with_time(&message, ns);
+            self.last_shape_time = Some(time);
+        }
+    }
+
     /// The sampled 3-D channels: moving obstacles, arm, objects, targets, frames and the tip path.
     fn frames(&mut self, r: &TickRecord, ns: u64) {
         let setup = self.setup;
@@ -587,7 +657,12 @@ impl<'a> Writer<'a> {
             backbone::capsules(&self.chain, &self.radii, 4, &mut self.capsules);
             scene::arm_entity(&setup.base, &self.chain, &self.capsules, ns)
         };
-        self.ch.arm.log_with_time(&SceneUpdate { deletions: vec![], entities: vec![arm, model] }, ns);
+        let mut entities = vec![arm, model];
+        if self.last_tip_time.is_some() || self.last_shape_time.is_some() {
+            let tip = self.sensed_tip.map(|p| p.translation.vector);
+            entities.push(scene::sensed_entity(&setup.base, &self.sensed_points, tip.as_ref(), ns));
+        }
+        self.ch.arm.log_with_time(&SceneUpdate { deletions: vec![], entities }, ns);
         let objects = setup
             .objects
             .iter()
@@ -599,7 +674,18 @@ impl<'a> Writer<'a> {
         // The tip frame and its path are the arm's true tip where the record has the true shape.
         let tip =
             if r.body.len >= 2 { r.body.tip } else { wholearm_core::world::convert::to_isometry(self.chain.tip()) };
-        let transforms = scene::transforms(&setup.base, &self.chain, &tip, ns);
+        let mut transforms = scene::transforms(&setup.base, &self.chain, &tip, ns);
+        if let Some(sensed) = &self.sensed_tip {
+            transforms.push(scene::frame(scene::BASE, scene::TIP_SENSED.into(), sensed, ns));
+        }
+        let sensing = &r.diagnostics.sensing;
+        if sensing.tip_age.is_finite() || sensing.shape_age.is_finite() {
+            // The controller's estimate: the model's tip moved by the sensed offset (the orientation the model's).
+            let model = wholearm_core::world::convert::to_isometry(self.chain.tip());
+            let moved = Translation3::from(model.translation.vector + sensing.tip_offset);
+            let estimated = Isometry3::from_parts(moved, model.rotation);
+            transforms.push(scene::frame(scene::BASE, scene::TIP_ESTIMATED.into(), &estimated, ns));
+        }
         self.ch.tf.log_with_time(&FrameTransforms { transforms }, ns);
         let tip = scene::pose(&(setup.base * tip));
         self.tip_path.push(tip);
@@ -782,9 +868,9 @@ mod tests {
     use foxglove::Encode;
     use nalgebra::Vector3;
     use prost_reflect::{DescriptorPool, DynamicMessage, Kind as ProtoKind, MessageDescriptor, Value as ProtoValue};
-    use wholearm_core::control::Diagnostics;
     use wholearm_core::control::telemetry::{FIELDS, Kind};
-    use wholearm_core::kinematics::Shape;
+    use wholearm_core::control::{Diagnostics, SensedPoint, TipReading};
+    use wholearm_core::kinematics::{BackbonePoint, Shape};
 
     /// The message descriptor of a channel type, from the schema the log embeds.
     fn descriptor<T: Encode>() -> MessageDescriptor {
@@ -930,6 +1016,34 @@ mod tests {
         std::fs::remove_dir_all(file.parent().unwrap()).ok();
     }
 
+    /// Tick `k` of a run loop at 500 Hz (t = 0.002·(k + 1)), reaching with no command, no objects and no sensor.
+    fn view<'a>(
+        k: usize,
+        output: &'a wholearm_core::control::Output,
+        state: &'a wholearm_core::robot::ArmState,
+        body: &'a wholearm_core::kinematics::Body,
+        contact: &'a wholearm_outcome::ContactForces,
+    ) -> wholearm_outcome::TickView<'a> {
+        use wholearm_core::control::{Command, TipCommand};
+        static NO_COMMAND: Command =
+            Command { tip: TipCommand::None, shapes: Vec::new(), points: Vec::new(), posture: None, pointing: None };
+        wholearm_outcome::TickView {
+            t: 0.002 * (k + 1) as f64,
+            phase: "reach",
+            output,
+            state,
+            body,
+            contact,
+            objects: &[],
+            command: &NO_COMMAND,
+            penetration: 0.0,
+            moving: &[],
+            object_slipped: false,
+            dropped: false,
+            sensors: wholearm_core::control::Sensors::NONE,
+        }
+    }
+
     /// Contact forces of tick `k`: they differ from tick to tick and from entry to entry.
     fn forces(k: usize) -> wholearm_outcome::ContactForces {
         let f = |i: usize, scale: f64| scale * (1.0 + i as f64) + 0.25 * (k % 7) as f64;
@@ -945,7 +1059,7 @@ mod tests {
     /// each step, and the names once; `/scene/arm` draws the true shape (`arm`) and the model (`model`).
     #[test]
     fn contact_forces_and_the_true_shape_round_trip() {
-        use wholearm_core::control::{Command, Output};
+        use wholearm_core::control::Output;
         use wholearm_core::kinematics::Body;
         use wholearm_core::robot::ArmState;
         use wholearm_core::world::{GraspObject, ObstacleShape};
@@ -982,21 +1096,7 @@ mod tests {
         let ticks = 40;
         for k in 0..ticks {
             let (contact, body) = (forces(k), sag(k));
-            let view = TickView {
-                t: 0.002 * (k + 1) as f64,
-                phase: "reach",
-                output: &output,
-                state: &state,
-                body: &body,
-                contact: &contact,
-                objects: &poses,
-                command: &Command::default(),
-                penetration: 0.0,
-                moving: &[],
-                object_slipped: false,
-                dropped: false,
-                sensors: wholearm_core::control::Sensors::NONE,
-            };
+            let view = TickView { objects: &poses, ..view(k, &output, &state, &body, &contact) };
             recorder.record(&TickRecord::new(&view, &base));
         }
         recorder.finish(None).unwrap();
@@ -1098,6 +1198,204 @@ mod tests {
         let frame = 10 * (paths.len() - 1);
         let expected = base * nalgebra::Point3::from(sag(10 * frame).tip.translation.vector);
         assert!((xyz(&last, "position") - expected.coords).norm() < 1e-12, "the tip path ends off the true tip");
+        std::fs::remove_dir_all(file.parent().unwrap()).ok();
+    }
+
+    /// The readings of tick `k` of a synthetic run with sensors at 500 Hz: a tracker at 100 Hz (each reading handed
+    /// to the controller for five ticks, 3 ms old when it first comes) that drops out from t = 0.1 to 0.2 s, whose
+    /// reading at tick 30 is an old one handed again and whose reading at tick 60 has no finite time; and a shape
+    /// sensor at 50 Hz whose first reading comes at tick 10. `None`: no reading that tick. Tick [`DROPPED`], when the
+    /// tracker's fifth reading first comes, is dropped.
+    const DROPPED: usize = 24;
+
+    fn sensed(k: usize) -> (Option<TipReading>, Option<(f64, Vec<SensedPoint>)>) {
+        let t = 0.002 * (k + 1) as f64;
+        let reading = |j: usize| {
+            let time = 0.01 * j as f64 - 0.003;
+            TipReading { pose: Isometry3::translation(0.01 * j as f64, 0.2, 0.9), time }
+        };
+        let j = (t / 0.01 + 1e-9).floor() as usize;
+        let tip = match k {
+            _ if j == 0 => None,
+            30 => Some(reading(1)),
+            60 => Some(TipReading { time: f64::NAN, ..reading(j) }),
+            // The dropout: the last reading before it is handed on.
+            _ if (10..20).contains(&j) => Some(reading(9)),
+            _ => Some(reading(j)),
+        };
+        let jj = (t / 0.02 + 1e-9).floor() as usize;
+        let shape = (k >= 10).then(|| {
+            let at = |section, fraction, z: f64| SensedPoint {
+                at: BackbonePoint { section, fraction },
+                position: Vector3::new(0.001 * jj as f64, 0.0, z),
+            };
+            (0.02 * jj as f64 - 0.001, vec![at(0, 1.0, 0.3), at(1, 0.5, 0.5), at(2, 1.0, 0.8)])
+        });
+        (tip, shape)
+    }
+
+    /// A run with a tracker and a shape sensor (TickViews with `sensors` filled in, through `TickRecord::new`): one
+    /// `/sensors/tip` message per new reading (not per tick: a reading handed again, an older one, one without a
+    /// finite time are not logged again), at the tick it first came (the next if that one was dropped), with its time, its age and the controller's
+    /// model error then; one `/sensors/shape` message per shape reading; the `sensed` entity in `/scene/arm` once a
+    /// sensor was read; the `tip_sensed` and `tip_estimated` frames in `/tf`.
+    #[test]
+    fn sensor_readings_are_logged_once_each_and_drawn() {
+        use crate::messages::sensor;
+        use wholearm_core::control::{Output, SensingReport, Sensors, ShapeReading};
+        use wholearm_core::kinematics::Body;
+        use wholearm_core::robot::ArmState;
+        use wholearm_outcome::TickView;
+        let file = temp("sensors");
+        let mut s = setup(&file, 64);
+        s.base = Isometry3::translation(0.0, 0.0, 0.5);
+        let (robot, base) = (s.robot.clone(), s.base);
+        let state = ArmState::new(&robot).unwrap();
+        let body = Body::of_chain(state.chain(), 4);
+        let offset = |k: usize| Vector3::new(0.001 * k as f64, -0.002, 0.0);
+        let recorder = Recorder::start(s).unwrap();
+        let ticks = 200;
+        for k in 0..ticks {
+            let (tip, shape) = sensed(k);
+            let sensing = SensingReport {
+                tip_offset: offset(k),
+                shape_offset: 0.0005 * k as f64,
+                tip_age: if tip.is_some() { 0.003 } else { f64::INFINITY },
+                ..SensingReport::default()
+            };
+            let output = Output {
+                rates: vec![0.0; robot.actuator_count()],
+                status: Status::default(),
+                diagnostics: Diagnostics { sensing, ..Diagnostics::default() },
+            };
+            let sensors =
+                Sensors { tip, shape: shape.as_ref().map(|(time, points)| ShapeReading { points, time: *time }) };
+            let contact = wholearm_outcome::ContactForces::default();
+            let view = TickView { sensors, dropped: k == DROPPED, ..view(k, &output, &state, &body, &contact) };
+            recorder.record(&TickRecord::new(&view, &base));
+        }
+        recorder.finish(None).unwrap();
+        let log = crate::read::read(&file).unwrap();
+
+        // The tip: each reading once, at the first tick it came.
+        let mut expected = Vec::new();
+        let mut last = f64::NEG_INFINITY;
+        for k in (0..ticks).filter(|&k| k != DROPPED) {
+            if let Some(r) = sensed(k).0
+                && r.time > last
+            {
+                expected.push((k, r));
+                last = r.time;
+            }
+        }
+        let tips: Vec<_> = log.topic(topic::SENSOR_TIP).collect();
+        // 40 readings at 100 Hz over 0.4 s, less the 10 of the dropout.
+        assert_eq!(tips.len(), 40 - 10, "one message a new reading, not one a tick ({ticks} ticks)");
+        assert_eq!(tips.len(), expected.len());
+        for (m, (k, r)) in tips.iter().zip(&expected) {
+            let t = 0.002 * (k + 1) as f64;
+            assert_eq!((m.f64(sensor::T), m.f64(sensor::TIME)), (Some(t), Some(r.time)), "tick {k}");
+            assert!((m.f64(sensor::AGE).unwrap() - (t - r.time)).abs() < 1e-15);
+            let world = (base * r.pose).translation.vector;
+            assert_eq!(m.f64s(sensor::POSITION), [world.x, world.y, world.z], "tick {k}");
+            assert_eq!(m.f64(sensor::MODEL_ERROR), Some(offset(*k).norm()), "tick {k}");
+            assert_eq!(m.log_time - log.topic(topic::STATE).nth(*k).unwrap().log_time, 0, "logged at its tick");
+        }
+        let times: Vec<f64> = tips.iter().map(|m| m.f64(sensor::TIME).unwrap()).collect();
+        assert!(times.windows(2).all(|w| w[0] < w[1]), "{times:?}");
+        assert!(times.windows(2).any(|w| w[1] - w[0] > 0.1 - 1e-9), "the dropout is a gap: {times:?}");
+
+        // The shape: every 20 ms from tick 10, points in the world frame with their sections and fractions.
+        let shapes: Vec<_> = log.topic(topic::SENSOR_SHAPE).collect();
+        assert_eq!(shapes.len(), 20);
+        for (i, m) in shapes.iter().enumerate() {
+            let j = i + 1;
+            assert_eq!(m.f64(sensor::TIME), Some(0.02 * j as f64 - 0.001));
+            let x = 0.001 * j as f64;
+            assert_eq!(m.f64s(sensor::POINTS), [x, 0.0, 0.8, x, 0.0, 1.0, x, 0.0, 1.3]);
+            assert_eq!(m.f64s("sections"), [0.0, 1.0, 2.0]);
+            assert_eq!(m.f64s("fractions"), [1.0, 0.5, 1.0]);
+        }
+        assert_eq!(shapes[0].f64(sensor::MODEL_ERROR), Some(0.0005 * 10.0), "at tick 10");
+
+        // The 3-D arm: `sensed` beside `arm` and `model` once a sensor was read, the line from the base through the
+        // last shape reading's points, a sphere at the last tip reading.
+        let frames: Vec<_> = log.topic(topic::ARM).collect();
+        assert_eq!(frames.len(), ticks / 10);
+        for (f, m) in frames.iter().enumerate() {
+            let entities = m.message.get_field_by_name("entities").unwrap();
+            let entities: Vec<_> =
+                entities.as_list().unwrap().iter().map(|e| e.as_message().unwrap().clone()).collect();
+            let ids: Vec<String> =
+                entities.iter().map(|e| e.get_field_by_name("id").unwrap().as_str().unwrap().into()).collect();
+            let k = 10 * f;
+            let (tip, shape) = (expected.iter().rfind(|(i, _)| *i <= k), sensed(k).1);
+            if tip.is_none() && shape.is_none() {
+                assert_eq!(ids, ["arm", "model"], "frame {f}");
+                continue;
+            }
+            assert_eq!(ids, ["arm", "model", "sensed"], "frame {f}");
+            let sensed = &entities[2];
+            let list =
+                |e: &DynamicMessage, field: &str| e.get_field_by_name(field).unwrap().as_list().unwrap().to_vec();
+            let xyz = |p: &ProtoValue| {
+                let p = p.as_message().unwrap();
+                let c = |c: &str| p.get_field_by_name(c).unwrap().as_f64().unwrap();
+                Vector3::new(c("x"), c("y"), c("z"))
+            };
+            let lines = list(sensed, "lines");
+            match &shape {
+                Some((_, points)) => {
+                    let line: Vec<Vector3<f64>> =
+                        list(lines[0].as_message().unwrap(), "points").iter().map(xyz).collect();
+                    let mut want = vec![base.translation.vector];
+                    want.extend(points.iter().map(|p| (base * nalgebra::Point3::from(p.position)).coords));
+                    assert_eq!(line, want, "frame {f}");
+                }
+                None => assert!(lines.is_empty(), "frame {f}: no shape read yet"),
+            }
+            let spheres = list(sensed, "spheres");
+            match tip {
+                Some((_, r)) => {
+                    let pose = spheres[0].as_message().unwrap().get_field_by_name("pose").unwrap();
+                    let centre = pose.as_message().unwrap().get_field_by_name("position").unwrap();
+                    assert_eq!(xyz(&centre), (base * r.pose).translation.vector, "frame {f}");
+                }
+                None => assert!(spheres.is_empty(), "frame {f}"),
+            }
+        }
+
+        // The frames: the last tip reading, and the estimate (the model's tip moved by the offset) when the
+        // controller had a tip reading.
+        let model_tip = wholearm_core::world::convert::to_isometry(state.chain().tip()).translation.vector;
+        for (f, m) in log.topic(topic::TF).enumerate() {
+            let k = 10 * f;
+            let list = m.message.get_field_by_name("transforms").unwrap();
+            let frame = |child: &str| {
+                list.as_list()
+                    .unwrap()
+                    .iter()
+                    .map(|t| t.as_message().unwrap().clone())
+                    .find(|t| t.get_field_by_name("child_frame_id").unwrap().as_str() == Some(child))
+            };
+            let translation = |t: &DynamicMessage| {
+                let v = t.get_field_by_name("translation").unwrap();
+                let v = v.as_message().unwrap();
+                let c = |c: &str| v.get_field_by_name(c).unwrap().as_f64().unwrap();
+                Vector3::new(c("x"), c("y"), c("z"))
+            };
+            match expected.iter().rfind(|(i, _)| *i <= k) {
+                Some((_, r)) => assert_eq!(translation(&frame(scene::TIP_SENSED).unwrap()), r.pose.translation.vector),
+                None => assert!(frame(scene::TIP_SENSED).is_none(), "frame {f}"),
+            }
+            match sensed(k).0 {
+                Some(_) => {
+                    let estimated = translation(&frame(scene::TIP_ESTIMATED).unwrap());
+                    assert!((estimated - (model_tip + offset(k))).norm() < 1e-12, "frame {f}");
+                }
+                None => assert!(frame(scene::TIP_ESTIMATED).is_none(), "frame {f}"),
+            }
+        }
         std::fs::remove_dir_all(file.parent().unwrap()).ok();
     }
 
