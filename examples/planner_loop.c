@@ -93,7 +93,7 @@ int main(int argc, char **argv) {
             printf("%7.3f s  %s\n", t, phase_name(step.phase));
             last = step.phase;
         }
-        int code = wa_tick(c, q, (size_t)n, dt, dt, rates, MAX_ACTUATORS, &d);
+        int code = wa_tick(c, q, (size_t)n, t, dt, dt, NULL, rates, MAX_ACTUATORS, &d);
         if (code < 0) {
             wa_last_error(c, error, sizeof error);
             fprintf(stderr, "tick %ld: code %d: %s\n", k, code, error);

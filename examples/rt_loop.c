@@ -1,11 +1,21 @@
 /*
- * A fixed-period control loop in C around wholearm's controller, against a simulated plant.
+ * A fixed-period control loop in C around wholearm's controller, against a simulated plant with a tip tracker.
  *
  * The loop wakes on absolute deadlines (clock_nanosleep with TIMER_ABSTIME, so lateness does not accumulate),
  * "measures" the plant, calls wa_tick, and "applies" the rates: the plant integrates them over one period. The
- * task is a tip position the arm can reach (the tip of a bent shape computed with wa_tip_pose). At the end it
- * reports the tick latency (the wa_tick call), the wake-up jitter (how late each period started), deadline misses
- * (a period whose work ended after the next period's start) and the final tip error.
+ * task is a tip position the arm can reach (the tip of a bent shape computed with wa_tip_pose).
+ *
+ * The simulated arm is not its model: its true tip sags below the model's tip (wa_tip_pose of the actuator values)
+ * by SAG_PER_REACH times the tip's horizontal reach, as a heavy arm's would (more the farther it leans out). A simulated tracker
+ * samples the true tip at TRACKER_HZ and delivers each sample TRACKER_LATENCY later, stamped with the time it was
+ * taken; every tick passes the latest delivered sample to wa_tick (WaSensors), on the clock of wa_tick's `time`
+ * (here the simulated time, k * dt). The controller compares each sample with its model at the sample's time and
+ * corrects the task's error by the offset, so the true tip converges to the goal, which the model alone would miss
+ * by the sag. Every 10 % of the run it prints the true tip's error and the model error the controller measures.
+ *
+ * At the end it reports the tick latency (the wa_tick call), the wake-up jitter (how late each period started),
+ * deadline misses (a period whose work ended after the next period's start), the sag at the goal (the error of the
+ * model alone), the estimated model error, and the final error of the true tip.
  *
  * Build (from the repository root, after `cargo build --release`):
  *   cc -O2 -std=c11 examples/rt_loop.c -Iinclude target/release/libwholearm_ffi.a -lpthread -ldl -lm -o rt_loop
@@ -14,7 +24,8 @@
  * (defaults: scenarios/robots/octarm.toml, 2500 ticks, 500 Hz). --fifo asks for SCHED_FIFO priority 80 and locked
  * memory, as a real-time deployment would (needs CAP_SYS_NICE; the loop runs without it otherwise).
  *
- * Exit status: 0 if the tip converged with no error code from any call, 1 otherwise, 2 on bad arguments or a
+ * Exit status: 0 if the true tip converged (within 2 mm of the goal, while the sag at the goal is over 1 cm and the
+ * controller's estimate of it within 1 mm) with no error code from any call, 1 otherwise, 2 on bad arguments or a
  * robot that cannot be loaded.
  */
 #define _GNU_SOURCE
@@ -36,6 +47,25 @@ static void advance(struct timespec *t, long ns) {
         t->tv_nsec -= 1000000000L;
         t->tv_sec += 1;
     }
+}
+
+/* The simulated arm's sag: m below the model's tip per m of horizontal reach. */
+#define SAG_PER_REACH 0.15
+/* The tracker: samples per second, and the delay from a sample to its delivery, s. */
+#define TRACKER_HZ 100.0
+#define TRACKER_LATENCY 0.004
+
+/* The true tip: the model's, lowered by the sag of its horizontal reach. */
+static void true_tip(const WaPose *model, WaPose *out) {
+    double x = model->position[0], y = model->position[1];
+    *out = *model;
+    out->position[2] -= SAG_PER_REACH * sqrt(x * x + y * y);
+}
+
+static double distance(const double *a, const double *b) {
+    double e = 0.0;
+    for (int i = 0; i < 3; i++) e += (a[i] - b[i]) * (a[i] - b[i]);
+    return sqrt(e);
 }
 
 static int compare(const void *a, const void *b) {
@@ -104,6 +134,11 @@ int main(int argc, char **argv) {
     }
     errors += wa_set_tip_position(c, goal.position) != WA_OK;
     printf("goal tip position (%.4f, %.4f, %.4f) m\n", goal.position[0], goal.position[1], goal.position[2]);
+    /* How far the true tip is from the goal when the model's tip is on it: what the loop must correct. */
+    WaPose sagged;
+    true_tip(&goal, &sagged);
+    double sag = distance(sagged.position, goal.position);
+    printf("sag at the goal %.6f m (the model alone would miss it by that)\n", sag);
 
     double *latency = calloc((size_t)ticks, sizeof(double));
     double *jitter = calloc((size_t)ticks, sizeof(double));
@@ -120,10 +155,18 @@ int main(int argc, char **argv) {
         {WA_FAULT_INSIDE_SAFE_DISTANCE, "inside_safe_distance"},
         {WA_FAULT_PENETRATION, "penetration"},
         {WA_FAULT_OBSTACLE_APPROACHING, "obstacle_approaching"},
+        {WA_FAULT_SENSOR_DISAGREES, "sensor_disagrees"},
+        {WA_FAULT_SENSOR_SILENT, "sensor_silent"},
+        {WA_FAULT_SENSOR_REJECTED, "sensor_rejected"},
     };
     enum { FAULT_KINDS = sizeof fault_kinds / sizeof fault_kinds[0] };
     long fault_ticks[FAULT_KINDS] = {0};
     WaDiagnostics d = {.size = sizeof d};
+    /* The tracker: the sample taken and not yet delivered, and the latest delivered (passed every tick). */
+    WaSensors sensors = {.size = sizeof sensors};
+    WaPose pending;
+    double pending_time = -1.0, next_sample = 0.0;
+    const long report_every = ticks >= 10 ? ticks / 10 : 1;
     struct timespec next, now, before, after, last_measure;
     clock_gettime(CLOCK_MONOTONIC, &next);
     last_measure = next;
@@ -132,7 +175,20 @@ int main(int argc, char **argv) {
         clock_gettime(CLOCK_MONOTONIC, &before);
         double elapsed = k == 0 ? 0.0 : seconds(&before) - seconds(&last_measure);
         last_measure = before;
-        int code = wa_tick(c, q, (size_t)n, dt, elapsed, rates, MAX_ACTUATORS, &d);
+        /* The tracker samples the true tip now if a sample is due, and delivers what is old enough. */
+        double t = (double)k * dt;
+        WaPose model, truth;
+        errors += wa_tip_pose(c, q, (size_t)n, &model) != WA_OK;
+        true_tip(&model, &truth);
+        if (t >= next_sample - 1e-9) {
+            pending = truth, pending_time = t;
+            next_sample += 1.0 / TRACKER_HZ;
+        }
+        if (pending_time >= 0.0 && t >= pending_time + TRACKER_LATENCY - 1e-9) {
+            sensors.has_tip = 1, sensors.tip = pending, sensors.tip_time = pending_time;
+            pending_time = -1.0;
+        }
+        int code = wa_tick(c, q, (size_t)n, t, dt, elapsed, &sensors, rates, MAX_ACTUATORS, &d);
         clock_gettime(CLOCK_MONOTONIC, &after);
         latency[k] = seconds(&after) - seconds(&before);
         if (code < 0) {
@@ -146,16 +202,18 @@ int main(int argc, char **argv) {
         /* The simulated plant follows the rates for one period. */
         for (int i = 0; i < n; i++) q[i] += rates[i] * dt;
         if (seconds(&after) > seconds(&next)) misses++;
+        if (k % report_every == report_every - 1)
+            printf("t %.3f s  true tip error %.6f m  model error measured %.6f m (tracker sample %.1f ms old)\n", t,
+                   distance(truth.position, goal.position), d.tip_model_error, 1e3 * d.tip_sensor_age);
         clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, NULL);
         clock_gettime(CLOCK_MONOTONIC, &now);
         jitter[k] = seconds(&now) - seconds(&next);
     }
 
-    WaPose tip;
+    WaPose tip, truth;
     errors += wa_tip_pose(c, q, (size_t)n, &tip) != WA_OK;
-    double e = 0.0;
-    for (int i = 0; i < 3; i++) e += (tip.position[i] - goal.position[i]) * (tip.position[i] - goal.position[i]);
-    e = sqrt(e);
+    true_tip(&tip, &truth);
+    double e = distance(truth.position, goal.position);
     qsort(latency, (size_t)ticks, sizeof(double), compare);
     qsort(jitter, (size_t)ticks, sizeof(double), compare);
     size_t nt = (size_t)ticks;
@@ -171,11 +229,13 @@ int main(int argc, char **argv) {
             if (fault_ticks[b] > 0) printf(" %s %ld", fault_kinds[b].name, fault_ticks[b]);
         printf("\n");
     }
+    printf("estimated model error %.6f m\n", d.tip_model_error);
     printf("final tip error %.6f m\n", e);
     free(latency);
     free(jitter);
     wa_controller_free(c);
-    int converged = e < 0.002;
+    /* Converged on the true tip, against a sag large enough to matter, which the controller measured. */
+    int converged = e < 0.002 && sag > 0.01 && fabs(d.tip_model_error - sag) < 0.001;
     printf("%s\n", converged && errors == 0 ? "converged" : "NOT converged");
     return converged && errors == 0 ? 0 : 1;
 }

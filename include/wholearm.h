@@ -43,9 +43,10 @@
 /**
  * The version of the C ABI this library implements: pass `WA_ABI_VERSION` (as the caller's header defines it) to
  * [`wa_controller_new`]. It changes when a function's signature or an existing field changes; appending fields
- * to a sized struct does not change it.
+ * to a sized struct does not change it. 2: `wa_tick` takes the measurement time and the sensors (see the module's
+ * history).
  */
-#define WA_ABI_VERSION 1
+#define WA_ABI_VERSION 2
 
 /**
  * The tick succeeded; no limit or collision constraint binds.
@@ -69,7 +70,7 @@
 
 /**
  * A buffer was shorter than needed, a count did not match the robot, a count was over its documented maximum
- * (`WA_MAX_OBSTACLES`), or a struct's `size` is not one this library knows.
+ * (`WA_MAX_OBSTACLES`, `WA_MAX_SHAPE_POINTS`), or a struct's `size` is not one this library knows.
  */
 #define WA_ERR_SIZE -2
 
@@ -137,6 +138,11 @@
 #define WA_CAPSULE 3
 
 /**
+ * Most points one shape reading ([`WaSensors::shape`]) may carry (a larger `shape_count` is `WA_ERR_SIZE`).
+ */
+#define WA_MAX_SHAPE_POINTS 64
+
+/**
  * Fault bit: the measured values disagree with the last rates beyond the noise floor.
  */
 #define WA_FAULT_MEASUREMENT_INCONSISTENT 1
@@ -170,6 +176,22 @@
  * Fault bit: an obstacle near the arm moves toward it (velocity from `wa_set_obstacle_pose`).
  */
 #define WA_FAULT_OBSTACLE_APPROACHING (1 << 6)
+
+/**
+ * Fault bit: a sensor's reading is farther from the model than `WaConfig::sensing_disagreement`.
+ */
+#define WA_FAULT_SENSOR_DISAGREES (1 << 7)
+
+/**
+ * Fault bit: a sensor that was seen has sent nothing new for `WaConfig::sensing_silent_after`.
+ */
+#define WA_FAULT_SENSOR_SILENT (1 << 8)
+
+/**
+ * Fault bit: a sensor reading was dropped (not finite, from the future, older than `sensing_max_latency`, points
+ * out of range or disordered).
+ */
+#define WA_FAULT_SENSOR_REJECTED (1 << 9)
 
 
 
@@ -236,6 +258,31 @@ typedef struct WaConfig {
    * `WA_ERR_CONFIG` at creation).
    */
   double max_period;
+  /**
+   * Time constant of the low-pass on each sensor's offset from the model, s (0: none).
+   */
+  double sensing_filter_time;
+  /**
+   * Oldest sensor reading used, s (older ones are rejected); at most 256 ticks of history.
+   */
+  double sensing_max_latency;
+  /**
+   * A sensor seen before that sends nothing new for this long is silent (`WA_FAULT_SENSOR_SILENT`), s.
+   */
+  double sensing_silent_after;
+  /**
+   * 1: while a sensor is silent the tasks hold (ask for no motion); 0: they go on with the last offset (another
+   * value is `WA_ERR_CONFIG`).
+   */
+  uint32_t sensing_hold_when_silent;
+  /**
+   * Offset of a sensor from the model beyond which it disagrees (`WA_FAULT_SENSOR_DISAGREES`), m.
+   */
+  double sensing_disagreement;
+  /**
+   * Margin added to the collision safe distance while the backbone is estimated from sensors, m.
+   */
+  double sensing_margin;
 } WaConfig;
 
 /**
@@ -273,6 +320,62 @@ typedef struct WaObstacle {
    */
   struct WaPose pose;
 } WaObstacle;
+
+/**
+ * One measured point of the backbone: where along it (`section`, base first, and `fraction` of its arc, 0 to 1)
+ * and its position in the base frame. A value: it carries no size and will not grow.
+ */
+typedef struct WaShapePoint {
+  /**
+   * The section, 0 at the base.
+   */
+  uint32_t section;
+  /**
+   * Fraction of the section's arc, 0 (its base) to 1 (its end).
+   */
+  double fraction;
+  /**
+   * Position in the base frame, m.
+   */
+  double position[3];
+} WaShapePoint;
+
+/**
+ * The latest sensor readings of a tick, each stamped on the clock of `wa_tick`'s `time` (pass a null pointer to
+ * `wa_tick` for none). Set `size = sizeof(WaSensors)`.
+ */
+typedef struct WaSensors {
+  /**
+   * `sizeof(WaSensors)` as the caller compiled it.
+   */
+  uint32_t size;
+  /**
+   * 1: `tip` and `tip_time` hold a tip tracker's reading; 0: no tip reading (another value is `WA_ERR_INVALID`).
+   */
+  uint32_t has_tip;
+  /**
+   * The tip frame's pose in the base frame (quaternion x, y, z, w, normalised by wholearm). A non-finite value
+   * or a zero quaternion is rejected by the controller (`WA_FAULT_SENSOR_REJECTED`).
+   */
+  struct WaPose tip;
+  /**
+   * When the tip reading was measured, s.
+   */
+  double tip_time;
+  /**
+   * `shape_count` points of a shape reading, ordered from the base toward the tip (the caller's array, read
+   * during `wa_tick` only); null with `shape_count` 0 for none (null with a count is `WA_ERR_NULL`).
+   */
+  const struct WaShapePoint *shape;
+  /**
+   * Points at `shape`, at most `WA_MAX_SHAPE_POINTS` (else `WA_ERR_SIZE`); 0: no shape reading.
+   */
+  uintptr_t shape_count;
+  /**
+   * When the shape reading was measured, s.
+   */
+  double shape_time;
+} WaSensors;
 
 /**
  * Telemetry of one tick: the return code and the controller's published telemetry
@@ -372,6 +475,38 @@ typedef struct WaDiagnostics {
    * The period the bounds were planned for, s (longer than dt after late ticks).
    */
   double planning_period;
+  /**
+   * Distance of the sensed (estimated) tip from the model's tip, m (0 without a tip estimate).
+   */
+  double tip_model_error;
+  /**
+   * Angle of the estimated tip orientation from the model's, rad.
+   */
+  double tip_angle_error;
+  /**
+   * Largest offset of a sensed backbone point from the model, m.
+   */
+  double shape_model_error;
+  /**
+   * Age of the tip tracker's latest used reading, s; INFINITY if none was ever used.
+   */
+  double tip_sensor_age;
+  /**
+   * Age of the shape sensor's latest used reading, s; INFINITY if none was ever used.
+   */
+  double shape_sensor_age;
+  /**
+   * Margin added to the collision safe distance for the sensed estimate, m.
+   */
+  double sensing_margin;
+  /**
+   * 1 if the tasks held because a sensor is silent.
+   */
+  uint32_t sensing_hold;
+  /**
+   * Largest contact force the model predicts on an obstacle the arm may touch (`wa_set_obstacle_contact`), N.
+   */
+  double contact_force;
 } WaDiagnostics;
 
 /**
@@ -605,6 +740,19 @@ int32_t wa_set_obstacle_pose(struct WaController *controller,
                              const double *velocity);
 
 /**
+ * Lets the arm touch obstacle `index` of the last `wa_set_obstacles` list up to a contact force: the force the
+ * controller's model predicts (stiffness × the penetration its commanded shape makes) is bounded by `max_force`
+ * (N) in the QP, and the obstacle is left out of `min_clearance`. `stiffness` (N/m) 0 takes the arm's own lateral
+ * stiffness at the contact from the robot's mechanics. `max_force` 0 makes the obstacle untouchable again (the
+ * safe distance). A negative or non-finite number is `WA_ERR_INVALID`, an index past the list `WA_ERR_SIZE`.
+ * `wa_set_obstacles` forgets every bound. No allocation on success.
+ */
+int32_t wa_set_obstacle_contact(struct WaController *controller,
+                                uintptr_t index,
+                                double max_force,
+                                double stiffness);
+
+/**
  * Commands a tip pose (base frame) with the default gains; clears any other tip task.
  */
 int32_t wa_set_tip_pose(struct WaController *controller,
@@ -645,11 +793,16 @@ int32_t wa_reset_faults(struct WaController *controller);
 int32_t wa_clear_command(struct WaController *controller);
 
 /**
- * One control tick. `measured` holds `count` actuator values (m or Pa); `dt` is the time until the next tick
- * (s, the period the rates are planned for: pass an upper bound if it varies); `elapsed` is the time since the
- * previous tick's measurement by the caller's clock (s; 0 if unknown), which lets late and dropped ticks be seen.
- * `rates` receives `rates_len` >= count rates (m/s or Pa/s); `diagnostics` may be null, else its `size` must be
- * one this library knows (else `WA_ERR_SIZE`, and it is not written).
+ * One control tick. `measured` holds `count` actuator values (m or Pa); `time` is when they were measured, s, on
+ * the caller's clock (finite; the clock the sensor readings are stamped on; 0 every tick for a caller without a
+ * clock and without sensors); `dt` is the time until the next tick (s, the period the rates are planned for: pass
+ * an upper bound if it varies); `elapsed` is the time since the previous tick's measurement by the caller's clock
+ * (s; 0 if unknown), which lets late and dropped ticks be seen. `sensors` may be null (no sensor), else the
+ * latest reading of each sensor ([`WaSensors`]; its `size` must be one this library knows, else `WA_ERR_SIZE`; a
+ * null `shape` with a count is `WA_ERR_NULL`, more than `WA_MAX_SHAPE_POINTS` points `WA_ERR_SIZE`, `has_tip`
+ * not 0 or 1 `WA_ERR_INVALID`: the rates are then zeros and the controller does not run). `rates` receives
+ * `rates_len` >= count rates (m/s or Pa/s); `diagnostics` may be null, else its `size` must be one this library
+ * knows (else `WA_ERR_SIZE`, and it is not written).
  *
  * Returns `WA_OK`, `WA_LIMITS_ACTIVE` or `WA_FALLBACK` (rates valid, within the rate limits, keeping the travel),
  * `WA_ERR_INPUT` (input rejected: the rates hold the safe hold command), or another negative code (the rates are
@@ -659,8 +812,10 @@ int32_t wa_clear_command(struct WaController *controller);
 int32_t wa_tick(struct WaController *controller,
                 const double *measured,
                 uintptr_t count,
+                double time,
                 double dt,
                 double elapsed,
+                const struct WaSensors *sensors,
                 double *rates,
                 uintptr_t rates_len,
                 struct WaDiagnostics *diagnostics);

@@ -1,6 +1,7 @@
 //! The C ABI as a C program sees it: examples/rt_loop.c compiled by the system C compiler against the static
-//! library cargo built next to this test, and run for a thousand ticks at 500 Hz, must converge with no error code
-//! from any call; examples/planner_loop.c, where wholearm also plans an exploration, must go through its phases to
+//! library cargo built next to this test, and run for a thousand ticks at 500 Hz, must bring its simulated arm's
+//! true tip (the model's, sagged) to the goal through the tip tracker it feeds wa_tick, with no error code from
+//! any call; examples/planner_loop.c, where wholearm also plans an exploration, must go through its phases to
 //! the end and reach the depth.
 
 use std::path::{Path, PathBuf};
@@ -48,12 +49,21 @@ fn the_c_example_loop_links_runs_and_converges() {
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert!(run.status.success(), "rt_loop failed ({:?}):\n{stdout}\n{stderr}", run.status.code());
     assert!(stdout.contains("errors 0"), "{stdout}");
-    let error: f64 = stdout
-        .lines()
-        .find_map(|l| l.strip_prefix("final tip error "))
-        .and_then(|l| l.trim_end_matches(" m").parse().ok())
-        .unwrap_or_else(|| panic!("no final tip error in:\n{stdout}"));
-    assert!(error < 0.002, "final tip error {error} m\n{stdout}");
+    let figure = |prefix: &str| -> f64 {
+        stdout
+            .lines()
+            .find_map(|l| l.strip_prefix(prefix))
+            .and_then(|l| l.split(" m").next())
+            .and_then(|l| l.parse().ok())
+            .unwrap_or_else(|| panic!("no {prefix} in:\n{stdout}"))
+    };
+    // The true tip converges although the model alone misses the goal by centimetres, because the controller
+    // measured that sag from the tracker's delayed samples.
+    let (error, sag, estimated) =
+        (figure("final tip error "), figure("sag at the goal "), figure("estimated model error "));
+    assert!(error < 0.002 && sag > 0.01, "final tip error {error} m, sag {sag} m\n{stdout}");
+    assert!((estimated - sag).abs() < 0.001, "estimated {estimated} m of a sag of {sag} m\n{stdout}");
+    assert!(stdout.lines().filter(|l| l.contains("true tip error")).count() == 10, "{stdout}");
 
     // A robot that does not load is reported by text, with exit status 2.
     let bad = Command::new(&exe).current_dir(root).arg("no/such/robot.toml").output().expect("running rt_loop");

@@ -288,8 +288,10 @@ fn c_controller() -> *mut wholearm::ffi::WaController {
     c
 }
 
-/// Through the C ABI: `wa_tick` (valid ticks, late ones, rejected input with its error text, stalled actuators),
-/// `wa_set_obstacle_pose`, `wa_set_tip_position`, `wa_set_shape_target` and `wa_tip_pose` allocate nothing.
+/// Through the C ABI: `wa_tick` (valid ticks, late ones, rejected input with its error text, stalled actuators,
+/// a tip and a shape reading every tick, rejected readings and structurally bad ones with their texts),
+/// `wa_set_obstacle_pose`, `wa_set_obstacle_contact`, `wa_set_tip_position`, `wa_set_shape_target` and
+/// `wa_tip_pose` allocate nothing.
 #[test]
 fn the_c_abi_real_time_calls_do_not_allocate() {
     use wholearm::ffi::*;
@@ -309,7 +311,25 @@ fn the_c_abi_real_time_calls_do_not_allocate() {
     let mut d = WaDiagnostics::default();
     let mut tip = WaPose::default();
     let mut codes = std::collections::BTreeSet::new();
+    let mut faults = 0;
+    let mut shape = [WaShapePoint::default(); 4];
     for k in 0..300 {
+        // A tracker 2 ms late, 1 cm below the model's tip; a shape reading of four points on the middle section;
+        // every 30th tick a NaN pose, every 70th a count over the maximum.
+        let t = 0.002 * k as f64;
+        unsafe { wa_tip_pose(c, q.as_ptr(), m, &mut tip) };
+        let mut sensors = WaSensors { has_tip: 1, tip, tip_time: t - 0.002, ..WaSensors::default() };
+        sensors.tip.position[2] -= 0.01;
+        if k % 30 == 29 {
+            sensors.tip.position[0] = f64::NAN;
+        }
+        for (i, p) in shape.iter_mut().enumerate() {
+            *p = WaShapePoint { section: 1, fraction: 0.25 * (i + 1) as f64, position: tip.position };
+        }
+        (sensors.shape, sensors.shape_count, sensors.shape_time) = (shape.as_ptr(), shape.len(), t - 0.004);
+        if k % 70 == 69 {
+            sensors.shape_count = WA_MAX_SHAPE_POINTS as usize + 1;
+        }
         let mut measured = q.clone();
         if k % 50 == 20 {
             measured[2] = f64::NAN;
@@ -324,13 +344,16 @@ fn the_c_abi_real_time_calls_do_not_allocate() {
             wa_set_obstacle_pose(c, 0, &pose, velocity.as_ptr());
             wa_set_tip_position(c, target.as_ptr());
             wa_set_shape_target(c, 1, f64::NAN, 1.0, 0.3);
+            wa_set_obstacle_contact(c, 0, if k % 2 == 0 { 5.0 } else { 0.0 }, 0.0);
         }
-        let code = unsafe { wa_tick(c, measured.as_ptr(), m, 0.002, elapsed, rates.as_mut_ptr(), m, &mut d) };
+        let code =
+            unsafe { wa_tick(c, measured.as_ptr(), m, t, 0.002, elapsed, &sensors, rates.as_mut_ptr(), m, &mut d) };
         unsafe { wa_tip_pose(c, q.as_ptr(), m, &mut tip) };
         COUNTING.with(|c| c.set(false));
         let n = ALLOCATIONS.load(Ordering::Relaxed);
         assert_eq!(n, 0, "tick {k} (code {code}) allocated {n} times");
         codes.insert(code);
+        faults |= d.faults;
         // Actuator 4 is stuck.
         for (i, (qi, r)) in q.iter_mut().zip(&rates).enumerate() {
             if i != 4 {
@@ -338,7 +361,8 @@ fn the_c_abi_real_time_calls_do_not_allocate() {
             }
         }
     }
-    assert!(codes.contains(&WA_ERR_INPUT), "{codes:?}");
+    assert!(codes.contains(&WA_ERR_INPUT) && codes.contains(&WA_ERR_SIZE), "{codes:?}");
+    assert!(faults & WA_FAULT_SENSOR_REJECTED != 0, "{faults:#b}");
     unsafe { wa_controller_free(c) };
 }
 
@@ -390,7 +414,8 @@ fn the_c_abi_tick_does_not_allocate_with_many_obstacles_overlapping_the_arm() {
             unsafe { wa_set_obstacle_pose(c, i, &pose, std::ptr::null()) };
         }
         unsafe { wa_set_tip_position(c, target.as_ptr()) };
-        let code = unsafe { wa_tick(c, q.as_ptr(), m, 0.002, 0.002, rates.as_mut_ptr(), m, &mut d) };
+        let code =
+            unsafe { wa_tick(c, q.as_ptr(), m, 0.0, 0.002, 0.002, std::ptr::null(), rates.as_mut_ptr(), m, &mut d) };
         COUNTING.with(|c| c.set(false));
         let n = ALLOCATIONS.load(Ordering::Relaxed);
         assert_eq!(n, 0, "tick {k} (code {code}) allocated {n} times");
@@ -467,7 +492,9 @@ fn the_c_abi_planner_update_does_not_allocate() {
             ALLOCATIONS.store(0, Ordering::Relaxed);
             COUNTING.with(|c| c.set(true));
             let planned = unsafe { wa_planner_update(p, c, k as f64 * 0.002, q.as_ptr(), m, &can.pose, &mut step) };
-            let code = unsafe { wa_tick(c, q.as_ptr(), m, 0.002, 0.002, rates.as_mut_ptr(), m, &mut d) };
+            let code = unsafe {
+                wa_tick(c, q.as_ptr(), m, 0.0, 0.002, 0.002, std::ptr::null(), rates.as_mut_ptr(), m, &mut d)
+            };
             COUNTING.with(|c| c.set(false));
             let n = ALLOCATIONS.load(Ordering::Relaxed);
             assert_eq!(

@@ -157,12 +157,13 @@ fn a_size_error_tick_clears_the_diagnostics() {
     };
     assert_eq!(unsafe { wa_set_obstacles(c, &inside, 1) }, WA_OK);
     let (mut rates, mut d) = (vec![0.0; m], WaDiagnostics::default());
-    let code = unsafe { wa_tick(c, q.as_ptr(), m, 0.002, 0.002, rates.as_mut_ptr(), m, &mut d) };
+    let code = unsafe { wa_tick(c, q.as_ptr(), m, 0.0, 0.002, 0.002, std::ptr::null(), rates.as_mut_ptr(), m, &mut d) };
     assert!(code >= 0, "{code}");
     assert_ne!(d.faults & WA_FAULT_PENETRATION, 0, "the set-up tick should see the penetration");
     assert!(d.near_pairs > 0);
     // Too few measured values: WA_ERR_SIZE, and the diagnostics say only that.
-    let code = unsafe { wa_tick(c, q.as_ptr(), m - 1, 0.002, 0.002, rates.as_mut_ptr(), m, &mut d) };
+    let code =
+        unsafe { wa_tick(c, q.as_ptr(), m - 1, 0.0, 0.002, 0.002, std::ptr::null(), rates.as_mut_ptr(), m, &mut d) };
     assert_eq!(code, WA_ERR_SIZE);
     assert_eq!((d.status, d.faults, d.near_pairs, d.collision_rows), (WA_ERR_SIZE, 0, 0, 0));
     assert!(handle_error(c).contains(&format!("{} given", m - 1)));

@@ -44,7 +44,7 @@ fn home(c: *const WaController) -> Vec<f64> {
 }
 
 fn tick(c: *mut WaController, q: &[f64], dt: f64, elapsed: f64, rates: &mut [f64], d: &mut WaDiagnostics) -> i32 {
-    unsafe { wa_tick(c, q.as_ptr(), q.len(), dt, elapsed, rates.as_mut_ptr(), rates.len(), d) }
+    unsafe { wa_tick(c, q.as_ptr(), q.len(), 0.0, dt, elapsed, null(), rates.as_mut_ptr(), rates.len(), d) }
 }
 
 /// The guarantee of every tick ([`guarantee::check`]), over the period the controller plans a hold for (dt, at most
@@ -110,19 +110,28 @@ fn bad_pointers_sizes_and_numbers_at_the_tick_are_codes() {
     let mut rates = vec![7.0; m];
     let mut d = WaDiagnostics::default();
 
-    assert_eq!(unsafe { wa_tick(null_mut(), q.as_ptr(), m, DT, 0.0, rates.as_mut_ptr(), m, &mut d) }, WA_ERR_NULL);
-    assert_eq!(unsafe { wa_tick(c, null(), m, DT, 0.0, rates.as_mut_ptr(), m, &mut d) }, WA_ERR_NULL);
+    assert_eq!(
+        unsafe { wa_tick(null_mut(), q.as_ptr(), m, 0.0, DT, 0.0, null(), rates.as_mut_ptr(), m, &mut d) },
+        WA_ERR_NULL
+    );
+    assert_eq!(unsafe { wa_tick(c, null(), m, 0.0, DT, 0.0, null(), rates.as_mut_ptr(), m, &mut d) }, WA_ERR_NULL);
     assert!(rates.iter().all(|&r| r == 0.0), "rates zeroed on error");
     assert!(last_error(c).contains("null"), "{}", last_error(c));
-    assert_eq!(unsafe { wa_tick(c, q.as_ptr(), m, DT, 0.0, null_mut(), m, &mut d) }, WA_ERR_NULL);
+    assert_eq!(unsafe { wa_tick(c, q.as_ptr(), m, 0.0, DT, 0.0, null(), null_mut(), m, &mut d) }, WA_ERR_NULL);
     let mut short = vec![7.0; m - 1];
-    assert_eq!(unsafe { wa_tick(c, q.as_ptr(), m, DT, 0.0, short.as_mut_ptr(), m - 1, &mut d) }, WA_ERR_SIZE);
+    assert_eq!(
+        unsafe { wa_tick(c, q.as_ptr(), m, 0.0, DT, 0.0, null(), short.as_mut_ptr(), m - 1, &mut d) },
+        WA_ERR_SIZE
+    );
     assert!(short.iter().all(|&r| r == 7.0), "a short buffer is not written");
-    assert_eq!(unsafe { wa_tick(c, q.as_ptr(), m - 1, DT, 0.0, rates.as_mut_ptr(), m, &mut d) }, WA_ERR_SIZE);
+    assert_eq!(
+        unsafe { wa_tick(c, q.as_ptr(), m - 1, 0.0, DT, 0.0, null(), rates.as_mut_ptr(), m, &mut d) },
+        WA_ERR_SIZE
+    );
     assert!(last_error(c).contains(&format!("{} given", m - 1)), "{}", last_error(c));
     // A longer buffer is fine: only the first m are written.
     let mut long = vec![7.0; m + 3];
-    assert!(unsafe { wa_tick(c, q.as_ptr(), m, DT, 0.0, long.as_mut_ptr(), m + 3, null_mut()) } >= 0);
+    assert!(unsafe { wa_tick(c, q.as_ptr(), m, 0.0, DT, 0.0, null(), long.as_mut_ptr(), m + 3, null_mut()) } >= 0);
     assert!(long[m..].iter().all(|&r| r == 7.0));
 
     // Non-finite measurements, bad periods and a bad elapsed time: rejected, the hold command sent.

@@ -98,7 +98,9 @@ fn a_grasp_planned_through_the_c_abi_drives_the_controller_as_the_rust_plan_does
         let code = unsafe { wa_planner_update(p, c, t, q.as_ptr(), q.len(), &object_pose, &mut c_step) };
         assert_eq!(code, WA_OK, "{}", planner_error(p));
         let mut d = WaDiagnostics::default();
-        let code = unsafe { wa_tick(c, q.as_ptr(), q.len(), DT, DT, rates.as_mut_ptr(), rates.len(), &mut d) };
+        let code = unsafe {
+            wa_tick(c, q.as_ptr(), q.len(), 0.0, DT, DT, std::ptr::null(), rates.as_mut_ptr(), rates.len(), &mut d)
+        };
         assert!(code >= 0, "tick {k}: code {code}");
         assert_eq!(c_step.phase, step.phase as u32, "tick {k}");
         assert_eq!(c_step.objects_are_obstacles, u32::from(step.objects_are_obstacles));
@@ -270,7 +272,9 @@ fn an_exploration_through_the_c_abi_goes_through_its_phases_to_the_end() {
         let t = k as f64 * DT;
         assert_eq!(unsafe { wa_planner_update(p, c, t, q.as_ptr(), q.len(), null(), &mut step) }, WA_OK);
         let mut d = WaDiagnostics::default();
-        let code = unsafe { wa_tick(c, q.as_ptr(), q.len(), DT, DT, rates.as_mut_ptr(), rates.len(), &mut d) };
+        let code = unsafe {
+            wa_tick(c, q.as_ptr(), q.len(), 0.0, DT, DT, std::ptr::null(), rates.as_mut_ptr(), rates.len(), &mut d)
+        };
         assert!(code >= 0, "tick {k}: code {code}");
         if phases.last() != Some(&step.phase) {
             phases.push(step.phase);

@@ -17,6 +17,21 @@
 //! has had under this ABI version (fields appended later take their defaults when an older caller leaves them out,
 //! and are not written back to it) and refuses any other with [`WA_ERR_SIZE`] and a text. [`WaPose`] is a value
 //! (position and quaternion) and carries no size.
+//!
+//! Sensors in the loop ([`wholearm_core::control::sensing`]): [`wa_tick`] takes the time of the measurement on the
+//! caller's clock and, optionally, the latest reading of a tip tracker and of a shape sensor ([`WaSensors`]),
+//! each stamped on the same clock; the controller compares a reading with its model at the reading's time (the
+//! latency) and measures each task's error on the estimate. A reading is used once: pass the latest of each sensor
+//! every tick. Structural errors of the readings (a null array with a count, more than [`WA_MAX_SHAPE_POINTS`],
+//! an unknown `size`, a flag not 0 or 1) are codes; a reading the controller cannot use (non-finite, from the
+//! future, too old, disordered points) is the fault bit [`WA_FAULT_SENSOR_REJECTED`], and the tick goes on
+//! without it.
+//!
+//! History of [`WA_ABI_VERSION`]: 1, the first; 2 (sensors in the loop) changed `wa_tick`'s arguments (the
+//! measurement time and the sensors), and `WaConfig` (the sensing settings) and `WaDiagnostics` (the sensing
+//! telemetry) grew. A caller built against version 1 is refused at creation ([`WA_ERR_VERSION`]) and must be
+//! rebuilt against this header: pass `time` (or 0 if it has no clock and no sensor) and `NULL` sensors to keep
+//! its old behaviour.
 
 #![allow(clippy::missing_safety_doc)]
 
@@ -29,16 +44,19 @@ use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 
 use wholearm_core::control::telemetry::Telemetry;
 use wholearm_core::control::{
-    Command, Controller, ControllerConfig, Diagnostics, FallbackPolicy, Input, Output, PoseTarget, PositionTarget,
-    ShapeTarget, Status, TipCommand, TwistCommand,
+    Command, Controller, ControllerConfig, Diagnostics, FallbackPolicy, Input, MAX_SHAPE_POINTS, Output, PoseTarget,
+    PositionTarget, SensedPoint, Sensors, ShapeReading, ShapeTarget, SilentPolicy, Status, TipCommand, TipReading,
+    TwistCommand,
 };
+use wholearm_core::kinematics::BackbonePoint;
 use wholearm_core::robot::{ArmState, Robot};
-use wholearm_core::world::{Obstacle, ObstacleId, ObstacleSet, ObstacleShape};
+use wholearm_core::world::{ContactBound, Obstacle, ObstacleId, ObstacleSet, ObstacleShape};
 
 /// The version of the C ABI this library implements: pass `WA_ABI_VERSION` (as the caller's header defines it) to
 /// [`wa_controller_new`]. It changes when a function's signature or an existing field changes; appending fields
-/// to a sized struct does not change it.
-pub const WA_ABI_VERSION: u32 = 1;
+/// to a sized struct does not change it. 1: the first; 2: `wa_tick` takes the measurement time and the sensors,
+/// and `WaConfig` and `WaDiagnostics` grew (a caller of 1 is refused and must be rebuilt).
+pub const WA_ABI_VERSION: u32 = 2;
 
 /// The tick succeeded; no limit or collision constraint binds.
 pub const WA_OK: i32 = 0;
@@ -49,7 +67,7 @@ pub const WA_FALLBACK: i32 = 2;
 /// A required pointer was null.
 pub const WA_ERR_NULL: i32 = -1;
 /// A buffer was shorter than needed, a count did not match the robot, a count was over its documented maximum
-/// (`WA_MAX_OBSTACLES`), or a struct's `size` is not one this library knows.
+/// (`WA_MAX_OBSTACLES`, `WA_MAX_SHAPE_POINTS`), or a struct's `size` is not one this library knows.
 pub const WA_ERR_SIZE: i32 = -2;
 /// An argument was out of range or not finite.
 pub const WA_ERR_INVALID: i32 = -3;
@@ -107,6 +125,62 @@ pub struct WaObstacle {
     pub pose: WaPose,
 }
 
+/// Most points one shape reading ([`WaSensors::shape`]) may carry (a larger `shape_count` is `WA_ERR_SIZE`).
+pub const WA_MAX_SHAPE_POINTS: u32 = 64;
+
+const _: () = assert!(WA_MAX_SHAPE_POINTS as usize == MAX_SHAPE_POINTS);
+
+/// One measured point of the backbone: where along it (`section`, base first, and `fraction` of its arc, 0 to 1)
+/// and its position in the base frame. A value: it carries no size and will not grow.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default)]
+pub struct WaShapePoint {
+    /// The section, 0 at the base.
+    pub section: u32,
+    /// Fraction of the section's arc, 0 (its base) to 1 (its end).
+    pub fraction: f64,
+    /// Position in the base frame, m.
+    pub position: [f64; 3],
+}
+
+/// The latest sensor readings of a tick, each stamped on the clock of `wa_tick`'s `time` (pass a null pointer to
+/// `wa_tick` for none). Set `size = sizeof(WaSensors)`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug)]
+pub struct WaSensors {
+    /// `sizeof(WaSensors)` as the caller compiled it.
+    pub size: u32,
+    /// 1: `tip` and `tip_time` hold a tip tracker's reading; 0: no tip reading (another value is `WA_ERR_INVALID`).
+    pub has_tip: u32,
+    /// The tip frame's pose in the base frame (quaternion x, y, z, w, normalised by wholearm). A non-finite value
+    /// or a zero quaternion is rejected by the controller (`WA_FAULT_SENSOR_REJECTED`).
+    pub tip: WaPose,
+    /// When the tip reading was measured, s.
+    pub tip_time: f64,
+    /// `shape_count` points of a shape reading, ordered from the base toward the tip (the caller's array, read
+    /// during `wa_tick` only); null with `shape_count` 0 for none (null with a count is `WA_ERR_NULL`).
+    pub shape: *const WaShapePoint,
+    /// Points at `shape`, at most `WA_MAX_SHAPE_POINTS` (else `WA_ERR_SIZE`); 0: no shape reading.
+    pub shape_count: usize,
+    /// When the shape reading was measured, s.
+    pub shape_time: f64,
+}
+
+impl Default for WaSensors {
+    /// No reading, with `size` = `sizeof(WaSensors)`.
+    fn default() -> WaSensors {
+        WaSensors {
+            size: size_of::<WaSensors>() as u32,
+            has_tip: 0,
+            tip: WaPose { position: [0.0; 3], quaternion: [0.0, 0.0, 0.0, 1.0] },
+            tip_time: 0.0,
+            shape: std::ptr::null(),
+            shape_count: 0,
+            shape_time: 0.0,
+        }
+    }
+}
+
 /// Controller settings a C caller may change; set `size`, then fill with [`wa_config_default`].
 #[repr(C)]
 #[derive(Clone, Copy, Debug)]
@@ -126,6 +200,19 @@ pub struct WaConfig {
     /// Longest dt accepted, s; at least the shortest, 1e-6 s (below it every tick would be refused:
     /// `WA_ERR_CONFIG` at creation).
     pub max_period: f64,
+    /// Time constant of the low-pass on each sensor's offset from the model, s (0: none).
+    pub sensing_filter_time: f64,
+    /// Oldest sensor reading used, s (older ones are rejected); at most 256 ticks of history.
+    pub sensing_max_latency: f64,
+    /// A sensor seen before that sends nothing new for this long is silent (`WA_FAULT_SENSOR_SILENT`), s.
+    pub sensing_silent_after: f64,
+    /// 1: while a sensor is silent the tasks hold (ask for no motion); 0: they go on with the last offset (another
+    /// value is `WA_ERR_CONFIG`).
+    pub sensing_hold_when_silent: u32,
+    /// Offset of a sensor from the model beyond which it disagrees (`WA_FAULT_SENSOR_DISAGREES`), m.
+    pub sensing_disagreement: f64,
+    /// Margin added to the collision safe distance while the backbone is estimated from sensors, m.
+    pub sensing_margin: f64,
 }
 
 /// Telemetry of one tick: the return code and the controller's published telemetry
@@ -180,6 +267,22 @@ pub struct WaDiagnostics {
     pub stalled: u32,
     /// The period the bounds were planned for, s (longer than dt after late ticks).
     pub planning_period: f64,
+    /// Distance of the sensed (estimated) tip from the model's tip, m (0 without a tip estimate).
+    pub tip_model_error: f64,
+    /// Angle of the estimated tip orientation from the model's, rad.
+    pub tip_angle_error: f64,
+    /// Largest offset of a sensed backbone point from the model, m.
+    pub shape_model_error: f64,
+    /// Age of the tip tracker's latest used reading, s; INFINITY if none was ever used.
+    pub tip_sensor_age: f64,
+    /// Age of the shape sensor's latest used reading, s; INFINITY if none was ever used.
+    pub shape_sensor_age: f64,
+    /// Margin added to the collision safe distance for the sensed estimate, m.
+    pub sensing_margin: f64,
+    /// 1 if the tasks held because a sensor is silent.
+    pub sensing_hold: u32,
+    /// Largest contact force the model predicts on an obstacle the arm may touch (`wa_set_obstacle_contact`), N.
+    pub contact_force: f64,
 }
 
 /// Fault bit: the measured values disagree with the last rates beyond the noise floor.
@@ -196,6 +299,13 @@ pub const WA_FAULT_INSIDE_SAFE_DISTANCE: u32 = 1 << 4;
 pub const WA_FAULT_PENETRATION: u32 = 1 << 5;
 /// Fault bit: an obstacle near the arm moves toward it (velocity from `wa_set_obstacle_pose`).
 pub const WA_FAULT_OBSTACLE_APPROACHING: u32 = 1 << 6;
+/// Fault bit: a sensor's reading is farther from the model than `WaConfig::sensing_disagreement`.
+pub const WA_FAULT_SENSOR_DISAGREES: u32 = 1 << 7;
+/// Fault bit: a sensor that was seen has sent nothing new for `WaConfig::sensing_silent_after`.
+pub const WA_FAULT_SENSOR_SILENT: u32 = 1 << 8;
+/// Fault bit: a sensor reading was dropped (not finite, from the future, older than `sensing_max_latency`, points
+/// out of range or disordered).
+pub const WA_FAULT_SENSOR_REJECTED: u32 = 1 << 9;
 
 /// A struct of the C ABI that begins with the size its caller compiled it with.
 ///
@@ -223,8 +333,9 @@ macro_rules! sized_structs {
     };
 }
 
-// SAFETY: repr(C), `size: u32` first, numbers only.
-sized_structs!(WaConfig, WaObstacle, WaDiagnostics);
+// SAFETY: repr(C), `size: u32` first, numbers only (and, in WaSensors, a pointer the caller owns: any bits are a
+// valid pointer value; it is checked before it is read).
+sized_structs!(WaConfig, WaObstacle, WaDiagnostics, WaSensors);
 
 /// A caller's struct had a size this library does not know.
 #[derive(Clone, Copy, Debug)]
@@ -289,6 +400,12 @@ impl Default for WaConfig {
             deadline: d.deadline,
             fallback_hold: u32::from(d.fallback == FallbackPolicy::Hold),
             max_period: d.monitor.max_period,
+            sensing_filter_time: d.sensing.filter_time,
+            sensing_max_latency: d.sensing.max_latency,
+            sensing_silent_after: d.sensing.silent_after,
+            sensing_hold_when_silent: u32::from(d.sensing.on_silent == SilentPolicy::Hold),
+            sensing_disagreement: d.sensing.disagreement,
+            sensing_margin: d.sensing.margin,
         }
     }
 }
@@ -332,8 +449,9 @@ pub fn diagnostics(status: i32, d: &Diagnostics) -> WaDiagnostics {
     wa_diagnostics!(status, Telemetry::of(d);
         same: position_error, orientation_error, point_error, curvature_error, sigma_min, damping, iterations,
             solve_time, tick_time, min_clearance, near_pairs, collision_rows, active_travel, active_rate,
-            active_shape, active_collision, faults, stalled, planning_period;
-        flags: relaxed, deadline_exceeded)
+            active_shape, active_collision, faults, stalled, planning_period, tip_model_error, tip_angle_error,
+            shape_model_error, tip_sensor_age, shape_sensor_age, sensing_margin, contact_force;
+        flags: relaxed, deadline_exceeded, sensing_hold)
 }
 
 /// An opaque controller handle.
@@ -348,6 +466,8 @@ pub struct WaController {
     poisoned: bool,
     /// Scratch state for [`wa_tip_pose`].
     fk: ArmState,
+    /// The tick's shape reading in the controller's form (sized once).
+    shape: [SensedPoint; MAX_SHAPE_POINTS],
     /// Makes the next tick panic (tests of the panic guard only).
     panic_next: bool,
 }
@@ -406,6 +526,16 @@ fn controller_config(c: Option<&WaConfig>) -> Result<ControllerConfig, String> {
             other => return Err(format!("WaConfig.fallback_hold = {other} must be 0 or 1")),
         };
         config.monitor.max_period = c.max_period;
+        config.sensing.filter_time = c.sensing_filter_time;
+        config.sensing.max_latency = c.sensing_max_latency;
+        config.sensing.silent_after = c.sensing_silent_after;
+        config.sensing.on_silent = match c.sensing_hold_when_silent {
+            0 => SilentPolicy::Model,
+            1 => SilentPolicy::Hold,
+            other => return Err(format!("WaConfig.sensing_hold_when_silent = {other} must be 0 or 1")),
+        };
+        config.sensing.disagreement = c.sensing_disagreement;
+        config.sensing.margin = c.sensing_margin;
     }
     config.validate().map_err(|e| format!("WaConfig: {}", c_names(&e)))?;
     Ok(config)
@@ -418,6 +548,7 @@ fn c_names(message: &str) -> String {
         ("collision.influence_distance", "influence_distance"),
         ("solver.time_limit", "solver_time_limit"),
         ("monitor.max_period", "max_period"),
+        ("sensing.", "sensing_"),
     ]
     .iter()
     .fold(message.to_string(), |m, (rust, c)| m.replace(rust, c))
@@ -440,6 +571,8 @@ fn create(robot: Result<Robot, String>, config: Option<&WaConfig>, out: *mut *mu
     let fk = controller.state().clone();
     let handle = Box::new(WaController {
         fk,
+        shape: [SensedPoint { at: BackbonePoint { section: 0, fraction: 0.0 }, position: Vector3::zeros() };
+            MAX_SHAPE_POINTS],
         panic_next: false,
         output: controller.output(),
         command: Command { shapes: Vec::with_capacity(sections), ..Command::default() },
@@ -786,6 +919,43 @@ pub unsafe extern "C" fn wa_set_obstacle_pose(
     })
 }
 
+/// Lets the arm touch obstacle `index` of the last `wa_set_obstacles` list up to a contact force: the force the
+/// controller's model predicts (stiffness × the penetration its commanded shape makes) is bounded by `max_force`
+/// (N) in the QP, and the obstacle is left out of `min_clearance`. `stiffness` (N/m) 0 takes the arm's own lateral
+/// stiffness at the contact from the robot's mechanics. `max_force` 0 makes the obstacle untouchable again (the
+/// safe distance). A negative or non-finite number is `WA_ERR_INVALID`, an index past the list `WA_ERR_SIZE`.
+/// `wa_set_obstacles` forgets every bound. No allocation on success.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn wa_set_obstacle_contact(
+    controller: *mut WaController,
+    index: usize,
+    max_force: f64,
+    stiffness: f64,
+) -> i32 {
+    with(controller, |c| {
+        if index >= c.obstacles.len() {
+            c.set_error(format_args!("obstacle {index}: there are {} obstacles", c.obstacles.len()));
+            return WA_ERR_SIZE;
+        }
+        let valid = |v: f64| v.is_finite() && v >= 0.0;
+        if !valid(max_force) || !valid(stiffness) {
+            c.set_error(format_args!(
+                "obstacle {index}: max_force = {max_force} and stiffness = {stiffness} must be non-negative and finite"
+            ));
+            return WA_ERR_INVALID;
+        }
+        let bound =
+            (max_force > 0.0).then_some(ContactBound { max_force, stiffness: (stiffness > 0.0).then_some(stiffness) });
+        match c.obstacles.set_contact(ObstacleId(index), bound) {
+            Ok(()) => WA_OK,
+            Err(e) => {
+                c.set_error(format_args!("{e}"));
+                WA_ERR_INVALID
+            }
+        }
+    })
+}
+
 /// Commands a tip pose (base frame) with the default gains; clears any other tip task.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn wa_set_tip_pose(controller: *mut WaController, target: *const WaPose) -> i32 {
@@ -881,11 +1051,16 @@ pub unsafe extern "C" fn wa_clear_command(controller: *mut WaController) -> i32 
     })
 }
 
-/// One control tick. `measured` holds `count` actuator values (m or Pa); `dt` is the time until the next tick
-/// (s, the period the rates are planned for: pass an upper bound if it varies); `elapsed` is the time since the
-/// previous tick's measurement by the caller's clock (s; 0 if unknown), which lets late and dropped ticks be seen.
-/// `rates` receives `rates_len` >= count rates (m/s or Pa/s); `diagnostics` may be null, else its `size` must be
-/// one this library knows (else `WA_ERR_SIZE`, and it is not written).
+/// One control tick. `measured` holds `count` actuator values (m or Pa); `time` is when they were measured, s, on
+/// the caller's clock (finite; the clock the sensor readings are stamped on; 0 every tick for a caller without a
+/// clock and without sensors); `dt` is the time until the next tick (s, the period the rates are planned for: pass
+/// an upper bound if it varies); `elapsed` is the time since the previous tick's measurement by the caller's clock
+/// (s; 0 if unknown), which lets late and dropped ticks be seen. `sensors` may be null (no sensor), else the
+/// latest reading of each sensor ([`WaSensors`]; its `size` must be one this library knows, else `WA_ERR_SIZE`; a
+/// null `shape` with a count is `WA_ERR_NULL`, more than `WA_MAX_SHAPE_POINTS` points `WA_ERR_SIZE`, `has_tip`
+/// not 0 or 1 `WA_ERR_INVALID`: the rates are then zeros and the controller does not run). `rates` receives
+/// `rates_len` >= count rates (m/s or Pa/s); `diagnostics` may be null, else its `size` must be one this library
+/// knows (else `WA_ERR_SIZE`, and it is not written).
 ///
 /// Returns `WA_OK`, `WA_LIMITS_ACTIVE` or `WA_FALLBACK` (rates valid, within the rate limits, keeping the travel),
 /// `WA_ERR_INPUT` (input rejected: the rates hold the safe hold command), or another negative code (the rates are
@@ -897,8 +1072,10 @@ pub unsafe extern "C" fn wa_tick(
     controller: *mut WaController,
     measured: *const f64,
     count: usize,
+    time: f64,
     dt: f64,
     elapsed: f64,
+    sensors: *const WaSensors,
     rates: *mut f64,
     rates_len: usize,
     diagnostics: *mut WaDiagnostics,
@@ -915,7 +1092,8 @@ pub unsafe extern "C" fn wa_tick(
         WA_ERR_PANIC
     } else {
         let checks = Checks { fits: out.is_some(), null: rates.is_null(), diagnostics: diagnostics_size.err() };
-        match catch_unwind(AssertUnwindSafe(|| tick(c, measured, count, dt, elapsed, checks))) {
+        let input = TickInput { measured, count, time, dt, elapsed, sensors };
+        match catch_unwind(AssertUnwindSafe(|| tick(c, &input, checks))) {
             Ok(code) => code,
             Err(_) => {
                 c.poisoned = true;
@@ -955,8 +1133,83 @@ struct Checks {
     diagnostics: Option<BadSize>,
 }
 
+/// The caller's arguments of [`wa_tick`] that make the controller's input.
+struct TickInput {
+    measured: *const f64,
+    count: usize,
+    time: f64,
+    dt: f64,
+    elapsed: f64,
+    sensors: *const WaSensors,
+}
+
+/// The caller's [`WaSensors`] (null: none) as the number of shape points copied into `shape` and the tip reading,
+/// or the code and text of a structural error (the values themselves are the controller's to judge: a non-finite
+/// or zero-quaternion pose is passed on as non-finite, and rejected there).
+fn read_sensors(
+    sensors: *const WaSensors,
+    shape: &mut [SensedPoint; MAX_SHAPE_POINTS],
+) -> Result<(Option<TipReading>, Option<(usize, f64)>), (i32, SensorError)> {
+    if sensors.is_null() {
+        return Ok((None, None));
+    }
+    let s = read_sized(sensors).map_err(|e| (WA_ERR_SIZE, SensorError::Size(e)))?;
+    let tip = match s.has_tip {
+        0 => None,
+        1 => {
+            let pose = pose(&s.tip).unwrap_or(Isometry3::from_parts(
+                Translation3::new(f64::NAN, f64::NAN, f64::NAN),
+                UnitQuaternion::identity(),
+            ));
+            Some(TipReading { pose, time: s.tip_time })
+        }
+        other => return Err((WA_ERR_INVALID, SensorError::HasTip(other))),
+    };
+    if s.shape_count > MAX_SHAPE_POINTS {
+        return Err((WA_ERR_SIZE, SensorError::Count(s.shape_count)));
+    }
+    if s.shape.is_null() && s.shape_count > 0 {
+        return Err((WA_ERR_NULL, SensorError::Null(s.shape_count)));
+    }
+    if s.shape_count == 0 {
+        return Ok((tip, None));
+    }
+    // SAFETY: non-null, and the caller's array holds `shape_count` points (its contract).
+    let points = unsafe { std::slice::from_raw_parts(s.shape, s.shape_count) };
+    for (to, p) in shape.iter_mut().zip(points) {
+        *to = SensedPoint {
+            at: BackbonePoint { section: p.section as usize, fraction: p.fraction },
+            position: Vector3::from(p.position),
+        };
+    }
+    Ok((tip, Some((s.shape_count, s.shape_time))))
+}
+
+/// A structural error of a caller's [`WaSensors`] (formatted without allocating).
+#[derive(Clone, Copy, Debug)]
+enum SensorError {
+    Size(BadSize),
+    HasTip(u32),
+    Count(usize),
+    Null(usize),
+}
+
+impl std::fmt::Display for SensorError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SensorError::Size(e) => write!(f, "sensors: {e}"),
+            SensorError::HasTip(v) => write!(f, "sensors: WaSensors.has_tip = {v} must be 0 or 1"),
+            SensorError::Count(n) => {
+                write!(f, "sensors: WaSensors.shape_count = {n}, at most WA_MAX_SHAPE_POINTS = {WA_MAX_SHAPE_POINTS}")
+            }
+            SensorError::Null(n) => write!(f, "sensors: WaSensors.shape is null with shape_count = {n}"),
+        }
+    }
+}
+
 /// The checks and the tick itself, inside the panic guard of [`wa_tick`].
-fn tick(c: &mut WaController, measured: *const f64, count: usize, dt: f64, elapsed: f64, checks: Checks) -> i32 {
+fn tick(c: &mut WaController, input: &TickInput, checks: Checks) -> i32 {
+    let &TickInput { measured, count, time, dt, elapsed, sensors } = input;
     let m = c.controller.robot().actuator_count();
     if c.panic_next {
         c.panic_next = false;
@@ -978,8 +1231,16 @@ fn tick(c: &mut WaController, measured: *const f64, count: usize, dt: f64, elaps
         c.set_error(format_args!("diagnostics: {e}"));
         return WA_ERR_SIZE;
     }
+    let (tip, shape) = match read_sensors(sensors, &mut c.shape) {
+        Ok(readings) => readings,
+        Err((code, e)) => {
+            c.set_error(format_args!("{e}"));
+            return code;
+        }
+    };
+    let shape = shape.map(|(n, time)| ShapeReading { points: &c.shape[..n], time });
     let q = unsafe { std::slice::from_raw_parts(measured, count) };
-    let input = Input::new(q, dt, &c.command, &c.obstacles).elapsed(elapsed);
+    let input = Input::new(q, dt, &c.command, &c.obstacles).elapsed(elapsed).at(time).sensors(Sensors { tip, shape });
     match c.controller.tick(&input, &mut c.output) {
         Status::Ok => WA_OK,
         Status::LimitsActive => WA_LIMITS_ACTIVE,
@@ -988,7 +1249,7 @@ fn tick(c: &mut WaController, measured: *const f64, count: usize, dt: f64, elaps
             WA_FALLBACK
         }
         Status::InvalidInput(fault) => {
-            c.set_error(format_args!("input rejected: {fault:?} (dt = {dt}, elapsed = {elapsed})"));
+            c.set_error(format_args!("input rejected: {fault:?} (time = {time}, dt = {dt}, elapsed = {elapsed})"));
             WA_ERR_INPUT
         }
     }
@@ -1029,6 +1290,10 @@ const _: () = {
     assert!(WA_FAULT_INSIDE_SAFE_DISTANCE == FaultSet::INSIDE_SAFE_DISTANCE.0);
     assert!(WA_FAULT_PENETRATION == FaultSet::PENETRATION.0);
     assert!(WA_FAULT_OBSTACLE_APPROACHING == FaultSet::OBSTACLE_APPROACHING.0);
+    assert!(WA_FAULT_SENSOR_DISAGREES == FaultSet::SENSOR_DISAGREES.0);
+    assert!(WA_FAULT_SENSOR_SILENT == FaultSet::SENSOR_SILENT.0);
+    assert!(WA_FAULT_SENSOR_REJECTED == FaultSet::SENSOR_REJECTED.0);
+    assert!(FaultSet::ALL.len() == 10, "a fault without a WA_FAULT_* bit");
 };
 
 mod planner;

@@ -172,6 +172,22 @@ pub struct ControllerState {
     pub stalled: u32,
     /// Period the bounds were planned for, s.
     pub planning_period: f64,
+    /// Distance of the sensed (estimated) tip from the model's tip, m (0 without a tip estimate).
+    pub tip_model_error: f64,
+    /// Angle of the estimated tip orientation from the model's, rad.
+    pub tip_angle_error: f64,
+    /// Largest offset of a sensed backbone point from the model, m.
+    pub shape_model_error: f64,
+    /// Age of the tip tracker's latest used reading, s; NaN if none was ever used (a gap in a plot).
+    pub tip_sensor_age: f64,
+    /// Age of the shape sensor's latest used reading, s; NaN if none was ever used.
+    pub shape_sensor_age: f64,
+    /// Margin added to the collision safe distance for the sensed estimate, m.
+    pub sensing_margin: f64,
+    /// The tasks held because a sensor is silent.
+    pub sensing_hold: bool,
+    /// Largest contact force the model predicts on an obstacle the arm may touch, N.
+    pub contact_force: f64,
     /// The run saw the grasped object slip this tick.
     pub object_slipped: bool,
     /// The tick was dropped (an injected fault): the controller did not run, the last rates were held, and the

@@ -703,11 +703,13 @@ fn controller_state(r: &TickRecord) -> ControllerState {
     controller_state!(Telemetry::of(&r.diagnostics);
         same: position_error, orientation_error, point_error, curvature_error, sigma_min, damping, iterations,
             near_pairs, collision_rows, active_travel, active_rate, active_shape, active_collision,
-            relaxed, deadline_exceeded, stalled, planning_period;
+            relaxed, deadline_exceeded, stalled, planning_period, tip_model_error, tip_angle_error,
+            shape_model_error, sensing_margin, sensing_hold, contact_force;
         scaled: solve_time => solve_time_us * telemetry::SOLVE_TIME.log_scale,
             tick_time => tick_time_us * telemetry::TICK_TIME.log_scale;
         // "Nothing within the influence distance" (+∞ in the telemetry) is NaN in the log: a gap in a plot.
-        infinite_as_nan: min_clearance;
+        // So is the age of a sensor never used.
+        infinite_as_nan: min_clearance, tip_sensor_age, shape_sensor_age;
         // The log reports the faults of the record (`reported_faults`), not the table's.
         dropped: faults;
         run: t: r.t,
@@ -1111,6 +1113,11 @@ mod tests {
         assert_eq!(touching.min_clearance, 0.0);
         let inside = controller_state(&record(Diagnostics { min_clearance: -0.003, near_pairs: 2, ..distinct() }));
         assert_eq!(inside.min_clearance, -0.003);
+        // A sensor never used has an age of +∞: NaN in the log too, not 0 (a fresh reading).
+        let mut d = distinct();
+        d.sensing.tip_age = f64::INFINITY;
+        let unused = controller_state(&record(d));
+        assert!(unused.tip_sensor_age.is_nan() && unused.shape_sensor_age == d.sensing.shape_age);
     }
 
     /// A full disk (/dev/full gives ENOSPC) is reported once, as the OS says it, with the path — not as the MCAP

@@ -77,7 +77,8 @@ pub use ingredient::{Constraint, TickContext};
 pub use monitor::{FaultSet, MonitorConfig};
 pub use qp::QpProblem;
 pub use sensing::{
-    Estimate, SensedPoint, SensingConfig, SensingReport, Sensors, ShapeReading, SilentPolicy, TipReading,
+    Estimate, MAX_SHAPE_POINTS, SensedPoint, SensingConfig, SensingReport, Sensors, ShapeReading, SilentPolicy,
+    TipReading,
 };
 pub use task::Task;
 

@@ -211,6 +211,22 @@ table! {
     STALLED stalled: u32 [""] = |d| d.stalled;
     /// The period the travel, shape and collision bounds were planned for, s (longer than dt after late ticks).
     PLANNING_PERIOD planning_period: f64 ["s"] = |d| d.planning_period;
+    /// Distance of the sensed (estimated) tip from the model's tip, m (0 without a tip estimate).
+    TIP_MODEL_ERROR tip_model_error: f64 ["m"] = |d| d.sensing.tip_offset.norm();
+    /// Angle of the estimated tip orientation from the model's, rad.
+    TIP_ANGLE_ERROR tip_angle_error: f64 ["rad"] = |d| d.sensing.tip_angle;
+    /// Largest offset of a sensed backbone point from the model, m.
+    SHAPE_MODEL_ERROR shape_model_error: f64 ["m"] = |d| d.sensing.shape_offset;
+    /// Age of the tip tracker's latest used reading, s; +∞ if none was ever used.
+    TIP_SENSOR_AGE tip_sensor_age: f64 ["s"] = |d| d.sensing.tip_age;
+    /// Age of the shape sensor's latest used reading, s; +∞ if none was ever used.
+    SHAPE_SENSOR_AGE shape_sensor_age: f64 ["s"] = |d| d.sensing.shape_age;
+    /// Margin added to the collision safe distance for the sensed estimate, m.
+    SENSING_MARGIN sensing_margin: f64 ["m"] = |d| d.sensing.margin;
+    /// The tasks held because a sensor is silent.
+    SENSING_HOLD sensing_hold: bool [""] = |d| d.sensing.holding;
+    /// Largest contact force the model predicts on an obstacle the arm may touch, N (0 if none is touched).
+    CONTACT_FORCE contact_force: f64 ["N"] = |d| d.contact_force;
 }
 
 impl Field {
@@ -240,7 +256,17 @@ pub fn distinct_diagnostics() -> Diagnostics {
         faults: FaultSet::LATE_TICK,
         stalled: 0b1010,
         planning_period: 0.004,
+        contact_force: 12.5,
         ..Diagnostics::default()
+    };
+    d.sensing = super::sensing::SensingReport {
+        tip_offset: nalgebra::Vector3::new(0.003, 0.0, -0.004),
+        tip_angle: 0.015,
+        shape_offset: 0.0061,
+        tip_age: 0.0042,
+        shape_age: 0.0125,
+        margin: 0.0055,
+        holding: true,
     };
     d.errors.position = 0.11;
     d.errors.orientation = 0.22;
@@ -264,7 +290,7 @@ mod tests {
             assert!(f.log_scale > 0.0 && f.log_scale.is_finite(), "{}", f.name);
             assert_eq!(Field::named(f.name), Some(f));
         }
-        let t = Telemetry { iterations: 7, relaxed: true, planning_period: 0.25, ..Telemetry::default() };
+        let t = Telemetry { iterations: 7, relaxed: true, contact_force: 0.25, ..Telemetry::default() };
         for (f, v) in FIELDS.iter().zip(t.values()) {
             assert_eq!(f.kind, v.kind(), "{}", f.name);
         }
@@ -299,5 +325,25 @@ mod tests {
         assert_eq!(Telemetry::of(&d).min_clearance, -0.01);
         assert_eq!((TICK_TIME.log_name, TICK_TIME.log_scale), ("tick_time_us", 1e6));
         assert_eq!((FAULTS.log_name, POSITION_ERROR.log_name), ("fault_bits", "position_error"));
+        // Without a sensor: no model error, and the ages are "never" (+∞, not 0, which would read as fresh).
+        let t = Telemetry::of(&d);
+        assert_eq!((t.tip_model_error, t.shape_model_error, t.sensing_margin), (0.0, 0.0, 0.0));
+        assert_eq!((t.tip_sensor_age, t.shape_sensor_age), (f64::INFINITY, f64::INFINITY));
+        assert!(!t.sensing_hold);
+        // With one: the tip error is the offset's length, each quantity its own.
+        d.sensing.tip_offset = nalgebra::Vector3::new(0.003, 0.0, -0.004);
+        d.sensing.tip_angle = 0.01;
+        d.sensing.shape_offset = 0.02;
+        d.sensing.tip_age = 0.004;
+        d.sensing.margin = 0.005;
+        d.sensing.holding = true;
+        d.contact_force = 7.5;
+        let t = Telemetry::of(&d);
+        assert!((t.tip_model_error - 0.005).abs() < 1e-15, "{}", t.tip_model_error);
+        assert_eq!((t.tip_angle_error, t.shape_model_error, t.tip_sensor_age), (0.01, 0.02, 0.004));
+        assert_eq!(
+            (t.shape_sensor_age, t.sensing_margin, t.sensing_hold, t.contact_force),
+            (f64::INFINITY, 0.005, true, 7.5)
+        );
     }
 }
