@@ -347,14 +347,16 @@ impl Estimator {
     ) -> FaultSet {
         let mut faults = FaultSet::NONE;
         self.record(q, time);
+        // A reading newer than the last used, or with a time that is not a number (rejected, not ignored).
+        let new = |time: f64, track: &Track| time > track.last || time.is_nan();
         if let Some(reading) = &sensors.tip
-            && reading.time > self.tip_track.last
+            && new(reading.time, &self.tip_track)
             && self.take_tip(robot, reading, time, cfg).is_none()
         {
             faults.insert(FaultSet::SENSOR_REJECTED);
         }
         if let Some(reading) = &sensors.shape
-            && reading.time > self.shape_track.last
+            && new(reading.time, &self.shape_track)
             && self.take_shape(robot, reading, time, cfg).is_none()
         {
             faults.insert(FaultSet::SENSOR_REJECTED);
@@ -620,6 +622,9 @@ mod tests {
         let f = est.update(&robot, &chain, &q, 0.21, &tip(0.01, 0.3), &cfg);
         assert!(f.contains(FaultSet::SENSOR_REJECTED), "{f}");
         let f = est.update(&robot, &chain, &q, 0.22, &tip(f64::NAN, 0.22), &cfg);
+        assert!(f.contains(FaultSet::SENSOR_REJECTED), "{f}");
+        // A time that is not a number is rejected too (no comparison with it is true).
+        let f = est.update(&robot, &chain, &q, 0.225, &tip(0.01, f64::NAN), &cfg);
         assert!(f.contains(FaultSet::SENSOR_REJECTED), "{f}");
         let f = est.update(&robot, &chain, &q, 0.23, &tip(1.0, 0.23), &cfg);
         assert!(f.contains(FaultSet::SENSOR_DISAGREES) && !f.contains(FaultSet::SENSOR_SILENT), "{f}");
