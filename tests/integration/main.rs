@@ -8,6 +8,7 @@ mod compliant;
 mod control;
 mod ffi;
 mod ffi_planner;
+mod ffi_sensors;
 mod grasps;
 mod jacobians;
 mod logs;
