@@ -1,5 +1,7 @@
 //! `wholearm bench`: tick-latency percentiles of the controller on the benchmark workloads, with the paper's
-//! pipeline and (with the `reference-qp` feature) a dense active-set solver on the same QPs, all in one run.
+//! pipeline and (with the `reference-qp` feature) a dense active-set solver on the same QPs, all in one run; the
+//! sensor workloads (`octarm/8+tracker`, `octarm/8+tracker+shape16`) with their full tick's median over the same
+//! workload's without sensors (`sensor_tick_ratio`).
 
 use std::path::PathBuf;
 
@@ -19,7 +21,7 @@ pub struct BenchArgs {
     /// Directory holding the shipped robot files (default: see below).
     #[arg(long, value_name = "DIR")]
     pub robots: Option<PathBuf>,
-    /// Only the workloads whose name contains this (e.g. "octarm/").
+    /// Only the workloads whose name contains this (e.g. "octarm/", or "octarm/8" for it with and without sensors).
     #[arg(long)]
     pub only: Option<String>,
 }
@@ -43,6 +45,8 @@ impl Latency {
 #[derive(Serialize)]
 struct Row {
     workload: String,
+    /// The sensors fed every tick ("" for none).
+    sensors: String,
     sections: usize,
     actuators: usize,
     /// Rows of the solver the ticks used (mean).
@@ -61,6 +65,9 @@ struct Row {
     active_set_us: Option<Latency>,
     /// Median QP stage (Clarabel) over median active-set solve on the same problems.
     qp_over_active_set: Option<f64>,
+    /// For a sensor workload: its median full tick over the median of the same workload without sensors, if that
+    /// was measured in this run.
+    sensor_tick_ratio: Option<f64>,
 }
 
 #[derive(Serialize)]
@@ -80,6 +87,7 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
         eprintln!("bench: {} ({} ticks)", w.name, args.ticks);
         let mut run = Run::new(w, ControllerConfig::default())?;
         for _ in 0..1000 {
+            run.sense();
             run.tick();
         }
         let mut paper = PaperPipeline::new(&w.robot)?;
@@ -87,6 +95,8 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
         let (mut solver_rows, mut used, mut active_rows, mut iterations, mut fallbacks) = (0.0, 0.0, 0.0, 0.0, 0);
         let mut fallback_statuses = std::collections::BTreeMap::new();
         for _ in 0..args.ticks {
+            // The readings are the plant's (untimed); the tick takes them in.
+            run.sense();
             let (out, t) = bench::time(|| run.tick().clone());
             full.push(t);
             qp.push(out.diagnostics.solve_time);
@@ -114,8 +124,14 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
         let n = args.ticks as f64;
         let qp_lat = Latency::of(&mut qp).context("no ticks measured")?;
         let active_lat = Latency::of(&mut active);
+        let full_lat = Latency::of(&mut full).context("no ticks measured")?;
+        let base = w.name.strip_suffix(&w.sensors.suffix()).unwrap_or(&w.name);
+        let sensor_tick_ratio = (w.sensors != bench::SensorLoad::None)
+            .then(|| rows.iter().find(|r: &&Row| r.workload == base).map(|r| full_lat.p50 / r.full_tick_us.p50))
+            .flatten();
         rows.push(Row {
             workload: w.name.clone(),
+            sensors: w.sensors.suffix().trim_start_matches('+').to_string(),
             sections: w.robot.section_count(),
             actuators: w.robot.actuator_count(),
             solver_rows_mean: solver_rows / n,
@@ -124,7 +140,8 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
             iterations_mean: iterations / n,
             fallbacks,
             fallback_statuses,
-            full_tick_us: Latency::of(&mut full).context("no ticks measured")?,
+            full_tick_us: full_lat,
+            sensor_tick_ratio,
             qp_over_active_set: active_lat.as_ref().map(|a| qp_lat.p50 / a.p50),
             qp_stage_us: qp_lat,
             paper_pipeline_us: Latency::of(&mut pinv),

@@ -16,7 +16,10 @@ use serde::Serialize;
 use prost_reflect::ReflectMessage;
 use wholearm_core::stats::percentiles;
 
-use wholearm_core::control::telemetry::{MIN_CLEARANCE, NEAR_PAIRS, POINT_ERROR, POSITION_ERROR, TICK_TIME};
+use wholearm_core::control::telemetry::{
+    CONTACT_FORCE, MIN_CLEARANCE, NEAR_PAIRS, POINT_ERROR, POSITION_ERROR, SENSING_HOLD, SHAPE_MODEL_ERROR,
+    SHAPE_SENSOR_AGE, TICK_TIME, TIP_MODEL_ERROR, TIP_SENSOR_AGE,
+};
 
 use crate::messages::{contact, limits, result, state, topic};
 use crate::read::{Decoded, Ending, Log, ReadError, stream};
@@ -54,6 +57,26 @@ pub struct Review {
     pub bytes: u64,
     /// Contact forces (`None`: the log has no `/physics/contact`, as logs written before it do not).
     pub contact: Option<ContactReview>,
+    /// What the sensors in the loop told the controller (`None`: no sensor reading was used).
+    pub sensing: Option<SensingReview>,
+    /// The largest contact force the controller's model predicted on an obstacle the arm may touch, N, and when
+    /// (`None`: none was touched in the model).
+    pub model_contact_force: Option<(f64, f64)>,
+}
+
+/// The controller's view of its sensors over a log (`/controller/state`'s sensing telemetry).
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct SensingReview {
+    /// Ticks after a sensor's first reading was used.
+    pub ticks: usize,
+    /// Largest distance of the sensed tip from the model's, m, and when.
+    pub max_tip_model_error: (f64, f64),
+    /// Largest offset of a sensed backbone point from the model, m, and when.
+    pub max_shape_model_error: (f64, f64),
+    /// The oldest latest reading a tick used, s (a sensor going silent shows here).
+    pub max_age: f64,
+    /// Ticks the tasks held because a sensor was silent.
+    pub held: usize,
 }
 
 /// The contact-force figures of a log, N, over its ticks.
@@ -242,6 +265,8 @@ pub struct Reviewer {
     duration: f64,
     result: Option<(String, String, u64)>,
     contact: Option<ContactSeries>,
+    sensing: Option<SensingReview>,
+    model_contact_force: Option<(f64, f64)>,
 }
 
 impl Reviewer {
@@ -283,6 +308,32 @@ impl Reviewer {
         self.fallbacks += usize::from(status.starts_with("fallback"));
         self.rejected += usize::from(status == "invalid_input");
         self.tick_us.push(m.f64(TICK_TIME.log_name).unwrap_or(0.0));
+        // A sensor never used has no age (NaN in the log); logs from before sensors have none of these fields.
+        let ages = [TIP_SENSOR_AGE, SHAPE_SENSOR_AGE].map(|f| m.f64(f.log_name).filter(|a| a.is_finite()));
+        if ages.iter().any(Option::is_some) {
+            let s = self.sensing.get_or_insert(SensingReview {
+                ticks: 0,
+                max_tip_model_error: (0.0, t),
+                max_shape_model_error: (0.0, t),
+                max_age: 0.0,
+                held: 0,
+            });
+            s.ticks += 1;
+            let larger = |v: Option<f64>, max: &mut (f64, f64)| {
+                if let Some(v) = v.filter(|v| *v > max.0) {
+                    *max = (v, t);
+                }
+            };
+            larger(m.f64(TIP_MODEL_ERROR.log_name), &mut s.max_tip_model_error);
+            larger(m.f64(SHAPE_MODEL_ERROR.log_name), &mut s.max_shape_model_error);
+            s.max_age = ages.iter().flatten().fold(s.max_age, |a, &b| a.max(b));
+            s.held += usize::from(m.f64(SENSING_HOLD.log_name).unwrap_or(0.0) > 0.0);
+        }
+        if let Some(f) = m.f64(CONTACT_FORCE.log_name).filter(|f| *f > 0.0)
+            && self.model_contact_force.is_none_or(|(max, _)| f > max)
+        {
+            self.model_contact_force = Some((f, t));
+        }
     }
 
     /// The review, given how reading ended.
@@ -306,6 +357,8 @@ impl Reviewer {
             truncated: end.truncated.clone(),
             bytes: end.bytes,
             contact: self.contact.map(ContactSeries::finish),
+            sensing: self.sensing,
+            model_contact_force: self.model_contact_force,
         }
     }
 }
@@ -353,6 +406,28 @@ pub fn text(r: &Review) -> String {
                 Some((name, f, t)) => _ = writeln!(o, "    pushed hardest          {name}, {f:.3} N at t = {t:.3} s"),
                 None => _ = writeln!(o, "    pushed hardest          no obstacle touched with a force"),
             }
+        }
+    }
+    match r.model_contact_force {
+        Some((f, t)) => {
+            _ = writeln!(o, "  model contact force       {f:.3} N at t = {t:.3} s (the controller's estimate)")
+        }
+        None => _ = writeln!(o, "  model contact force       no touchable obstacle touched in the model"),
+    }
+    match &r.sensing {
+        None => _ = writeln!(o, "  sensors                   none used"),
+        Some(s) => {
+            let (tip, tip_t) = s.max_tip_model_error;
+            let (shape, shape_t) = s.max_shape_model_error;
+            let _ = writeln!(
+                o,
+                "  sensors                   used on {} ticks, oldest reading {:.1} ms",
+                s.ticks,
+                1e3 * s.max_age
+            );
+            let _ = writeln!(o, "    model error at the tip  max {tip:.4} m at t = {tip_t:.3} s");
+            let _ = writeln!(o, "    model error, backbone   max {shape:.4} m at t = {shape_t:.3} s");
+            let _ = writeln!(o, "    held (sensor silent)    {} ticks", s.held);
         }
     }
     let _ = writeln!(o, "  fallbacks                 {} ticks ({} with rejected input)", r.fallbacks, r.rejected);
@@ -826,5 +901,57 @@ mod tests {
         nan.add(f64::NAN, 1.0);
         assert!(nan.max.is_infinite() && nan.percentile(0.99).is_infinite() && nan.at == 1.0);
         assert_eq!(ForceSeries::default().figures("x".into()).p99, 0.0);
+    }
+
+    /// A `/controller/state` message with the telemetry of `d` at `t`.
+    fn state(t: f64, d: &wholearm_core::control::Diagnostics) -> Decoded {
+        use foxglove::Encode;
+        use prost_reflect::{DescriptorPool, DynamicMessage};
+        let record = crate::record::TickRecord { t, phase: "reach", diagnostics: *d, ..Default::default() };
+        let message = crate::writer::controller_state(&record);
+        let schema = crate::messages::ControllerState::get_schema().unwrap();
+        let pool = DescriptorPool::decode(schema.data.as_ref()).unwrap();
+        let mut bytes = Vec::new();
+        message.encode(&mut bytes).unwrap();
+        let message = DynamicMessage::decode(pool.get_message_by_name(&schema.name).unwrap(), bytes.as_slice());
+        Decoded {
+            topic: topic::STATE.into(),
+            schema: schema.name.to_string(),
+            schema_encoding: "protobuf".into(),
+            message_encoding: "protobuf".into(),
+            log_time: (t * 1e9) as u64,
+            message: message.unwrap(),
+        }
+    }
+
+    /// The review's sensing figures come from the ticks a sensor was used on: the largest model errors and when,
+    /// the oldest reading, the ticks held; the model's contact force its largest; a log without sensors has none.
+    #[test]
+    fn the_review_reports_the_sensors_and_the_model_contact_force() {
+        use wholearm_core::control::Diagnostics;
+        let end = Ending { finished: true, truncated: None, bytes: 0 };
+        let mut r = Reviewer::default();
+        r.add(&state(0.0, &Diagnostics::default()));
+        let none = r.clone().finish(&end);
+        assert_eq!((none.sensing, none.model_contact_force), (None, None));
+        for (k, (tip, shape, age, hold, force)) in
+            [(0.01, 0.0, 0.004, false, 0.0), (0.03, 0.02, 0.012, false, 4.0), (0.02, 0.05, 0.2, true, 2.0)]
+                .into_iter()
+                .enumerate()
+        {
+            let mut d = Diagnostics { contact_force: force, ..Diagnostics::default() };
+            d.sensing.tip_offset = nalgebra::Vector3::new(0.0, tip, 0.0);
+            d.sensing.shape_offset = shape;
+            d.sensing.tip_age = age;
+            d.sensing.holding = hold;
+            r.add(&state(1.0 + k as f64, &d));
+        }
+        let review = r.finish(&end);
+        let s = review.sensing.as_ref().expect("sensors were used");
+        assert_eq!((s.ticks, s.held, s.max_age), (3, 1, 0.2));
+        assert_eq!((s.max_tip_model_error, s.max_shape_model_error), ((0.03, 2.0), (0.05, 3.0)));
+        assert_eq!(review.model_contact_force, Some((4.0, 2.0)));
+        let t = text(&review);
+        assert!(t.contains("used on 3 ticks") && t.contains("max 0.0300 m at t = 2.000 s"), "{t}");
     }
 }

@@ -697,7 +697,7 @@ macro_rules! controller_state {
 
 /// A record's `/controller/state` message: the run's fields and the controller's telemetry
 /// ([`telemetry`], destructured whole, so that a new field there does not compile until it is logged here).
-fn controller_state(r: &TickRecord) -> ControllerState {
+pub(crate) fn controller_state(r: &TickRecord) -> ControllerState {
     let faults = reported_faults(r);
     let shapes = &r.shapes[..r.n];
     controller_state!(Telemetry::of(&r.diagnostics);

@@ -2,6 +2,13 @@
 //! each shipped robot tracking a moving tip target beside a wall, with 0, 8 or 32 inequality rows in the QP, plus
 //! the two references the controller is measured against (the paper's unconstrained pseudo-inverse pipeline, and
 //! the same QP handed to a dense active-set solver).
+//!
+//! Sensors in the loop cost the controller their estimate ([`wholearm_core::control::sensing`]: the model at each
+//! reading's time from the actuator history, its offset): `octarm/8` is also run with a tip tracker and with a
+//! tracker and a 16-point shape reading, a new reading of each every tick (the worst case: every tick evaluates
+//! the past model), each 3 ms old (between two ticks of the history, so the history is interpolated), of an arm
+//! that sags 2 cm below its model at the tip. The readings are made by [`Run::sense`], outside the timed
+//! [`Run::tick`].
 
 use std::path::Path;
 use std::time::Instant;
@@ -9,7 +16,8 @@ use std::time::Instant;
 use nalgebra::{DMatrix, DVector, Matrix6xX, Vector3};
 
 use wholearm_core::control::{
-    Command, Controller, ControllerConfig, Input, Output, PositionTarget, QpProblem, TipCommand,
+    Command, Controller, ControllerConfig, Input, Output, PositionTarget, QpProblem, SensedPoint, Sensors,
+    ShapeReading, TipCommand, TipReading,
 };
 use wholearm_core::kinematics::BackbonePoint;
 use wholearm_core::robot::{ArmState, Robot};
@@ -18,6 +26,31 @@ use wholearm_core::world::{Obstacle, ObstacleSet, ObstacleShape};
 
 /// Control period of every workload, s (500 Hz, the reference robots' loop).
 pub const DT: f64 = 0.002;
+
+/// Age of a sensor workload's readings at the tick, s.
+pub const SENSOR_LATENCY: f64 = 0.003;
+
+/// The sensors a workload feeds the controller, a new reading of each every tick.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SensorLoad {
+    /// None (the model alone).
+    None,
+    /// A tip tracker.
+    Tracker,
+    /// A tip tracker and a shape sensor of this many points, evenly along the backbone.
+    TrackerShape(usize),
+}
+
+impl SensorLoad {
+    /// The suffix of a workload's name ("" without sensors).
+    pub fn suffix(self) -> String {
+        match self {
+            SensorLoad::None => String::new(),
+            SensorLoad::Tracker => "+tracker".into(),
+            SensorLoad::TrackerShape(n) => format!("+tracker+shape{n}"),
+        }
+    }
+}
 
 /// One benchmark configuration: a robot, its obstacles and the QP size to use.
 pub struct Workload {
@@ -29,16 +62,33 @@ pub struct Workload {
     pub obstacles: ObstacleSet,
     /// Inequality rows the QP is given (the solver of at least this many rows is used).
     pub rows: usize,
+    /// The sensor readings of every tick.
+    pub sensors: SensorLoad,
 }
 
-/// The robots and row counts of the benchmark table: the shipped robots × {0, 8, 32} rows.
+/// The robots and row counts of the benchmark table: the shipped robots × {0, 8, 32} rows, and `octarm/8` with a
+/// tracker and with a tracker and a 16-point shape reading (named `octarm/8+tracker`, `octarm/8+tracker+shape16`).
 pub fn workloads(robots_dir: &Path) -> Result<Vec<Workload>, wholearm_core::robot::RobotFileError> {
     let mut out = Vec::new();
     for file in ["air-octor.toml", "octarm.toml", "octarm4.toml"] {
         let robot = Robot::from_file(robots_dir.join(file))?;
         for rows in [0, 8, 32] {
             let obstacles = if rows == 0 { ObstacleSet::new() } else { wall_beside(&robot) };
-            out.push(Workload { name: format!("{}/{rows}", robot.name), robot: robot.clone(), obstacles, rows });
+            let name = format!("{}/{rows}", robot.name);
+            let sensed = if name == "octarm/8" {
+                &[SensorLoad::None, SensorLoad::Tracker, SensorLoad::TrackerShape(16)][..]
+            } else {
+                &[SensorLoad::None][..]
+            };
+            for &sensors in sensed {
+                out.push(Workload {
+                    name: format!("{name}{}", sensors.suffix()),
+                    robot: robot.clone(),
+                    obstacles: obstacles.clone(),
+                    rows,
+                    sensors,
+                });
+            }
         }
     }
     Ok(out)
@@ -71,6 +121,17 @@ pub struct Run {
     centre: Vector3<f64>,
     out: Output,
     k: u64,
+    sensors: SensorLoad,
+    /// The readings [`Run::sense`] made for the next tick.
+    tip: Option<TipReading>,
+    shape: Vec<SensedPoint>,
+    shape_time: f64,
+}
+
+/// The benchmark arm's sag below its model at backbone parameter σ of `sections`: 2 cm at the tip, growing with
+/// (σ/n)².
+fn sag(sigma: f64, sections: usize) -> Vector3<f64> {
+    Vector3::new(0.0, 0.0, -0.02) * (sigma / sections as f64).powi(2)
 }
 
 impl Run {
@@ -81,6 +142,22 @@ impl Run {
         let mut controller = Controller::new(w.robot.clone(), config)?;
         controller.force_rows(Some(w.rows));
         let out = controller.output();
+        let points = match w.sensors {
+            SensorLoad::TrackerShape(n) => n,
+            _ => 0,
+        };
+        let n = w.robot.section_count();
+        // Evenly along the backbone, the last at the tip.
+        let shape = (1..=points)
+            .map(|i| {
+                let sigma = n as f64 * i as f64 / points as f64;
+                let section = ((sigma.ceil() as usize).max(1) - 1).min(n - 1);
+                SensedPoint {
+                    at: BackbonePoint { section, fraction: (sigma - section as f64).clamp(0.0, 1.0) },
+                    position: Vector3::zeros(),
+                }
+            })
+            .collect();
         Ok(Run {
             q: home.actuators().to_vec(),
             command: Command::tip(TipCommand::Position(PositionTarget::new(centre))),
@@ -89,7 +166,31 @@ impl Run {
             controller,
             out,
             k: 0,
+            sensors: w.sensors,
+            tip: None,
+            shape,
+            shape_time: 0.0,
         })
+    }
+
+    /// Makes the next tick's readings (untimed): the arm as the controller's model of the last tick had it, sagged
+    /// ([`sag`]), stamped [`SENSOR_LATENCY`] before the next tick. Nothing without sensors.
+    pub fn sense(&mut self) {
+        if self.sensors == SensorLoad::None {
+            return;
+        }
+        let time = self.k as f64 * DT - SENSOR_LATENCY;
+        let chain = self.controller.state().chain();
+        let n = chain.sections();
+        let tip = wholearm_core::world::convert::to_isometry(chain.tip());
+        let mut pose = tip;
+        pose.translation.vector += sag(n as f64, n);
+        self.tip = Some(TipReading { pose, time });
+        for p in &mut self.shape {
+            let sigma = p.at.section as f64 + p.at.fraction;
+            p.position = chain.point(p.at).translation.vector + sag(sigma, n);
+        }
+        self.shape_time = time;
     }
 
     /// The tip target at tick k.
@@ -104,7 +205,10 @@ impl Run {
         if let TipCommand::Position(p) = &mut self.command.tip {
             p.position = target;
         }
-        let input = Input::new(&self.q, DT, &self.command, &self.obstacles);
+        let shape = (!self.shape.is_empty()).then_some(ShapeReading { points: &self.shape, time: self.shape_time });
+        let input = Input::new(&self.q, DT, &self.command, &self.obstacles)
+            .at(self.k as f64 * DT)
+            .sensors(Sensors { tip: self.tip, shape });
         self.controller.tick(&input, &mut self.out);
         for (q, r) in self.q.iter_mut().zip(&self.out.rates) {
             *q += r * DT;
@@ -199,7 +303,7 @@ mod tests {
     fn workloads_have_their_rows_and_obstacles_near() {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/robots");
         let w = workloads(&dir).unwrap();
-        assert_eq!(w.len(), 9);
+        assert_eq!(w.len(), 11);
         let octarm8 = w.iter().find(|w| w.name == "octarm/8").unwrap();
         let mut run = Run::new(octarm8, ControllerConfig::default()).unwrap();
         let out = run.tick();
@@ -208,5 +312,30 @@ mod tests {
         let mut paper = PaperPipeline::new(&octarm8.robot).unwrap();
         let target = run.current_target();
         assert!(paper.rates(&octarm8.robot, &run.q.clone(), &target).is_some());
+    }
+
+    /// The sensor workloads are `octarm/8` with a new reading of each sensor every tick: the controller takes
+    /// every one (its age is the latency, never a fault), and its estimate finds the arm's sag.
+    #[test]
+    fn sensor_workloads_feed_a_new_reading_every_tick() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/robots");
+        let w = workloads(&dir).unwrap();
+        for (name, shape) in [("octarm/8+tracker", false), ("octarm/8+tracker+shape16", true)] {
+            let w = w.iter().find(|w| w.name == name).unwrap();
+            let mut run = Run::new(w, ControllerConfig::default()).unwrap();
+            assert_eq!(run.shape.len(), if shape { 16 } else { 0 });
+            for k in 0..200 {
+                run.sense();
+                let d = run.tick().diagnostics.clone();
+                assert!(d.faults.is_empty(), "{name} tick {k}: {}", d.faults);
+                if k > 0 {
+                    assert!((d.sensing.tip_age - SENSOR_LATENCY).abs() < 1e-9, "{name} tick {k}: {:?}", d.sensing);
+                    assert_eq!(d.sensing.shape_age.is_finite(), shape, "{name}");
+                }
+            }
+            let d = &run.tick().diagnostics;
+            assert!((d.sensing.tip_offset.norm() - 0.02).abs() < 1e-3, "{name}: {:?}", d.sensing);
+            assert_eq!(d.sensing.shape_offset > 0.015, shape, "{name}: {:?}", d.sensing);
+        }
     }
 }
