@@ -48,6 +48,18 @@ fn tick(
     unsafe { wa_tick(c, q.as_ptr(), q.len(), time, DT, DT, sensors, rates.as_mut_ptr(), rates.len(), d) }
 }
 
+/// A controller's arm at home, asked for a tip position 10 cm off: its actuator values and its tip pose.
+fn at_home_with_a_goal(c: *mut WaController) -> (Vec<f64>, WaPose) {
+    let m = unsafe { wa_actuator_count(c) } as usize;
+    let mut q = vec![0.0; m];
+    assert_eq!(unsafe { wa_home_actuators(c, q.as_mut_ptr(), m) }, WA_OK);
+    let goal = [0.05, -0.1, 0.95];
+    assert_eq!(unsafe { wa_set_tip_position(c, goal.as_ptr()) }, WA_OK);
+    let mut tip = WaPose::default();
+    assert_eq!(unsafe { wa_tip_pose(c, q.as_ptr(), m, &mut tip) }, WA_OK);
+    (q, tip)
+}
+
 /// The pose wholearm makes of a C pose (the quaternion x, y, z, w, normalised).
 fn rust_pose(p: &WaPose) -> Isometry3<f64> {
     let [x, y, z, w] = p.quaternion;
@@ -154,14 +166,8 @@ fn the_c_path_gives_the_rust_paths_rates_with_the_same_readings() {
 #[test]
 fn bad_sensor_input_is_a_code_or_a_fault_and_never_a_nan_rate() {
     let c = new_c(None).unwrap();
-    let m = unsafe { wa_actuator_count(c) } as usize;
-    let mut q = vec![0.0; m];
-    assert_eq!(unsafe { wa_home_actuators(c, q.as_mut_ptr(), m) }, WA_OK);
-    let goal = [0.05, -0.1, 0.95];
-    assert_eq!(unsafe { wa_set_tip_position(c, goal.as_ptr()) }, WA_OK);
-    let mut tip = WaPose::default();
-    assert_eq!(unsafe { wa_tip_pose(c, q.as_ptr(), m, &mut tip) }, WA_OK);
-    let mut rates = vec![0.0; m];
+    let (q, tip) = at_home_with_a_goal(c);
+    let mut rates = vec![0.0; q.len()];
     let mut d = WaDiagnostics::default();
     let mut time = 0.0;
     let mut tick_with = |s: &WaSensors, rates: &mut Vec<f64>, d: &mut WaDiagnostics| {
@@ -245,14 +251,8 @@ fn the_sensing_settings_reach_the_controller() {
     for hold in [1, 0] {
         let config = WaConfig { sensing_silent_after: 0.02, sensing_hold_when_silent: hold, ..config };
         let c = new_c(Some(&config)).unwrap();
-        let m = unsafe { wa_actuator_count(c) } as usize;
-        let mut q = vec![0.0; m];
-        assert_eq!(unsafe { wa_home_actuators(c, q.as_mut_ptr(), m) }, WA_OK);
-        let goal = [0.05, -0.1, 0.95];
-        assert_eq!(unsafe { wa_set_tip_position(c, goal.as_ptr()) }, WA_OK);
-        let mut tip = WaPose::default();
-        assert_eq!(unsafe { wa_tip_pose(c, q.as_ptr(), m, &mut tip) }, WA_OK);
-        let (mut rates, mut d) = (vec![0.0; m], WaDiagnostics::default());
+        let (q, tip) = at_home_with_a_goal(c);
+        let (mut rates, mut d) = (vec![0.0; q.len()], WaDiagnostics::default());
         // One reading at t = 0, then nothing new: silent once 20 ms have passed.
         let s = WaSensors { has_tip: 1, tip, tip_time: 0.0, ..WaSensors::default() };
         let mut first_silent = None;

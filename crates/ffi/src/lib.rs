@@ -1143,17 +1143,25 @@ struct TickInput {
     sensors: *const WaSensors,
 }
 
-/// The caller's [`WaSensors`] (null: none) as the number of shape points copied into `shape` and the tip reading,
-/// or the code and text of a structural error (the values themselves are the controller's to judge: a non-finite
-/// or zero-quaternion pose is passed on as non-finite, and rejected there).
+/// The readings of a caller's [`WaSensors`].
+#[derive(Default)]
+struct Readings {
+    tip: Option<TipReading>,
+    /// The number of points copied into the handle's buffer, and their time.
+    shape: Option<(usize, f64)>,
+}
+
+/// The caller's [`WaSensors`] (null: none), its shape points copied into `shape`, or a structural error (the
+/// values themselves are the controller's to judge: a non-finite or zero-quaternion pose is passed on as
+/// non-finite, and rejected there).
 fn read_sensors(
     sensors: *const WaSensors,
     shape: &mut [SensedPoint; MAX_SHAPE_POINTS],
-) -> Result<(Option<TipReading>, Option<(usize, f64)>), (i32, SensorError)> {
+) -> Result<Readings, SensorError> {
     if sensors.is_null() {
-        return Ok((None, None));
+        return Ok(Readings::default());
     }
-    let s = read_sized(sensors).map_err(|e| (WA_ERR_SIZE, SensorError::Size(e)))?;
+    let s = read_sized(sensors).map_err(SensorError::Size)?;
     let tip = match s.has_tip {
         0 => None,
         1 => {
@@ -1163,16 +1171,16 @@ fn read_sensors(
             ));
             Some(TipReading { pose, time: s.tip_time })
         }
-        other => return Err((WA_ERR_INVALID, SensorError::HasTip(other))),
+        other => return Err(SensorError::HasTip(other)),
     };
     if s.shape_count > MAX_SHAPE_POINTS {
-        return Err((WA_ERR_SIZE, SensorError::Count(s.shape_count)));
+        return Err(SensorError::Count(s.shape_count));
     }
     if s.shape.is_null() && s.shape_count > 0 {
-        return Err((WA_ERR_NULL, SensorError::Null(s.shape_count)));
+        return Err(SensorError::Null(s.shape_count));
     }
     if s.shape_count == 0 {
-        return Ok((tip, None));
+        return Ok(Readings { tip, shape: None });
     }
     // SAFETY: non-null, and the caller's array holds `shape_count` points (its contract).
     let points = unsafe { std::slice::from_raw_parts(s.shape, s.shape_count) };
@@ -1182,7 +1190,7 @@ fn read_sensors(
             position: Vector3::from(p.position),
         };
     }
-    Ok((tip, Some((s.shape_count, s.shape_time))))
+    Ok(Readings { tip, shape: Some((s.shape_count, s.shape_time)) })
 }
 
 /// A structural error of a caller's [`WaSensors`] (formatted without allocating).
@@ -1192,6 +1200,17 @@ enum SensorError {
     HasTip(u32),
     Count(usize),
     Null(usize),
+}
+
+impl SensorError {
+    /// The error's code.
+    fn code(&self) -> i32 {
+        match self {
+            SensorError::Size(_) | SensorError::Count(_) => WA_ERR_SIZE,
+            SensorError::HasTip(_) => WA_ERR_INVALID,
+            SensorError::Null(_) => WA_ERR_NULL,
+        }
+    }
 }
 
 impl std::fmt::Display for SensorError {
@@ -1231,11 +1250,11 @@ fn tick(c: &mut WaController, input: &TickInput, checks: Checks) -> i32 {
         c.set_error(format_args!("diagnostics: {e}"));
         return WA_ERR_SIZE;
     }
-    let (tip, shape) = match read_sensors(sensors, &mut c.shape) {
+    let Readings { tip, shape } = match read_sensors(sensors, &mut c.shape) {
         Ok(readings) => readings,
-        Err((code, e)) => {
+        Err(e) => {
             c.set_error(format_args!("{e}"));
-            return code;
+            return e.code();
         }
     };
     let shape = shape.map(|(n, time)| ShapeReading { points: &c.shape[..n], time });

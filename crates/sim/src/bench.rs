@@ -326,7 +326,7 @@ mod tests {
             assert_eq!(run.shape.len(), if shape { 16 } else { 0 });
             for k in 0..200 {
                 run.sense();
-                let d = run.tick().diagnostics.clone();
+                let d = run.tick().diagnostics;
                 assert!(d.faults.is_empty(), "{name} tick {k}: {}", d.faults);
                 if k > 0 {
                     assert!((d.sensing.tip_age - SENSOR_LATENCY).abs() < 1e-9, "{name} tick {k}: {:?}", d.sensing);

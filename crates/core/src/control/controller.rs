@@ -631,7 +631,6 @@ impl Controller {
         let solver = forced.or_else(|| fits(used)).unwrap_or(solvers.len() - 1);
         // The model's contact force is found as the rows are written (its stiffness needs the shape they read),
         // after the clearance the monitor saw above: taken now.
-        let mut clearance = clearance;
         for c in &self.constraints {
             if let Some(found) = c.clearance() {
                 clearance.contact_force = clearance.contact_force.max(found.contact_force);
