@@ -11,18 +11,21 @@
  * WaDiagnostics d = {.size = sizeof d}; WaObstacle o = {.size = sizeof o, ...}). The library accepts every size the
  * struct has had under this ABI version (fields appended later take their defaults when an older caller leaves them
  * out, and are not written back to it) and refuses others with WA_ERR_SIZE and a text. WaPose carries no size: it
- * is a value (position, quaternion) that will not grow.
+ * is a value (position, quaternion) that will not grow; nor does WaShapePoint.
+ * ABI 2 (sensors in the loop) changed wa_tick's arguments (the measurement time and the sensors) and grew WaConfig and
+ * WaDiagnostics: a caller of ABI 1 is refused at creation; rebuilt, it passes time (or 0) and NULL sensors.
  *
  * Use: wa_controller_new (or _from_toml) once, outside the loop; wa_set_obstacles when the world changes;
  * wa_set_tip_pose / wa_set_tip_position / wa_set_tip_twist / wa_set_shape_target when the command changes;
- * wa_tick once per period; wa_controller_free at the end. Every function returns a WA_* code (negative: error;
+ * wa_set_obstacle_contact for an obstacle the arm may touch; wa_tick once per period, with the latest sensor
+ * readings (WaSensors, or NULL) stamped on the clock of its time argument; wa_controller_free at the end. Every function returns a WA_* code (negative: error;
  * wa_last_error gives the text) and never lets a panic out.
  *
  * Planning in the same loop: a planner once (wa_planner_reach / _explore / _grasp; WA_ERR_CANNOT_DO with the reason
  * in wa_last_error(NULL, ..) if the robot cannot do the task), wa_planner_update before each wa_tick (it writes the
  * controller's command), wa_planner_free at the end.
  *
- * Real time: wa_tick, wa_planner_update, wa_set_obstacle_pose, wa_set_tip_*, wa_set_shape_target, wa_clear_command,
+ * Real time: wa_tick, wa_planner_update, wa_set_obstacle_pose, wa_set_obstacle_contact, wa_set_tip_*, wa_set_shape_target, wa_clear_command,
  * wa_reset_faults, wa_tip_pose and wa_actuator_limits allocate nothing and take no lock. wa_controller_new*, wa_controller_free,
  * wa_set_obstacles and wa_home_actuators allocate: call them outside the real-time section.
  *
@@ -43,8 +46,8 @@
 /**
  * The version of the C ABI this library implements: pass `WA_ABI_VERSION` (as the caller's header defines it) to
  * [`wa_controller_new`]. It changes when a function's signature or an existing field changes; appending fields
- * to a sized struct does not change it. 2: `wa_tick` takes the measurement time and the sensors (see the module's
- * history).
+ * to a sized struct does not change it. 1: the first; 2: `wa_tick` takes the measurement time and the sensors,
+ * and `WaConfig` and `WaDiagnostics` grew (a caller of 1 is refused and must be rebuilt).
  */
 #define WA_ABI_VERSION 2
 
