@@ -12,11 +12,11 @@
 //!
 //! Versions and sizes, because the next releases extend the structs: the constructors take the caller's
 //! [`WA_ABI_VERSION`] and refuse any other ([`WA_ERR_VERSION`]); the version changes only when an existing function
-//! or field changes. Every struct that may grow ([`WaConfig`], [`WaObstacle`], [`WaDiagnostics`]) begins with
-//! `size`, which the caller sets to `sizeof` the struct as it compiled it; the library accepts each size the struct
-//! has had under this ABI version (fields appended later take their defaults when an older caller leaves them out,
-//! and are not written back to it) and refuses any other with [`WA_ERR_SIZE`] and a text. [`WaPose`] is a value
-//! (position and quaternion) and carries no size.
+//! or field changes. Every struct that may grow ([`WaConfig`], [`WaObstacle`], [`WaDiagnostics`], [`WaSensors`])
+//! begins with `size`, which the caller sets to `sizeof` the struct as it compiled it; the library accepts each
+//! size the struct has had under this ABI version (fields appended later take their defaults when an older caller
+//! leaves them out, and are not written back to it) and refuses any other with [`WA_ERR_SIZE`] and a text.
+//! [`WaPose`] and [`WaShapePoint`] are values and carry no size.
 //!
 //! Sensors in the loop ([`wholearm_core::control::sensing`]): [`wa_tick`] takes the time of the measurement on the
 //! caller's clock and, optionally, the latest reading of a tip tracker and of a shape sensor ([`WaSensors`]),
