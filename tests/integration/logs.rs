@@ -621,14 +621,15 @@ fn sensor_readings_are_logged_once_and_reviewed() {
     assert!((tip.longest_gap - 0.51).abs() < 1e-9 && (tip.gap_after - 0.988).abs() < 1e-9, "{tip:?}");
     assert!((tip.max_age - 0.002).abs() < 1e-9, "2 ms old at the tick it first came: {tip:?}");
     assert_eq!(s.shape.as_ref().unwrap().readings, 100);
-    let (sensor, largest, at) = s.largest_model_error.clone().unwrap();
+    // The largest model error the controller estimated, from the state's telemetry every tick.
+    let (largest, at) = r.sensing.as_ref().expect("the controller's sensing figures").max_tip_model_error;
     let most = readings.iter().map(|r| r.1).fold(0.0, f64::max);
-    assert_eq!((sensor.as_str(), largest), ("tip", most));
+    assert!((largest - most).abs() < 1e-12, "{largest} vs {most}");
     assert!((at - 2.5).abs() < 0.011, "{at}");
     let text = review::text(&r);
     assert!(text.contains("tip tracker               350 readings"), "{text}");
     assert!(text.contains("longest gap 0.510 s after t = 0.988 s"), "{text}");
-    assert!(text.contains(&format!("largest model error       {most:.4} m (tip, t = {at:.3} s)")), "{text}");
+    assert!(text.contains(&format!("model error at the tip  max {most:.4} m at t = {at:.3} s")), "{text}");
 
     // The figure as CSV and PNG.
     let csv = review::write_csv(&path, &dir.join("csv")).unwrap();

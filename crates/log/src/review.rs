@@ -17,7 +17,10 @@ use serde::Serialize;
 use prost_reflect::ReflectMessage;
 use wholearm_core::stats::percentiles;
 
-use wholearm_core::control::telemetry::{Field, MIN_CLEARANCE, NEAR_PAIRS, POINT_ERROR, POSITION_ERROR, TICK_TIME};
+use wholearm_core::control::telemetry::{
+    CONTACT_FORCE, MIN_CLEARANCE, NEAR_PAIRS, POINT_ERROR, POSITION_ERROR, SENSING_HOLD, SHAPE_MODEL_ERROR,
+    SHAPE_SENSOR_AGE, TICK_TIME, TIP_MODEL_ERROR, TIP_SENSOR_AGE,
+};
 
 use crate::messages::{command, contact, limits, result, sensor, state, topic};
 use crate::read::{Decoded, Ending, Log, ReadError, stream};
@@ -58,19 +61,20 @@ pub struct Review {
     pub contact: Option<ContactReview>,
     /// Sensor readings (`None`: the run had no sensor, so the log has no `/sensors/*` channel).
     pub sensors: Option<SensorReview>,
+    /// What the sensors in the loop told the controller (`None`: no sensor reading was used).
+    pub sensing: Option<SensingReview>,
+    /// The largest contact force the controller's model predicted on an obstacle the arm may touch, N, and when
+    /// (`None`: none was touched in the model).
+    pub model_contact_force: Option<(f64, f64)>,
 }
 
-/// The sensor figures of a log: each sensor's readings, and the largest model error the controller estimated.
+/// The sensor readings of a log (the `/sensors/*` channels), per sensor.
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct SensorReview {
     /// The tip tracker's readings (`None`: no tracker).
     pub tip: Option<ReadingFigures>,
     /// The shape sensor's readings (`None`: no shape sensor).
     pub shape: Option<ReadingFigures>,
-    /// The largest model error the controller estimated — at a reading, from the sensor channels' `model_error`,
-    /// and at every tick where the state carries the telemetry's `tip_model_error` or `shape_model_error` —: the
-    /// sensor ("tip" or "shape"), the error (m) and when (s).
-    pub largest_model_error: Option<(String, f64, f64)>,
 }
 
 /// One sensor's readings in a log.
@@ -141,41 +145,36 @@ impl ReadingSeries {
 struct SensorSeries {
     tip: Option<ReadingSeries>,
     shape: Option<ReadingSeries>,
-    largest_model_error: Option<(&'static str, f64, f64)>,
 }
 
 impl SensorSeries {
-    fn model_error(&mut self, sensor: &'static str, error: f64, t: f64) {
-        if error.is_finite() && self.largest_model_error.is_none_or(|(_, e, _)| error > e) {
-            self.largest_model_error = Some((sensor, error, t));
-        }
-    }
-
     fn add(&mut self, m: &Decoded) {
-        let (series, name) =
-            if m.topic == topic::SENSOR_TIP { (&mut self.tip, "tip") } else { (&mut self.shape, "shape") };
+        let series = if m.topic == topic::SENSOR_TIP { &mut self.tip } else { &mut self.shape };
         let (time, age) = (m.f64(sensor::TIME).unwrap_or(f64::NAN), m.f64(sensor::AGE).unwrap_or(f64::NAN));
         series.get_or_insert_with(ReadingSeries::default).add(time, age);
-        self.model_error(name, m.f64(sensor::MODEL_ERROR).unwrap_or(f64::NAN), m.f64(sensor::T).unwrap_or(0.0));
     }
 
     fn finish(&self, end: f64) -> SensorReview {
         SensorReview {
             tip: self.tip.as_ref().map(|s| s.finish(end)),
             shape: self.shape.as_ref().map(|s| s.finish(end)),
-            largest_model_error: self.largest_model_error.map(|(s, e, t)| (s.to_string(), e, t)),
         }
     }
 }
 
-/// The controller telemetry's model errors a state message carries, m, by sensor: `tip_model_error` and
-/// `shape_model_error` where the telemetry table has them (looked up by name, so that logs and builds without
-/// them review as well).
-fn telemetry_model_errors(m: &Decoded) -> impl Iterator<Item = (&'static str, f64)> + '_ {
-    [("tip", "tip_model_error"), ("shape", "shape_model_error")].into_iter().filter_map(|(sensor, name)| {
-        let field = Field::named(name)?;
-        Some((sensor, m.f64(field.log_name)? / field.log_scale))
-    })
+/// The controller's view of its sensors over a log (`/controller/state`'s sensing telemetry).
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct SensingReview {
+    /// Ticks after a sensor's first reading was used.
+    pub ticks: usize,
+    /// Largest distance of the sensed tip from the model's, m, and when.
+    pub max_tip_model_error: (f64, f64),
+    /// Largest offset of a sensed backbone point from the model, m, and when.
+    pub max_shape_model_error: (f64, f64),
+    /// The oldest latest reading a tick used, s (a sensor going silent shows here).
+    pub max_age: f64,
+    /// Ticks the tasks held because a sensor was silent.
+    pub held: usize,
 }
 
 /// The contact-force figures of a log, N, over its ticks.
@@ -365,6 +364,8 @@ pub struct Reviewer {
     result: Option<(String, String, u64)>,
     contact: Option<ContactSeries>,
     sensors: SensorSeries,
+    sensing: Option<SensingReview>,
+    model_contact_force: Option<(f64, f64)>,
 }
 
 impl Reviewer {
@@ -410,8 +411,31 @@ impl Reviewer {
         self.fallbacks += usize::from(status.starts_with("fallback"));
         self.rejected += usize::from(status == "invalid_input");
         self.tick_us.push(m.f64(TICK_TIME.log_name).unwrap_or(0.0));
-        for (sensor, e) in telemetry_model_errors(m) {
-            self.sensors.model_error(sensor, e, t);
+        // A sensor never used has no age (NaN in the log); logs from before sensors have none of these fields.
+        let ages = [TIP_SENSOR_AGE, SHAPE_SENSOR_AGE].map(|f| m.f64(f.log_name).filter(|a| a.is_finite()));
+        if ages.iter().any(Option::is_some) {
+            let s = self.sensing.get_or_insert(SensingReview {
+                ticks: 0,
+                max_tip_model_error: (0.0, t),
+                max_shape_model_error: (0.0, t),
+                max_age: 0.0,
+                held: 0,
+            });
+            s.ticks += 1;
+            let larger = |v: Option<f64>, max: &mut (f64, f64)| {
+                if let Some(v) = v.filter(|v| *v > max.0) {
+                    *max = (v, t);
+                }
+            };
+            larger(m.f64(TIP_MODEL_ERROR.log_name), &mut s.max_tip_model_error);
+            larger(m.f64(SHAPE_MODEL_ERROR.log_name), &mut s.max_shape_model_error);
+            s.max_age = ages.iter().flatten().fold(s.max_age, |a, &b| a.max(b));
+            s.held += usize::from(m.f64(SENSING_HOLD.log_name).unwrap_or(0.0) > 0.0);
+        }
+        if let Some(f) = m.f64(CONTACT_FORCE.log_name).filter(|f| *f > 0.0)
+            && self.model_contact_force.is_none_or(|(max, _)| f > max)
+        {
+            self.model_contact_force = Some((f, t));
         }
     }
 
@@ -438,6 +462,8 @@ impl Reviewer {
             contact: self.contact.map(ContactSeries::finish),
             sensors: (self.sensors.tip.is_some() || self.sensors.shape.is_some())
                 .then(|| self.sensors.finish(self.duration)),
+            sensing: self.sensing,
+            model_contact_force: self.model_contact_force,
         }
     }
 }
@@ -494,9 +520,23 @@ pub fn text(r: &Review) -> String {
                 None => _ = writeln!(o, "  {name:<26}none"),
             }
         }
-        match &s.largest_model_error {
-            Some((sensor, e, t)) => _ = writeln!(o, "  largest model error       {e:.4} m ({sensor}, t = {t:.3} s)"),
-            None => _ = writeln!(o, "  largest model error       not logged"),
+    }
+    if let Some((f, t)) = r.model_contact_force {
+        _ = writeln!(o, "  model contact force       {f:.3} N at t = {t:.3} s (the controller's estimate)");
+    }
+    if let Some(s) = &r.sensing {
+        {
+            let (tip, tip_t) = s.max_tip_model_error;
+            let (shape, shape_t) = s.max_shape_model_error;
+            let _ = writeln!(
+                o,
+                "  sensors                   used on {} ticks, oldest reading {:.1} ms",
+                s.ticks,
+                1e3 * s.max_age
+            );
+            let _ = writeln!(o, "    model error at the tip  max {tip:.4} m at t = {tip_t:.3} s");
+            let _ = writeln!(o, "    model error, backbone   max {shape:.4} m at t = {shape_t:.3} s");
+            let _ = writeln!(o, "    held (sensor silent)    {} ticks", s.held);
         }
     }
     let _ = writeln!(o, "  fallbacks                 {} ticks ({} with rejected input)", r.fallbacks, r.rejected);
@@ -1142,5 +1182,57 @@ mod tests {
         nan.add(f64::NAN, 1.0);
         assert!(nan.max.is_infinite() && nan.percentile(0.99).is_infinite() && nan.at == 1.0);
         assert_eq!(ForceSeries::default().figures("x".into()).p99, 0.0);
+    }
+
+    /// A `/controller/state` message with the telemetry of `d` at `t`.
+    fn state(t: f64, d: &wholearm_core::control::Diagnostics) -> Decoded {
+        use foxglove::Encode;
+        use prost_reflect::{DescriptorPool, DynamicMessage};
+        let record = crate::record::TickRecord { t, phase: "reach", diagnostics: *d, ..Default::default() };
+        let message = crate::writer::controller_state(&record);
+        let schema = crate::messages::ControllerState::get_schema().unwrap();
+        let pool = DescriptorPool::decode(schema.data.as_ref()).unwrap();
+        let mut bytes = Vec::new();
+        message.encode(&mut bytes).unwrap();
+        let message = DynamicMessage::decode(pool.get_message_by_name(&schema.name).unwrap(), bytes.as_slice());
+        Decoded {
+            topic: topic::STATE.into(),
+            schema: schema.name.to_string(),
+            schema_encoding: "protobuf".into(),
+            message_encoding: "protobuf".into(),
+            log_time: (t * 1e9) as u64,
+            message: message.unwrap(),
+        }
+    }
+
+    /// The review's sensing figures come from the ticks a sensor was used on: the largest model errors and when,
+    /// the oldest reading, the ticks held; the model's contact force its largest; a log without sensors has none.
+    #[test]
+    fn the_review_reports_the_sensors_and_the_model_contact_force() {
+        use wholearm_core::control::Diagnostics;
+        let end = Ending { finished: true, truncated: None, bytes: 0 };
+        let mut r = Reviewer::default();
+        r.add(&state(0.0, &Diagnostics::default()));
+        let none = r.clone().finish(&end);
+        assert_eq!((none.sensing, none.model_contact_force), (None, None));
+        for (k, (tip, shape, age, hold, force)) in
+            [(0.01, 0.0, 0.004, false, 0.0), (0.03, 0.02, 0.012, false, 4.0), (0.02, 0.05, 0.2, true, 2.0)]
+                .into_iter()
+                .enumerate()
+        {
+            let mut d = Diagnostics { contact_force: force, ..Diagnostics::default() };
+            d.sensing.tip_offset = nalgebra::Vector3::new(0.0, tip, 0.0);
+            d.sensing.shape_offset = shape;
+            d.sensing.tip_age = age;
+            d.sensing.holding = hold;
+            r.add(&state(1.0 + k as f64, &d));
+        }
+        let review = r.finish(&end);
+        let s = review.sensing.as_ref().expect("sensors were used");
+        assert_eq!((s.ticks, s.held, s.max_age), (3, 1, 0.2));
+        assert_eq!((s.max_tip_model_error, s.max_shape_model_error), ((0.03, 2.0), (0.05, 3.0)));
+        assert_eq!(review.model_contact_force, Some((4.0, 2.0)));
+        let t = text(&review);
+        assert!(t.contains("used on 3 ticks") && t.contains("max 0.0300 m at t = 2.000 s"), "{t}");
     }
 }
