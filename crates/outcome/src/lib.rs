@@ -128,6 +128,15 @@ pub struct Summary {
     /// Smallest clearance between the arm's capsules and any obstacle the controller saw, m (None: never within
     /// its influence distance).
     pub min_clearance: Option<f64>,
+    /// The physics check's smallest clearance: the smallest signed distance between the arm's *true* body (the
+    /// compliant arm's, or the ideal plant's chain) and the obstacles it must keep clear of (not those it may
+    /// touch, nor an object being wrapped), every tick, m (JSON `min_true_clearance`; null: never within the
+    /// controller's influence distance).
+    pub min_true_clearance: Option<f64>,
+    /// When `min_true_clearance` was reached, s, end of the tick (null with it).
+    pub min_true_clearance_at: Option<f64>,
+    /// The obstacle or object of `min_true_clearance` (null with it).
+    pub min_true_clearance_of: Option<String>,
     /// Deepest penetration of the arm into a static obstacle reported by the physics scene, m.
     pub max_penetration: f64,
     /// The obstacle of that penetration.
@@ -182,6 +191,15 @@ pub struct Summary {
     pub max_segment_force: f64,
     /// The segment of `max_segment_force`, base first (JSON `hardest_segment`; null without contact).
     pub hardest_segment: Option<usize>,
+    /// Of the obstacles and the grasped object the arm may touch (those with a contact bound), the real peak
+    /// contact force of the one nearest its bound (largest force / bound), N, as the physics measured it (JSON
+    /// `max_bounded_contact_force`; null: no bound set).
+    pub max_bounded_contact_force: Option<f64>,
+    /// Its bound, N (null with it).
+    pub contact_force_bound: Option<f64>,
+    /// The largest contact force the controller's model predicted on a touchable obstacle over the run, N
+    /// (`Diagnostics::contact_force`; null without a bound).
+    pub max_predicted_contact_force: Option<f64>,
 }
 
 /// The largest of a series of forces, N, where (an index) and when (s); a force that is not a number counts as

@@ -10,8 +10,8 @@ use wholearm_core::control::guarantee::{self, Breach};
 use wholearm_core::control::{Output, Status};
 use wholearm_core::kinematics::Body;
 use wholearm_core::robot::Robot;
-use wholearm_core::world::Obstacle;
 use wholearm_core::world::tunnel::box_signed_distance;
+use wholearm_core::world::{Obstacle, ObstacleSet, ProximityQuery};
 use wholearm_outcome::{ContactForces, Criterion, FaultTally, Peak};
 use wholearm_plan::{Phase, TunnelFrame};
 
@@ -248,6 +248,11 @@ pub struct Safety {
     pub object_force: Peak,
     /// The largest force on one arm segment, N, which segment and when.
     pub segment_force: Peak,
+    /// Per graspable object: the largest contact force the arm put on it, N, and when.
+    pub object_forces: Vec<Peak>,
+    /// The largest contact force the controller's model predicted on an obstacle it may touch, N
+    /// (`Diagnostics::contact_force`; 0 if none was touched in the model).
+    pub predicted_contact_force: f64,
     start_excursion: Vec<f64>,
 }
 
@@ -272,6 +277,8 @@ impl Safety {
             obstacle_forces: Vec::new(),
             object_force: Peak::default(),
             segment_force: Peak::default(),
+            object_forces: Vec::new(),
+            predicted_contact_force: 0.0,
             start_excursion: (0..start.len()).map(|i| excursion(robot, i, start[i])).collect(),
         }
     }
@@ -286,6 +293,7 @@ impl Safety {
         *self.statuses.entry(status.name()).or_insert(0) += 1;
         if !matches!(status, Status::InvalidInput(_)) {
             self.min_clearance = self.min_clearance.min(out.diagnostics.min_clearance);
+            self.predicted_contact_force = self.predicted_contact_force.max(out.diagnostics.contact_force);
         }
         for name in out.diagnostics.faults.names() {
             self.tally(name, t);
@@ -329,6 +337,12 @@ impl Safety {
             peak.see(i, f, t);
         }
         self.object_force.see(0, contact.object_total(), t);
+        if self.object_forces.len() < contact.objects.len() {
+            self.object_forces.resize(contact.objects.len(), Peak::default());
+        }
+        for (j, (peak, &f)) in self.object_forces.iter_mut().zip(&contact.objects).enumerate() {
+            peak.see(j, f, t);
+        }
         if let Some((i, f)) = contact.max_segment() {
             self.segment_force.see(i, f, t);
         }
@@ -343,6 +357,40 @@ impl Safety {
             }
         }
         hardest
+    }
+
+    /// Of the obstacles and the grasped object the arm may touch (`s.obstacle_contact`, `s.object_contact` with
+    /// the grasp's object `grasped`), the one whose real peak force came nearest its bound, or went furthest past
+    /// it (largest force / bound; the first of equal ones): `None` when nothing may be touched.
+    pub fn bounded_contact(&self, s: &Scenario, grasped: Option<usize>) -> Option<BoundedContact> {
+        let peak = |peaks: &[Peak], i: usize| peaks.get(i).copied().unwrap_or_default();
+        let obstacles = s.obstacle_contact.iter().enumerate().filter_map(|(i, b)| {
+            b.map(|b| (s.obstacles[i].name.as_str(), peak(&self.obstacle_forces, i), b.max_force))
+        });
+        let object = grasped
+            .zip(s.object_contact)
+            .map(|(j, b)| (s.objects[j].body.name.as_str(), peak(&self.object_forces, j), b.max_force));
+        let mut worst: Option<BoundedContact> = None;
+        for (name, p, bound) in obstacles.chain(object) {
+            if worst.as_ref().is_none_or(|w| p.force / bound > w.force / w.bound) {
+                worst = Some(BoundedContact { name: name.to_string(), force: p.force, bound, t: p.t });
+            }
+        }
+        worst
+    }
+
+    /// The physics check of the contact bounds: `contact_force_bound`, the real peak force on the touchable
+    /// obstacle or object nearest its bound ([`Safety::bounded_contact`]) at most its bound × (1 + the criteria's
+    /// tolerance); nothing when no bound is set.
+    pub fn contact_bound_criterion(&self, s: &Scenario, grasped: Option<usize>, out: &mut Vec<Criterion>) {
+        let Some(b) = self.bounded_contact(s, grasped) else { return };
+        let limit = b.bound * (1.0 + s.criteria.contact_force_tolerance);
+        let criterion = Criterion::at_most("contact_force_bound", "safety", b.force, limit);
+        let detail = format!(
+            "'{}': {:.3} N real at t = {:.3} s against a {} N bound (the model predicted at most {:.3} N)",
+            b.name, b.force, b.t, b.bound, self.predicted_contact_force
+        );
+        out.push(criterion.with_detail(detail));
     }
 
     /// The safety and reporting criteria; `obstacles` names the obstacles (scenario order) in details.
@@ -368,6 +416,73 @@ impl Safety {
         for &name in &faults.expect_reported {
             let ticks = self.faults.get(name).map_or(0, |f| f.ticks);
             out.push(Criterion::at_least(reported_criterion(name), "report", ticks as f64, 1.0));
+        }
+    }
+}
+
+/// A touchable obstacle's or object's real peak contact force against its bound.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BoundedContact {
+    /// The obstacle's or object's name.
+    pub name: String,
+    /// Its real peak contact force (the physics'), N.
+    pub force: f64,
+    /// Its bound, N.
+    pub bound: f64,
+    /// When the peak was reached, s (0 if never touched).
+    pub t: f64,
+}
+
+/// The physics check's clearance: the smallest signed distance between the arm's *true* body (capsules around the
+/// chords of its polyline with the sections' body radii) and the obstacles it must keep clear of, every tick, with
+/// the core's proximity query. The controller's own `min_clearance` is on its model (or its estimate); this is the
+/// truth. Only pairs within `reach` (the controller's influence distance) are measured; obstacles are pruned by
+/// their bounding boxes first, as the controller does.
+///
+/// On the ideal plant the body is the constant-curvature chain sampled at tenths of a section: a chord lies inside
+/// its arc by at most the sagitta l²κ/8 (l the chord, κ the curvature), so the clearance on the outside of a bend
+/// can read that much too large (0.4 mm for a 3 cm chord at κ = 4 /m).
+pub struct TrueClearance {
+    radii: Vec<f64>,
+    reach: f64,
+    query: ProximityQuery,
+    /// Smallest true clearance so far, m (∞: nothing within `reach`).
+    pub min: f64,
+    /// When it was reached, s (end of the tick).
+    pub t: f64,
+    /// Against which entry of the set (its index).
+    pub obstacle: Option<usize>,
+}
+
+impl TrueClearance {
+    /// Nothing measured yet, for `robot`'s body radii, measuring within `reach`, m.
+    pub fn new(robot: &Robot, reach: f64) -> TrueClearance {
+        TrueClearance {
+            radii: robot.body_radii(),
+            reach,
+            query: ProximityQuery::new(),
+            min: f64::INFINITY,
+            t: 0.0,
+            obstacle: None,
+        }
+    }
+
+    /// The true `body` at `t` against the entries of `set` (same frame) that `counts` (by index).
+    pub fn observe(&mut self, t: f64, body: &Body, set: &ObstacleSet, counts: impl Fn(usize) -> bool) {
+        let TrueClearance { radii, reach, query, min, t: when, obstacle } = self;
+        for (section, a, b) in body.chords() {
+            let r = radii.get(section).or(radii.last()).copied().unwrap_or(0.0);
+            let aabb = (a.inf(&b).add_scalar(-r), a.sup(&b).add_scalar(r));
+            set.each_near(&aabb, *reach, |i, entry| {
+                if !counts(i) {
+                    return;
+                }
+                if let Some(p) = query.capsule(&a, &b, r, entry, *reach)
+                    && p.distance < *min
+                {
+                    (*min, *when, *obstacle) = (p.distance, t, Some(i));
+                }
+            });
         }
     }
 }
@@ -402,6 +517,8 @@ mod tests {
             hold: 1.0,
             max_contact_force,
             pushable,
+            min_true_clearance: None,
+            contact_force_tolerance: crate::scenario::CONTACT_FORCE_TOLERANCE,
         }
     }
 

@@ -11,14 +11,14 @@ use nalgebra::Isometry3;
 use wholearm_core::control::{Command, Controller, ControllerError, Input, Output, Sensors};
 use wholearm_core::kinematics::Body;
 use wholearm_core::robot::ArmState;
-use wholearm_core::world::{ObstacleError, ObstacleId, ObstacleSet};
+use wholearm_core::world::{Obstacle, ObstacleError, ObstacleId, ObstacleSet};
 use wholearm_log::{Backpressure, LogSetup};
-use wholearm_outcome::{Latency, OBJECT_SLIPPED, PhaseSpan, Summary, TickView};
+use wholearm_outcome::{Criterion, Latency, OBJECT_SLIPPED, PhaseSpan, Summary, TickView};
 use wholearm_plan::{CannotDo, Observation, Plan, Step};
 
 use crate::plan::TaskSpec;
 use crate::plant::{Drive, Faulty, Plant, ScenePlant};
-use crate::probe::{Findings, Probe, Safety, TickFacts, probe_for};
+use crate::probe::{Findings, Probe, Safety, TickFacts, TrueClearance, probe_for};
 use crate::scenario::{Expect, PlantKind, Scenario};
 use crate::scene::{CompliantConfig, Scene, SceneError};
 
@@ -139,11 +139,20 @@ pub fn log_setup(s: &Scenario, path: &std::path::Path) -> LogSetup {
 ///
 /// The controller gets one of two sets: the static obstacles followed by the objects (object `j` has id
 /// `obstacles + j`), or the static obstacles alone, for when the plan lets the arm touch the objects. Only this
-/// type changes them, so both stay in step.
+/// type changes them, so both stay in step. An obstacle with a contact bound (`[[obstacles]] max_contact_force`)
+/// is touchable in both; a grasp with one (`[task] max_contact_force`) puts its object into the second set as a
+/// touchable obstacle (id `obstacles`) instead of leaving it out.
+///
+/// The physics check's world (`truth`) holds every obstacle and object where it really is, whether or not the
+/// controller is given them (`ignore_obstacles`).
 struct World<'s> {
     s: &'s Scenario,
     with_objects: ObstacleSet,
     without_objects: ObstacleSet,
+    /// The grasped object the arm may touch while it wraps, and its id in `without_objects`.
+    touchable_object: Option<(usize, ObstacleId)>,
+    /// The static obstacles followed by the objects, base frame, where they are after the last physics step.
+    truth: ObstacleSet,
     base_inv: Isometry3<f64>,
     /// World poses of the moving obstacles (in `faults.moving` order) and of the objects.
     moving: Vec<Isometry3<f64>>,
@@ -183,11 +192,28 @@ fn scene_for(s: &Scenario, state: &ArmState) -> Result<Scene, SceneError> {
 }
 
 impl<'s> World<'s> {
-    fn new(s: &'s Scenario) -> Result<World<'s>, RunError> {
+    /// The world of `s`, whose task grasps the object `grasped`, if any.
+    fn new(s: &'s Scenario, grasped: Option<usize>) -> Result<World<'s>, RunError> {
+        let (mut with_objects, mut without_objects) = (s.obstacle_set(true)?, s.obstacle_set(false)?);
+        let mut touchable_object = None;
+        if !s.ignore_obstacles {
+            for (i, bound) in s.obstacle_contact.iter().enumerate().filter(|(_, b)| b.is_some()) {
+                with_objects.set_contact(ObstacleId(i), *bound)?;
+                without_objects.set_contact(ObstacleId(i), *bound)?;
+            }
+            if let (Some(j), Some(bound)) = (grasped, s.object_contact) {
+                let o = &s.objects[j].body;
+                let id = without_objects.add(Obstacle { pose: s.base.inverse() * o.pose, ..o.clone() })?;
+                without_objects.set_contact(id, Some(bound))?;
+                touchable_object = Some((j, id));
+            }
+        }
         Ok(World {
             s,
-            with_objects: s.obstacle_set(true)?,
-            without_objects: s.obstacle_set(false)?,
+            with_objects,
+            without_objects,
+            touchable_object,
+            truth: s.world_set(true)?,
             base_inv: s.base.inverse(),
             moving: s.faults.moving.iter().map(|f| s.obstacles[f.obstacle].pose).collect(),
             objects: s.objects.iter().map(|o| o.body.pose).collect(),
@@ -203,9 +229,10 @@ impl<'s> World<'s> {
             let start = s.obstacles[f.obstacle].pose;
             self.moving[j] = Isometry3::from_parts((start.translation.vector + offset).into(), start.rotation);
             scene.set_obstacle_pose(f.obstacle, &self.moving[j]);
+            let (local, v) = (self.base_inv * self.moving[j], self.base_inv.rotation * velocity);
+            let id = ObstacleId(f.obstacle);
+            self.truth.set_pose(id, local)?;
             if !s.ignore_obstacles {
-                let (local, v) = (self.base_inv * self.moving[j], self.base_inv.rotation * velocity);
-                let id = ObstacleId(f.obstacle);
                 self.with_objects.set_motion(id, local, v)?;
                 self.without_objects.set_motion(id, local, v)?;
             }
@@ -224,15 +251,33 @@ impl<'s> World<'s> {
             for (j, pose) in self.objects.iter().enumerate() {
                 let _ = self.with_objects.set_pose(ObstacleId(self.s.obstacles.len() + j), self.base_inv * pose);
             }
+            if let Some((j, id)) = self.touchable_object {
+                let _ = self.without_objects.set_pose(id, self.base_inv * self.objects[j]);
+            }
         }
         if step.objects_are_obstacles { &self.with_objects } else { &self.without_objects }
     }
 
     /// The objects' poses after the plant's physics step.
     fn track_objects(&mut self, scene: &Scene) {
+        let n = self.s.obstacles.len();
         for (j, pose) in self.objects.iter_mut().enumerate() {
             *pose = scene.object_pose(j);
+            // A pose the physics made non-finite stays where it was last (the penetration check reports the run).
+            let _ = self.truth.set_pose(ObstacleId(n + j), self.base_inv * *pose);
         }
+    }
+
+    /// Whether entry `i` of `truth` is one the arm must keep clear of at this plan step: a static obstacle without
+    /// a contact bound, or an object while the plan keeps the objects obstacles (not one being wrapped).
+    fn keeps_clear(&self, step: &Step) -> impl Fn(usize) -> bool + use<'s> {
+        let (s, objects) = (self.s, step.objects_are_obstacles);
+        move |i| s.obstacle_contact.get(i).map_or(objects, Option::is_none)
+    }
+
+    /// The name of entry `i` of `truth`.
+    fn name(&self, i: usize) -> &str {
+        &self.truth.entries()[i].obstacle().name
     }
 }
 
@@ -271,6 +316,8 @@ struct Harness<'s> {
     world: World<'s>,
     plant: Faulty<ScenePlant>,
     safety: Safety,
+    /// The physics check's clearance of the true body.
+    clearance: TrueClearance,
     phases: Vec<PhaseSpan>,
     tick_times: Vec<f64>,
     physics_times: Vec<f64>,
@@ -289,23 +336,25 @@ impl<'s> Harness<'s> {
         let plant = ScenePlant::new(robot, &s.start, scene, s.ticks_per_step, SETTLE_TIME)?;
         let mut body = Body::default();
         true_body(plant.scene(), &state, &mut body);
+        let grasped = match task {
+            TaskSpec::Grasp(_, object, _) => Some(object),
+            _ => None,
+        };
         Ok(Harness {
             s,
             dt,
             plan: task.plan(s)?,
             probe: probe_for(s, &task),
-            grasped: match task {
-                TaskSpec::Grasp(_, object, _) => Some(object),
-                _ => None,
-            },
+            grasped,
             out: controller.output(),
             controller,
             command: Command::default(),
-            world: World::new(s)?,
+            world: World::new(s, grasped)?,
             state,
             body,
             plant: Faulty::new(plant, &s.faults, dt),
             safety: Safety::new(robot, &s.start),
+            clearance: TrueClearance::new(robot, s.controller.collision.influence_distance),
             phases: Vec::new(),
             tick_times: Vec::with_capacity(ticks),
             physics_times: Vec::with_capacity(ticks),
@@ -348,6 +397,7 @@ impl<'s> Harness<'s> {
         let scene = plant.scene();
         self.world.track_objects(scene);
         true_body(scene, &self.state, &mut self.body);
+        self.clearance.observe(t + dt, &self.body, &self.world.truth, self.world.keeps_clear(&step));
         let report = *plant.report();
         self.safety.physics(t + dt, &report, scene.contact_forces());
         let (state, body, objects, moving) = (&self.state, &self.body, &self.world.objects, &self.world.moving);
@@ -378,6 +428,16 @@ impl<'s> Harness<'s> {
         let s = self.s;
         let mut findings = Findings::default();
         self.safety.criteria(&s.criteria, &s.faults, &s.obstacles, &mut findings.criteria);
+        self.safety.contact_bound_criterion(s, self.grasped, &mut findings.criteria);
+        let clearance = &self.clearance;
+        let clearance_of = clearance.obstacle.map(|i| self.world.name(i).to_string());
+        if let Some(limit) = s.criteria.min_true_clearance {
+            let mut criterion = Criterion::at_least("min_true_clearance", "safety", clearance.min, limit);
+            if let Some(name) = &clearance_of {
+                criterion = criterion.with_detail(format!("'{name}' at t = {:.3} s", clearance.t));
+            }
+            findings.criteria.push(criterion);
+        }
         self.probe.finish(&self.body, &s.base, &self.safety, &mut findings);
         let criteria = findings.criteria;
         let all = criteria.iter().all(|c| c.pass);
@@ -392,6 +452,8 @@ impl<'s> Harness<'s> {
         };
         let wall_time = wall.elapsed().as_secs_f64();
         let sim_time = self.ticks_run as f64 * self.dt;
+        let bounded = self.safety.bounded_contact(s, self.grasped);
+        let (true_clearance, true_clearance_at) = (self.clearance.min, self.clearance.t);
         let safety = self.safety;
         let pushed = safety.pushed_hardest(|_| true);
         let segment = safety.segment_force;
@@ -408,6 +470,9 @@ impl<'s> Harness<'s> {
             criteria,
             plan_note: self.plan.note(),
             min_clearance: safety.min_clearance.is_finite().then_some(safety.min_clearance),
+            min_true_clearance: true_clearance.is_finite().then_some(true_clearance),
+            min_true_clearance_at: true_clearance.is_finite().then_some(true_clearance_at),
+            min_true_clearance_of: clearance_of,
             max_penetration: safety.max_penetration,
             penetrated: safety.penetrated.map(|i| s.obstacles[i].name.clone()),
             final_tip_error: findings.final_tip_error,
@@ -433,6 +498,9 @@ impl<'s> Harness<'s> {
             max_object_force: safety.object_force.force,
             max_segment_force: segment.force,
             hardest_segment: segment.index,
+            max_bounded_contact_force: bounded.as_ref().map(|b| b.force),
+            contact_force_bound: bounded.as_ref().map(|b| b.bound),
+            max_predicted_contact_force: bounded.as_ref().map(|_| safety.predicted_contact_force),
         }
     }
 }

@@ -117,6 +117,10 @@ pub struct RunLine {
     pub passed: bool,
     /// Smallest clearance, m.
     pub min_clearance: Option<f64>,
+    /// Smallest true clearance (the physics check's, on the arm's true body), m; absent from reports written
+    /// before it was measured.
+    #[serde(default)]
+    pub min_true_clearance: Option<f64>,
     /// Deepest penetration, m.
     pub max_penetration: f64,
     /// The task's headline measurement and its name (final tip error, depth, or rise).
@@ -146,6 +150,7 @@ impl RunLine {
             unexpected: s.unexpected,
             passed: s.outcome == "pass",
             min_clearance: s.min_clearance,
+            min_true_clearance: s.min_true_clearance,
             max_penetration: s.max_penetration,
             headline,
             tick_us: (s.tick_us.p50, s.tick_us.p99),
@@ -339,6 +344,7 @@ pub fn report(sweep: &Sweep, results: &[Option<Result<Summary, RunError>>]) -> R
                 unexpected: true,
                 passed: false,
                 min_clearance: None,
+                min_true_clearance: None,
                 max_penetration: 0.0,
                 headline: None,
                 tick_us: (0.0, 0.0),
@@ -474,21 +480,23 @@ pub fn markdown(r: &Report, header: &str) -> String {
     let _ = writeln!(o, "{header}\n");
     let _ = writeln!(
         o,
-        "| scenario | task | robot | verdict | headline | min clearance (m) | max penetration (m) | tick p50 / p99 (µs) | wall (s) | × real time |"
+        "| scenario | task | robot | verdict | headline | min clearance (m) | true clearance (m) | max penetration (m) | tick p50 / p99 (µs) | wall (s) | × real time |"
     );
-    let _ = writeln!(o, "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+    let _ = writeln!(o, "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     for run in &r.runs {
         let headline = run.headline.as_ref().map_or("–".into(), |(n, v)| format!("{n}: {v:.4}"));
         let clearance = run.min_clearance.map_or("–".into(), |c| format!("{c:.4}"));
+        let true_clearance = run.min_true_clearance.map_or("–".into(), |c| format!("{c:.4}"));
         let _ = writeln!(
             o,
-            "| {} | {} | {} | {} | {} | {} | {:.5} | {:.0} / {:.0} | {:.2} | {:.1} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {:.5} | {:.0} / {:.0} | {:.2} | {:.1} |",
             run.scenario,
             run.task,
             run.robot,
             run.verdict,
             headline,
             clearance,
+            true_clearance,
             run.max_penetration,
             run.tick_us.0,
             run.tick_us.1,
@@ -542,6 +550,7 @@ mod tests {
             unexpected: false,
             passed: true,
             min_clearance: None,
+            min_true_clearance: None,
             max_penetration: 0.0,
             headline: None,
             tick_us: (1.0, 2.0),

@@ -59,6 +59,18 @@ impl Body {
         pts[pts.len() - 1]
     }
 
+    /// The polyline's chords, base first: (section, first end, second end), base frame. A chord belongs to the
+    /// section its second end lies in.
+    pub fn chords(&self) -> impl Iterator<Item = (usize, Vector3<f64>, Vector3<f64>)> + '_ {
+        let mut section = 0;
+        self.points.windows(2).enumerate().map(move |(k, w)| {
+            while self.section_ends.get(section).is_some_and(|&end| end <= k) {
+                section += 1;
+            }
+            (section.min(self.section_ends.len().saturating_sub(1)), w[0], w[1])
+        })
+    }
+
     /// The tip position in the world for a base at `base`.
     pub fn tip_in(&self, base: &Isometry3<f64>) -> Point3<f64> {
         base * Point3::from(self.tip.translation.vector)
@@ -87,5 +99,19 @@ mod tests {
         let mid = body.point(1, 0.5);
         let exact = chain.point(BackbonePoint { section: 1, fraction: 0.5 }).translation.vector;
         assert!((mid - exact).norm() < 1e-3, "{mid:?} vs {exact:?}");
+    }
+
+    /// Each chord belongs to the section its far end lies in, and the chords join the points in order.
+    #[test]
+    fn chords_run_base_to_tip_with_their_sections() {
+        let shapes = [Shape::from_polar(0.4, 3.0, 0.5), Shape::from_polar(0.3, 2.0, 1.9), Shape::straight(0.2)];
+        let body = Body::of_chain(&ChainState::new(&shapes), 4);
+        let chords: Vec<_> = body.chords().collect();
+        assert_eq!(chords.len(), 12);
+        let sections: Vec<usize> = chords.iter().map(|c| c.0).collect();
+        assert_eq!(sections, [0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 2]);
+        for (k, (_, a, b)) in chords.iter().enumerate() {
+            assert_eq!((*a, *b), (body.points[k], body.points[k + 1]));
+        }
     }
 }

@@ -22,7 +22,7 @@ use wholearm_core::file::{self, FileError};
 use wholearm_core::kinematics::Shape;
 use wholearm_core::robot::Robot;
 use wholearm_core::world::obstacle::{MAX_OBSTACLES, check_size};
-use wholearm_core::world::{GraspObject, Obstacle, ObstacleSet, ObstacleShape, Tunnel};
+use wholearm_core::world::{ContactBound, GraspObject, Obstacle, ObstacleSet, ObstacleShape, Tunnel};
 
 /// Whether a scenario is meant to succeed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -106,7 +106,26 @@ pub struct Criteria {
     /// Indices of the obstacles `max_contact_force` does not apply to (`pushable = ["name", …]` in the file): those
     /// the arm may push.
     pub pushable: Vec<usize>,
+    /// Smallest true clearance the run must keep, m (`None`: no such criterion): the arm's true body against the
+    /// obstacles it must keep clear of, as the physics check measures it (the summary's `min_true_clearance`).
+    pub min_true_clearance: Option<f64>,
+    /// How far above its bound the real contact force on a touchable obstacle or object may go, as a fraction of
+    /// the bound (criterion `contact_force_bound`, listed whenever a bound is set; default
+    /// [`CONTACT_FORCE_TOLERANCE`]).
+    pub contact_force_tolerance: f64,
 }
+
+/// Default `criteria.contact_force_tolerance`: the real contact force on a touchable obstacle may exceed its bound by
+/// half of it. The bound holds on the *model's* force (stiffness × commanded penetration); the physics measures the
+/// real one, which differs by what the model does not know: the true contact stiffness is the arm's lateral
+/// stiffness only roughly (the lumped joints of the compliant arm, where along the section it touches), gravity
+/// loads or unloads the contact, and a rigid-contact engine turns the arm's momentum at impact into a spike of one
+/// step (impulse / step). Measured on the shipped touching scenario (scenarios/README.md, tunnel-touch): see
+/// results/contact-bound.md.
+pub const CONTACT_FORCE_TOLERANCE: f64 = 0.5;
+
+/// Largest `contact_stiffness` a file may give, N/m: a millimetre of commanded penetration making 10 kN.
+pub const MAX_CONTACT_STIFFNESS: f64 = 1e7;
 
 /// Parameter ranges of a family.
 #[derive(Clone, Debug, PartialEq)]
@@ -199,6 +218,12 @@ pub struct Scenario {
     pub start: Vec<f64>,
     /// Static obstacles, world frame.
     pub obstacles: Vec<Obstacle>,
+    /// Per obstacle (same order): how hard the arm may touch it (`[[obstacles]] max_contact_force`,
+    /// `contact_stiffness`), `None` for one it must keep its safe distance from.
+    pub obstacle_contact: Vec<Option<ContactBound>>,
+    /// Grasp: how hard the arm may touch the object it wraps while it wraps, lifts and holds it (`[task]
+    /// max_contact_force`, `contact_stiffness`); `None`: the object is left out of the controller's obstacles then.
+    pub object_contact: Option<ContactBound>,
     /// Graspable objects, world frame.
     pub objects: Vec<GraspObject>,
     /// The task.
@@ -243,11 +268,17 @@ impl Scenario {
     /// The static obstacles (and, if `with_objects`, the objects at their initial poses) in the base frame, for the
     /// controller.
     pub fn obstacle_set(&self, with_objects: bool) -> Result<ObstacleSet, wholearm_core::world::ObstacleError> {
+        if self.ignore_obstacles {
+            return Ok(ObstacleSet::new());
+        }
+        self.world_set(with_objects)
+    }
+
+    /// The static obstacles (and, if `with_objects`, the objects at their initial poses) in the base frame, whether
+    /// or not the controller is given them: the world the physics check measures the true clearance against.
+    pub fn world_set(&self, with_objects: bool) -> Result<ObstacleSet, wholearm_core::world::ObstacleError> {
         let inv = self.base.inverse();
         let mut set = ObstacleSet::new();
-        if self.ignore_obstacles {
-            return Ok(set);
-        }
         for o in &self.obstacles {
             set.add(Obstacle { pose: inv * o.pose, ..o.clone() })?;
         }
@@ -569,6 +600,7 @@ impl Validator<'_> {
         let start = self.start(&raw, &robot)?;
         let mut names = std::collections::HashSet::new();
         let mut obstacles = Vec::new();
+        let mut obstacle_contact = Vec::new();
         let bodies = raw.obstacles.len() + raw.objects.len();
         if bodies > MAX_OBSTACLES {
             return Err(self.invalid(
@@ -588,10 +620,18 @@ impl Validator<'_> {
                 return Err(self.invalid(&format!("{prefix}.name"), &o.name, "is used twice"));
             }
             obstacles.push(o);
+            obstacle_contact.push(self.contact_bound(&prefix, r.max_contact_force, r.contact_stiffness)?);
         }
         let mut objects = Vec::new();
         for (i, r) in raw.objects.iter().enumerate() {
             let prefix = format!("objects[{i}]");
+            if r.max_contact_force.is_some() || r.contact_stiffness.is_some() {
+                let field = if r.max_contact_force.is_some() { "max_contact_force" } else { "contact_stiffness" };
+                return Err(self.fields().invalid_as_written(
+                    &format!("{prefix}.{field}"),
+                    "applies to obstacles only (the grasped object's is task.max_contact_force)",
+                ));
+            }
             let body = self.shape(&prefix, r, true)?;
             if !names.insert(body.name.clone()) {
                 return Err(self.invalid(&format!("{prefix}.name"), &body.name, "is used twice"));
@@ -608,6 +648,7 @@ impl Validator<'_> {
             objects.push(GraspObject { body, mass, friction });
         }
         let task = self.task(&raw, &robot, &obstacles, &objects)?;
+        let object_contact = self.contact_bound("task", raw.task.max_contact_force, raw.task.contact_stiffness)?;
         let criteria = self.criteria(&raw, &task, &obstacles)?;
         let (controller, max_speed) = self.controller(&raw)?;
         let ignore_obstacles = raw.controller.as_ref().and_then(|c| c.ignore_obstacles).unwrap_or(false);
@@ -629,6 +670,8 @@ impl Validator<'_> {
             base,
             start,
             obstacles,
+            obstacle_contact,
+            object_contact,
             objects,
             task,
             criteria,
@@ -726,11 +769,22 @@ impl Validator<'_> {
             ("lift", t.lift.is_some()),
             ("hold", t.hold.is_some()),
             ("ring_weight", t.ring_weight.is_some()),
+            ("max_contact_force", t.max_contact_force.is_some()),
+            ("contact_stiffness", t.contact_stiffness.is_some()),
         ];
         let own: &[&str] = match kind {
             "reach" => &["position", "rotation_deg"],
             "explore" => &["tunnel", "depth", "speed", "standoff"],
-            "grasp" => &["object", "sections", "squeeze", "lift", "hold", "ring_weight"],
+            "grasp" => &[
+                "object",
+                "sections",
+                "squeeze",
+                "lift",
+                "hold",
+                "ring_weight",
+                "max_contact_force",
+                "contact_stiffness",
+            ],
             other => return Err(self.invalid("task.kind", other, "must be reach, explore or grasp")),
         };
         let others: Vec<_> = fields.into_iter().filter(|(f, _)| !own.contains(f)).collect();
@@ -810,7 +864,46 @@ impl Validator<'_> {
                 None => None,
             },
             pushable: self.pushable(c, obstacles)?,
+            min_true_clearance: match c.and_then(|c| c.min_true_clearance) {
+                // 0 is a criterion too: no true contact with what must be kept clear of.
+                Some(v) if !(v.is_finite() && (0.0..=1.0).contains(&v)) => {
+                    return Err(self.invalid("criteria.min_true_clearance", v, "must be between 0 and 1 m"));
+                }
+                v => v,
+            },
+            contact_force_tolerance: match c.and_then(|c| c.contact_force_tolerance) {
+                Some(v) if !(v.is_finite() && (0.0..=10.0).contains(&v)) => {
+                    return Err(self.invalid(
+                        "criteria.contact_force_tolerance",
+                        v,
+                        "must be between 0 and 10 (a fraction of the bound)",
+                    ));
+                }
+                v => v.unwrap_or(CONTACT_FORCE_TOLERANCE),
+            },
         })
+    }
+
+    /// A contact bound at `prefix` (`max_contact_force`, N, and `contact_stiffness`, N/m, which needs it), if given.
+    fn contact_bound(
+        &self,
+        prefix: &str,
+        force: Option<f64>,
+        stiffness: Option<f64>,
+    ) -> Result<Option<ContactBound>, FileError> {
+        let field = |name: &str| format!("{prefix}.{name}");
+        let Some(force) = force else {
+            return match stiffness {
+                Some(k) => Err(self.invalid(&field("contact_stiffness"), k, "applies with max_contact_force only")),
+                None => Ok(None),
+            };
+        };
+        let max_force = self.fields().positive(&field("max_contact_force"), force, MAX_CONTACT_FORCE, "N")?;
+        let stiffness = match stiffness {
+            Some(k) => Some(self.fields().positive(&field("contact_stiffness"), k, MAX_CONTACT_STIFFNESS, "N/m")?),
+            None => None,
+        };
+        Ok(Some(ContactBound { max_force, stiffness }))
     }
 
     /// `criteria.pushable`: obstacle names, each naming one obstacle once, and only with `max_contact_force`.

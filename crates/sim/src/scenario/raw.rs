@@ -67,6 +67,9 @@ pub struct RawShape {
     // Graspable objects only.
     pub mass: Option<f64>,
     pub friction: Option<f64>,
+    // Obstacles only: the arm may touch it, up to this force (N), at this stiffness (N/m).
+    pub max_contact_force: Option<f64>,
+    pub contact_stiffness: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -88,6 +91,8 @@ pub struct RawTask {
     pub lift: Option<f64>,
     pub hold: Option<f64>,
     pub ring_weight: Option<f64>,
+    pub max_contact_force: Option<f64>,
+    pub contact_stiffness: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -102,6 +107,8 @@ pub struct RawCriteria {
     pub hold: Option<f64>,
     pub max_contact_force: Option<f64>,
     pub pushable: Option<Vec<String>>,
+    pub min_true_clearance: Option<f64>,
+    pub contact_force_tolerance: Option<f64>,
 }
 
 #[derive(Deserialize)]
