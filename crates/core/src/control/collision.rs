@@ -216,14 +216,25 @@ impl Collisions {
         }
     }
 
-    /// Writes the rows of the kept pairs that can bind, most urgent (smallest gap) first, until `rows` is full.
+    /// The contact force the model predicts on the touchable obstacles of the kept pairs, N (their largest): at
+    /// the end of the prepare stage, so that [`Constraint::clearance`], which the controller reads then, reports it.
+    /// Also takes the section lengths of `state` for the stiffness of the rows.
+    fn predict(&mut self, robot: &Robot, state: &ArmState, cfg: &CollisionConfig) {
+        for (l, shape) in self.lengths.iter_mut().zip(state.shapes()) {
+            *l = shape.s;
+        }
+        self.contact_force = 0.0;
+        for pair in self.pairs.iter().filter(|p| p.contact.is_some()) {
+            self.contact_force = self.contact_force.max(self.keep(robot, pair, cfg).1);
+        }
+    }
+
+    /// Writes the rows of the kept pairs that can bind, most urgent (smallest gap) first, until `rows` is full
+    /// (after [`Collisions::gather`] and the prediction of the prepare stage).
     pub fn rows(&mut self, ctx: &mut TickContext, rows: &mut Rows) {
         let (robot, scale, dt, cfg) = (ctx.robot, ctx.scale, ctx.dt, &ctx.config.collision);
         let state = &mut *ctx.state;
         let m = scale.len();
-        for (l, shape) in self.lengths.iter_mut().zip(state.shapes()) {
-            *l = shape.s;
-        }
         // Moved out for the sort (no copy), so that the gaps can read the rest. Ties are broken by obstacle and
         // backbone point, so that the rows do not depend on the order a source reports its obstacles in.
         let mut pairs = std::mem::take(&mut self.pairs);
@@ -241,11 +252,10 @@ impl Collisions {
         }
         self.pairs = pairs;
         for pair in &self.pairs {
-            let (keep, force) = self.keep(robot, pair, cfg);
-            self.contact_force = self.contact_force.max(force);
             if rows.is_full() {
-                continue;
+                break;
             }
+            let (keep, _) = self.keep(robot, pair, cfg);
             state.point_jacobian(pair.at, &mut self.jacobian);
             let mut a = [0.0; MAX_ACTUATORS];
             for (j, v) in a.iter_mut().enumerate().take(m) {
@@ -297,6 +307,7 @@ impl Constraint for Collisions {
 
     fn prepare(&mut self, ctx: &mut TickContext) {
         self.gather(ctx.state, ctx.obstacles, &ctx.config.collision, ctx.estimate);
+        self.predict(ctx.robot, ctx.state, &ctx.config.collision);
     }
 
     fn clearance(&self) -> Option<Clearance> {
