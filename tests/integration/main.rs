@@ -5,6 +5,7 @@ mod bounds;
 mod cli;
 mod common;
 mod compliant;
+mod contact_bound;
 mod control;
 mod ffi;
 mod ffi_planner;
