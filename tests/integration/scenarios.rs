@@ -33,6 +33,9 @@ fn grasp_cylinder() {
     assert!(s.object_rise.unwrap() >= 0.03 && s.held_for.unwrap() >= 1.5, "{s:?}");
     let names: Vec<_> = s.phases.iter().map(|p| p.name).collect();
     assert_eq!(names, ["approach", "wrap", "settle", "lift", "hold", "done"]);
+    // The wrap squeezes the can, which is then no obstacle to keep clear of: the true clearance (the physics
+    // check's, on the table and on the can while approaching) stays positive.
+    assert!(s.max_object_force > 0.0 && s.min_true_clearance.unwrap() > 0.005, "{s:?}");
 }
 
 #[test]
@@ -75,6 +78,11 @@ fn reach_pillar() {
     assert!(s.final_tip_error.unwrap() < 0.005);
     // The pillar constrained the motion: the arm came within the influence distance of it.
     assert!(s.min_clearance.unwrap() < 0.02);
+    // On the ideal plant the true body is the model's: the physics check's clearance is the controller's, which
+    // measures capsules a chord's sagitta fatter (so never more), to within a millimetre.
+    let (truth, model) = (s.min_true_clearance.unwrap(), s.min_clearance.unwrap());
+    assert!(truth >= model - 1e-4 && truth <= model + 1e-3, "true {truth} m, controller's {model} m");
+    assert_eq!(s.min_true_clearance_of.as_deref(), Some("pillar"));
 }
 
 #[test]
@@ -136,6 +144,10 @@ fn physics_check_catches_a_colliding_plan() {
     assert!(!pen.pass && s.max_penetration > 0.02, "{s:?}");
     assert_eq!(s.penetrated.as_deref(), Some("pillar"));
     assert!(s.unexpected, "an unsafe run is never an expected failure");
+    // The controller saw no obstacle; the physics check's true clearance does, inside the pillar.
+    assert_eq!(s.min_clearance, None);
+    assert!(s.min_true_clearance.unwrap() < -0.01, "{:?}", s.min_true_clearance);
+    assert_eq!(s.min_true_clearance_of.as_deref(), Some("pillar"));
 }
 
 #[test]
@@ -196,6 +208,25 @@ fn bad_scenario_files_name_file_line_field_value() {
             "max_penetration = 0.001\nmax_contact_force = 20.0\npushable = [\"table\", \"sofa\"]",
             "criteria.pushable[1] = \"sofa\"",
         ),
+        (
+            "max_penetration = 0.001",
+            "max_penetration = 0.001\nmin_true_clearance = -0.5",
+            "criteria.min_true_clearance = -0.5",
+        ),
+        (
+            "max_penetration = 0.001",
+            "max_penetration = 0.001\ncontact_force_tolerance = -1.0",
+            "criteria.contact_force_tolerance = -1.0",
+        ),
+        ("name = \"table\"", "name = \"table\"\nmax_contact_force = -1.0", "obstacles[0].max_contact_force = -1.0"),
+        ("name = \"table\"", "name = \"table\"\ncontact_stiffness = 100.0", "obstacles[0].contact_stiffness = 100.0"),
+        (
+            "name = \"table\"",
+            "name = \"table\"\nmax_contact_force = 2.0\ncontact_stiffness = 0.0",
+            "obstacles[0].contact_stiffness = 0.0",
+        ),
+        ("name = \"can\"", "name = \"can\"\nmax_contact_force = 2.0", "objects[0].max_contact_force = 2.0"),
+        ("object = \"can\"", "object = \"can\"\nmax_contact_force = 0.0", "task.max_contact_force = 0.0"),
     ];
     for (from, to, expected) in cases {
         assert!(text.contains(from), "{from}");
