@@ -490,7 +490,7 @@ impl TrueClearance {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use wholearm_core::world::ObstacleShape;
+    use wholearm_core::world::{ContactBound, ObstacleShape};
 
     fn robot() -> Robot {
         Robot::from_file(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/robots/octarm.toml")).unwrap()
@@ -587,6 +587,42 @@ mod tests {
         assert_eq!((c.value, c.pass, c.detail), (0.0, true, None));
         // Without a limit there is no criterion.
         assert!(contact_criterion(&s, &criteria(None, vec![])).is_none());
+    }
+
+    /// The contact-bound check takes, of the touchable obstacles and the grasped object, the one nearest its bound
+    /// (force / bound), and judges its real peak against bound × (1 + tolerance); without a bound there is none.
+    #[test]
+    fn the_contact_bound_criterion_judges_the_body_nearest_its_bound() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/grasp-cylinder.toml");
+        let mut s = Scenario::from_file(path).unwrap();
+        let mut out = Vec::new();
+        let bounded = |s: &Scenario, table: f64, can: f64| {
+            let robot = s.robot.clone();
+            let mut safety = Safety::new(&robot, &s.start);
+            let contact = ContactForces { segments: vec![], obstacles: vec![table], objects: vec![can] };
+            safety.physics(0.5, &StepReport::default(), &contact);
+            safety
+        };
+        bounded(&s, 9.0, 9.0).contact_bound_criterion(&s, Some(0), &mut out);
+        assert!(out.is_empty(), "no bound, no criterion: {out:?}");
+        s.obstacle_contact[0] = Some(ContactBound { max_force: 2.0, stiffness: None });
+        s.object_contact = Some(ContactBound { max_force: 1.0, stiffness: None });
+        // The table at 3/4 of its bound, the can at 0.9 of its: the can is the one judged.
+        let safety = bounded(&s, 1.5, 0.9);
+        let b = safety.bounded_contact(&s, Some(0)).unwrap();
+        assert_eq!((b.name.as_str(), b.force, b.bound, b.t), ("can", 0.9, 1.0, 0.5));
+        // Not a grasp of the can: the table alone.
+        assert_eq!(safety.bounded_contact(&s, None).unwrap().name, "table");
+        let judged = |table: f64| {
+            let mut out = Vec::new();
+            bounded(&s, table, 0.9).contact_bound_criterion(&s, Some(0), &mut out);
+            out.pop().unwrap()
+        };
+        let c = judged(1.5);
+        assert_eq!((c.kind, c.value, c.limit, c.pass), ("safety", 0.9, 1.0 + s.criteria.contact_force_tolerance, true));
+        // The table past its bound and the tolerance fails the run, named.
+        let c = judged(2.0 * (1.0 + s.criteria.contact_force_tolerance) + 0.1);
+        assert!(!c.pass && c.detail.unwrap().contains("'table'"));
     }
 
     /// A force that is not a number (a failed physics step) is never taken for "no force": it breaks any limit.
