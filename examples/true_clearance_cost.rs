@@ -1,6 +1,7 @@
 //! What the physics check's true clearance costs a run: runs scenarios and times, every tick, the same check the run
-//! makes (`probe::TrueClearance::observe` on the tick's true body against every obstacle and object where they are),
-//! beside the run's own controller tick and physics step. Results: results/contact-bound.md.
+//! makes (`probe::TrueClearance::observe` on the tick's true body against the obstacles and objects where they are,
+//! as the run does: touchable obstacles left out, and the objects once a grasp's approach is over), beside the
+//! run's own controller tick and physics step. Results: results/contact-bound.md.
 //!
 //! `cargo run --release --example true_clearance_cost -- scenarios/tunnel-bent.toml scenarios/reach-pillar.toml`
 
@@ -32,7 +33,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             for (j, pose) in v.objects.iter().enumerate() {
                 let _ = truth.set_pose(ObstacleId(n + j), inv * pose);
             }
-            check.observe(v.t, v.body, &truth, |_| true);
+            // The run's rule (`World::keeps_clear`): the objects are obstacles only while the plan says so, which
+            // for a grasp is its approach.
+            let objects = s.objects.is_empty() || v.phase == "approach";
+            check.observe(v.t, v.body, &truth, |i| s.obstacle_contact.get(i).map_or(objects, Option::is_none));
             times.push(start.elapsed().as_secs_f64());
         })?;
         let [p50, p99, _, _] = percentiles_us(&mut times);
