@@ -52,7 +52,17 @@ pub fn summary_text(s: &Summary) -> String {
         line!("  plan note                 {note}");
     }
     let clearance = s.min_clearance.map_or("none within influence".to_string(), |c| format!("{:.4} m", c));
-    line!("  smallest clearance        {clearance}");
+    line!("  smallest clearance        {clearance} (the controller's, on its model)");
+    let truth = match (s.min_true_clearance, &s.min_true_clearance_of, s.min_true_clearance_at) {
+        (Some(c), Some(o), Some(t)) => format!("{c:.4} m (to {o} at {t:.3} s)"),
+        _ => "none within influence".to_string(),
+    };
+    line!("  true clearance            {truth} (the physics check's, on the true body)");
+    if let (Some(f), Some(b), Some(p)) =
+        (s.max_bounded_contact_force, s.contact_force_bound, s.max_predicted_contact_force)
+    {
+        line!("  bounded contact force     {f:.3} N real, bound {b} N, the model predicted at most {p:.3} N");
+    }
     let pen = match &s.penetrated {
         Some(o) => format!("{:.5} m (into {o})", s.max_penetration),
         None => format!("{:.5} m", s.max_penetration),
