@@ -178,3 +178,26 @@ fn the_compliant_arm_real_force_on_a_touchable_obstacle_is_checked_against_its_b
     // The pad is touchable: it is no obstacle the true clearance is measured against (there is none other).
     assert_eq!(summary.min_true_clearance, None);
 }
+
+/// `[task] max_contact_force` makes the wrapped object a touchable obstacle of the controller from the wrap on
+/// (instead of leaving it out): the model then predicts a contact force on it, which it cannot without the field;
+/// the physics check lists the criterion, and the object stays out of the true clearance while wrapped.
+#[test]
+fn a_grasp_bound_puts_the_wrapped_object_into_the_controller_obstacles() {
+    let text = std::fs::read_to_string("scenarios/grasp-cylinder.toml").unwrap();
+    let text = text.replace("duration = 14.0", "duration = 2.5");
+    let plain = Scenario::from_toml(&text, "scenarios/grasp-cylinder-short.toml").unwrap();
+    let bounded = Scenario::from_toml(
+        &text.replacen("object = \"can\"", "object = \"can\"\nmax_contact_force = 5.0", 1),
+        "scenarios/grasp-cylinder-short.toml",
+    )
+    .unwrap();
+    let (plain, bounded) = (run(&plain, &Cancel::new()).unwrap(), run(&bounded, &Cancel::new()).unwrap());
+    assert_eq!(plain.max_predicted_contact_force, None);
+    assert!(plain.criteria.iter().all(|c| c.name != "contact_force_bound"));
+    let predicted = bounded.max_predicted_contact_force.unwrap();
+    assert!(predicted > 0.5, "the wrap presses the can in the model: {predicted} N");
+    assert_eq!(bounded.contact_force_bound, Some(5.0));
+    assert!(bounded.criteria.iter().any(|c| c.name == "contact_force_bound"));
+    assert!(bounded.min_true_clearance.unwrap() > 0.005, "{:?}", bounded.min_true_clearance);
+}
