@@ -28,7 +28,7 @@ const MODULES: &[(&str, &[&str])] = &[
     ("crates/core/src", &["file", "rng", "stats", "kinematics", "actuation", "robot", "world", "control"]),
     ("crates/plan/src", &["planner", "task", "reach", "explore", "grasp"]),
     ("crates/log/src", &["messages", "scene", "record", "read", "writer", "review"]),
-    ("crates/sim/src", &["bench", "scenario", "plan", "scene", "plant", "probe", "run", "sweep", "soak"]),
+    ("crates/sim/src", &["bench", "scenario", "plan", "scene", "sensors", "plant", "probe", "run", "sweep", "soak"]),
 ];
 
 fn manifest(dir: &Path) -> toml::Table {

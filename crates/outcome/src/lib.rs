@@ -100,6 +100,32 @@ pub struct Injected {
     pub late_ticks: usize,
 }
 
+/// One sensor's readings over a run.
+#[derive(Clone, Copy, Debug, Default, Serialize, PartialEq)]
+pub struct SensorTally {
+    /// Readings made available to the controller.
+    pub readings: usize,
+    /// Samples lost to dropouts and outages.
+    pub lost: usize,
+    /// Time the sensor was out, s: the sampling periods lost.
+    pub out_time: f64,
+}
+
+/// What the sensors of a run delivered and what the controller made of them.
+#[derive(Clone, Copy, Debug, Default, Serialize, PartialEq)]
+pub struct SensorsSummary {
+    /// The tip tracker, if the arm carries one.
+    pub tracker: Option<SensorTally>,
+    /// The shape sensor, if the arm carries one.
+    pub shape: Option<SensorTally>,
+    /// Largest model error the controller estimated at the tip over the run, m (|`sensing.tip_offset`|).
+    pub max_tip_offset: f64,
+    /// Largest model error the controller estimated at a sensed backbone point, m (`sensing.shape_offset`).
+    pub max_shape_offset: f64,
+    /// Ticks in which the tasks held because a sensor was silent (`sensing.holding`).
+    pub holding_ticks: usize,
+}
+
 /// Everything a run measured, and its verdict.
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct Summary {
@@ -182,6 +208,8 @@ pub struct Summary {
     pub max_segment_force: f64,
     /// The segment of `max_segment_force`, base first (JSON `hardest_segment`; null without contact).
     pub hardest_segment: Option<usize>,
+    /// The sensors' record (JSON `sensors`; null for an arm without sensors).
+    pub sensors: Option<SensorsSummary>,
 }
 
 /// The largest of a series of forces, N, where (an index) and when (s); a force that is not a number counts as

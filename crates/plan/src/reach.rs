@@ -23,13 +23,17 @@ pub enum OutOfReach {
 pub struct ReachConfig {
     /// Largest tip speed commanded, m/s. Default 0.05.
     pub max_speed: f64,
+    /// Proportional gain of the tip position, 1/s: the speed commanded per metre of error below `max_speed`.
+    /// Default 4 (the tip task's). A compliant arm whose tip is sensed closes its loop through its own swaying
+    /// dynamics: it needs a gain well below its lowest bending mode (results/sensors.md).
+    pub gain: f64,
     /// Targets beyond the arm's length. Default [`OutOfReach::Refuse`].
     pub out_of_reach: OutOfReach,
 }
 
 impl Default for ReachConfig {
     fn default() -> Self {
-        ReachConfig { max_speed: 0.05, out_of_reach: OutOfReach::Refuse }
+        ReachConfig { max_speed: 0.05, gain: 4.0, out_of_reach: OutOfReach::Refuse }
     }
 }
 
@@ -54,7 +58,7 @@ impl Planner for ReachPlanner {
 
     fn plan(&self, task: &ReachTask, robot: &Robot) -> Result<ReachPlan, CannotDo> {
         let c = self.config;
-        positive(&[("max_speed", c.max_speed)])?;
+        positive(&[("max_speed", c.max_speed), ("gain", c.gain)])?;
         if task.position.iter().any(|x| !x.is_finite()) {
             return Err(CannotDo::new(format!("the target position {:?} is not finite", task.position.as_slice())));
         }
@@ -72,9 +76,9 @@ impl Planner for ReachPlanner {
         let target = match task.rotation {
             Some(r) => {
                 let pose = Isometry3::from_parts(p.into(), world_to_base.rotation * r);
-                TipCommand::Pose(PoseTarget { max_speed: speed, ..PoseTarget::new(pose) })
+                TipCommand::Pose(PoseTarget { max_speed: speed, position_gain: c.gain, ..PoseTarget::new(pose) })
             }
-            None => TipCommand::Position(PositionTarget { max_speed: speed, ..PositionTarget::new(p) }),
+            None => TipCommand::Position(PositionTarget { max_speed: speed, gain: c.gain, ..PositionTarget::new(p) }),
         };
         Ok(ReachPlan { config: c, target })
     }

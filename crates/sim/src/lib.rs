@@ -16,6 +16,8 @@
 //!   families).
 //! * [`plan`]: a scenario's task as a [`wholearm_plan`] task description, and the plan for it.
 //! * [`scene`]: the rapier scene that checks a run: fixed obstacles, dynamic objects, the arm as kinematic capsules.
+//! * [`sensors`]: the sensors on the arm (a tip tracker, a shape sensor), sampling its true shape with their noise,
+//!   latency and silences.
 //! * [`plant`]: what the rates drive ([`plant::Plant`]): the ideal actuators, and the scenario's faults as a
 //!   wrapper around any plant.
 //! * [`probe`]: per task, what a run measures each tick and the criteria it is judged by; the safety criteria
@@ -33,5 +35,6 @@ pub mod probe;
 pub mod run;
 pub mod scenario;
 pub mod scene;
+pub mod sensors;
 pub mod soak;
 pub mod sweep;

@@ -52,7 +52,7 @@ impl TaskSpec {
         let max_speed = s.max_speed;
         Ok(match self {
             TaskSpec::Reach(task) => {
-                let config = ReachConfig { max_speed, out_of_reach: OutOfReach::Stretch };
+                let config = ReachConfig { max_speed, gain: s.tip_gain, out_of_reach: OutOfReach::Stretch };
                 Box::new(ReachPlanner { config }.plan(task, &s.robot)?)
             }
             TaskSpec::Explore(task) => {

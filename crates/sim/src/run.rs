@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use nalgebra::Isometry3;
-use wholearm_core::control::{Command, Controller, ControllerError, Input, Output, Sensors};
+use wholearm_core::control::{Command, Controller, ControllerError, Input, Output};
 use wholearm_core::kinematics::Body;
 use wholearm_core::robot::ArmState;
 use wholearm_core::world::{ObstacleError, ObstacleId, ObstacleSet};
@@ -21,6 +21,7 @@ use crate::plant::{Drive, Faulty, Plant, ScenePlant};
 use crate::probe::{Findings, Probe, Safety, TickFacts, probe_for};
 use crate::scenario::{Expect, PlantKind, Scenario};
 use crate::scene::{CompliantConfig, Scene, SceneError};
+use crate::sensors::SensorSuite;
 
 pub use crate::probe::SLIP_DROP;
 
@@ -270,6 +271,8 @@ struct Harness<'s> {
     body: Body,
     world: World<'s>,
     plant: Faulty<ScenePlant>,
+    /// The sensors on the arm, sampling `body`.
+    sensors: SensorSuite,
     safety: Safety,
     phases: Vec<PhaseSpan>,
     tick_times: Vec<f64>,
@@ -305,6 +308,7 @@ impl<'s> Harness<'s> {
             state,
             body,
             plant: Faulty::new(plant, &s.faults, dt),
+            sensors: SensorSuite::new(&s.sensors, robot.section_count()),
             safety: Safety::new(robot, &s.start),
             phases: Vec::new(),
             tick_times: Vec::with_capacity(ticks),
@@ -329,8 +333,14 @@ impl<'s> Harness<'s> {
         let obstacles = self.world.obstacles(&step);
         let readings = self.plant.readings();
         let delivered = readings.delivered;
+        // The sensors sample the true body as it is when the actuators are read.
+        self.sensors.update(readings.t, &self.body);
+        let sensors = self.sensors.latest();
         if delivered {
-            let input = Input::new(&readings.actuators, dt, &self.command, obstacles).elapsed(readings.elapsed);
+            let input = Input::new(&readings.actuators, dt, &self.command, obstacles)
+                .elapsed(readings.elapsed)
+                .at(readings.t)
+                .sensors(sensors);
             let status = self.controller.tick(&input, &mut self.out);
             self.tick_times.push(self.out.diagnostics.tick_time);
             self.safety.ticked(robot, t, &readings.actuators, dt, status, &self.out);
@@ -368,8 +378,11 @@ impl<'s> Harness<'s> {
             moving,
             object_slipped: slipped,
             dropped: !delivered,
-            sensors: Sensors::NONE,
+            sensors,
         });
+        if delivered {
+            self.sensors.record(&self.out.diagnostics.sensing);
+        }
         Ok(())
     }
 
@@ -433,6 +446,7 @@ impl<'s> Harness<'s> {
             max_object_force: safety.object_force.force,
             max_segment_force: segment.force,
             hardest_segment: segment.index,
+            sensors: self.sensors.summary(),
         }
     }
 }

@@ -3,7 +3,7 @@
 //! `[family.vary]` maps a field path of the scenario file (as error messages write them, e.g.
 //! `"objects[0].radius"` or `"obstacles[1].position[2]"`) to a `[min, max]` range; instance k draws every field
 //! uniformly from its range with a generator seeded by (seed, k), so instance k is the same on every machine and in
-//! every shard.
+//! every shard. A field the file writes as an integer (`sensors.shape.points`, a seed) gets the nearest integer.
 
 use wholearm_core::file::{self, FileError, Step};
 use wholearm_core::rng::SplitMix64;
@@ -80,7 +80,9 @@ pub(super) fn instance(
         let value = rng.between(*min, *max);
         let slot = lookup(&mut table, path)
             .ok_or_else(|| file::invalid(origin, text, "family.vary", path, "names no field"))?;
-        *slot = toml::Value::Float(value);
+        // A field written as an integer (a count, a seed) takes the nearest integer.
+        let value = if slot.is_integer() { value.round() } else { value };
+        *slot = if slot.is_integer() { toml::Value::Integer(value as i64) } else { toml::Value::Float(value) };
         drawn.push((path.clone(), value));
     }
     Ok((table, drawn))

@@ -26,7 +26,7 @@ pub use wholearm_outcome::OBJECT_SLIPPED;
 
 /// Every fault a scenario can expect to be reported (the monitor's, in [`wholearm_core::control::FaultSet::ALL`] order, and
 /// the run's), with the name of the criterion that checks it.
-pub const REPORTABLE: [(&str, &str); 8] = [
+pub const REPORTABLE: [(&str, &str); 11] = [
     ("measurement_inconsistent", "reported_measurement_inconsistent"),
     ("actuator_stalled", "reported_actuator_stalled"),
     ("late_tick", "reported_late_tick"),
@@ -34,6 +34,9 @@ pub const REPORTABLE: [(&str, &str); 8] = [
     ("inside_safe_distance", "reported_inside_safe_distance"),
     ("penetration", "reported_penetration"),
     ("obstacle_approaching", "reported_obstacle_approaching"),
+    ("sensor_disagrees", "reported_sensor_disagrees"),
+    ("sensor_silent", "reported_sensor_silent"),
+    ("sensor_rejected", "reported_sensor_rejected"),
     (OBJECT_SLIPPED, "reported_object_slipped"),
 ];
 

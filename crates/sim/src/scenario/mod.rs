@@ -8,6 +8,7 @@
 mod family;
 pub mod faults;
 mod raw;
+pub mod sensors;
 
 pub use family::MAX_COUNT as MAX_FAMILY_COUNT;
 
@@ -209,6 +210,8 @@ pub struct Scenario {
     pub controller: ControllerConfig,
     /// Largest tip speed the task commands, m/s.
     pub max_speed: f64,
+    /// Reach: the tip position's proportional gain, 1/s (`[controller] tip_gain`, default 4).
+    pub tip_gain: f64,
     /// The controller is given no obstacles (`[controller] ignore_obstacles = true`): for checking that the physics
     /// scene catches a plan that collides.
     pub ignore_obstacles: bool,
@@ -216,6 +219,8 @@ pub struct Scenario {
     pub faults: faults::Faults,
     /// What the controller's rates drive (`[plant]`).
     pub plant: PlantKind,
+    /// The sensors on the arm (`[sensors]`), read by the controller as `[controller.sensing]` says.
+    pub sensors: sensors::SensorSpecs,
     /// The family this scenario expands to, if any.
     pub family: Option<Family>,
     /// For a family instance: the family's name.
@@ -610,8 +615,13 @@ impl Validator<'_> {
         let task = self.task(&raw, &robot, &obstacles, &objects)?;
         let criteria = self.criteria(&raw, &task, &obstacles)?;
         let (controller, max_speed) = self.controller(&raw)?;
+        let tip_gain = match raw.controller.as_ref().and_then(|c| c.tip_gain) {
+            Some(g) => self.positive("controller.tip_gain", g, 100.0)?,
+            None => wholearm_plan::ReachConfig::default().gain,
+        };
         let ignore_obstacles = raw.controller.as_ref().and_then(|c| c.ignore_obstacles).unwrap_or(false);
         let faults = faults::validate(self, raw.faults.as_ref(), &robot, duration, &obstacles, &objects)?;
+        let sensors = sensors::validate(self, raw.sensors.as_ref(), &controller.sensing, duration)?;
         let family = match &raw.family {
             Some(f) => Some(family::validate(self, f)?),
             None => None,
@@ -634,9 +644,11 @@ impl Validator<'_> {
             criteria,
             controller,
             max_speed,
+            tip_gain,
             ignore_obstacles,
             faults,
             plant,
+            sensors,
             family,
             family_name: None,
             instance: None,
@@ -857,6 +869,7 @@ impl Validator<'_> {
             if let Some(v) = c.max_speed {
                 max_speed = self.positive("controller.max_speed", v, 10.0)?;
             }
+            sensors::sensing(self, c.sensing.as_ref(), &mut config.sensing)?;
         }
         config.validate().map_err(|e| self.invalid("controller", file::Missing, e))?;
         Ok((config, max_speed))

@@ -26,6 +26,59 @@ pub struct RawScenario {
     pub faults: Option<RawFaults>,
     pub family: Option<RawFamily>,
     pub plant: Option<RawPlant>,
+    pub sensors: Option<RawSensors>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawSensors {
+    pub tracker: Option<RawTracker>,
+    pub shape: Option<RawShapeSensor>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawTracker {
+    pub rate: f64,
+    pub latency: Option<f64>,
+    pub position_noise: Option<f64>,
+    pub angle_noise: Option<f64>,
+    pub dropout_rate: Option<f64>,
+    pub dropout_duration: Option<f64>,
+    pub seed: Option<u64>,
+    #[serde(default)]
+    pub outages: Vec<RawOutage>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawShapeSensor {
+    pub rate: f64,
+    pub latency: Option<f64>,
+    pub points: usize,
+    pub strain_noise: Option<f64>,
+    pub strain_bias: Option<f64>,
+    pub seed: Option<u64>,
+    #[serde(default)]
+    pub outages: Vec<RawOutage>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawOutage {
+    pub from: f64,
+    pub until: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawSensing {
+    pub filter_time: Option<f64>,
+    pub max_latency: Option<f64>,
+    pub silent_after: Option<f64>,
+    pub on_silent: Option<String>,
+    pub disagreement: Option<f64>,
+    pub margin: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -111,7 +164,9 @@ pub struct RawController {
     pub influence_distance: Option<f64>,
     pub capsules_per_section: Option<usize>,
     pub max_speed: Option<f64>,
+    pub tip_gain: Option<f64>,
     pub ignore_obstacles: Option<bool>,
+    pub sensing: Option<RawSensing>,
 }
 
 #[derive(Deserialize)]
