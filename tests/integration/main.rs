@@ -13,7 +13,7 @@ mod jacobians;
 mod logs;
 mod poses;
 mod robot_files;
-mod sensors;
 mod scenarios;
+mod sensors;
 mod signals;
 mod sweeps;

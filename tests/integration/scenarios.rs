@@ -104,6 +104,7 @@ fn fault_scenarios_stay_safe_and_report_their_faults() {
         ("scenarios/fault-late-ticks.toml", "late_tick", 0.0),
         ("scenarios/fault-moving-obstacle.toml", "obstacle_approaching", 0.5),
         ("scenarios/fault-slip.toml", "object_slipped", 6.3),
+        ("scenarios/fault-tracker-dropout.toml", "sensor_silent", 4.05),
     ] {
         let s = check(path);
         let tally = s.faults.get(fault).unwrap_or_else(|| panic!("{path}: {fault} not reported: {:?}", s.faults));

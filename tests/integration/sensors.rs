@@ -1,29 +1,85 @@
-//! Claims about sensors in a run.
+//! Claims about sensors in whole runs: with a tip tracker in the loop the compliant arm, which sags by decimetres
+//! from the controller's constant-curvature model, ends its reach on its target (measured on the true body), where
+//! the same run open loop ends decimetres off; a tracker that goes silent mid-run is reported, the arm holds its
+//! actuators while it is silent, and the reach resumes and ends on its target when readings return. (The sensor
+//! models themselves — noise, the shape error's growth, latency, rate, outages, seeds — are unit tests of
+//! `wholearm_sim::sensors`.)
 
-use wholearm::run::{Cancel, run_with};
-use wholearm::scenario::instance;
+use wholearm::run::{Cancel, run, run_with};
+use wholearm::scenario::{PlantKind, Scenario, Task, instance};
+
+/// Instance 1 of the horizontal reach family (target (0.720, 0.127, 0.898) m) on the compliant plant, with the
+/// controller settings of the shipped tracker family, cut to 12 s; with its tracker if `tracker`.
+fn compliant_reach(tracker: bool) -> Scenario {
+    let mut s = instance("scenarios/reach-horizontal-family.toml", 1).unwrap();
+    let with = Scenario::from_file("scenarios/reach-horizontal-tracker.toml").unwrap();
+    assert!(matches!(with.plant, PlantKind::Compliant { .. }) && with.sensors.tracker.is_some());
+    s.plant = with.plant;
+    s.ticks_per_step = with.ticks_per_step;
+    s.max_speed = with.max_speed;
+    s.tip_gain = with.tip_gain;
+    s.duration = 12.0;
+    if tracker {
+        s.sensors = with.sensors;
+    }
+    s
+}
 
 #[test]
-fn scratch_probe() {
-    let speed: f64 = std::env::var("WA_SPEED").unwrap().parse().unwrap();
-    for k in 0..12usize {
-        let mut s = instance("scenarios/reach-horizontal-tracker.toml", k).unwrap();
-        s.duration = 20.0; s.tip_gain = std::env::var("WA_GAIN").unwrap().parse().unwrap();
-        s.max_speed = speed;
-        let wholearm::scenario::Task::Reach { position, .. } = s.task else { unreachable!() };
-        let travel = s.robot.limits.travel.clone();
-        let (mut within, mut qmax, mut late_max) = (None, 0.0f64, 0.0f64);
-        let summary = run_with(&s, &Cancel::new(), |v| {
-            let tip = v.body.tip_in(&s.base);
-            let e = (tip.coords - position).norm();
-            if e < 0.005 && within.is_none() { within = Some(v.t); }
-            if e > 0.01 { within = None; }
-            if v.t > 15.0 { late_max = late_max.max(e); }
-            for (q, r) in v.state.actuators().iter().zip(&travel) {
-                qmax = qmax.max((q - r.min) / (r.max - r.min));
-            }
-        })
-        .unwrap();
-        println!("{k} target ({:.3},{:.3},{:.3}) err {:.4} max_after15 {:.4} within5mm_from {:?} qmax {:.2} wall {:.1}", position.x, position.y, position.z, summary.final_tip_error.unwrap(), late_max, within, qmax, summary.wall_time);
-    }
+fn the_tracker_in_the_loop_brings_the_compliant_tip_onto_its_target() {
+    let closed = compliant_reach(true);
+    let Task::Reach { position, .. } = closed.task else { unreachable!() };
+    let mut last_tip = None;
+    let summary = run_with(&closed, &Cancel::new(), |v| last_tip = Some(v.body.tip_in(&closed.base))).unwrap();
+    let error = (last_tip.unwrap().coords - position).norm();
+    // The summary's tip error is the true body's.
+    assert!((summary.final_tip_error.unwrap() - error).abs() < 1e-9);
+    assert!(error < 0.005, "closed loop ends {error} m off");
+    assert_eq!(summary.verdict, "pass", "{:?}", summary.criteria);
+    let sensors = summary.sensors.unwrap();
+    let tracker = sensors.tracker.unwrap();
+    // About 100 readings a second, a few lost to dropouts; the model was off by decimetres.
+    assert!(tracker.readings + tracker.lost >= 1190 && tracker.readings > 1100, "{tracker:?}");
+    assert!(sensors.max_tip_offset > 0.2 && sensors.holding_ticks == 0, "{sensors:?}");
+    let open = run(&compliant_reach(false), &Cancel::new()).unwrap();
+    assert!(open.sensors.is_none());
+    assert!(open.final_tip_error.unwrap() >= 0.10, "open loop ends {:?} m off", open.final_tip_error);
+}
+
+#[test]
+fn a_silent_tracker_is_reported_and_the_arm_holds_until_it_returns() {
+    let s = Scenario::from_file("scenarios/fault-tracker-dropout.toml").unwrap();
+    let outage = s.sensors.tracker.as_ref().unwrap().timing.outages[0];
+    let silent_after = s.controller.sensing.silent_after;
+    let (mut held, mut fastest, mut stale) = (0usize, 0.0_f64, true);
+    let (mut first_hold, mut last_hold) = (f64::INFINITY, 0.0_f64);
+    let summary = run_with(&s, &Cancel::new(), |v| {
+        let sensing = &v.output.diagnostics.sensing;
+        if sensing.holding {
+            held += 1;
+            (first_hold, last_hold) = (first_hold.min(v.t), last_hold.max(v.t));
+            // Holding: no actuator moves (no limit or collision row asks for motion here).
+            fastest = fastest.max(v.output.rates.iter().fold(0.0_f64, |m, r| m.max(r.abs())));
+            assert_eq!(v.output.diagnostics.active.travel + v.output.diagnostics.active.collision, 0);
+        }
+        // The controller is handed the last reading before the outage throughout it.
+        if v.t > outage.from + 0.01 && v.t < outage.until {
+            stale &= v.sensors.tip.is_some_and(|r| r.time < outage.from);
+        }
+    })
+    .unwrap();
+    assert!(stale, "a reading was delivered during the outage");
+    let silent = summary.faults.get("sensor_silent").expect("sensor_silent reported");
+    assert!((silent.first - (outage.from + silent_after)).abs() < 0.02, "first silent at {}", silent.first);
+    // The tasks hold from silent_after into the outage until a new reading arrives (4 ms latency).
+    assert!(
+        (first_hold - silent.first).abs() < 0.01 && (last_hold - outage.until).abs() < 0.02,
+        "{first_hold}..{last_hold}"
+    );
+    assert_eq!(summary.sensors.unwrap().holding_ticks, held);
+    assert!(fastest < 1e-9, "an actuator moved at {fastest} while holding");
+    // Then the reach resumes and ends on its target, safely.
+    assert_eq!(summary.verdict, "pass", "{:?}", summary.criteria);
+    assert!(summary.final_tip_error.unwrap() < 0.005);
+    assert!(summary.criteria.iter().any(|c| c.name == "reported_sensor_silent" && c.pass));
 }

@@ -10,7 +10,8 @@
 //! arm's true shape is the scene's. With the ideal arm the scene places the arm exactly on the commanded shape and
 //! only checks it.
 //!
-//! Readings carry actuator values today; sensor readings are further fields of [`Readings`].
+//! Readings carry actuator values; the sensors on the arm (a tip tracker, a shape sensor) sample its true shape
+//! beside the plant, in [`crate::sensors`], on the readings' clock.
 
 use wholearm_core::rng::SplitMix64;
 use wholearm_core::robot::{ArmState, Robot};

@@ -113,11 +113,7 @@ impl Clock {
     }
 
     fn tally(&self) -> SensorTally {
-        SensorTally {
-            readings: self.delivered,
-            lost: self.lost,
-            out_time: self.lost as f64 / self.timing.rate,
-        }
+        SensorTally { readings: self.delivered, lost: self.lost, out_time: self.lost as f64 / self.timing.rate }
     }
 }
 
@@ -408,5 +404,159 @@ impl SensorSuite {
             max_shape_offset: self.max_shape_offset,
             holding_ticks: self.holding_ticks,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::sensors::{Outage, STRAIN_NOISE};
+    use wholearm_core::kinematics::{ChainState, Shape};
+
+    fn timing(rate: f64, latency: f64) -> Timing {
+        Timing { rate, latency, dropout_rate: 0.0, dropout_duration: 0.05, outages: Vec::new(), seed: 3 }
+    }
+
+    fn tracker(rate: f64, latency: f64) -> TrackerSpec {
+        TrackerSpec { timing: timing(rate, latency), position_noise: 0.001, angle_noise: 0.008727 }
+    }
+
+    fn shape(points: usize, strain_noise: f64) -> ShapeSpec {
+        ShapeSpec { timing: timing(100.0, 0.0), points, strain_noise, strain_bias: 0.0 }
+    }
+
+    /// A straight arm of three sections, 1 m in all, along the base's z axis.
+    fn straight() -> Body {
+        Body::of_chain(&ChainState::new(&[Shape { s: 1.0 / 3.0, kx: 0.0, ky: 0.0 }; 3]), 10)
+    }
+
+    /// Runs `suite` on `body` at 500 Hz for `duration`, calling `each` with the tick time and the latest readings.
+    fn tick(suite: &mut SensorSuite, body: &Body, duration: f64, mut each: impl FnMut(f64, Sensors)) {
+        for k in 0..=(duration * 500.0).round() as usize {
+            let t = k as f64 / 500.0;
+            suite.update(t, body);
+            each(t, suite.latest());
+        }
+    }
+
+    /// Over 10⁴ readings of a still tip, the position and rotation-vector noise per axis have the σ asked for.
+    #[test]
+    fn tracker_noise_has_its_sigma() {
+        let body = straight();
+        let mut t = Tracker::new(&tracker(100.0, 0.0));
+        let (mut p2, mut a2, n) = (Vector3::zeros(), Vector3::zeros(), 10_000);
+        for _ in 0..n {
+            let r = t.read(&body.tip, 0.0);
+            let dp = r.pose.translation.vector - body.tip.translation.vector;
+            let da = (r.pose.rotation * body.tip.rotation.inverse()).scaled_axis();
+            p2 += dp.component_mul(&dp);
+            a2 += da.component_mul(&da);
+        }
+        for i in 0..3 {
+            let (sp, sa) = ((p2[i] / n as f64).sqrt(), (a2[i] / n as f64).sqrt());
+            assert!((sp / 0.001 - 1.0).abs() < 0.1, "position σ on axis {i}: {sp}");
+            assert!((sa / 0.008727 - 1.0).abs() < 0.1, "angle σ on axis {i}: {sa}");
+        }
+    }
+
+    /// The shape error is integrated strain noise: zero at the base, its size growing as L^{3/2} toward the tip
+    /// (for a straight arm, σ √(2/3) L^{3/2} in magnitude), and perpendicular to the backbone.
+    #[test]
+    fn shape_error_grows_toward_the_tip_as_l_three_halves() {
+        let body = straight();
+        let mut s = ShapeSensor::new(&shape(4, STRAIN_NOISE), 3);
+        let mut truth = Vec::new();
+        s.true_points(&body, &mut truth);
+        let n = 4000;
+        let mut squares = [0.0; 4];
+        for _ in 0..n {
+            for (sq, (p, q)) in squares.iter_mut().zip(s.read(&body, &truth).iter().zip(&truth)) {
+                let e = p.position - q;
+                assert!(e.z.abs() < 1e-3 * e.norm().max(1e-9) + 1e-6, "along the backbone: {e}");
+                *sq += e.norm_squared();
+            }
+        }
+        let rms: Vec<f64> = squares.iter().map(|s| (s / n as f64).sqrt()).collect();
+        let expected = |l: f64| STRAIN_NOISE * (2.0 / 3.0_f64).sqrt() * l.powf(1.5);
+        for (j, r) in rms.iter().enumerate() {
+            let l = (j + 1) as f64 / 4.0;
+            assert!((r / expected(l) - 1.0).abs() < 0.1, "rms at {l} m: {r} (expected {})", expected(l));
+        }
+        assert!((rms[3] / rms[0] / 8.0 - 1.0).abs() < 0.15, "{rms:?}");
+    }
+
+    /// A reading is available exactly `latency` after its sample, stamped with its sample time, and samples come
+    /// at the sensor's rate: a 100 Hz tracker with 4 ms latency seen at 500 Hz.
+    #[test]
+    fn readings_arrive_latency_after_their_sample_at_the_rate() {
+        let body = straight();
+        let mut suite = SensorSuite::new(&SensorSpecs { tracker: Some(tracker(100.0, 0.004)), shape: None }, 3);
+        let mut seen = Vec::new();
+        tick(&mut suite, &body, 1.0, |t, s| seen.push((t, s.tip.map(|r| r.time))));
+        for (t, time) in seen {
+            // The newest sample time s = k / 100 with s + 0.004 ≤ t.
+            let expected = ((t - 0.004 + 1e-9) * 100.0).floor() / 100.0;
+            match time {
+                None => assert!(t < 0.004 - 1e-9, "nothing at {t}"),
+                Some(time) => assert!((time - expected).abs() < 1e-9, "at {t}: reading of {time}, expected {expected}"),
+            }
+        }
+        let tally = suite.summary().unwrap().tracker.unwrap();
+        assert_eq!((tally.readings, tally.lost), (100, 0));
+    }
+
+    /// A scripted outage produces no reading from its start to its end: the controller sees the last one before
+    /// it until the first after it arrives; a Poisson dropout process loses about the fraction it should.
+    #[test]
+    fn an_outage_produces_nothing() {
+        let body = straight();
+        let mut spec = tracker(100.0, 0.0);
+        spec.timing.outages.push(Outage { from: 0.1, until: 0.3 });
+        let mut suite = SensorSuite::new(&SensorSpecs { tracker: Some(spec.clone()), shape: None }, 3);
+        tick(&mut suite, &body, 0.5, |t, s| {
+            let time = s.tip.unwrap().time;
+            if (0.1..0.3).contains(&t) {
+                assert!((time - 0.09).abs() < 1e-9, "at {t}: {time}");
+            } else {
+                assert!(t - time < 0.01 + 1e-9, "at {t}: {time}");
+            }
+        });
+        let tally = suite.summary().unwrap().tracker.unwrap();
+        assert_eq!((tally.readings, tally.lost), (31, 20));
+        assert!((tally.out_time - 0.2).abs() < 1e-9);
+        // Dropouts of 50 ms starting at 2 /s: out a fraction 1 − e^{−0.1} ≈ 9.5 % of the time.
+        spec.timing.outages.clear();
+        spec.timing.dropout_rate = 2.0;
+        let mut suite = SensorSuite::new(&SensorSpecs { tracker: Some(spec), shape: None }, 3);
+        tick(&mut suite, &body, 200.0, |_, _| {});
+        let tally = suite.summary().unwrap().tracker.unwrap();
+        let fraction = tally.lost as f64 / (tally.lost + tally.readings) as f64;
+        assert!((fraction - (1.0 - (-0.1_f64).exp())).abs() < 0.015, "out {fraction}");
+    }
+
+    /// A seeded run is reproducible, and each sensor has its own stream: adding a shape sensor leaves the
+    /// tracker's readings as they were; another seed changes them.
+    #[test]
+    fn readings_are_reproducible_and_streams_independent() {
+        let body = straight();
+        let record = |specs: &SensorSpecs| {
+            let mut suite = SensorSuite::new(specs, 3);
+            let mut out = Vec::new();
+            tick(&mut suite, &body, 0.2, |_, s| {
+                out.push((s.tip, s.shape.map(|r| r.points.iter().map(|p| p.position).collect::<Vec<_>>())))
+            });
+            out
+        };
+        let alone = SensorSpecs { tracker: Some(tracker(100.0, 0.004)), shape: None };
+        let both = SensorSpecs { shape: Some(shape(8, STRAIN_NOISE)), ..alone.clone() };
+        let (a, b, c) = (record(&alone), record(&alone), record(&both));
+        assert_eq!(a, b);
+        assert!(c.iter().any(|x| x.1.is_some()) && a.iter().all(|x| x.1.is_none()));
+        let tips = |r: &[(Option<TipReading>, _)]| r.iter().map(|x| x.0).collect::<Vec<_>>();
+        assert_eq!(tips(&a), tips(&c));
+        assert_eq!(record(&both), c);
+        let mut other = alone.clone();
+        other.tracker.as_mut().unwrap().timing.seed = 4;
+        assert_ne!(tips(&record(&other)), tips(&a));
     }
 }

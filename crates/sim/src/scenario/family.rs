@@ -99,4 +99,25 @@ mod tests {
         assert_eq!(lookup(&mut t, "objects[0].radius").as_deref().and_then(number), Some(0.1));
         assert!(lookup(&mut t, "objects[1].radius").is_none());
     }
+
+    /// A field the file writes as an integer (a count, a seed) is drawn as the nearest integer, so that it still
+    /// reads as one; a float stays a float.
+    #[test]
+    fn an_integer_field_is_drawn_as_an_integer() {
+        let text = "[sensors.shape]\npoints = 8\nrate = 50.0\n";
+        let table: toml::Table = toml::from_str(text).unwrap();
+        let vary = vec![("sensors.shape.points".to_string(), 2.0, 9.0), ("sensors.shape.rate".to_string(), 20.0, 21.0)];
+        let fam = Family { count: 8, seed: 5, min_success: 1.0, vary };
+        let mut drawn = Vec::new();
+        for k in 0..8 {
+            let (t, values) = instance(&table, text, &fam, k, "f.toml").unwrap();
+            let shape = t["sensors"]["shape"].as_table().unwrap();
+            let points = shape["points"].as_integer().unwrap();
+            assert!((2..=9).contains(&points) && values[0].1 == points as f64, "{values:?}");
+            let rate = shape["rate"].as_float().unwrap();
+            assert!((20.0..21.0).contains(&rate) && rate.fract() != 0.0);
+            drawn.push(points);
+        }
+        assert!(drawn.iter().any(|&p| p != drawn[0]), "{drawn:?}");
+    }
 }

@@ -229,3 +229,67 @@ fn timing(
     }
     Ok(Timing { rate: r.rate, latency, dropout_rate, dropout_duration, outages, seed: r.seed.unwrap_or(1) })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::Scenario;
+
+    const PATH: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/reach-horizontal-tracker.toml");
+
+    /// The shipped tracker scenario with `from` replaced by `to` (once), and a shape sensor and a sensing table.
+    fn load(from: &str, to: &str) -> (String, Result<Scenario, FileError>) {
+        let text = std::fs::read_to_string(PATH).unwrap();
+        let text = text.replace(
+            "[family]",
+            "[sensors.shape]\nrate = 50.0\npoints = 6\nstrain_bias = 0.01\n\n[[sensors.shape.outages]]\nfrom = 1.0\n\
+             until = 2.0\n\n[controller.sensing]\nmax_latency = 0.05\non_silent = \"model\"\n\n[family]",
+        );
+        assert!(text.contains(from), "{from}");
+        let text = text.replacen(from, to, 1);
+        let s = Scenario::from_toml(&text, PATH);
+        (text, s)
+    }
+
+    #[test]
+    fn sensors_and_sensing_are_read() {
+        let (_, s) = load("seed = 7", "seed = 9");
+        let s = s.unwrap();
+        let t = s.sensors.tracker.unwrap();
+        assert_eq!((t.timing.rate, t.timing.latency, t.timing.seed, t.position_noise), (100.0, 0.004, 9, 0.001));
+        assert_eq!((t.timing.dropout_rate, t.timing.dropout_duration), (0.2, 0.05));
+        let shape = s.sensors.shape.unwrap();
+        assert_eq!((shape.points, shape.strain_noise, shape.strain_bias), (6, STRAIN_NOISE, 0.01));
+        assert_eq!(shape.timing.outages, vec![Outage { from: 1.0, until: 2.0 }]);
+        assert_eq!((s.controller.sensing.max_latency, s.controller.sensing.on_silent), (0.05, SilentPolicy::Model));
+        assert_eq!(s.tip_gain, 1.0);
+    }
+
+    /// A bad sensor field is refused naming the file, the line, the field and the value.
+    #[test]
+    fn bad_sensor_fields_name_file_line_field_value() {
+        for (from, to, field, value) in [
+            ("rate = 100.0", "rate = 5000.0", "sensors.tracker.rate", "5000.0"),
+            ("rate = 100.0", "rate = 0.5", "sensors.tracker.rate", "0.5"),
+            ("latency = 0.004", "latency = 0.07", "sensors.tracker.latency", "0.07"),
+            ("latency = 0.004", "latency = -0.001", "sensors.tracker.latency", "-0.001"),
+            ("position_noise = 0.001", "position_noise = nan", "sensors.tracker.position_noise", "nan"),
+            ("dropout_rate = 0.2", "dropout_rate = -1.0", "sensors.tracker.dropout_rate", "-1.0"),
+            ("dropout_duration = 0.05", "dropout_duration = 0.0", "sensors.tracker.dropout_duration", "0.0"),
+            ("points = 6", "points = 65", "sensors.shape.points", "65"),
+            ("points = 6", "points = 0", "sensors.shape.points", "0"),
+            ("strain_bias = 0.01", "strain_bias = -0.01", "sensors.shape.strain_bias", "-0.01"),
+            ("until = 2.0", "until = 0.5", "sensors.shape.outages[0].until", "0.5"),
+            ("until = 2.0", "until = 99.0", "sensors.shape.outages[0].until", "99.0"),
+            ("on_silent = \"model\"", "on_silent = \"panic\"", "controller.sensing.on_silent", "\"panic\""),
+            ("max_latency = 0.05", "max_latency = 0.0", "controller.sensing.max_latency", "0.0"),
+            ("tip_gain = 1.0", "tip_gain = -1.0", "controller.tip_gain", "-1.0"),
+        ] {
+            let (text, s) = load(from, to);
+            let e = s.unwrap_err().to_string();
+            let line = text.lines().position(|l| l.starts_with(to)).unwrap() + 1;
+            let at = format!("reach-horizontal-tracker.toml:{line}: ");
+            assert!(e.contains(&at) && e.contains(&format!("{field} = {value}")), "{to}: {e}");
+        }
+    }
+}
