@@ -18,6 +18,7 @@ fn compliant_reach(tracker: bool) -> Scenario {
     s.ticks_per_step = with.ticks_per_step;
     s.max_speed = with.max_speed;
     s.tip_gain = with.tip_gain;
+    s.controller.sensing = with.controller.sensing.clone();
     s.duration = 12.0;
     if tracker {
         s.sensors = with.sensors;

@@ -243,8 +243,10 @@ mod tests {
         let text = text.replace(
             "[family]",
             "[sensors.shape]\nrate = 50.0\npoints = 6\nstrain_bias = 0.01\n\n[[sensors.shape.outages]]\nfrom = 1.0\n\
-             until = 2.0\n\n[controller.sensing]\nmax_latency = 0.05\non_silent = \"model\"\n\n[family]",
+             until = 2.0\n\n[family]",
         );
+        let text =
+            text.replace("[controller.sensing]\n", "[controller.sensing]\nmax_latency = 0.05\non_silent = \"model\"\n");
         assert!(text.contains(from), "{from}");
         let text = text.replacen(from, to, 1);
         let s = Scenario::from_toml(&text, PATH);
@@ -261,7 +263,8 @@ mod tests {
         let shape = s.sensors.shape.unwrap();
         assert_eq!((shape.points, shape.strain_noise, shape.strain_bias), (6, STRAIN_NOISE, 0.01));
         assert_eq!(shape.timing.outages, vec![Outage { from: 1.0, until: 2.0 }]);
-        assert_eq!((s.controller.sensing.max_latency, s.controller.sensing.on_silent), (0.05, SilentPolicy::Model));
+        let sensing = &s.controller.sensing;
+        assert_eq!((sensing.max_latency, sensing.on_silent, sensing.disagreement), (0.05, SilentPolicy::Model, 1.0));
         assert_eq!(s.tip_gain, 1.0);
     }
 
@@ -283,6 +286,7 @@ mod tests {
             ("until = 2.0", "until = 99.0", "sensors.shape.outages[0].until", "99.0"),
             ("on_silent = \"model\"", "on_silent = \"panic\"", "controller.sensing.on_silent", "\"panic\""),
             ("max_latency = 0.05", "max_latency = 0.0", "controller.sensing.max_latency", "0.0"),
+            ("disagreement = 1.0", "disagreement = inf", "controller.sensing.disagreement", "inf"),
             ("tip_gain = 1.0", "tip_gain = -1.0", "controller.tip_gain", "-1.0"),
         ] {
             let (text, s) = load(from, to);
