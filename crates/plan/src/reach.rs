@@ -104,3 +104,33 @@ impl Plan for ReachPlan {
 
     fn reserve(&self, _: &mut Command) {}
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use wholearm_core::robot::ArmState;
+
+    /// The configured gain is the command's (position and pose targets); a gain that is not positive is refused.
+    #[test]
+    fn the_gain_is_commanded_and_checked() {
+        let robot =
+            Robot::from_file(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/robots/octarm.toml")).unwrap();
+        let state = ArmState::new(&robot).unwrap();
+        let position = nalgebra::Vector3::new(0.1, 0.0, 0.8);
+        for rotation in [None, Some(nalgebra::UnitQuaternion::identity())] {
+            let task = ReachTask { base: Isometry3::identity(), position, rotation };
+            let config = ReachConfig { gain: 1.5, ..ReachConfig::default() };
+            let mut plan = ReachPlanner { config }.plan(&task, &robot).unwrap();
+            let mut command = Command::default();
+            plan.update(&Observation { t: 0.0, state: &state, object: None }, &mut command);
+            let gain = match &command.tip {
+                TipCommand::Position(p) => p.gain,
+                TipCommand::Pose(p) => p.position_gain,
+                other => panic!("{other:?}"),
+            };
+            assert_eq!(gain, 1.5);
+            let config = ReachConfig { gain: 0.0, ..ReachConfig::default() };
+            assert!(ReachPlanner { config }.plan(&task, &robot).is_err());
+        }
+    }
+}
