@@ -305,23 +305,13 @@ impl ShapeSensor {
     }
 }
 
-/// The value of per-vertex `errors` of `body` at `fraction` of section `section`'s length, interpolated as
-/// [`Body::point`] walks the polyline.
+/// The value of per-point `errors` of `body` where [`Body::point`] puts `fraction` of section `section`.
 fn error_at(body: &Body, errors: &[Vector3<f64>], section: usize, fraction: f64) -> Vector3<f64> {
-    let Some(&end) = body.section_ends.get(section) else { return errors[errors.len() - 1] };
-    let start = if section == 0 { 0 } else { body.section_ends[section - 1] };
-    let pts = &body.points[start..=end];
-    let lengths: f64 = pts.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
-    let mut left = fraction.clamp(0.0, 1.0) * lengths;
-    for (i, w) in pts.windows(2).enumerate() {
-        let l = (w[1] - w[0]).norm();
-        if left <= l && l > 0.0 {
-            let (a, b) = (errors[start + i], errors[start + i + 1]);
-            return a + (b - a) * (left / l);
-        }
-        left -= l;
+    match body.locate(section, fraction) {
+        Some((i, w)) if w > 0.0 => errors[i] + (errors[i + 1] - errors[i]) * w,
+        Some((i, _)) => errors[i],
+        None => errors[errors.len() - 1],
     }
-    errors[end]
 }
 
 /// The sensors of a run: each sensor's model, the true values of the last tick, and what the controller made of

@@ -44,19 +44,30 @@ impl Body {
 
     /// The point at `fraction` ∈ [0, 1] of section `section`'s length along the polyline (clamped), base frame.
     pub fn point(&self, section: usize, fraction: f64) -> Vector3<f64> {
-        let Some(&end) = self.section_ends.get(section) else { return self.tip.translation.vector };
+        match self.locate(section, fraction) {
+            None => self.tip.translation.vector,
+            Some((i, w)) if w > 0.0 => self.points[i] + (self.points[i + 1] - self.points[i]) * w,
+            Some((i, _)) => self.points[i],
+        }
+    }
+
+    /// Where [`Body::point`] lies on the polyline: `(i, w)`, the point `points[i] + w (points[i + 1] − points[i])`
+    /// with w ∈ [0, 1] (w = 0 at the section's last point). `None` for a section the body does not have. Values
+    /// kept per polyline point (a sensor's error along the arm) are interpolated the same way.
+    pub fn locate(&self, section: usize, fraction: f64) -> Option<(usize, f64)> {
+        let &end = self.section_ends.get(section)?;
         let start = if section == 0 { 0 } else { self.section_ends[section - 1] };
         let pts = &self.points[start..=end];
         let lengths: f64 = pts.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
         let mut left = fraction.clamp(0.0, 1.0) * lengths;
-        for w in pts.windows(2) {
+        for (k, w) in pts.windows(2).enumerate() {
             let l = (w[1] - w[0]).norm();
             if left <= l && l > 0.0 {
-                return w[0] + (w[1] - w[0]) * (left / l);
+                return Some((start + k, left / l));
             }
             left -= l;
         }
-        pts[pts.len() - 1]
+        Some((end, 0.0))
     }
 
     /// The tip position in the world for a base at `base`.
