@@ -75,6 +75,9 @@ pub fn summary_text(s: &Summary) -> String {
             s.injected.late_ticks
         );
     }
+    if let Some(r) = &s.sensors {
+        line!("  sensors                   {}", sensors_text(r));
+    }
     if !s.faults.is_empty() {
         let faults: Vec<String> =
             s.faults.iter().map(|(n, f)| format!("{n} ({} ticks from {:.2} s)", f.ticks, f.first)).collect();
@@ -95,6 +98,22 @@ pub fn summary_text(s: &Summary) -> String {
         s.speedup
     );
     o
+}
+
+/// The sensors' record on one line: each sensor's readings and time out, the largest model offsets the controller
+/// estimated, the ticks held on a silent sensor.
+fn sensors_text(r: &wholearm::outcome::SensorsSummary) -> String {
+    let tally = |name: &str, t: &Option<wholearm::outcome::SensorTally>| {
+        t.map(|t| format!("{name} {} readings ({} lost, {:.2} s out)", t.readings, t.lost, t.out_time))
+    };
+    let sensors: Vec<String> = [tally("tracker", &r.tracker), tally("shape", &r.shape)].into_iter().flatten().collect();
+    format!(
+        "{}; model off by at most {:.4} m at the tip, {:.4} m along the backbone; held {} ticks on a silent sensor",
+        sensors.join(", "),
+        r.max_tip_offset,
+        r.max_shape_offset,
+        r.holding_ticks
+    )
 }
 
 /// The summary's contact forces on one line: the obstacle pushed hardest, the squeeze, the hardest-pressed segment.
@@ -180,7 +199,8 @@ fn load(path: &Path, instance: Option<usize>) -> anyhow::Result<Scenario> {
 mod tests {
     use super::*;
 
-    /// The printed summary says what the contact forces were and what a criterion's detail says.
+    /// The printed summary says what the contact forces were, what the sensors delivered (only for a run with
+    /// sensors) and what a criterion's detail says.
     #[test]
     fn the_summary_prints_contact_forces_and_criterion_details() {
         let mut s = Scenario::from_file("scenarios/reach-pillar.toml").unwrap();
@@ -188,6 +208,14 @@ mod tests {
         let mut summary = run(&s, &Cancel::new()).unwrap();
         let quiet = summary_text(&summary);
         assert!(quiet.contains("no force on an obstacle") && quiet.contains("no force on an arm segment"), "{quiet}");
+        assert!(!quiet.contains("sensors "), "{quiet}");
+        summary.sensors = Some(wholearm::outcome::SensorsSummary {
+            tracker: Some(wholearm::outcome::SensorTally { readings: 1300, lost: 100, out_time: 1.0 }),
+            shape: None,
+            max_tip_offset: 0.6474,
+            max_shape_offset: 0.0,
+            holding_ticks: 456,
+        });
         summary.max_contact_force = Some(23.25);
         summary.pushed_hardest = Some("pillar".into());
         summary.pushed_hardest_at = Some(1.5);
@@ -204,6 +232,8 @@ mod tests {
             "an arm segment at most 11.000 N (segment 7)",
             "[FAIL] max_contact_force",
             "obstacle 'pillar' pushed beyond the limit: 23.250 N at t = 1.500 s",
+            "sensors                   tracker 1300 readings (100 lost, 1.00 s out); model off by at most 0.6474 m \
+             at the tip, 0.0000 m along the backbone; held 456 ticks on a silent sensor",
         ] {
             assert!(text.contains(expected), "{expected}:\n{text}");
         }
