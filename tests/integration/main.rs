@@ -17,5 +17,6 @@ mod poses;
 mod robot_files;
 mod scenarios;
 mod sensing;
+mod sensors;
 mod signals;
 mod sweeps;

@@ -23,13 +23,17 @@ pub enum OutOfReach {
 pub struct ReachConfig {
     /// Largest tip speed commanded, m/s. Default 0.05.
     pub max_speed: f64,
+    /// Proportional gain of the tip position, 1/s: the speed commanded per metre of error below `max_speed`.
+    /// Default 4 (the tip task's). A compliant arm whose tip is sensed closes its loop through its own swaying
+    /// dynamics: it needs a gain well below its lowest bending mode (results/sensors.md).
+    pub gain: f64,
     /// Targets beyond the arm's length. Default [`OutOfReach::Refuse`].
     pub out_of_reach: OutOfReach,
 }
 
 impl Default for ReachConfig {
     fn default() -> Self {
-        ReachConfig { max_speed: 0.05, out_of_reach: OutOfReach::Refuse }
+        ReachConfig { max_speed: 0.05, gain: 4.0, out_of_reach: OutOfReach::Refuse }
     }
 }
 
@@ -56,7 +60,7 @@ impl Planner for ReachPlanner {
 
     fn plan(&self, task: &ReachTask, robot: &Robot) -> Result<ReachPlan, CannotDo> {
         let c = self.config;
-        positive(&[("max_speed", c.max_speed)])?;
+        positive(&[("max_speed", c.max_speed), ("gain", c.gain)])?;
         if task.position.iter().any(|x| !x.is_finite()) {
             return Err(CannotDo::new(format!("the target position {:?} is not finite", task.position.as_slice())));
         }
@@ -92,9 +96,9 @@ impl Planner for ReachPlanner {
         let target = match task.rotation {
             Some(r) => {
                 let pose = Isometry3::from_parts(p.into(), world_to_base.rotation * r);
-                TipCommand::Pose(PoseTarget { max_speed: speed, ..PoseTarget::new(pose) })
+                TipCommand::Pose(PoseTarget { max_speed: speed, position_gain: c.gain, ..PoseTarget::new(pose) })
             }
-            None => TipCommand::Position(PositionTarget { max_speed: speed, ..PositionTarget::new(p) }),
+            None => TipCommand::Position(PositionTarget { max_speed: speed, gain: c.gain, ..PositionTarget::new(p) }),
         };
         let motion = task.motion.map(|m| (m, world_to_base.rotation));
         Ok(ReachPlan { config: c, target, motion })
@@ -165,5 +169,29 @@ mod tests {
         assert!(ReachPlanner::default().plan(&ReachTask { motion: Some(far), ..task.clone() }, &robot).is_err());
         let turned = ReachTask { rotation: Some(UnitQuaternion::identity()), ..task };
         assert!(ReachPlanner::default().plan(&turned, &robot).unwrap_err().to_string().contains("no rotation"));
+    }
+
+    /// The configured gain is the command's (position and pose targets); a gain that is not positive is refused.
+    #[test]
+    fn the_gain_is_commanded_and_checked() {
+        let robot =
+            Robot::from_file(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/robots/octarm.toml")).unwrap();
+        let state = ArmState::new(&robot).unwrap();
+        let position = nalgebra::Vector3::new(0.1, 0.0, 0.8);
+        for rotation in [None, Some(nalgebra::UnitQuaternion::identity())] {
+            let task = ReachTask { base: Isometry3::identity(), position, rotation, motion: None };
+            let config = ReachConfig { gain: 1.5, ..ReachConfig::default() };
+            let mut plan = ReachPlanner { config }.plan(&task, &robot).unwrap();
+            let mut command = Command::default();
+            plan.update(&Observation { t: 0.0, state: &state, object: None }, &mut command);
+            let gain = match &command.tip {
+                TipCommand::Position(p) => p.gain,
+                TipCommand::Pose(p) => p.position_gain,
+                other => panic!("{other:?}"),
+            };
+            assert_eq!(gain, 1.5);
+            let config = ReachConfig { gain: 0.0, ..ReachConfig::default() };
+            assert!(ReachPlanner { config }.plan(&task, &robot).is_err());
+        }
     }
 }

@@ -3,7 +3,7 @@
 //! `[family.vary]` maps a field path of the scenario file (as error messages write them, e.g.
 //! `"objects[0].radius"` or `"obstacles[1].position[2]"`) to a `[min, max]` range; instance k draws every field
 //! uniformly from its range with a generator seeded by (seed, k), so instance k is the same on every machine and in
-//! every shard.
+//! every shard. A field the file writes as an integer (`sensors.shape.points`, a seed) gets the nearest integer.
 
 use wholearm_core::file::{self, FileError, Step};
 use wholearm_core::rng::SplitMix64;
@@ -80,7 +80,9 @@ pub(super) fn instance(
         let value = rng.between(*min, *max);
         let slot = lookup(&mut table, path)
             .ok_or_else(|| file::invalid(origin, text, "family.vary", path, "names no field"))?;
-        *slot = toml::Value::Float(value);
+        // A field written as an integer (a count, a seed) takes the nearest integer.
+        let value = if slot.is_integer() { value.round() } else { value };
+        *slot = if slot.is_integer() { toml::Value::Integer(value as i64) } else { toml::Value::Float(value) };
         drawn.push((path.clone(), value));
     }
     Ok((table, drawn))
@@ -96,5 +98,26 @@ mod tests {
         assert_eq!(lookup(&mut t, "objects[0].position[1]").as_deref().and_then(number), Some(2.0));
         assert_eq!(lookup(&mut t, "objects[0].radius").as_deref().and_then(number), Some(0.1));
         assert!(lookup(&mut t, "objects[1].radius").is_none());
+    }
+
+    /// A field the file writes as an integer (a count, a seed) is drawn as the nearest integer, so that it still
+    /// reads as one; a float stays a float.
+    #[test]
+    fn an_integer_field_is_drawn_as_an_integer() {
+        let text = "[sensors.shape]\npoints = 8\nrate = 50.0\n";
+        let table: toml::Table = toml::from_str(text).unwrap();
+        let vary = vec![("sensors.shape.points".to_string(), 2.0, 9.0), ("sensors.shape.rate".to_string(), 20.0, 21.0)];
+        let fam = Family { count: 8, seed: 5, min_success: 1.0, vary };
+        let mut drawn = Vec::new();
+        for k in 0..8 {
+            let (t, values) = instance(&table, text, &fam, k, "f.toml").unwrap();
+            let shape = t["sensors"]["shape"].as_table().unwrap();
+            let points = shape["points"].as_integer().unwrap();
+            assert!((2..=9).contains(&points) && values[0].1 == points as f64, "{values:?}");
+            let rate = shape["rate"].as_float().unwrap();
+            assert!((20.0..21.0).contains(&rate) && rate.fract() != 0.0);
+            drawn.push(points);
+        }
+        assert!(drawn.iter().any(|&p| p != drawn[0]), "{drawn:?}");
     }
 }
