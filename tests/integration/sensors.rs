@@ -1,7 +1,8 @@
 //! Claims about sensors in whole runs: with a tip tracker in the loop the compliant arm, which sags by decimetres
 //! from the controller's constant-curvature model, ends its reach on its target (measured on the true body), where
 //! the same run open loop ends decimetres off; a tracker that goes silent mid-run is reported, the arm holds its
-//! actuators while it is silent, and the reach resumes and ends on its target when readings return. (The sensor
+//! actuators while it is silent, and the reach resumes and ends on its target when readings return; a moving target
+//! is followed within millimetres. (The sensor
 //! models themselves — noise, the shape error's growth, latency, rate, outages, seeds — are unit tests of
 //! `wholearm_sim::sensors`.)
 
@@ -83,4 +84,26 @@ fn a_silent_tracker_is_reported_and_the_arm_holds_until_it_returns() {
     assert_eq!(summary.verdict, "pass", "{:?}", summary.criteria);
     assert!(summary.final_tip_error.unwrap() < 0.005);
     assert!(summary.criteria.iter().any(|c| c.name == "reported_sensor_silent" && c.pass));
+}
+
+/// A moving target (scenarios/reach-horizontal-moving.toml: ±4 cm sideways, ±2 cm up and down, a 32 s period) on
+/// the compliant arm with the tracker: the true tip stays within 5 mm of it (95th percentile, every tick while it
+/// moves), and the probe measures the distance to where the target is at each tick, not to where it started.
+#[test]
+fn the_compliant_tip_follows_a_moving_target_with_the_tracker() {
+    let s = Scenario::from_file("scenarios/reach-horizontal-moving.toml").unwrap();
+    let Task::Reach { position, motion: Some(m), .. } = s.task else { panic!("a moving reach: {:?}", s.task) };
+    let mut worst_from_start = 0.0_f64;
+    let summary = run_with(&s, &Cancel::new(), |v| {
+        if v.t > m.from + m.period / 4.0 - 0.01 && v.t < m.from + m.period / 4.0 + 0.01 {
+            // A quarter period in, the target is a whole amplitude away from where it started.
+            worst_from_start = worst_from_start.max((v.body.tip_in(&s.base).coords - position).norm());
+        }
+    })
+    .unwrap();
+    let tracking = summary.tracking_error.expect("a moving target's tracking error");
+    assert!(tracking.p95 < 0.005 && tracking.median < 0.004, "{tracking:?}");
+    assert!(worst_from_start > 0.9 * m.amplitude.norm(), "the tip moved with the target: {worst_from_start}");
+    assert_eq!(summary.verdict, "pass", "{:?}", summary.criteria);
+    assert!(summary.criteria.iter().any(|c| c.name == "tracking_error_p95" && c.pass));
 }
