@@ -55,6 +55,9 @@ pub struct NearPair {
     pub approach: f64,
     /// If the arm may touch the obstacle: how hard (the distance is then the model's, not the estimate's).
     pub contact: Option<ContactBound>,
+    /// The least distance the pair must keep, m (set in the prepare stage): the safe distance plus the estimate's
+    /// margin, or for a touchable obstacle minus the penetration its force bound allows.
+    pub keep: f64,
 }
 
 /// The collision constraint ingredient: buffers and scratch for the collision stage, allocated once.
@@ -183,6 +186,7 @@ impl Collisions {
                     obstacle: index,
                     approach: p.normal.dot(&entry.velocity),
                     contact,
+                    keep: 0.0,
                 };
                 *max_approach = max_approach.max(pair.approach);
                 if pairs.len() < *capacity {
@@ -216,46 +220,44 @@ impl Collisions {
         }
     }
 
-    /// The contact force the model predicts on the touchable obstacles of the kept pairs, N (their largest): at
-    /// the end of the prepare stage, so that [`Constraint::clearance`], which the controller reads then, reports it.
-    /// Also takes the section lengths of `state` for the stiffness of the rows.
+    /// Each kept pair's least distance, and the contact force the model predicts on the touchable obstacles, N
+    /// (their largest): at the end of the prepare stage, so that [`Constraint::clearance`], which the controller
+    /// reads then, reports it.
     fn predict(&mut self, robot: &Robot, state: &ArmState, cfg: &CollisionConfig) {
         for (l, shape) in self.lengths.iter_mut().zip(state.shapes()) {
             *l = shape.s;
         }
         self.contact_force = 0.0;
-        for pair in self.pairs.iter().filter(|p| p.contact.is_some()) {
-            self.contact_force = self.contact_force.max(self.keep(robot, pair, cfg).1);
+        // Moved out (no copy), so that `keep` can read the rest.
+        let mut pairs = std::mem::take(&mut self.pairs);
+        for pair in &mut pairs {
+            let (keep, force) = self.keep(robot, pair, cfg);
+            pair.keep = keep;
+            self.contact_force = self.contact_force.max(force);
         }
+        self.pairs = pairs;
     }
 
     /// Writes the rows of the kept pairs that can bind, most urgent (smallest gap) first, until `rows` is full
     /// (after [`Collisions::gather`] and the prediction of the prepare stage).
     pub fn rows(&mut self, ctx: &mut TickContext, rows: &mut Rows) {
-        let (robot, scale, dt, cfg) = (ctx.robot, ctx.scale, ctx.dt, &ctx.config.collision);
+        let (scale, dt, cfg) = (ctx.scale, ctx.dt, &ctx.config.collision);
         let state = &mut *ctx.state;
         let m = scale.len();
-        // Moved out for the sort (no copy), so that the gaps can read the rest. Ties are broken by obstacle and
-        // backbone point, so that the rows do not depend on the order a source reports its obstacles in.
-        let mut pairs = std::mem::take(&mut self.pairs);
-        let tie = |a: &NearPair, b: &NearPair| {
-            a.obstacle
-                .cmp(&b.obstacle)
+        // Ties are broken by obstacle and backbone point, so that the rows do not depend on the order a source
+        // reports its obstacles in.
+        self.pairs.sort_unstable_by(|a, b| {
+            (a.distance - a.keep)
+                .total_cmp(&(b.distance - b.keep))
+                .then(a.obstacle.cmp(&b.obstacle))
                 .then(a.at.section.cmp(&b.at.section))
                 .then(a.at.fraction.total_cmp(&b.at.fraction))
-        };
-        if pairs.iter().any(|p| p.contact.is_some()) {
-            let gap = |p: &NearPair| p.distance - self.keep(robot, p, cfg).0;
-            pairs.sort_unstable_by(|a, b| gap(a).total_cmp(&gap(b)).then_with(|| tie(a, b)));
-        } else {
-            pairs.sort_unstable_by(|a, b| a.distance.total_cmp(&b.distance).then_with(|| tie(a, b)));
-        }
-        self.pairs = pairs;
+        });
         for pair in &self.pairs {
             if rows.is_full() {
                 break;
             }
-            let (keep, _) = self.keep(robot, pair, cfg);
+            let keep = pair.keep;
             state.point_jacobian(pair.at, &mut self.jacobian);
             let mut a = [0.0; MAX_ACTUATORS];
             for (j, v) in a.iter_mut().enumerate().take(m) {

@@ -384,30 +384,30 @@ impl Estimator {
     /// `None` if the history is empty or the interpolated actuators make no shape.
     fn model_at(&mut self, robot: &Robot, time: f64) -> Option<()> {
         let m = robot.actuator_count();
+        // The newest sample at or before `time` and the one after it (newest first).
         let mut later: Option<usize> = None;
+        let mut before = None;
         for k in 0..self.len {
             let slot = (self.head + HISTORY - 1 - k) % HISTORY;
             if self.times[slot] <= time {
-                match later {
-                    None => self.past_q[..m].copy_from_slice(&self.history[slot][..m]),
-                    Some(l) => {
-                        let (t0, t1) = (self.times[slot], self.times[l]);
-                        let w = if t1 > t0 { (time - t0) / (t1 - t0) } else { 1.0 };
-                        for i in 0..m {
-                            let (a, b) = (self.history[slot][i], self.history[l][i]);
-                            self.past_q[i] = a + (b - a) * w;
-                        }
-                    }
-                }
-                robot.drive.shapes(&self.past_q[..m], &mut self.past_shapes).ok()?;
-                self.past.update(&self.past_shapes);
-                return Some(());
+                before = Some(slot);
+                break;
             }
             later = Some(slot);
         }
-        // Older than the history: its oldest sample.
-        let oldest = later?;
-        self.past_q[..m].copy_from_slice(&self.history[oldest][..m]);
+        match (before, later) {
+            (Some(b), Some(l)) => {
+                let (t0, t1) = (self.times[b], self.times[l]);
+                let w = if t1 > t0 { (time - t0) / (t1 - t0) } else { 1.0 };
+                for i in 0..m {
+                    let (a, c) = (self.history[b][i], self.history[l][i]);
+                    self.past_q[i] = a + (c - a) * w;
+                }
+            }
+            // The newest sample, or (older than the history) its oldest.
+            (Some(s), None) | (None, Some(s)) => self.past_q[..m].copy_from_slice(&self.history[s][..m]),
+            (None, None) => return None,
+        }
         robot.drive.shapes(&self.past_q[..m], &mut self.past_shapes).ok()?;
         self.past.update(&self.past_shapes);
         Some(())
