@@ -218,6 +218,10 @@
 
 
 
+
+
+
+
 /**
  * An opaque controller handle.
  */
@@ -605,7 +609,7 @@ typedef struct WaGraspTask {
    */
   struct WaObstacle object;
   /**
-   * Number of distal sections that wrap (at least one section must stay to lift).
+   * Number of distal sections that wrap (at least one section must stay to lift); 0: the planner chooses.
    */
   uint32_t sections;
   /**

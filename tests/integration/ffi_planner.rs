@@ -57,7 +57,7 @@ fn grasp_task(s: &Scenario) -> WaGraspTask {
             dims: [radius, half_length, 0.0],
             pose: wa_pose(&task.object.body.pose),
         },
-        sections: task.sections as u32,
+        sections: task.sections.unwrap_or(0) as u32,
         squeeze: task.squeeze,
         lift: task.lift,
         hold: task.hold,

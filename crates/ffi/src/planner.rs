@@ -47,6 +47,10 @@ pub const WA_PHASE_LIFT: u32 = Phase::Lift as u32;
 pub const WA_PHASE_HOLD: u32 = Phase::Hold as u32;
 /// Phase: the task is over (explore, grasp).
 pub const WA_PHASE_DONE: u32 = Phase::Done as u32;
+/// Grasp: the held object moves to where it is to be set down.
+pub const WA_PHASE_PLACE: u32 = Phase::Place as u32;
+/// Grasp: the wrap opens and the arm backs away.
+pub const WA_PHASE_RELEASE: u32 = Phase::Release as u32;
 
 /// A reach: bring the tip to a position (and, if `use_orientation`, an orientation), world frame.
 #[repr(C)]
@@ -102,7 +106,7 @@ pub struct WaGraspTask {
     pub base: WaPose,
     /// The object at its initial pose, world frame (`WA_SPHERE`, `WA_BOX`, `WA_CYLINDER` or `WA_CAPSULE`).
     pub object: WaObstacle,
-    /// Number of distal sections that wrap (at least one section must stay to lift).
+    /// Number of distal sections that wrap (at least one section must stay to lift); 0: the planner chooses.
     pub sections: u32,
     /// How much tighter than conforming the wrap curvature is (fraction, e.g. 0.05).
     pub squeeze: f64,
@@ -352,10 +356,12 @@ pub unsafe extern "C" fn wa_planner_grasp(
         let task = GraspTask {
             base: base(&t.base)?,
             object: GraspObject { body, mass: 0.0, friction: 0.0 },
-            sections: t.sections as usize,
+            obstacles: Vec::new(),
+            sections: (t.sections > 0).then_some(t.sections as usize),
             squeeze: t.squeeze,
             lift: t.lift,
             hold: t.hold,
+            place: None,
         };
         let config = GraspConfig { max_speed: t.max_speed, ..GraspConfig::default() };
         Ok(Box::new(GraspPlanner { config }.plan(&task, robot)?))

@@ -152,10 +152,11 @@ impl Planner for GraspPlanner {
         not_negative("lift_orientation_weight_one_below", c.lift_orientation_weight_one_below, "")?;
         not_negative("the squeeze", task.squeeze, "")?;
         let n = robot.section_count();
-        if task.sections == 0 || task.sections >= n {
+        let sections = task.sections.unwrap_or(n.saturating_sub(1));
+        if sections == 0 || sections >= n {
             return Err(CannotDo::new(format!(
                 "{} wrapping sections: between 1 and {} of the {n} sections can wrap (one must stay to lift)",
-                task.sections,
+                sections,
                 n.saturating_sub(1)
             )));
         }
@@ -163,7 +164,7 @@ impl Planner for GraspPlanner {
         if !(radius.is_finite() && radius > 0.0) {
             return Err(CannotDo::new(format!("object \"{}\" has no shape to wrap around", task.object.body.name)));
         }
-        let first = n - task.sections;
+        let first = n - sections;
         let radii = robot.body_radii();
         let mut angle = 0.0;
         for (i, section) in robot.sections.iter().enumerate().skip(first) {
@@ -339,7 +340,7 @@ impl Plan for GraspPlan {
 
     fn reserve(&self, command: &mut Command) {
         command.points.reserve(1usize.saturating_sub(command.points.len()));
-        command.shapes.reserve(self.task.sections.saturating_sub(command.shapes.len()));
+        command.shapes.reserve(self.radii.len().saturating_sub(self.first).saturating_sub(command.shapes.len()));
     }
 }
 
@@ -363,10 +364,12 @@ mod tests {
         GraspTask {
             base: Isometry3::new(Vector3::new(0.0, 0.0, 0.3), Vector3::new(0.0, std::f64::consts::FRAC_PI_2, 0.0)),
             object: GraspObject { body: can, mass: 0.3, friction: 0.9 },
-            sections: 2,
+            obstacles: Vec::new(),
+            sections: Some(2),
             squeeze: 0.05,
             lift: 0.06,
             hold: 2.0,
+            place: None,
         }
     }
 

@@ -52,8 +52,13 @@ pub enum Phase {
     Lift = 8,
     /// Grasp: the object is held up.
     Hold = 9,
-    /// The task is over (explore: back at the entrance; grasp: held for the hold time). Reach never ends.
+    /// The task is over (explore: back at the entrance; grasp: held for the hold time, or placed and let go).
+    /// Reach never ends.
     Done = 10,
+    /// Grasp: the held object moves to where it is to be set down, and down onto its support.
+    Place = 11,
+    /// Grasp: the wrap opens and the arm backs away from the placed object.
+    Release = 12,
 }
 
 impl Phase {
@@ -71,6 +76,8 @@ impl Phase {
             Phase::Lift => "lift",
             Phase::Hold => "hold",
             Phase::Done => "done",
+            Phase::Place => "place",
+            Phase::Release => "release",
         }
     }
 }

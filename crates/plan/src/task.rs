@@ -62,21 +62,26 @@ pub struct ExploreTask {
     pub standoff: f64,
 }
 
-/// Wrap the distal sections around an object, lift it, hold it.
+/// Wrap distal sections around an object, lift it, hold it and, if asked, set it down somewhere else and let go.
 #[derive(Clone, Debug, PartialEq)]
 pub struct GraspTask {
     /// Pose of the robot's base frame in the world.
     pub base: Isometry3<f64>,
     /// The object at its initial pose, world frame.
     pub object: GraspObject,
-    /// Number of distal sections that wrap (at least one section must stay to lift).
-    pub sections: usize,
+    /// The other obstacles the arm must keep clear of (the object's support among them), world frame.
+    pub obstacles: Vec<Obstacle>,
+    /// Number of distal sections that wrap (at least one section must stay to lift); `None`: the planner chooses.
+    pub sections: Option<usize>,
     /// How much tighter than conforming the wrap curvature is (fraction).
     pub squeeze: f64,
     /// Commanded lift, m.
     pub lift: f64,
     /// Time to hold after lifting, s.
     pub hold: f64,
+    /// Where to set the object down after the hold: its centre, world frame, m (it keeps the orientation the wrap
+    /// holds it in); `None`: hold, and the task ends holding it.
+    pub place: Option<Vector3<f64>>,
 }
 
 /// A tunnel placed in the world, with its entrance: the centreline by depth from the entrance and back.

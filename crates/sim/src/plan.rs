@@ -33,7 +33,16 @@ impl TaskSpec {
                 TaskSpec::Explore(ExploreTask { base, tunnel: s.obstacles[tunnel].clone(), depth, speed, standoff })
             }
             Task::Grasp { object, sections, squeeze, lift, hold, ring_weight } => TaskSpec::Grasp(
-                GraspTask { base, object: s.objects[object].clone(), sections, squeeze, lift, hold },
+                GraspTask {
+                    base,
+                    object: s.objects[object].clone(),
+                    obstacles: s.obstacles.clone(),
+                    sections: Some(sections),
+                    squeeze,
+                    lift,
+                    hold,
+                    place: None,
+                },
                 object,
                 ring_weight,
             ),

@@ -90,7 +90,7 @@ pub fn probe_for(s: &Scenario, task: &TaskSpec) -> Box<dyn Probe> {
         TaskSpec::Grasp(grasp, object, _) => Box::new(GraspProbe {
             object: *object,
             rest: s.objects[*object].body.pose.translation.vector.z,
-            wrap: s.robot.section_count().saturating_sub(grasp.sections)..s.robot.section_count(),
+            wrap: s.robot.section_count().saturating_sub(grasp.sections.unwrap_or(1))..s.robot.section_count(),
             lift_start: None,
             criteria: c,
             max_rise: f64::NEG_INFINITY,
