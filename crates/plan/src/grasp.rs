@@ -338,6 +338,10 @@ impl Plan for GraspPlan {
         self.stage.phase
     }
 
+    fn wrapping(&self) -> Option<std::ops::Range<usize>> {
+        Some(self.first..self.radii.len())
+    }
+
     fn reserve(&self, command: &mut Command) {
         command.points.reserve(1usize.saturating_sub(command.points.len()));
         command.shapes.reserve(self.radii.len().saturating_sub(self.first).saturating_sub(command.shapes.len()));

@@ -122,6 +122,11 @@ pub trait Plan: Send {
     fn note(&self) -> Option<&'static str> {
         None
     }
+
+    /// Grasp: the sections that wrap the object (chosen by the planner); `None` for other tasks.
+    fn wrapping(&self) -> Option<std::ops::Range<usize>> {
+        None
+    }
 }
 
 /// Turns a task description into a [`Plan`], checking before the arm moves that the robot can do it.
