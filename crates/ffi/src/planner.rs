@@ -358,6 +358,7 @@ pub unsafe extern "C" fn wa_planner_grasp(
             object: GraspObject { body, mass: 0.0, friction: 0.0 },
             obstacles: Vec::new(),
             sections: (t.sections > 0).then_some(t.sections as usize),
+            start: None,
             squeeze: t.squeeze,
             lift: t.lift,
             hold: t.hold,

@@ -40,11 +40,12 @@
 pub mod explore;
 pub mod grasp;
 pub mod planner;
+mod sqp;
 pub mod reach;
 pub mod task;
 
 pub use explore::{ExploreConfig, ExplorePlan, ExplorePlanner};
-pub use grasp::{GraspConfig, GraspPlan, GraspPlanner};
+pub use grasp::{GraspConfig, GraspPlan, GraspPlanner, GraspReport};
 pub use planner::{CannotDo, Observation, Phase, Plan, Planner, Step};
 pub use reach::{OutOfReach, ReachConfig, ReachPlan, ReachPlanner};
 pub use task::{ExploreTask, GraspTask, ReachTask, TargetMotion, TunnelFrame};

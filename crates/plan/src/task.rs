@@ -5,6 +5,7 @@
 //! explore plan commands and a run measures.
 
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
+use wholearm_core::kinematics::Shape;
 use wholearm_core::world::{GraspObject, Obstacle, ObstacleShape, Tunnel};
 
 use crate::planner::CannotDo;
@@ -73,6 +74,9 @@ pub struct GraspTask {
     pub obstacles: Vec<Obstacle>,
     /// Number of distal sections that wrap (at least one section must stay to lift); `None`: the planner chooses.
     pub sections: Option<usize>,
+    /// The arm's shape when the grasp begins (base first); `None`: the robot's home shape. The planner checks the
+    /// approach from it.
+    pub start: Option<Vec<Shape>>,
     /// How much tighter than conforming the wrap curvature is (fraction).
     pub squeeze: f64,
     /// Commanded lift, m.

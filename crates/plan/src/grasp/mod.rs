@@ -1,0 +1,780 @@
+//! Grasp and place: the whole arm's shape is planned before the arm moves, then tracked.
+//!
+//! **Planning** ([`GraspPlanner::plan`], the program in [`shape`]). The planner chooses which distal sections
+//! wrap, where on the object the wrap lies (its plane across the object's axis, its start and where along the
+//! axis) and every section's shape, by a nonlinear program over all the section shapes solved by sequential QP
+//! with Clarabel subproblems from several starts (the method and the program are in [`shape`]'s and
+//! `sqp`'s docs). From the grasp shape it solves the *keyframes*, each the same program with the wrap's points
+//! asked somewhere: the **pre-wrap** (the wrap opened to a fraction of its curvature and backed off from the
+//! object by [`GraspConfig::wrap_gap`]), the **lifted** shape (the ring raised by the lift, its orientation kept),
+//! and for a placing task the **carried** (over the place), **placed** and **released** shapes. The moves between
+//! them are straight lines in shape space, checked at [`PATH_SAMPLES`] points with the controller's own proximity
+//! queries: the approach must keep clear of the object and the obstacles (through a retracted shape if the
+//! straight move is blocked). Any of these that cannot be met is a [`CannotDo`] naming why — too large, too
+//! small, out of reach, blocked, too heavy, cannot place — and every plan reports its residuals
+//! ([`GraspPlan::report`]).
+//!
+//! **Execution** ([`Plan::update`]). Each phase moves a reference shape from one keyframe to the next (eased, at
+//! most [`GraspConfig::max_speed`] for any sampled point), and the command asks for it: the end of every section
+//! below the wrap as a point target (measured by the controller on its sensed estimate, so a sagging arm is
+//! corrected), the wrap's start frame's orientation, and every section's shape (lightly for the sections below the
+//! wrap, whose points lead). Phases: *approach* (start → pre-wrap, the object an obstacle); *wrap* (pre-wrap →
+//! grasp: the start closes the gap while the wrap curls, and since an arc curling about a fixed tangent point
+//! stays outside the circle it closes onto, the wrap meets the object without sweeping into it); *settle* (the
+//! squeeze ramps up); *lift*; *hold*; then, placing: *place* (carried, then set down), *release* (the wrap opens
+//! and backs off); *done*.
+
+pub(crate) mod shape;
+
+use std::time::Instant;
+
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use wholearm_core::control::{Command, PointTarget, ShapeTarget, TipCommand};
+use wholearm_core::kinematics::{BackbonePoint, ChainState, Shape};
+use wholearm_core::robot::Robot;
+
+use crate::planner::{CannotDo, Observation, Phase, Plan, Planner, Stage, Step, not_negative, positive};
+use crate::sqp::SqpConfig;
+use crate::task::GraspTask;
+use shape::{Arm, Clearances, GraspShape, ShapeSearch, Surface};
+
+/// Points at which each straight move in shape space is checked for clearance.
+pub const PATH_SAMPLES: usize = 16;
+
+/// Settings of the grasp planner: the wrap's geometry, the program and the phases.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GraspConfig {
+    /// Largest speed of any sampled backbone point along the planned moves, m/s. Default 0.05.
+    pub max_speed: f64,
+    /// How far the pre-wrap keeps the wrap from the object, m. Default 0.02.
+    pub wrap_gap: f64,
+    /// Fraction of the grasp's curvature the wrap has in the pre-wrap (opened). Default 0.3.
+    pub open_fraction: f64,
+    /// Clearance kept from the obstacles (the object's support) by the planned shapes and moves, m. Default 0.01.
+    pub obstacle_clearance: f64,
+    /// Clearance of the sections below the wrap from the object in the grasp, m. Default 0.003.
+    pub object_clearance: f64,
+    /// Largest distance of the grasp's wrap from the object's surface for a plan, m. Default 0.015.
+    pub surface_tolerance: f64,
+    /// Largest distance of a keyframe's wrap points from where they are asked (placed, pre-wrap), m. Default 0.01.
+    pub keyframe_tolerance: f64,
+    /// A phase's move ends when its time is up and every section end is this close to the reference, m …
+    /// Default 0.005.
+    pub tolerance: f64,
+    /// … or this long after its time is up in any case, s. Default 3.
+    pub overtime: f64,
+    /// Gain of the shape targets, 1/s. Default 2.
+    pub wrap_gain: f64,
+    /// How long the closed wrap settles (the squeeze ramping up) before lifting, s. Default 1.
+    pub settle: f64,
+    /// Weight of the wrap frame's orientation (per rad/s, against 1 per m/s for the points) where at least two
+    /// sections lie below the wrap. Default 0.1.
+    pub lift_orientation_weight: f64,
+    /// The same where one section alone lies below the wrap (it cannot raise the wrap's frame without turning
+    /// it). Default 0.
+    pub lift_orientation_weight_one_below: f64,
+    /// Smallest angle the wrap must go around the object, rad. Default 200° (more than half way round, so that
+    /// the object cannot leave the ring sideways).
+    pub min_wrap_angle: f64,
+    /// Enclosure aimed for, rad. Default 300°.
+    pub enclosure_target: f64,
+    /// Largest lift moment as a fraction of the actuators' strength. Default 1.
+    pub max_load: f64,
+}
+
+impl Default for GraspConfig {
+    fn default() -> Self {
+        GraspConfig {
+            max_speed: 0.05,
+            wrap_gap: 0.02,
+            open_fraction: 0.3,
+            obstacle_clearance: 0.01,
+            object_clearance: 0.003,
+            surface_tolerance: 0.015,
+            keyframe_tolerance: 0.01,
+            tolerance: 0.005,
+            overtime: 3.0,
+            wrap_gain: 2.0,
+            settle: 1.0,
+            lift_orientation_weight: 0.1,
+            lift_orientation_weight_one_below: 0.0,
+            min_wrap_angle: 200f64.to_radians(),
+            enclosure_target: 300f64.to_radians(),
+            max_load: 1.0,
+        }
+    }
+}
+
+/// Plans grasps.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct GraspPlanner {
+    /// Its settings.
+    pub config: GraspConfig,
+}
+
+/// What the planner found, reported with the plan.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GraspReport {
+    /// The sections that wrap.
+    pub wrapping: std::ops::Range<usize>,
+    /// Where along the object's axis the wrap lies, m from its centre.
+    pub along: f64,
+    /// Enclosure angle, rad.
+    pub enclosure: f64,
+    /// Largest distance of the wrap from the object's surface, m.
+    pub surface_error: f64,
+    /// Constraint residual of the grasp shape (max(0, max c); 0.1 per mm of clearance).
+    pub violation: f64,
+    /// Largest keyframe point error (pre-wrap, lifted, placed, released), m.
+    pub keyframe_error: f64,
+    /// Largest constraint residual of the keyframes.
+    pub keyframe_violation: f64,
+    /// Largest lift moment as a fraction of the actuators' strength (`None` without mechanics).
+    pub load: Option<f64>,
+    /// SQP iterations over all starts and keyframes.
+    pub iterations: usize,
+    /// Whether the approach goes through another shape (retracted, or backed off further) on its way.
+    pub retracted: bool,
+    /// The planner's time, s.
+    pub time: f64,
+}
+
+/// One move of the plan: a phase taking the reference shape from one keyframe to the next.
+#[derive(Clone, Debug)]
+struct Move {
+    phase: Phase,
+    to: Vec<Shape>,
+    /// Squeeze at the end of the move (fraction), ramped from the previous.
+    squeeze: f64,
+    /// Whether the wrap's section ends are point targets (not while the wrap holds the object).
+    wrap_points: bool,
+}
+
+/// A grasp in progress.
+#[derive(Clone, Debug)]
+pub struct GraspPlan {
+    config: GraspConfig,
+    report: GraspReport,
+    first: usize,
+    moves: Vec<Move>,
+    /// The move under way, the shape it started from and when, and its duration.
+    current: usize,
+    from: Vec<Shape>,
+    from_squeeze: f64,
+    duration: f64,
+    stage: Stage,
+    hold: f64,
+    ring_weight: f64,
+    /// Scratch.
+    reference: Vec<Shape>,
+    chain: ChainState,
+}
+
+/// The lerp of two shape lists.
+fn lerp(a: &[Shape], b: &[Shape], t: f64, out: &mut Vec<Shape>) {
+    out.clear();
+    out.extend(a.iter().zip(b).map(|(a, b)| Shape {
+        s: a.s + t * (b.s - a.s),
+        kx: a.kx + t * (b.kx - a.kx),
+        ky: a.ky + t * (b.ky - a.ky),
+    }));
+}
+
+/// How much faster than [`GraspConfig::max_speed`] the wrap's own points may move (its sections curl and open
+/// quickly; the sections below carry the arm).
+const WRAP_SPEEDUP: f64 = 3.0;
+
+/// Duration of the move from `a` to `b` (wrap from section `first`) at `speed` for any sampled backbone point
+/// below the wrap and [`WRAP_SPEEDUP`] × that for the wrap's, s (at least 0.5).
+fn duration(a: &[Shape], b: &[Shape], first: usize, speed: f64) -> f64 {
+    let (ca, cb) = (ChainState::new(a), ChainState::new(b));
+    let mut d = 0.0_f64;
+    for i in 0..a.len() {
+        let v = if i < first { speed } else { WRAP_SPEEDUP * speed };
+        for k in 0..=4 {
+            let at = BackbonePoint { section: i, fraction: k as f64 / 4.0 };
+            d = d.max((ca.point(at).translation.vector - cb.point(at).translation.vector).norm() / v);
+        }
+    }
+    // The eased profile's peak speed is 1.5 × the mean.
+    (1.5 * d).max(0.5)
+}
+
+impl GraspPlanner {
+    fn search(&self) -> ShapeSearch {
+        let c = self.config;
+        ShapeSearch {
+            min_wrap_angle: c.min_wrap_angle,
+            max_wrap_angle: 340f64.to_radians(),
+            enclosure_target: c.enclosure_target,
+            object_clearance: c.object_clearance,
+            sqp: SqpConfig::default(),
+        }
+    }
+
+    /// The wrap counts (as the first wrapping section) the object allows, or why none.
+    fn candidates(&self, task: &GraspTask, robot: &Robot, radius: f64) -> Result<Vec<usize>, CannotDo> {
+        let n = robot.section_count();
+        let name = &task.object.body.name;
+        let counts: Vec<usize> = match task.sections {
+            Some(k) if k == 0 || k >= n => {
+                return Err(CannotDo::new(format!(
+                    "{k} wrapping sections: between 1 and {} of the {n} sections can wrap (one must stay to lift)",
+                    n.saturating_sub(1)
+                )));
+            }
+            Some(k) => vec![k],
+            None => (1..n).collect(),
+        };
+        let radii = robot.body_radii();
+        let (mut small, mut large) = (None, None);
+        let mut ok = Vec::new();
+        for k in counts {
+            let first = n - k;
+            let mut angle = 0.0;
+            let mut too_small = None;
+            for (i, section) in robot.sections.iter().enumerate().skip(first) {
+                let kappa = 1.0 / (radius + radii[i]);
+                if kappa > section.max_curvature {
+                    too_small = Some(format!(
+                        "section {i} would bend to {kappa:.3} 1/m around it, beyond its {:.3} 1/m",
+                        section.max_curvature
+                    ));
+                }
+                angle += kappa * section.length.max;
+            }
+            if let Some(why) = too_small {
+                small.get_or_insert(why);
+            } else if angle < self.config.min_wrap_angle {
+                large.get_or_insert(format!(
+                    "the {k} distal section(s) go at most {:.0}° around it, less than {:.0}°",
+                    angle.to_degrees(),
+                    self.config.min_wrap_angle.to_degrees()
+                ));
+            } else {
+                ok.push(first);
+            }
+        }
+        if ok.is_empty() {
+            return Err(CannotDo::new(match (large, small) {
+                (Some(why), _) => format!("cannot grasp \"{name}\": too large to wrap: {why}"),
+                (None, Some(why)) => format!("cannot grasp \"{name}\": too small to wrap: {why}"),
+                (None, None) => format!("cannot grasp \"{name}\": no section can wrap it"),
+            }));
+        }
+        // More sections below the wrap first: they can lift the ring without turning it.
+        ok.sort_by(|a, b| b.cmp(a).reverse());
+        Ok(ok)
+    }
+}
+
+/// Checks the straight move `a` → `b` in shape space; `Err` names the closest pair where a sample comes nearer
+/// than required.
+fn check_move(
+    a: &[Shape],
+    b: &[Shape],
+    clear: &Clearances,
+    radii: &[f64],
+    object_clear: &dyn Fn(usize) -> Option<f64>,
+    skip_last: bool,
+) -> Result<(), (f64, String)> {
+    let mut shapes = Vec::new();
+    let last = if skip_last { PATH_SAMPLES - 1 } else { PATH_SAMPLES };
+    // The first sample is where the move starts: the arm is there already.
+    for k in 1..=last {
+        lerp(a, b, k as f64 / PATH_SAMPLES as f64, &mut shapes);
+        let (d, what) = clear.worst(&ChainState::new(&shapes), radii, object_clear);
+        if d < -1e-4 {
+            return Err((d, what));
+        }
+    }
+    Ok(())
+}
+
+impl Planner for GraspPlanner {
+    type Task = GraspTask;
+    type Plan = GraspPlan;
+
+    fn plan(&self, task: &GraspTask, robot: &Robot) -> Result<GraspPlan, CannotDo> {
+        let clock = Instant::now();
+        let c = self.config;
+        positive(&[("max_speed", c.max_speed), ("the lift", task.lift), ("the hold time", task.hold)])?;
+        for (name, v) in [
+            ("lift_orientation_weight", c.lift_orientation_weight),
+            ("lift_orientation_weight_one_below", c.lift_orientation_weight_one_below),
+            ("the squeeze", task.squeeze),
+            ("wrap_gap", c.wrap_gap),
+        ] {
+            not_negative(name, v, "")?;
+        }
+        if let Some(p) = task.place
+            && !p.iter().all(|v| v.is_finite())
+        {
+            return Err(CannotDo::new(format!("the place target {p:?} must be finite")));
+        }
+        let n = robot.section_count();
+        let name = task.object.body.name.clone();
+        let world_to_base = task.base.inverse();
+        let radii = robot.body_radii();
+        let thickest = radii.iter().copied().fold(0.0, f64::max);
+        let surface = Surface::of(&task.object, &world_to_base, thickest).map_err(CannotDo::new)?;
+        let firsts = self.candidates(task, robot, surface.radius())?;
+        let arm = Arm::new(robot, &world_to_base);
+        let clear = Clearances::new(&task.obstacles, Some(&task.object.body), &world_to_base, c.obstacle_clearance)
+            .map_err(CannotDo::new)?;
+        let start = match &task.start {
+            Some(s) if s.len() == n && s.iter().all(Shape::is_finite) => s.clone(),
+            Some(s) => return Err(CannotDo::new(format!("the start has {} shapes for {n} sections", s.len()))),
+            None => robot.home_shapes(),
+        };
+        let search = self.search();
+        // The grasp shapes of every wrap count, best first; the first that makes a whole plan (keyframes, a clear
+        // approach and closing) is the plan, else the reason the best one could not.
+        let mut candidates = Vec::new();
+        let mut iterations = 0;
+        for first in firsts {
+            let found = search.grasp(&arm, &clear, &surface, first, task.object.mass, &start);
+            iterations += found.iter().map(|g| g.iterations).sum::<usize>();
+            candidates.extend(found);
+        }
+        let good = |g: &GraspShape| g.violation < 1e-3 && g.surface_error < c.surface_tolerance;
+        // Good ones first (more sections below the wrap first, then cost), then the rest by cost.
+        candidates.sort_by(|a, b| {
+            good(b).cmp(&good(a)).then(b.first.cmp(&a.first)).then(a.cost.total_cmp(&b.cost))
+        });
+        let context = Context { task, robot, arm: &arm, clear: &clear, surface: &surface, search: &search, start: &start };
+        let mut first_error = None;
+        for (k, g) in candidates.iter().enumerate() {
+            if k > 0 && !good(g) {
+                break;
+            }
+            match self.build(&context, g) {
+                Ok(mut plan) => {
+                    plan.report.iterations = iterations;
+                    plan.report.time = clock.elapsed().as_secs_f64();
+                    return Ok(plan);
+                }
+                Err(e) => {
+                    first_error.get_or_insert(e);
+                }
+            }
+        }
+        Err(first_error.unwrap_or_else(|| CannotDo::new(format!("cannot grasp \"{name}\": no wrap found"))))
+    }
+}
+
+/// What building a plan from a grasp shape needs.
+struct Context<'a> {
+    task: &'a GraspTask,
+    robot: &'a Robot,
+    arm: &'a Arm,
+    clear: &'a Clearances,
+    surface: &'a Surface,
+    search: &'a ShapeSearch,
+    start: &'a [Shape],
+}
+
+impl GraspPlanner {
+    /// The plan from grasp shape `g`: its verdicts (reach, clearance, load, friction), keyframes and moves.
+    fn build(&self, x: &Context, g: &GraspShape) -> Result<GraspPlan, CannotDo> {
+        let c = self.config;
+        let (task, robot, arm, clear, surface, search) = (x.task, x.robot, x.arm, x.clear, *x.surface, x.search);
+        let start = x.start.to_vec();
+        let n = robot.section_count();
+        let name = task.object.body.name.clone();
+        let world_to_base = task.base.inverse();
+        let radii = robot.body_radii();
+        let iterations = 0;
+        let clock = Instant::now();
+        let first = g.first;
+        if g.surface_error >= c.surface_tolerance {
+            return Err(CannotDo::new(format!(
+                "cannot grasp \"{name}\": out of reach: the best wrap comes no nearer than {:.1} mm to its surface \
+                 (tolerance {:.1} mm)",
+                g.surface_error * 1e3,
+                c.surface_tolerance * 1e3
+            )));
+        }
+        let chain = ChainState::new(&g.shapes);
+        if g.violation >= 1e-3 {
+            let (d, what) =
+                clear.worst(&chain, &radii, &|i| Some(if i < first { c.object_clearance } else { -0.001 }));
+            if g.load.is_some_and(|l| l > 1.0) {
+                return Err(CannotDo::new(format!(
+                    "cannot grasp \"{name}\": too heavy: lifting it needs {:.0} % of the actuators' strength",
+                    100.0 * g.load.unwrap_or(0.0)
+                )));
+            }
+            return Err(CannotDo::new(format!(
+                "cannot grasp \"{name}\": blocked: a wrap around it leaves {what} {:.1} mm too close (constraint \
+                 residual {:.3})",
+                -d.min(0.0) * 1e3,
+                g.violation
+            )));
+        }
+        if let Some(load) = g.load
+            && load > c.max_load
+        {
+            return Err(CannotDo::new(format!(
+                "cannot grasp \"{name}\": too heavy: lifting {:.2} kg needs {:.0} % of the actuators' strength below \
+                 the wrap, more than {:.0} %",
+                task.object.mass,
+                100.0 * load,
+                100.0 * c.max_load
+            )));
+        }
+        // Holding by friction against the slide along the axis (an estimate: each wrapping section can press with
+        // about 2 M / ρ, M its actuators' moment beyond the bend's own stiffness, ρ the wrap's radius).
+        if let Surface::Axis { axis, .. } = surface {
+            let g_axis = arm_gravity(robot, &world_to_base).dot(&axis).abs();
+            let press: f64 = (first..n)
+                .filter_map(|i| {
+                    let m = robot.actuator_strength(i)?.max_moment;
+                    let ei = robot.effective_bending_stiffness(i).unwrap_or(0.0);
+                    let rho = surface.radius() + radii[i];
+                    Some(2.0 * (m - ei / rho).max(0.0) / rho)
+                })
+                .sum();
+            let need = task.object.mass * g_axis;
+            if press > 0.0 && task.object.friction * press < need {
+                return Err(CannotDo::new(format!(
+                    "cannot grasp \"{name}\": too heavy to hold by friction: it needs {need:.2} N along its axis, \
+                     the wrap presses about {press:.1} N at friction {:.2}",
+                    task.object.friction
+                )));
+            }
+        }
+
+        // Keyframes.
+        let up = world_to_base.rotation * Vector3::z();
+        let ring = shape::wrap_points(&g.shapes, first);
+        let mut open = g.shapes.clone();
+        for sh in open.iter_mut().skip(first) {
+            sh.kx *= c.open_fraction;
+            sh.ky *= c.open_fraction;
+        }
+        let out = surface.outward(&ring[0]);
+        let backed = Isometry3::from_parts(Translation3::from(out * c.wrap_gap), UnitQuaternion::identity());
+        let opened = shape::moved(&shape::wrap_points(&open, first), &backed);
+        let mut worst_key = (0.0_f64, 0.0_f64);
+        // A keyframe away from the object (pre-wrap, released) need only come within the gap of where it is asked.
+        let loose = c.keyframe_tolerance.max(c.wrap_gap);
+        let mut key = |targets: &[Vector3<f64>], reference: &[Shape], object: Option<f64>, what: &str, tol: f64| {
+            let (shapes, error, violation) = search.keyframe(&arm, &clear, first, targets, reference, object);
+            worst_key = (worst_key.0.max(error), worst_key.1.max(violation));
+            if error > tol || violation > 1e-2 {
+                Err(CannotDo::new(format!(
+                    "cannot grasp \"{name}\": {what}: the wrap comes {:.1} mm from where it is asked (tolerance {:.1} \
+                     mm), constraint residual {violation:.3}",
+                    error * 1e3,
+                    tol * 1e3
+                )))
+            } else {
+                Ok(shapes)
+            }
+        };
+        let prewrap = key(&opened, &open, Some(0.5 * c.wrap_gap), "no pre-wrap shape clear of it", loose)?;
+        let lift = Isometry3::from_parts(Translation3::from(up * task.lift), UnitQuaternion::identity());
+        let lifted = match key(&shape::moved(&ring, &lift), &g.shapes, None, "cannot lift it", c.keyframe_tolerance) {
+            Ok(s) => s,
+            // With one section below the wrap the ring cannot rise level: the lift tilts it (see `note`).
+            Err(_) if first < 2 => lift_tilted(&arm, &search, &clear, &g.shapes, first, &ring, &lift),
+            Err(e) => return Err(e),
+        };
+        let mut moves = vec![
+            Move { phase: Phase::Approach, to: prewrap.clone(), squeeze: 0.0, wrap_points: true },
+            Move { phase: Phase::Wrap, to: g.shapes.clone(), squeeze: 0.0, wrap_points: false },
+            Move { phase: Phase::Settle, to: g.shapes.clone(), squeeze: task.squeeze, wrap_points: false },
+            Move { phase: Phase::Lift, to: lifted.clone(), squeeze: task.squeeze, wrap_points: false },
+            Move { phase: Phase::Hold, to: lifted.clone(), squeeze: task.squeeze, wrap_points: false },
+        ];
+        if let Some(place) = task.place {
+            let shift = world_to_base.rotation * (place - task.object.body.pose.translation.vector);
+            let set = Isometry3::from_parts(Translation3::from(shift), UnitQuaternion::identity());
+            let over = Isometry3::from_parts(Translation3::from(shift + up * task.lift), UnitQuaternion::identity());
+            let cannot_place = "cannot place it there (out of reach or blocked)";
+            let tol = c.keyframe_tolerance;
+            let carried = key(&shape::moved(&ring, &over), &lifted, None, cannot_place, tol)?;
+            let placed = key(&shape::moved(&ring, &set), &carried, None, cannot_place, tol)?;
+            let released = key(&shape::moved(&opened, &set), &placed, None, cannot_place, loose)?;
+            moves.push(Move { phase: Phase::Place, to: carried, squeeze: task.squeeze, wrap_points: false });
+            moves.push(Move { phase: Phase::Place, to: placed.clone(), squeeze: task.squeeze, wrap_points: false });
+            moves.push(Move { phase: Phase::Release, to: placed, squeeze: 0.0, wrap_points: false });
+            moves.push(Move { phase: Phase::Release, to: released, squeeze: 0.0, wrap_points: true });
+        }
+        // The approach: straight, or through a retracted shape, or through the pre-wrap backed off further.
+        let obj_all = |_: usize| Some(0.0);
+        let mut retracted = false;
+        if let Err((d, what)) = check_move(&start, &prewrap, &clear, &radii, &obj_all, false) {
+            let retract: Vec<Shape> = start
+                .iter()
+                .zip(&robot.sections)
+                .map(|(s, sec)| Shape { s: sec.length.min, kx: 0.2 * s.kx, ky: 0.2 * s.ky })
+                .collect();
+            let far = Isometry3::from_parts(Translation3::from(out * 4.0 * c.wrap_gap), UnitQuaternion::identity());
+            let standoff = search
+                .keyframe(&arm, &clear, first, &shape::moved(&shape::wrap_points(&open, first), &far), &open, Some(c.wrap_gap))
+                .0;
+            // The sections below the wrap first (the wrap as at the start), or the wrap first.
+            let mixed = |below_from: &[Shape], wrap_from: &[Shape]| -> Vec<Shape> {
+                (0..n).map(|i| if i < first { below_from[i] } else { wrap_from[i] }).collect()
+            };
+            let candidates = [retract, standoff.clone(), mixed(&prewrap, &start), mixed(&start, &prewrap), mixed(&standoff, &start)];
+            let via = candidates.into_iter().find(|via| {
+                check_move(&start, via, &clear, &radii, &obj_all, false)
+                    .and_then(|_| check_move(via, &prewrap, &clear, &radii, &obj_all, false))
+                    .is_ok()
+            });
+            let Some(via) = via else {
+                return Err(CannotDo::new(format!(
+                    "cannot grasp \"{name}\": blocked: the approach from the start to the pre-wrap brings {what} {:.1} \
+                     mm too close, also through a retracted or a backed-off shape",
+                    -d * 1e3
+                )));
+            };
+            retracted = true;
+            moves.insert(0, Move { phase: Phase::Approach, to: via, squeeze: 0.0, wrap_points: true });
+        }
+        // Closing the wrap: the sections below it keep clear of the object; the wrap touches it only at the end.
+        let below = |i: usize| (i < first).then_some(0.0);
+        if let Err((d, what)) = check_move(&prewrap, &g.shapes, &clear, &radii, &below, false)
+            .and_then(|_| check_move(&prewrap, &g.shapes, &clear, &radii, &|_| Some(-0.002), true))
+        {
+            return Err(CannotDo::new(format!(
+                "cannot grasp \"{name}\": blocked: closing the wrap brings {what} {:.1} mm too close",
+                -d * 1e3
+            )));
+        }
+        let report = GraspReport {
+            wrapping: first..n,
+            along: g.along,
+            enclosure: g.enclosure,
+            surface_error: g.surface_error,
+            violation: g.violation,
+            keyframe_error: worst_key.0,
+            keyframe_violation: worst_key.1,
+            load: g.load,
+            iterations,
+            retracted,
+            time: clock.elapsed().as_secs_f64(),
+        };
+        let duration = duration(&start, &moves[0].to, first, c.max_speed);
+        Ok(GraspPlan {
+            config: c,
+            report,
+            first,
+            moves,
+            current: 0,
+            from: start.clone(),
+            from_squeeze: 0.0,
+            duration,
+            stage: Stage::new(Phase::Approach),
+            hold: task.hold,
+            ring_weight: if first >= 2 { c.lift_orientation_weight } else { c.lift_orientation_weight_one_below },
+            reference: start.clone(),
+            chain: ChainState::new(&start),
+        })
+    }
+}
+
+/// Gravity in the base frame, m/s².
+fn arm_gravity(_robot: &Robot, world_to_base: &Isometry3<f64>) -> Vector3<f64> {
+    world_to_base.rotation * Vector3::new(0.0, 0.0, -9.81)
+}
+
+/// With one section below the wrap: the lifted shape that raises the ring's centroid by the lift, its shape kept
+/// and its orientation free (the keyframe asks only the wrap's start to rise; the ring tilts).
+fn lift_tilted(
+    arm: &Arm,
+    search: &ShapeSearch,
+    clear: &Clearances,
+    grasp: &[Shape],
+    first: usize,
+    ring: &[Vector3<f64>],
+    lift: &Isometry3<f64>,
+) -> Vec<Shape> {
+    let targets = shape::moved(ring, lift);
+    let (shapes, _, _) = search.keyframe(arm, clear, first, &targets, grasp, None);
+    shapes
+}
+
+impl GraspPlan {
+    /// Its settings.
+    pub fn config(&self) -> &GraspConfig {
+        &self.config
+    }
+
+    /// What the planner found: the wrap, its residuals, the planner's time.
+    pub fn report(&self) -> &GraspReport {
+        &self.report
+    }
+
+    /// Weight of the wrap frame's orientation (0: free), chosen by the number of sections below the wrap.
+    pub fn ring_weight(&self) -> f64 {
+        self.ring_weight
+    }
+
+    /// The planned shapes at the end of each move, with the phase of the move.
+    pub fn keyframes(&self) -> impl Iterator<Item = (Phase, &[Shape])> {
+        self.moves.iter().map(|m| (m.phase, m.to.as_slice()))
+    }
+}
+
+/// Eases a move: 0 → 1 with zero speed at both ends.
+fn ease(t: f64) -> f64 {
+    let t = t.clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
+}
+
+impl Plan for GraspPlan {
+    /// With one section below the wrap, the lift tilts the ring.
+    fn note(&self) -> Option<&'static str> {
+        (self.first < 2).then_some(
+            "one section below the wrap: its end cannot rise without turning, so the lift tilts the wrapped ring \
+             (about 2h/s for a rise h, s the section's length) and the object rises less than commanded",
+        )
+    }
+
+    fn update(&mut self, o: &Observation, command: &mut Command) -> Step {
+        crate::clear(command);
+        let c = self.config;
+        let t = o.t;
+        let n = self.from.len();
+        // Move on when this move's time is up and the arm has arrived (or is overdue).
+        loop {
+            let in_move = t - self.stage.since;
+            let mv = &self.moves[self.current];
+            let hold_for = if mv.phase == Phase::Hold { self.hold } else if mv.phase == Phase::Settle { c.settle } else { 0.0 };
+            let done = self.stage.phase != Phase::Done && in_move >= self.duration.max(hold_for) && {
+                let chain = o.state.chain();
+                let target = ChainState::new(&mv.to);
+                let worst = (0..n)
+                    .map(|i| (chain.frame(i + 1).translation.vector - target.frame(i + 1).translation.vector).norm())
+                    .fold(0.0, f64::max);
+                worst < c.tolerance || in_move > self.duration + hold_for + c.overtime || !mv.wrap_points
+            };
+            if !done || self.current + 1 >= self.moves.len() {
+                if done {
+                    self.stage.enter(Phase::Done, t);
+                }
+                break;
+            }
+            self.from = self.moves[self.current].to.clone();
+            self.from_squeeze = self.moves[self.current].squeeze;
+            self.current += 1;
+            self.duration = duration(&self.from, &self.moves[self.current].to, self.first, c.max_speed);
+            self.stage.enter(self.moves[self.current].phase, t);
+        }
+        let mv = &self.moves[self.current];
+        let phase = self.stage.phase;
+        let tau = if phase == Phase::Done { 1.0 } else { ease((t - self.stage.since) / self.duration) };
+        lerp(&self.from, &mv.to, tau, &mut self.reference);
+        let squeeze = self.from_squeeze + tau * (mv.squeeze - self.from_squeeze);
+        self.chain.update(&self.reference);
+        let speed = c.max_speed;
+        for i in 0..n {
+            let wrap = i >= self.first;
+            if wrap && !mv.wrap_points {
+                continue;
+            }
+            let at = BackbonePoint::section_end(i);
+            let mut target = PointTarget { max_speed: 2.0 * speed, ..PointTarget::new(at, self.chain.frame(i + 1).translation.vector) };
+            if i + 1 == self.first && self.ring_weight > 0.0 {
+                let r = UnitQuaternion::from_rotation_matrix(&self.chain.frame(i + 1).rotation);
+                target = PointTarget { orientation_weight: self.ring_weight, ..target.with_rotation(r) };
+            }
+            command.points.push(target);
+        }
+        for (i, sh) in self.reference.iter().enumerate() {
+            let polar = sh.to_polar();
+            let wrap = i >= self.first;
+            let kappa = if wrap { polar.kappa * (1.0 + squeeze) } else { polar.kappa };
+            let mut target = ShapeTarget { gain: c.wrap_gain, ..ShapeTarget::new(i).curvature(kappa, polar.phi) };
+            if wrap {
+                target = target.length(polar.s);
+            } else {
+                target.curvature_weight *= 0.1;
+            }
+            command.shapes.push(target);
+        }
+        command.tip = TipCommand::None;
+        let objects_are_obstacles = phase == Phase::Approach;
+        Step { phase, objects_are_obstacles }
+    }
+
+    fn phase(&self) -> Phase {
+        self.stage.phase
+    }
+
+    fn wrapping(&self) -> Option<std::ops::Range<usize>> {
+        Some(self.first..self.from.len())
+    }
+
+    fn reserve(&self, command: &mut Command) {
+        let n = self.from.len();
+        command.points.reserve(n.saturating_sub(command.points.len()));
+        command.shapes.reserve(n.saturating_sub(command.shapes.len()));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use wholearm_core::world::{GraspObject, Obstacle, ObstacleShape};
+
+    fn robot(name: &str) -> Robot {
+        Robot::from_file(format!("{}/../../scenarios/robots/{name}.toml", env!("CARGO_MANIFEST_DIR"))).unwrap()
+    }
+
+    fn horizontal() -> Isometry3<f64> {
+        Isometry3::new(Vector3::new(0.0, 0.0, 0.3), Vector3::new(0.0, std::f64::consts::FRAC_PI_2, 0.0))
+    }
+
+    fn can(radius: f64, at: Vector3<f64>) -> GraspObject {
+        let body = Obstacle {
+            name: "can".into(),
+            shape: ObstacleShape::Cylinder { radius, half_length: 0.1 },
+            pose: Isometry3::translation(at.x, at.y, at.z),
+        };
+        GraspObject { body, mass: 0.3, friction: 0.9 }
+    }
+
+    fn table(at: Vector3<f64>) -> Obstacle {
+        Obstacle {
+            name: "table".into(),
+            shape: ObstacleShape::Box { half_extents: Vector3::new(0.13, 0.13, 0.1) },
+            pose: Isometry3::translation(at.x, at.y, at.z - 0.2),
+        }
+    }
+
+    fn task(object: GraspObject, obstacles: Vec<Obstacle>) -> GraspTask {
+        GraspTask {
+            base: horizontal(),
+            object,
+            obstacles,
+            sections: None,
+            start: None,
+            squeeze: 0.05,
+            lift: 0.06,
+            hold: 2.0,
+            place: None,
+        }
+    }
+
+    #[test]
+    fn explore() {
+        for (rname, at) in [
+            ("octarm", Vector3::new(0.375, 0.165, 0.3)),
+            ("octarm", Vector3::new(0.6, 0.25, 0.3)),
+            ("octarm4", Vector3::new(0.6, 0.25, 0.3)),
+        ] {
+            let r = robot(rname);
+            let t = task(can(0.09, at), vec![table(at)]);
+            let p = GraspPlanner::default().plan(&t, &r);
+            match p {
+                Ok(p) => println!("{rname} {at:?}: {:?}", p.report()),
+                Err(e) => println!("{rname} {at:?}: {e}"),
+            }
+        }
+    }
+}

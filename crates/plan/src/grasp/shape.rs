@@ -1,0 +1,634 @@
+//! The grasp as a whole-arm shape: a nonlinear program over every section's shape (κx, κy, s), solved by
+//! sequential QP with Clarabel subproblems ([`crate::sqp`]) from several starts.
+//!
+//! **The grasp shape.** Some distal sections (the *wrap*) lie around the object: their backbone at the object's
+//! wrap radius plus their body radius from its axis, in one plane across it (for a sphere: on the sphere of that
+//! radius, on a great circle), so that the body touches the object along its length without pressing into it. The
+//! sections below the wrap bring the wrap's start there. The variables are all the sections' shapes and, for an
+//! object with an axis, where along it the wrap lies. The program:
+//!
+//! - *residuals* (least squares): the distance of sampled wrap points from that circle (radial and along the
+//!   axis); the enclosure angle toward [`ShapeSearch::enclosure_target`]; each actuator toward the middle of its
+//!   travel (margin to the limits); and the gravity moment at each section below the wrap as a fraction of what its
+//!   actuators can hold (lift capacity, from the robot's mechanics: [`Robot::actuator_strength`]);
+//! - *constraints*: curvature and actuator travel (the same limits as the controller's); clearance of every body
+//!   capsule from every obstacle (the controller's own proximity queries, [`ProximityQuery`]); clearance of the
+//!   sections below the wrap from the object; the enclosure at least the smallest wrap angle and short of a full
+//!   turn; the lift moment within the actuators' strength.
+//!
+//! The starts: each number of wrapping sections the object allows (too large or too small for a count rules it out
+//! before any solve), crossed with several bending directions of the wrap. The best start is the one with the
+//! least constraint residual, then the least cost. Every solution reports its constraint residual and how far
+//! the wrap lies from the object's surface.
+//!
+//! **Keyframes** ([`ShapeSearch::keyframe`]) are the same program with other residuals: sampled wrap points toward
+//! given positions (the grasp's ring moved by a rigid motion: lifted, carried, set down; or the opened wrap backed
+//! off from the object), near a reference shape. The plan is the grasp shape and its keyframes, all solved before
+//! the arm moves.
+
+use std::cell::RefCell;
+
+use nalgebra::{Isometry3, Point3, Vector3};
+use wholearm_core::kinematics::{BackbonePoint, ChainState, Shape};
+use wholearm_core::robot::Robot;
+use wholearm_core::world::{GraspObject, Obstacle, ObstacleEntry, ObstacleShape, ProximityQuery};
+use wholearm_core::actuation::Actuation;
+
+use crate::sqp::{self, Nlp, SqpConfig};
+
+/// Backbone points sampled per section for clearance (chords) and residuals.
+const PIECES: usize = 4;
+/// Fractions at which wrap points are sampled.
+const WRAP_FRACTIONS: [f64; 5] = [0.0, 0.25, 0.5, 0.75, 1.0];
+/// Of those, the first the surface residual counts on the first wrapping section: where it joins the (thicker)
+/// section below, the wrap cannot touch the object yet, since the section below must keep clear of it.
+const FIRST_TOUCH: usize = 2;
+/// Scale of clearances in the constraints, m (a violation of 1 mm reads 0.1).
+const CLEARANCE_SCALE: f64 = 0.01;
+/// Weight of position residuals, per m.
+const POSITION_WEIGHT: f64 = 100.0;
+/// Weight of the actuators' distance from mid-travel (fraction of travel).
+const MARGIN_WEIGHT: f64 = 0.05;
+/// Weight of the lift moment (fraction of the actuators' strength).
+const CAPACITY_WEIGHT: f64 = 0.2;
+/// Weight of the enclosure angle's distance from its target, per rad.
+const ENCLOSURE_WEIGHT: f64 = 0.3;
+/// Weight of the distance from the reference shape in keyframes (scaled units).
+const REFERENCE_WEIGHT: f64 = 0.05;
+/// Fraction of each actuator's travel kept free at both ends.
+const TRAVEL_MARGIN: f64 = 0.02;
+/// Largest distance a proximity query reports, m.
+const QUERY_REACH: f64 = 0.3;
+
+/// The surface the wrap lies on, base frame.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum Surface {
+    /// Around an axis: a cylinder, capsule, box or convex mesh about its local z; `reach` the circle's radius
+    /// (the object's wrap radius), `half_length` how far along the axis the wrap may lie from the centre.
+    Axis { centre: Vector3<f64>, axis: Vector3<f64>, radius: f64, half_length: f64 },
+    /// On a sphere, on a great circle.
+    Sphere { centre: Vector3<f64>, radius: f64 },
+}
+
+impl Surface {
+    /// The object's wrap surface in the base frame, or why it has none.
+    pub(crate) fn of(object: &GraspObject, world_to_base: &Isometry3<f64>, body: f64) -> Result<Surface, String> {
+        let pose = world_to_base * object.body.pose;
+        let centre = pose.translation.vector;
+        let axis = pose.rotation * Vector3::z();
+        let radius = object.wrap_radius();
+        if !(radius.is_finite() && radius > 0.0) {
+            return Err(format!("object \"{}\" has no shape to wrap around", object.body.name));
+        }
+        let along = |h: f64| (h - body - 0.005).max(0.0);
+        Ok(match &object.body.shape {
+            ObstacleShape::Sphere { radius } => Surface::Sphere { centre, radius: *radius },
+            ObstacleShape::Cylinder { half_length, .. } | ObstacleShape::Capsule { half_length, .. } => {
+                Surface::Axis { centre, axis, radius, half_length: along(*half_length) }
+            }
+            ObstacleShape::Box { half_extents } => Surface::Axis { centre, axis, radius, half_length: along(half_extents.z) },
+            ObstacleShape::ConvexMesh { points } => {
+                let h = points.iter().map(|p| p.z.abs()).fold(0.0, f64::max);
+                Surface::Axis { centre, axis, radius, half_length: along(h) }
+            }
+            ObstacleShape::TriMesh { .. } | ObstacleShape::Tunnel(_) => {
+                return Err(format!("object \"{}\" has no shape to wrap around", object.body.name));
+            }
+        })
+    }
+
+    pub(crate) fn radius(&self) -> f64 {
+        match self {
+            Surface::Axis { radius, .. } | Surface::Sphere { radius, .. } => *radius,
+        }
+    }
+
+    pub(crate) fn centre(&self) -> Vector3<f64> {
+        match self {
+            Surface::Axis { centre, .. } | Surface::Sphere { centre, .. } => *centre,
+        }
+    }
+
+    /// (radial, axial) distance of backbone point `p` (body radius `r`) from its place on the wrap, the wrap at
+    /// `h` along the axis.
+    fn residual(&self, p: &Vector3<f64>, r: f64, h: f64) -> (f64, f64) {
+        match self {
+            Surface::Axis { centre, axis, radius, .. } => {
+                let v = p - (centre + axis * h);
+                let along = v.dot(axis);
+                ((v - axis * along).norm() - (radius + r), along)
+            }
+            Surface::Sphere { centre, radius } => ((p - centre).norm() - (radius + r), 0.0),
+        }
+    }
+
+    /// Unit vector from the axis (or centre) out to `p`, perpendicular to the axis.
+    pub(crate) fn outward(&self, p: &Vector3<f64>) -> Vector3<f64> {
+        let v = match self {
+            Surface::Axis { centre, axis, .. } => {
+                let v = p - centre;
+                v - axis * v.dot(axis)
+            }
+            Surface::Sphere { centre, .. } => p - centre,
+        };
+        v.try_normalize(1e-12).unwrap_or_else(Vector3::x)
+    }
+}
+
+/// What the sections can do, for the search: limits, radii and strength.
+#[derive(Clone, Debug)]
+pub(crate) struct Arm {
+    robot: Robot,
+    radii: Vec<f64>,
+    /// Gravity in the base frame, m/s².
+    gravity: Vector3<f64>,
+    /// Per section: mass per sample point, kg.
+    point_mass: Vec<f64>,
+    /// Per section: the largest bending moment of its actuators, N·m (`None` without mechanics).
+    max_moment: Vec<Option<f64>>,
+}
+
+impl Arm {
+    pub(crate) fn new(robot: &Robot, world_to_base: &Isometry3<f64>) -> Arm {
+        let n = robot.section_count();
+        let point_mass = robot
+            .sections
+            .iter()
+            .map(|s| s.mechanics.map_or(0.0, |m| m.mass_per_length * m.rest_length / (PIECES + 1) as f64))
+            .collect();
+        Arm {
+            robot: robot.clone(),
+            radii: robot.body_radii(),
+            gravity: world_to_base.rotation * Vector3::new(0.0, 0.0, -9.81),
+            point_mass,
+            max_moment: (0..n).map(|i| robot.actuator_strength(i).map(|s| s.max_moment)).collect(),
+        }
+    }
+
+    pub(crate) fn sections(&self) -> usize {
+        self.radii.len()
+    }
+
+    /// Variables (scaled) of `shapes`: per section κx/κmax, κy/κmax, and the length's fraction of its range.
+    pub(crate) fn scale(&self, shapes: &[Shape], z: &mut [f64]) {
+        for (i, (sh, sec)) in shapes.iter().zip(&self.robot.sections).enumerate() {
+            let k = sec.max_curvature.max(1e-9);
+            let span = (sec.length.max - sec.length.min).max(1e-9);
+            z[3 * i] = sh.kx / k;
+            z[3 * i + 1] = sh.ky / k;
+            z[3 * i + 2] = (sh.s - sec.length.min) / span;
+        }
+    }
+
+    /// The shapes of scaled variables `z`.
+    pub(crate) fn shapes(&self, z: &[f64], out: &mut Vec<Shape>) {
+        out.clear();
+        for (i, sec) in self.robot.sections.iter().enumerate() {
+            let k = sec.max_curvature;
+            let s = sec.length.min + z[3 * i + 2] * (sec.length.max - sec.length.min);
+            out.push(Shape { s, kx: z[3 * i] * k, ky: z[3 * i + 1] * k });
+        }
+    }
+
+    /// Writes the limit constraints (curvature, then actuator travel at both ends) of `shapes` into `c`. A shape
+    /// the drive cannot map at all (beyond its actuators' model) is mapped with its curvatures scaled back until it
+    /// can, and the scale-back is added to the upper travel rows, so that the rows stay continuous and lead back.
+    fn limits(&self, z: &[f64], shapes: &[Shape], actuators: &mut [f64], c: &mut Vec<f64>) {
+        for i in 0..self.sections() {
+            c.push(z[3 * i] * z[3 * i] + z[3 * i + 1] * z[3 * i + 1] - 1.0);
+        }
+        let mut excess = 0.0;
+        if self.robot.drive.actuators(shapes, actuators).is_err() {
+            let (mut lo, mut hi) = (0.0, 1.0);
+            let mut scaled = shapes.to_vec();
+            for _ in 0..12 {
+                let mid = 0.5 * (lo + hi);
+                for (t, s) in scaled.iter_mut().zip(shapes) {
+                    *t = Shape { s: s.s, kx: mid * s.kx, ky: mid * s.ky };
+                }
+                if self.robot.drive.actuators(&scaled, actuators).is_ok() { lo = mid } else { hi = mid }
+            }
+            for (t, s) in scaled.iter_mut().zip(shapes) {
+                *t = Shape { s: s.s, kx: lo * s.kx, ky: lo * s.ky };
+            }
+            if self.robot.drive.actuators(&scaled, actuators).is_err() {
+                actuators.iter_mut().for_each(|a| *a = f64::NAN);
+            }
+            excess = 5.0 * (1.0 - lo);
+        }
+        for (a, range) in actuators.iter().zip(&self.robot.limits.travel) {
+            let u = (a - range.min) / (range.max - range.min);
+            let u = if u.is_finite() { u } else { 2.0 };
+            c.push(TRAVEL_MARGIN - u);
+            c.push(u - 1.0 + TRAVEL_MARGIN + excess);
+        }
+    }
+
+    /// Residuals of each actuator's distance from mid-travel.
+    fn margins(&self, actuators: &[f64], r: &mut Vec<f64>) {
+        for (a, range) in actuators.iter().zip(&self.robot.limits.travel) {
+            let u = (a - range.min) / (range.max - range.min);
+            r.push(MARGIN_WEIGHT * if u.is_finite() { u - 0.5 } else { 1.0 });
+        }
+    }
+
+    /// Gravity moment at the base of each section in `below`, as a fraction of its actuators' strength, with an
+    /// object of `mass` at `centre` held by the sections after them (`None`: the section has no mechanics).
+    pub(crate) fn lift_load(
+        &self,
+        chain: &ChainState,
+        below: usize,
+        object: Option<(f64, Vector3<f64>)>,
+        out: &mut Vec<Option<f64>>,
+    ) {
+        out.clear();
+        for j in 0..below {
+            let Some(max) = self.max_moment[j] else {
+                out.push(None);
+                continue;
+            };
+            let root = chain.frame(j).translation.vector;
+            let mut moment = Vector3::zeros();
+            for i in j..self.sections() {
+                for k in 0..=PIECES {
+                    let p = chain.point(BackbonePoint { section: i, fraction: k as f64 / PIECES as f64 });
+                    moment += (p.translation.vector - root).cross(&(self.gravity * self.point_mass[i]));
+                }
+            }
+            if let Some((m, c)) = object {
+                moment += (c - root).cross(&(self.gravity * m));
+            }
+            out.push(Some(moment.norm() / max.max(1e-9)));
+        }
+    }
+}
+
+/// The obstacles and the object, base frame, for the clearance constraints.
+pub(crate) struct Clearances {
+    obstacles: Vec<(ObstacleEntry, f64)>,
+    object: Option<ObstacleEntry>,
+    query: RefCell<ProximityQuery>,
+}
+
+impl Clearances {
+    /// `obstacles` (world) kept `safe` away; the object (world) too if given.
+    pub(crate) fn new(
+        obstacles: &[Obstacle],
+        object: Option<&Obstacle>,
+        world_to_base: &Isometry3<f64>,
+        safe: f64,
+    ) -> Result<Clearances, String> {
+        let entry = |o: &Obstacle| {
+            ObstacleEntry::new(Obstacle { pose: world_to_base * o.pose, ..o.clone() }).map_err(|e| e.to_string())
+        };
+        Ok(Clearances {
+            obstacles: obstacles.iter().map(|o| entry(o).map(|e| (e, safe))).collect::<Result<_, _>>()?,
+            object: object.map(entry).transpose()?,
+            query: RefCell::new(ProximityQuery::new()),
+        })
+    }
+
+    fn distance(&self, a: &Vector3<f64>, b: &Vector3<f64>, r: f64, e: &ObstacleEntry) -> f64 {
+        self.query.borrow_mut().capsule(a, b, r, e, QUERY_REACH).map_or(QUERY_REACH, |p| p.distance)
+    }
+
+    /// Constraints of every body chord: clearance from the obstacles, and from the object of `object_clear(i)`
+    /// for section i (`None`: the object may be touched or is carried).
+    fn write(&self, chain: &ChainState, radii: &[f64], object_clear: &dyn Fn(usize) -> Option<f64>, c: &mut Vec<f64>) {
+        for (i, r) in radii.iter().enumerate() {
+            let mut prev = chain.frame(i).translation.vector;
+            for k in 1..=PIECES {
+                let p = chain.point(BackbonePoint { section: i, fraction: k as f64 / PIECES as f64 }).translation.vector;
+                for (e, safe) in &self.obstacles {
+                    c.push((safe - self.distance(&prev, &p, *r, e)) / CLEARANCE_SCALE);
+                }
+                if let Some(e) = &self.object {
+                    let clear = object_clear(i);
+                    c.push(clear.map_or(-1.0, |clear| (clear - self.distance(&prev, &p, *r, e)) / CLEARANCE_SCALE));
+                }
+                prev = p;
+            }
+        }
+    }
+
+    /// The smallest clearance of `shapes` from the obstacles (and from the object for sections with
+    /// `object_clear`), less each one's required distance, and what it is from.
+    pub(crate) fn worst(
+        &self,
+        chain: &ChainState,
+        radii: &[f64],
+        object_clear: &dyn Fn(usize) -> Option<f64>,
+    ) -> (f64, String) {
+        let mut worst = (f64::INFINITY, String::new());
+        for (i, r) in radii.iter().enumerate() {
+            let mut prev = chain.frame(i).translation.vector;
+            for k in 1..=PIECES {
+                let p = chain.point(BackbonePoint { section: i, fraction: k as f64 / PIECES as f64 }).translation.vector;
+                for (e, safe) in &self.obstacles {
+                    let d = self.distance(&prev, &p, *r, e) - safe;
+                    if d < worst.0 {
+                        worst = (d, format!("section {i} and obstacle \"{}\"", e.obstacle().name));
+                    }
+                }
+                if let (Some(e), Some(clear)) = (&self.object, object_clear(i)) {
+                    let d = self.distance(&prev, &p, *r, e) - clear;
+                    if d < worst.0 {
+                        worst = (d, format!("section {i} and the object \"{}\"", e.obstacle().name));
+                    }
+                }
+                prev = p;
+            }
+        }
+        worst
+    }
+}
+
+/// Settings of the search.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct ShapeSearch {
+    /// Smallest enclosure angle, rad.
+    pub min_wrap_angle: f64,
+    /// Largest, rad (short of the tip meeting the wrap's start).
+    pub max_wrap_angle: f64,
+    /// Enclosure aimed for, rad.
+    pub enclosure_target: f64,
+    /// Clearance of the sections below the wrap from the object, m.
+    pub object_clearance: f64,
+    /// SQP settings.
+    pub sqp: SqpConfig,
+}
+
+/// A solved grasp shape.
+#[derive(Clone, Debug)]
+pub(crate) struct GraspShape {
+    /// The first wrapping section.
+    pub first: usize,
+    /// Every section's shape.
+    pub shapes: Vec<Shape>,
+    /// Where along the object's axis the wrap lies, m.
+    pub along: f64,
+    /// Largest distance of a sampled wrap point from its place on the object's surface, m.
+    pub surface_error: f64,
+    /// Constraint residual max(0, max c) of the solution (scaled units: 0.1 per mm of clearance).
+    pub violation: f64,
+    /// The program's cost.
+    pub cost: f64,
+    /// Enclosure angle, rad.
+    pub enclosure: f64,
+    /// Largest lift moment as a fraction of the actuators' strength (below the wrap; `None` without mechanics).
+    pub load: Option<f64>,
+    /// SQP iterations over all starts.
+    pub iterations: usize,
+}
+
+/// What the program is asked, for one solve.
+enum Goal<'a> {
+    /// Wrap `surface` with sections `first..`.
+    Wrap { surface: &'a Surface, first: usize, mass: f64, half_length: f64 },
+    /// Bring the wrap's sampled points to `targets` near `reference` (scaled), the object `object_clear` away from
+    /// every section (`None`: carried, not checked).
+    Keyframe { first: usize, targets: &'a [Vector3<f64>], reference: &'a [f64], object_clear: Option<f64> },
+}
+
+struct Program<'a> {
+    arm: &'a Arm,
+    clear: &'a Clearances,
+    search: &'a ShapeSearch,
+    goal: Goal<'a>,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+    dims: (usize, usize, usize),
+}
+
+/// Scratch of one evaluation.
+struct Scratch {
+    shapes: Vec<Shape>,
+    actuators: Vec<f64>,
+    load: Vec<Option<f64>>,
+    r: Vec<f64>,
+    c: Vec<f64>,
+}
+
+impl<'a> Program<'a> {
+    fn new(arm: &'a Arm, clear: &'a Clearances, search: &'a ShapeSearch, goal: Goal<'a>) -> Program<'a> {
+        let n = arm.sections();
+        let mut lower: Vec<f64> = (0..n).flat_map(|_| [-1.0, -1.0, 0.0]).collect();
+        let mut upper: Vec<f64> = (0..n).flat_map(|_| [1.0, 1.0, 1.0]).collect();
+        if let Goal::Wrap { half_length, .. } = goal {
+            lower.push(-half_length);
+            upper.push(half_length);
+        }
+        let mut p = Program { arm, clear, search, goal, lower, upper, dims: (0, 0, 0) };
+        let x = vec![0.5; p.lower.len()];
+        let mut s = p.scratch();
+        p.run(&x, &mut s);
+        p.dims = (x.len(), s.r.len(), s.c.len());
+        p
+    }
+
+    fn scratch(&self) -> Scratch {
+        Scratch {
+            shapes: Vec::new(),
+            actuators: vec![0.0; self.arm.robot.actuator_count()],
+            load: Vec::new(),
+            r: Vec::new(),
+            c: Vec::new(),
+        }
+    }
+
+    fn run(&self, x: &[f64], s: &mut Scratch) {
+        s.r.clear();
+        s.c.clear();
+        let n = self.arm.sections();
+        self.arm.shapes(&x[..3 * n], &mut s.shapes);
+        let chain = ChainState::new(&s.shapes);
+        self.arm.limits(x, &s.shapes, &mut s.actuators, &mut s.c);
+        self.arm.margins(&s.actuators, &mut s.r);
+        match self.goal {
+            Goal::Wrap { surface, first, mass, .. } => {
+                let h = x[3 * n];
+                for i in first..n {
+                    for (j, f) in WRAP_FRACTIONS.into_iter().enumerate() {
+                        let p = chain.point(BackbonePoint { section: i, fraction: f }).translation.vector;
+                        let (radial, axial) = surface.residual(&p, self.arm.radii[i], h);
+                        let w = if i == first && j < FIRST_TOUCH { 0.0 } else { POSITION_WEIGHT };
+                        s.r.push(w * radial);
+                        s.r.push(POSITION_WEIGHT * axial);
+                    }
+                    if let Surface::Sphere { radius, .. } = surface {
+                        let k = 1.0 / (radius + self.arm.radii[i]);
+                        s.r.push(POSITION_WEIGHT * (s.shapes[i].kappa() - k) / k * 0.05);
+                    }
+                }
+                let enclosure = enclosure(&s.shapes[first..]);
+                s.r.push(ENCLOSURE_WEIGHT * (enclosure - self.search.enclosure_target));
+                s.c.push(self.search.min_wrap_angle - enclosure);
+                s.c.push(enclosure - self.search.max_wrap_angle);
+                self.arm.lift_load(&chain, first, Some((mass, surface.centre())), &mut s.load);
+                for l in &s.load {
+                    if let Some(l) = l {
+                        s.r.push(CAPACITY_WEIGHT * l);
+                        s.c.push(l - 1.0);
+                    } else {
+                        s.r.push(0.0);
+                        s.c.push(-1.0);
+                    }
+                }
+                let oc = self.search.object_clearance;
+                // The wrap may touch the object, pressing into it by at most a millimetre.
+                self.clear.write(&chain, &self.arm.radii, &|i| Some(if i < first { oc } else { -0.001 }), &mut s.c);
+            }
+            Goal::Keyframe { first, targets, reference, object_clear } => {
+                let mut k = 0;
+                for i in first..n {
+                    for f in WRAP_FRACTIONS {
+                        let p = chain.point(BackbonePoint { section: i, fraction: f }).translation.vector;
+                        for d in 0..3 {
+                            s.r.push(POSITION_WEIGHT * (p[d] - targets[k][d]));
+                        }
+                        k += 1;
+                    }
+                }
+                for (v, r) in x.iter().zip(reference) {
+                    s.r.push(REFERENCE_WEIGHT * (v - r));
+                }
+                self.clear.write(&chain, &self.arm.radii, &|_| object_clear, &mut s.c);
+            }
+        }
+    }
+}
+
+impl Nlp for Program<'_> {
+    fn dims(&self) -> (usize, usize, usize) {
+        self.dims
+    }
+    fn eval(&self, x: &[f64], r: &mut [f64], c: &mut [f64]) {
+        let mut s = self.scratch();
+        self.run(x, &mut s);
+        r.copy_from_slice(&s.r);
+        c.copy_from_slice(&s.c);
+    }
+    fn bounds(&self) -> (&[f64], &[f64]) {
+        (&self.lower, &self.upper)
+    }
+}
+
+/// Enclosure angle of the wrapping sections, rad: how far their backbone turns.
+pub(crate) fn enclosure(shapes: &[Shape]) -> f64 {
+    shapes.iter().map(|s| s.kappa() * s.s).sum()
+}
+
+/// The wrap's sampled backbone points of `shapes`, sections `first..`, in the order the keyframes use.
+pub(crate) fn wrap_points(shapes: &[Shape], first: usize) -> Vec<Vector3<f64>> {
+    let chain = ChainState::new(shapes);
+    (first..shapes.len())
+        .flat_map(|i| WRAP_FRACTIONS.map(|f| chain.point(BackbonePoint { section: i, fraction: f }).translation.vector))
+        .collect()
+}
+
+impl ShapeSearch {
+    /// The best grasp shape wrapping `surface` with sections `first..`, from several starts.
+    pub(crate) fn grasp(
+        &self,
+        arm: &Arm,
+        clear: &Clearances,
+        surface: &Surface,
+        first: usize,
+        mass: f64,
+        start: &[Shape],
+    ) -> Vec<GraspShape> {
+        let n = arm.sections();
+        let half_length = match surface {
+            Surface::Axis { half_length, .. } => *half_length,
+            Surface::Sphere { .. } => 0.0,
+        };
+        let program = Program::new(arm, clear, self, Goal::Wrap { surface, first, mass, half_length });
+        let mut found = Vec::new();
+        let mut z = vec![0.0; 3 * n + 1];
+        // Starts: the wrap bent in several directions at the curvature that conforms; the sections below as they
+        // are at the start and bent toward the object.
+        let toward = {
+            let c = surface.centre();
+            c.y.atan2(c.x)
+        };
+        for below_bend in [0.0, 0.5] {
+            for j in 0..6 {
+                let phi = j as f64 * std::f64::consts::TAU / 6.0;
+                let mut shapes = start.to_vec();
+                for (i, sh) in shapes.iter_mut().enumerate() {
+                    let sec = &arm.robot.sections[i];
+                    if i < first {
+                        let k = below_bend * sec.max_curvature * 0.3;
+                        *sh = Shape::from_polar(sec.length.mid(), k, toward);
+                    } else {
+                        let k = (1.0 / (surface.radius() + arm.radii[i])).min(0.95 * sec.max_curvature);
+                        *sh = Shape::from_polar(sec.length.mid(), k, phi);
+                    }
+                }
+                arm.scale(&shapes, &mut z);
+                z[3 * n] = 0.0;
+                found.push(self.grasp_shape(arm, surface, first, mass, sqp::solve(&program, &z, &self.sqp)));
+            }
+        }
+        found
+    }
+
+    /// The grasp shape of a solution.
+    fn grasp_shape(&self, arm: &Arm, surface: &Surface, first: usize, mass: f64, out: sqp::SqpResult) -> GraspShape {
+        let n = arm.sections();
+        let mut shapes = Vec::new();
+        arm.shapes(&out.x[..3 * n], &mut shapes);
+        let along = out.x[3 * n];
+        let chain = ChainState::new(&shapes);
+        let mut surface_error = 0.0_f64;
+        for i in first..n {
+            for (j, f) in WRAP_FRACTIONS.into_iter().enumerate() {
+                let p = chain.point(BackbonePoint { section: i, fraction: f }).translation.vector;
+                let (a, b) = surface.residual(&p, arm.radii[i], along);
+                if !(i == first && j < FIRST_TOUCH) {
+                    surface_error = surface_error.max(a.hypot(b));
+                }
+            }
+        }
+        let mut load = Vec::new();
+        arm.lift_load(&chain, first, Some((mass, surface.centre())), &mut load);
+        GraspShape {
+            first,
+            enclosure: enclosure(&shapes[first..]),
+            shapes,
+            along,
+            surface_error,
+            violation: out.violation,
+            cost: out.cost,
+            load: load.iter().flatten().copied().reduce(f64::max),
+            iterations: out.iterations,
+        }
+    }
+
+    /// The shape that brings the wrap's sampled points (sections `first..`) to `targets`, near `reference`.
+    /// Returns the shapes, the largest point error (m) and the constraint residual.
+    pub(crate) fn keyframe(
+        &self,
+        arm: &Arm,
+        clear: &Clearances,
+        first: usize,
+        targets: &[Vector3<f64>],
+        reference: &[Shape],
+        object_clear: Option<f64>,
+    ) -> (Vec<Shape>, f64, f64) {
+        let n = arm.sections();
+        let mut zref = vec![0.0; 3 * n];
+        arm.scale(reference, &mut zref);
+        let program = Program::new(arm, clear, self, Goal::Keyframe { first, targets, reference: &zref, object_clear });
+        let out = sqp::solve(&program, &zref, &self.sqp);
+        let mut shapes = Vec::new();
+        arm.shapes(&out.x, &mut shapes);
+        let error = wrap_points(&shapes, first).iter().zip(targets).map(|(p, t)| (p - t).norm()).fold(0.0, f64::max);
+        (shapes, error, out.violation)
+    }
+}
+
+/// Moves points by a rigid motion.
+pub(crate) fn moved(points: &[Vector3<f64>], motion: &Isometry3<f64>) -> Vec<Vector3<f64>> {
+    points.iter().map(|p| (motion * Point3::from(*p)).coords).collect()
+}
