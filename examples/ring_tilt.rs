@@ -7,6 +7,7 @@
 use nalgebra::UnitQuaternion;
 use wholearm::run::{Cancel, run_with};
 use wholearm::scenario::{Scenario, Task};
+use wholearm::scenario_plan::TaskSpec;
 
 fn main() {
     let mut args = std::env::args().skip(1);
@@ -18,15 +19,22 @@ fn main() {
         eprintln!("error: {e}");
         std::process::exit(1)
     });
-    let n = s.robot.section_count();
-    let Task::Grasp { sections, lift, ring_weight, .. } = &mut s.task else {
+    let Task::Grasp { lift, ring_weight, .. } = &mut s.task else {
         eprintln!("{path} is not a grasp");
         std::process::exit(1)
     };
     if let Some(w) = args.next().and_then(|a| a.parse().ok()) {
         *ring_weight = Some(w);
     }
-    let (first, lift) = (n - *sections, *lift);
+    let lift = *lift;
+    // The wrap's first section, as the plan chooses it.
+    let first = match TaskSpec::of(&s).plan(&s).map(|p| p.wrapping()) {
+        Ok(Some(wrapping)) => wrapping.start,
+        other => {
+            eprintln!("{path}: no wrapping sections ({:?})", other.err());
+            std::process::exit(1)
+        }
+    };
     let mut start: Option<UnitQuaternion<f64>> = None;
     let (mut tilt, mut z0, mut z_end) = (0.0_f64, f64::NAN, f64::NAN);
     let summary = run_with(&s, &Cancel::new(), |v| {

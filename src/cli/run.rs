@@ -81,6 +81,18 @@ pub fn summary_text(s: &Summary) -> String {
     if let (Some(r), Some(h)) = (s.object_rise, s.held_for) {
         line!("  object rise               {r:.4} m, held for {h:.2} s");
     }
+    if let Some(p) = s.push {
+        line!("  push during the wrap      {p:.4} m");
+    }
+    match (s.place_error, s.released) {
+        (Some(e), Some(r)) => {
+            line!("  place error               {e:.4} m, {}", if r { "released" } else { "still touched" });
+        }
+        (None, Some(_)) => {
+            line!("  place error               not placed");
+        }
+        _ => {}
+    }
     if s.injected.dropped_ticks + s.injected.late_ticks > 0 {
         line!(
             "  injected                  {} dropped ticks, {} late ticks",

@@ -7,6 +7,7 @@
 use nalgebra::UnitQuaternion;
 use wholearm::run::{Cancel, run_with};
 use wholearm::scenario::{Scenario, Task};
+use wholearm::scenario_plan::TaskSpec;
 
 /// grasp-cylinder with the can (and its table) moved to `x`, `y`.
 fn cylinder_at(x: f64, y: f64) -> Scenario {
@@ -52,12 +53,13 @@ fn a_can_close_beside_the_arm_is_not_seen_inside_it() {
 /// with the scenario's ring weight replaced by `ring_weight` if given.
 fn ring_tilt_and_rise(path: &str, ring_weight: Option<f64>) -> (f64, f64) {
     let mut s = Scenario::from_file(path).unwrap_or_else(|e| panic!("{e}"));
-    let n = s.robot.section_count();
-    let Task::Grasp { sections, lift, ring_weight: w, .. } = &mut s.task else { panic!("{path} is not a grasp") };
+    let Task::Grasp { lift, ring_weight: w, .. } = &mut s.task else { panic!("{path} is not a grasp") };
     if ring_weight.is_some() {
         *w = ring_weight;
     }
-    let (first, lift) = (n - *sections, *lift);
+    let lift = *lift;
+    // The wrap's first section, as the plan chooses it.
+    let first = TaskSpec::of(&s).plan(&s).unwrap_or_else(|e| panic!("{path}: {e}")).wrapping().unwrap().start;
     let (mut start, mut tilt, mut z) = (None::<UnitQuaternion<f64>>, 0.0_f64, Vec::new());
     let mut phases = Vec::new();
     run_with(&s, &Cancel::new(), |v| {

@@ -188,6 +188,17 @@ pub struct Summary {
     pub object_rise: Option<f64>,
     /// Grasp: longest time the object stayed lifted, s.
     pub held_for: Option<f64>,
+    /// Grasp: the push during the wrap — the farthest the object's centre moved from where it stood at the first
+    /// tick while the plan approached, wrapped and settled (before the lift), m (criterion `push`, at most
+    /// `max_push`; null for other tasks).
+    pub push: Option<f64>,
+    /// Placing grasp (a `place` target): the object's centre's distance from the target at the end of the run, m,
+    /// once the plan went on from placing to release (criterion `place_error`, at most `place_tolerance`; null for
+    /// other tasks and for a placing grasp that stopped before release: the criterion then names the phase).
+    pub place_error: Option<f64>,
+    /// Placing grasp: whether the arm no longer touches the object at the end of the run (no contact force on it in
+    /// the last physics step; null for other tasks and grasps without a place target).
+    pub released: Option<bool>,
     /// Ticks whose rates broke a rate or travel limit (the controller guarantees 0).
     pub limit_violations: usize,
     /// Ticks with a non-finite rate (the controller guarantees 0).

@@ -32,16 +32,16 @@ impl TaskSpec {
             Task::Explore { tunnel, depth, speed, standoff } => {
                 TaskSpec::Explore(ExploreTask { base, tunnel: s.obstacles[tunnel].clone(), depth, speed, standoff })
             }
-            Task::Grasp { object, sections, squeeze, lift, hold, ring_weight } => TaskSpec::Grasp(
+            Task::Grasp { object, sections, place, squeeze, lift, hold, ring_weight } => TaskSpec::Grasp(
                 GraspTask {
                     base,
                     object: s.objects[object].clone(),
                     obstacles: s.obstacles.clone(),
-                    sections: Some(sections),
+                    sections,
                     squeeze,
                     lift,
                     hold,
-                    place: None,
+                    place,
                 },
                 object,
                 ring_weight,

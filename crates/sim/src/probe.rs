@@ -1,9 +1,11 @@
 //! Probes: what a run measures tick by tick and the criteria it is judged by at the end. [`Safety`] watches what
 //! every run must keep (the guarantee, penetration, travel, the controller's statuses and faults); one [`Probe`]
 //! per task measures its goal (reach: the final tip error; explore: the depth reached and the backbone inside the
-//! passage; grasp: the object's rise and how long it stays up).
+//! passage; grasp: the object's rise and how long it stays up, how far the wrap pushes it before the lift, and
+//! where a placing grasp sets it down).
 
 use std::collections::BTreeMap;
+use std::ops::Range;
 
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
 use wholearm_core::control::guarantee::{self, Breach};
@@ -40,6 +42,8 @@ pub struct TickFacts<'a> {
     pub base: &'a Isometry3<f64>,
     /// The objects' world poses.
     pub objects: &'a [Isometry3<f64>],
+    /// The contact forces of the last physics step.
+    pub contact: &'a ContactForces,
 }
 
 /// What a run found, for its summary.
@@ -57,6 +61,12 @@ pub struct Findings {
     pub object_rise: Option<f64>,
     /// Grasp: longest time lifted, s.
     pub held_for: Option<f64>,
+    /// Grasp: farthest the object's centre moved from where it stood before the lift, m.
+    pub push: Option<f64>,
+    /// Placing grasp that was placed: the object's centre's distance from the place target at the end, m.
+    pub place_error: Option<f64>,
+    /// Placing grasp: whether the arm no longer touches the object at the end.
+    pub released: Option<bool>,
 }
 
 /// The task's own measurements.
@@ -67,8 +77,9 @@ pub trait Probe {
     fn finish(&self, body: &Body, base: &Isometry3<f64>, safety: &Safety, out: &mut Findings);
 }
 
-/// The probe of `s`'s task.
-pub fn probe_for(s: &Scenario, task: &TaskSpec) -> Box<dyn Probe> {
+/// The probe of `s`'s task; a grasp's with the sections its plan wraps with (`Plan::wrapping`; `None`: the distal
+/// n − 1).
+pub fn probe_for(s: &Scenario, task: &TaskSpec, wrapping: Option<Range<usize>>) -> Box<dyn Probe> {
     let c = s.criteria.clone();
     match task {
         TaskSpec::Reach(t) => Box::new(ReachProbe {
@@ -87,16 +98,11 @@ pub fn probe_for(s: &Scenario, task: &TaskSpec) -> Box<dyn Probe> {
             max_depth: f64::NEG_INFINITY,
             outside_passage: 0,
         }),
-        TaskSpec::Grasp(grasp, object, _) => Box::new(GraspProbe {
-            object: *object,
-            rest: s.objects[*object].body.pose.translation.vector.z,
-            wrap: s.robot.section_count().saturating_sub(grasp.sections.unwrap_or(1))..s.robot.section_count(),
-            lift_start: None,
-            criteria: c,
-            max_rise: f64::NEG_INFINITY,
-            held: 0.0,
-            best_held: 0.0,
-        }),
+        TaskSpec::Grasp(grasp, object, _) => {
+            let n = s.robot.section_count();
+            let wrap = wrapping.unwrap_or(1.min(n)..n);
+            Box::new(GraspProbe::new(*object, s.objects[*object].body.pose.translation.vector.z, wrap, grasp.place, c))
+        }
     }
 }
 
@@ -198,22 +204,55 @@ impl Probe for ExploreProbe {
     }
 }
 
-/// Grasp: the object's rise, how long it stays lifted, and whether it slips out of the wrap.
+/// Grasp: the object's rise, how long it stays lifted, whether it slips out of the wrap while lifted and held, how
+/// far it is pushed before the lift, and, with a place target, how far from it the object ends.
 struct GraspProbe {
     object: usize,
     /// The object's initial height, m.
     rest: f64,
     /// The wrapping sections.
-    wrap: std::ops::Range<usize>,
+    wrap: Range<usize>,
+    /// Where the object's centre is to be set down, world frame, m.
+    place: Option<Vector3<f64>>,
     /// Heights of the wrap's centroid and of the object when the lift began, m (world).
     lift_start: Option<(f64, f64)>,
     criteria: Criteria,
     max_rise: f64,
     held: f64,
     best_held: f64,
+    /// The object's centre at the first tick, world frame, m: where the push is measured from.
+    start: Option<Vector3<f64>>,
+    /// The farthest it moved from there during approach, wrap and settle, m, when, and in which phase.
+    push: (f64, f64, Phase),
+    /// The plan entered its place phase.
+    placing: bool,
+    /// It went on to release (or done) after placing.
+    placed: bool,
+    /// The phase of the last tick, the object's centre then (world, m) and whether the arm touched it.
+    last: Option<(Phase, Vector3<f64>, bool)>,
 }
 
 impl GraspProbe {
+    /// Nothing measured yet: object `object` standing at height `rest`, wrapped by the sections `wrap`.
+    fn new(object: usize, rest: f64, wrap: Range<usize>, place: Option<Vector3<f64>>, criteria: Criteria) -> Self {
+        GraspProbe {
+            object,
+            rest,
+            wrap,
+            place,
+            lift_start: None,
+            criteria,
+            max_rise: f64::NEG_INFINITY,
+            held: 0.0,
+            best_held: 0.0,
+            start: None,
+            push: (0.0, 0.0, Phase::Approach),
+            placing: false,
+            placed: false,
+            last: None,
+        }
+    }
+
     /// Height of the wrapping sections' centroid (their body points), m (world).
     fn wrap_height(&self, tick: &TickFacts) -> f64 {
         let mut sum = 0.0;
@@ -228,9 +267,23 @@ impl GraspProbe {
 
 impl Probe for GraspProbe {
     fn observe(&mut self, tick: &TickFacts) -> bool {
-        let z = tick.objects[self.object].translation.vector.z;
+        let centre = tick.objects[self.object].translation.vector;
+        let z = centre.z;
         let rise = z - self.rest;
-        let lifting = matches!(tick.phase, Phase::Lift | Phase::Hold | Phase::Done);
+        // Before the lift the wrap must not shove the object: its farthest distance from where it stood.
+        let start = *self.start.get_or_insert(centre);
+        let moved = (centre - start).norm();
+        let moved = if moved.is_nan() { f64::INFINITY } else { moved };
+        if matches!(tick.phase, Phase::Approach | Phase::Wrap | Phase::Settle) && moved > self.push.0 {
+            self.push = (moved, tick.t, tick.phase);
+        }
+        self.placing |= tick.phase == Phase::Place;
+        self.placed |= self.placing && matches!(tick.phase, Phase::Release | Phase::Done);
+        let touched = tick.contact.objects.get(self.object).is_some_and(|&f| f > 0.0 || f.is_nan());
+        self.last = Some((tick.phase, centre, touched));
+        // The slip rules hold while the wrap carries the object up and holds it (and after the hold of a grasp
+        // that does not place it): while placing it is lowered on purpose, and after release it is let go.
+        let lifting = matches!(tick.phase, Phase::Lift | Phase::Hold) || (tick.phase == Phase::Done && !self.placing);
         // A lifted object falling well below its highest point has slipped out of the wrap; so has one the wrap
         // rises away from (too heavy for the squeeze to carry: it stays behind, or slides down through the wrap):
         // the wrap's centroid has risen by 2 × SLIP_DROP and the object by less than a third of that (a held object
@@ -254,10 +307,35 @@ impl Probe for GraspProbe {
     }
 
     fn finish(&self, _: &Body, _: &Isometry3<f64>, _: &Safety, out: &mut Findings) {
+        let c = &self.criteria;
         out.object_rise = self.max_rise.is_finite().then_some(self.max_rise);
         out.held_for = Some(self.best_held);
-        out.criteria.push(Criterion::at_least("object_rise", "goal", self.max_rise, self.criteria.lift));
-        out.criteria.push(Criterion::at_least("held_for", "goal", self.best_held, self.criteria.hold));
+        out.criteria.push(Criterion::at_least("object_rise", "goal", self.max_rise, c.lift));
+        out.criteria.push(Criterion::at_least("held_for", "goal", self.best_held, c.hold));
+        let (push, t, phase) = self.push;
+        out.push = Some(push);
+        out.criteria.push(Criterion::at_most("push", "goal", push, c.max_push).with_detail(format!(
+            "the object's centre moved at most {push:.4} m from where it stood (at t = {t:.3} s, {})",
+            phase.name()
+        )));
+        let Some(target) = self.place else { return };
+        let (phase, centre, touched) = match self.last {
+            Some((phase, centre, touched)) => (phase.name(), centre, touched),
+            None => ("none (no tick)", Vector3::repeat(f64::NAN), false),
+        };
+        out.released = Some(!touched);
+        let error = (centre - target).norm();
+        let criterion = if self.placed && error.is_finite() {
+            out.place_error = Some(error);
+            let contact = if touched { "still touched by the arm" } else { "released" };
+            Criterion::at_most("place_error", "goal", error, c.place_tolerance)
+                .with_detail(format!("placed, {contact}, the plan ending in {phase}"))
+        } else {
+            Criterion::at_most("place_error", "goal", f64::INFINITY, c.place_tolerance).with_detail(format!(
+                "not placed: the plan stopped in {phase}, the object's centre {error:.4} m from the target"
+            ))
+        };
+        out.criteria.push(criterion);
     }
 }
 
@@ -559,6 +637,8 @@ mod tests {
             pushable,
             min_true_clearance: None,
             contact_force_tolerance: crate::scenario::CONTACT_FORCE_TOLERANCE,
+            place_tolerance: 0.01,
+            max_push: 0.01,
         }
     }
 
@@ -679,16 +759,7 @@ mod tests {
     #[test]
     fn a_grasped_object_the_wrap_rises_away_from_has_slipped() {
         let criteria = Criteria { lift: 0.03, hold: 1.0, ..criteria(None, vec![]) };
-        let probe = || GraspProbe {
-            object: 0,
-            rest: 0.3,
-            wrap: 1..3,
-            lift_start: None,
-            criteria: criteria.clone(),
-            max_rise: f64::NEG_INFINITY,
-            held: 0.0,
-            best_held: 0.0,
-        };
+        let probe = || GraspProbe::new(0, 0.3, 1..3, None, criteria.clone());
         // A three-section body, straight along x at height z (the wrap is sections 1 and 2).
         let body_at = |z: f64| Body {
             points: (0..=30).map(|k| Vector3::new(0.03 * k as f64, 0.0, z)).collect(),
@@ -712,6 +783,7 @@ mod tests {
                     body: &body,
                     base: &base,
                     objects: &objects,
+                    contact: &ContactForces::default(),
                 }));
             }
             slipped
@@ -735,8 +807,133 @@ mod tests {
                 body: &body,
                 base: &base,
                 objects: &objects,
+                contact: &ContactForces::default(),
             });
         }
         assert!(fell);
+    }
+
+    /// A grasp probe fed ticks of a still, straight three-section body (wrapped by sections 1 and 2): per tick the
+    /// phase, the object's centre and the arm's contact force on it. Returns whether any tick slipped, and the
+    /// findings.
+    fn grasp_run(place: Option<Vector3<f64>>, ticks: &[(Phase, [f64; 3], f64)]) -> (bool, Findings) {
+        let mut p = GraspProbe::new(0, 0.3, 1..3, place, Criteria { lift: 0.03, hold: 1.0, ..criteria(None, vec![]) });
+        let body = Body {
+            points: (0..=30).map(|k| Vector3::new(0.03 * k as f64, 0.0, 0.3)).collect(),
+            section_ends: vec![10, 20, 30],
+            ..Body::default()
+        };
+        let base = Isometry3::identity();
+        let mut slipped = false;
+        for (k, &(phase, [x, y, z], force)) in ticks.iter().enumerate() {
+            let objects = [Isometry3::translation(x, y, z)];
+            let contact = ContactForces { objects: vec![force], ..ContactForces::default() };
+            let facts = TickFacts {
+                t: 0.01 * (k + 1) as f64,
+                dt: 0.01,
+                phase,
+                body: &body,
+                base: &base,
+                objects: &objects,
+                contact: &contact,
+            };
+            slipped |= p.observe(&facts);
+        }
+        let mut out = Findings::default();
+        let robot = robot();
+        p.finish(&body, &base, &Safety::new(&robot, &vec![0.0; robot.actuator_count()]), &mut out);
+        (slipped, out)
+    }
+
+    fn named<'a>(out: &'a Findings, name: &str) -> Option<&'a Criterion> {
+        out.criteria.iter().find(|c| c.name == name)
+    }
+
+    /// The push is the object's farthest distance from where it stood at the first tick while the plan approaches,
+    /// wraps and settles: 2 cm of shove while the wrap closes breaks a 1 cm `max_push`, naming when and in which
+    /// phase; the same 2 cm once the lift began is the lift's, not a push.
+    #[test]
+    fn an_object_shoved_by_the_wrap_fails_push_one_moved_by_the_lift_does_not() {
+        use Phase::*;
+        let shoved = [
+            (Approach, [0.5, 0.1, 0.3], 0.0),
+            (Wrap, [0.51, 0.1, 0.3], 1.0),
+            (Wrap, [0.5, 0.12, 0.3], 2.0),
+            (Settle, [0.505, 0.11, 0.3], 2.0),
+            (Lift, [0.505, 0.11, 0.33], 2.0),
+        ];
+        let (_, out) = grasp_run(None, &shoved);
+        let push = named(&out, "push").unwrap();
+        assert!((push.value - 0.02).abs() < 1e-12 && push.limit == 0.01 && !push.pass, "{push:?}");
+        assert_eq!(out.push, Some(push.value));
+        let detail = push.detail.as_deref().unwrap();
+        assert!(detail.contains("t = 0.030 s, wrap"), "{detail}");
+        assert!(named(&out, "place_error").is_none() && out.place_error.is_none() && out.released.is_none());
+        // Still through the wrap, moved 2 cm (and more) by the lift and the hold: no push.
+        let lifted = [
+            (Approach, [0.5, 0.1, 0.3], 0.0),
+            (Wrap, [0.5, 0.1, 0.3], 1.0),
+            (Settle, [0.5, 0.1, 0.3], 2.0),
+            (Lift, [0.52, 0.1, 0.31], 2.0),
+            (Hold, [0.52, 0.1, 0.34], 2.0),
+        ];
+        let (_, out) = grasp_run(None, &lifted);
+        let push = named(&out, "push").unwrap();
+        assert!(push.value == 0.0 && push.pass, "{push:?}");
+    }
+
+    /// The place error is the object's centre's distance from the place target at the end, counted once the plan
+    /// went from placing to release; a plan that stops before release fails it, naming the phase. Lowering the
+    /// object while placing it, and letting it go, are no slip; the same drop during the hold is.
+    #[test]
+    fn the_place_error_counts_once_placed_and_lowering_it_is_no_slip() {
+        use Phase::*;
+        let target = Vector3::new(0.3, -0.2, 0.3);
+        // Lifted, carried over the target and lowered 3 cm onto it, then the phases `then`, in the last of which
+        // the object is at `end` with the arm's force `force_at_end` on it.
+        let placing = |end: [f64; 3], then: &[Phase], force_at_end: f64| {
+            let mut ticks = vec![
+                (Approach, [0.5, 0.1, 0.3], 0.0),
+                (Wrap, [0.5, 0.1, 0.3], 1.0),
+                (Settle, [0.5, 0.1, 0.3], 2.0),
+                (Lift, [0.5, 0.1, 0.34], 2.0),
+                (Hold, [0.5, 0.1, 0.34], 2.0),
+                (Place, [0.4, -0.05, 0.34], 2.0),
+                (Place, [0.3, -0.2, 0.31], 2.0),
+            ];
+            ticks.extend(then.iter().map(|&phase| (phase, end, 1.0)));
+            let last = ticks.len() - 1;
+            (ticks[last].1, ticks[last].2) = (end, force_at_end);
+            grasp_run(Some(target), &ticks)
+        };
+        // Set down 5 mm off and let go: placed, within 1 cm, released; lowering it 3 cm was no slip.
+        let (slipped, out) = placing([0.3, -0.195, 0.3], &[Release, Done], 0.0);
+        let c = named(&out, "place_error").unwrap();
+        assert!(!slipped);
+        assert!((c.value - 0.005).abs() < 1e-12 && c.limit == 0.01 && c.pass, "{c:?}");
+        assert_eq!((out.place_error, out.released), (Some(c.value), Some(true)));
+        assert!(c.detail.as_deref().unwrap().contains("released"), "{c:?}");
+        // 2 cm off, still pressed by the arm at the end of release: fails, not released.
+        let (_, out) = placing([0.32, -0.2, 0.3], &[Release], 1.5);
+        let c = named(&out, "place_error").unwrap();
+        assert!((c.value - 0.02).abs() < 1e-12 && !c.pass, "{c:?}");
+        assert_eq!(out.released, Some(false));
+        assert!(c.detail.as_deref().unwrap().contains("still touched"), "{c:?}");
+        // Stopped while placing, right over the target: not placed, the criterion fails naming the phase.
+        let (_, out) = placing([0.3, -0.2, 0.3], &[Place], 2.0);
+        let c = named(&out, "place_error").unwrap();
+        assert!(!c.pass && c.value.is_infinite() && out.place_error.is_none(), "{c:?}");
+        assert!(c.detail.as_deref().unwrap().contains("stopped in place"), "{c:?}");
+        // Never past the hold: fails naming the hold.
+        let held = [(Approach, [0.5, 0.1, 0.3], 0.0), (Lift, [0.5, 0.1, 0.34], 2.0), (Hold, [0.5, 0.1, 0.34], 2.0)];
+        let (_, out) = grasp_run(Some(target), &held);
+        let c = named(&out, "place_error").unwrap();
+        assert!(!c.pass && c.detail.as_deref().unwrap().contains("stopped in hold"), "{c:?}");
+        // The same 3 cm drop during the hold (or after a hold that does not place) is a slip.
+        for phase in [Hold, Done] {
+            let dropped =
+                [(Lift, [0.5, 0.1, 0.34], 2.0), (Hold, [0.5, 0.1, 0.34], 2.0), (phase, [0.5, 0.1, 0.31], 2.0)];
+            assert!(grasp_run(None, &dropped).0, "dropped in {phase:?}");
+        }
     }
 }

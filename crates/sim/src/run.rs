@@ -343,11 +343,13 @@ impl<'s> Harness<'s> {
             TaskSpec::Grasp(_, object, _) => Some(object),
             _ => None,
         };
+        let plan = task.plan(s)?;
+        let probe = probe_for(s, &task, plan.wrapping());
         Ok(Harness {
             s,
             dt,
-            plan: task.plan(s)?,
-            probe: probe_for(s, &task),
+            plan,
+            probe,
             grasped,
             out: controller.output(),
             controller,
@@ -411,7 +413,9 @@ impl<'s> Harness<'s> {
         let report = *plant.report();
         self.safety.physics(t + dt, &report, scene.contact_forces());
         let (state, body, objects, moving) = (&self.state, &self.body, &self.world.objects, &self.world.moving);
-        let slipped = self.probe.observe(&TickFacts { t: t + dt, dt, phase: step.phase, body, base: &s.base, objects });
+        let contact = scene.contact_forces();
+        let facts = TickFacts { t: t + dt, dt, phase: step.phase, body, base: &s.base, objects, contact };
+        let slipped = self.probe.observe(&facts);
         if slipped {
             self.safety.tally(OBJECT_SLIPPED, t);
         }
@@ -421,7 +425,7 @@ impl<'s> Harness<'s> {
             output: &self.out,
             state,
             body,
-            contact: scene.contact_forces(),
+            contact,
             objects,
             command: &self.command,
             penetration: report.penetration,
@@ -493,6 +497,9 @@ impl<'s> Harness<'s> {
             max_depth: findings.max_depth,
             object_rise: findings.object_rise,
             held_for: findings.held_for,
+            push: findings.push,
+            place_error: findings.place_error,
+            released: findings.released,
             limit_violations: safety.violations,
             non_finite: safety.non_finite,
             statuses: safety.statuses,

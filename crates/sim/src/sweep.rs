@@ -125,6 +125,14 @@ pub struct RunLine {
     pub max_penetration: f64,
     /// The task's headline measurement and its name (final tip error, depth, or rise).
     pub headline: Option<(String, f64)>,
+    /// Grasp: the push during the wrap, m (the summary's `push`); absent from reports written before it was
+    /// measured.
+    #[serde(default)]
+    pub push: Option<f64>,
+    /// Placing grasp: the place error, m (the summary's `place_error`); absent from reports written before it was
+    /// measured.
+    #[serde(default)]
+    pub place_error: Option<f64>,
     /// Controller tick p50 and p99, µs.
     pub tick_us: (f64, f64),
     /// Wall-clock time, s.
@@ -153,6 +161,8 @@ impl RunLine {
             min_true_clearance: s.min_true_clearance,
             max_penetration: s.max_penetration,
             headline,
+            push: s.push,
+            place_error: s.place_error,
             tick_us: (s.tick_us.p50, s.tick_us.p99),
             wall_time: s.wall_time,
             speedup: s.speedup,
@@ -347,6 +357,8 @@ pub fn report(sweep: &Sweep, results: &[Option<Result<Summary, RunError>>]) -> R
                 min_true_clearance: None,
                 max_penetration: 0.0,
                 headline: None,
+                push: None,
+                place_error: None,
                 tick_us: (0.0, 0.0),
                 wall_time: 0.0,
                 speedup: 0.0,
@@ -484,7 +496,12 @@ pub fn markdown(r: &Report, header: &str) -> String {
     );
     let _ = writeln!(o, "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     for run in &r.runs {
-        let headline = run.headline.as_ref().map_or("–".into(), |(n, v)| format!("{n}: {v:.4}"));
+        let mut headline = run.headline.as_ref().map_or("–".into(), |(n, v)| format!("{n}: {v:.4}"));
+        for (name, value) in [("push (m)", run.push), ("place error (m)", run.place_error)] {
+            if let Some(v) = value {
+                let _ = write!(headline, "; {name}: {v:.4}");
+            }
+        }
         let clearance = run.min_clearance.map_or("–".into(), |c| format!("{c:.4}"));
         let true_clearance = run.min_true_clearance.map_or("–".into(), |c| format!("{c:.4}"));
         let _ = writeln!(
@@ -553,6 +570,8 @@ mod tests {
             min_true_clearance: None,
             max_penetration: 0.0,
             headline: None,
+            push: None,
+            place_error: None,
             tick_us: (1.0, 2.0),
             wall_time: 1.0,
             speedup: 1.0,
@@ -580,6 +599,26 @@ mod tests {
             Err(SweepError::Merge(m)) => m,
             other => panic!("merged: {other:?}"),
         }
+    }
+
+    /// A grasp's push and place error go into the report's headline cell after the rise, each only when measured;
+    /// a report written before they were has none and still reads.
+    #[test]
+    fn a_grasps_push_and_place_error_are_in_the_report() {
+        let (_, mut report) = shard(1, 1, 3);
+        report.runs[0].headline = Some(("object rise (m)".into(), 0.045));
+        report.runs[0].push = Some(0.0123);
+        report.runs[1].headline = Some(("object rise (m)".into(), 0.041));
+        (report.runs[1].push, report.runs[1].place_error) = (Some(0.002), Some(0.0041));
+        let md = markdown(&report, "# t");
+        assert!(md.contains("| object rise (m): 0.0450; push (m): 0.0123 |"), "{md}");
+        assert!(md.contains("| object rise (m): 0.0410; push (m): 0.0020; place error (m): 0.0041 |"), "{md}");
+        assert!(md.contains("| s2 | reach | r | pass | – |"), "{md}");
+        let mut json = serde_json::to_value(&report.runs[2]).unwrap();
+        let fields = json.as_object_mut().unwrap();
+        assert!(fields.remove("push").is_some() && fields.remove("place_error").is_some());
+        let old: RunLine = serde_json::from_value(json).unwrap();
+        assert_eq!((old.push, old.place_error), (None, None));
     }
 
     #[test]

@@ -57,12 +57,14 @@ pub enum Task {
         /// Distance before the entrance at which to align, m.
         standoff: f64,
     },
-    /// Wrap the distal sections around an object, lift it, hold it.
+    /// Wrap the distal sections around an object, lift it, hold it, and (with `place`) set it down and let go.
     Grasp {
         /// Index of the object.
         object: usize,
-        /// Number of distal sections that wrap.
-        sections: usize,
+        /// Number of distal sections that wrap (`None`: the planner chooses).
+        sections: Option<usize>,
+        /// Where to set the object's centre down after the hold, world frame, m (`None`: the run ends holding it).
+        place: Option<Vector3<f64>>,
         /// How much tighter than conforming the wrap curvature is (fraction).
         squeeze: f64,
         /// Commanded lift, m.
@@ -119,6 +121,11 @@ pub struct Criteria {
     /// the bound (criterion `contact_force_bound`, listed whenever a bound is set; default
     /// [`CONTACT_FORCE_TOLERANCE`]).
     pub contact_force_tolerance: f64,
+    /// Grasp with a place target: how far the object's centre may end from it, m (criterion `place_error`).
+    pub place_tolerance: f64,
+    /// Grasp: how far the object's centre may move from where it stood while the arm approaches, wraps and settles
+    /// (before the lift), m (criterion `push`).
+    pub max_push: f64,
 }
 
 /// Default `criteria.contact_force_tolerance`: the real contact force on a touchable obstacle may exceed its bound by
@@ -452,6 +459,22 @@ impl Validator<'_> {
             return Err(self.invalid(field, a, format!("components must be finite and within ±{bound}")));
         }
         Ok(v)
+    }
+
+    /// A grasp's `task.place`: the object's centre's target, three finite coordinates (m, world frame).
+    fn place(&self, v: Option<&toml::Value>) -> Result<Option<Vector3<f64>>, FileError> {
+        let Some(v) = v else { return Ok(None) };
+        let number = |x: &toml::Value| match x {
+            toml::Value::Float(f) => Some(*f),
+            toml::Value::Integer(i) => Some(*i as f64),
+            _ => None,
+        };
+        let coords: Option<Vec<f64>> =
+            v.as_array().filter(|a| a.len() == 3).and_then(|a| a.iter().map(number).collect());
+        let Some(&[x, y, z]) = coords.as_deref() else {
+            return Err(self.invalid("task.place", v, "must be [x, y, z]: where the object's centre is set down, m"));
+        };
+        Ok(self.finite3("task.place", Some([x, y, z]), 1e3)?.map(vec3))
     }
 
     fn required<T>(&self, field: &str, v: Option<T>, why: &str) -> Result<T, FileError> {
@@ -803,6 +826,7 @@ impl Validator<'_> {
             ("standoff", t.standoff.is_some()),
             ("object", t.object.is_some()),
             ("sections", t.sections.is_some()),
+            ("place", t.place.is_some()),
             ("squeeze", t.squeeze.is_some()),
             ("lift", t.lift.is_some()),
             ("hold", t.hold.is_some()),
@@ -819,6 +843,7 @@ impl Validator<'_> {
             "grasp" => &[
                 "object",
                 "sections",
+                "place",
                 "squeeze",
                 "lift",
                 "hold",
@@ -858,14 +883,16 @@ impl Validator<'_> {
                     .iter()
                     .position(|o| o.body.name == name)
                     .ok_or_else(|| self.invalid("task.object", &name, "names no object"))?;
-                let sections = t.sections.unwrap_or(n.saturating_sub(1).max(1));
-                if sections == 0 || sections >= n {
+                if let Some(sections) = t.sections
+                    && (sections == 0 || sections >= n)
+                {
                     return Err(self.invalid(
                         "task.sections",
                         sections,
-                        format!("between 1 and {} sections can wrap (one must stay to lift)", n - 1),
+                        format!("between 1 and {} sections can wrap (one must stay to lift)", n.saturating_sub(1)),
                     ));
                 }
+                let place = self.place(t.place.as_ref())?;
                 let squeeze = t.squeeze.unwrap_or(0.03);
                 if !(squeeze.is_finite() && (0.0..=0.3).contains(&squeeze)) {
                     return Err(self.invalid("task.squeeze", squeeze, "must be between 0 and 0.3"));
@@ -878,7 +905,7 @@ impl Validator<'_> {
                     }
                     w => w,
                 };
-                Task::Grasp { object: index, sections, squeeze, lift, hold, ring_weight }
+                Task::Grasp { object: index, sections: t.sections, place, squeeze, lift, hold, ring_weight }
             }
         })
     }
@@ -928,6 +955,8 @@ impl Validator<'_> {
                 }
                 v => v.unwrap_or(CONTACT_FORCE_TOLERANCE),
             },
+            place_tolerance: get("place_tolerance", c.and_then(|c| c.place_tolerance), 0.01)?,
+            max_push: get("max_push", c.and_then(|c| c.max_push), 0.01)?,
         })
     }
 
@@ -1073,6 +1102,63 @@ mod tests {
             let line = text.lines().position(|l| l.starts_with(key)).unwrap() + 1;
             let at = format!("reach-pillar.toml:{line}: ");
             assert!(e.contains(&at) && e.contains(&format!("{field} = {value}")), "{criteria}: {e}");
+        }
+    }
+
+    /// A grasp's `[task] place` is the object's centre's target (world frame), passed to the planner with
+    /// `sections`, which may be left to the planner; a place that is not three finite numbers is refused naming
+    /// the file's line, `task.place` and the value; `place_tolerance` and `max_push` default to 1 cm.
+    #[test]
+    fn a_grasp_place_target_is_read_and_checked_and_sections_may_be_left_out() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/grasp-cylinder.toml");
+        let text = std::fs::read_to_string(path).unwrap();
+        let with =
+            |fields: &str| Scenario::from_toml(&text.replacen("[task]\n", &format!("[task]\n{fields}\n"), 1), path);
+        let s = with("place = [0.3, -0.2, 0.31]").unwrap();
+        let Task::Grasp { sections, place, .. } = s.task else { panic!("{:?}", s.task) };
+        assert_eq!((sections, place), (Some(2), Some(Vector3::new(0.3, -0.2, 0.31))));
+        let crate::plan::TaskSpec::Grasp(task, _, _) = crate::plan::TaskSpec::of(&s) else { panic!() };
+        assert_eq!((task.sections, task.place), (Some(2), place));
+        // Without a place the run ends holding; without sections the planner chooses.
+        let s = Scenario::from_toml(&text.replacen("sections = 2 ", "# no sections ", 1), path).unwrap();
+        let Task::Grasp { sections, place, .. } = s.task else { panic!("{:?}", s.task) };
+        assert_eq!((sections, place), (None, None));
+        let crate::plan::TaskSpec::Grasp(task, _, _) = crate::plan::TaskSpec::of(&s) else { panic!() };
+        assert_eq!((task.sections, task.place), (None, None));
+        // Defaults; the file's own max_push.
+        assert_eq!((s.criteria.place_tolerance, s.criteria.max_push), (0.01, 0.08));
+        let s = Scenario::from_toml(&text.replace("max_push = 0.08", "place_tolerance = 0.004"), path).unwrap();
+        assert_eq!((s.criteria.place_tolerance, s.criteria.max_push), (0.004, 0.01));
+        // Refused, at the line of the field.
+        let line = text.lines().position(|l| l == "[task]").unwrap() + 2;
+        for (place, value) in [
+            ("[0.3, nan, 0.3]", "[0.3, nan, 0.3]"),
+            ("[0.3, 0.2, inf]", "[0.3, 0.2, inf]"),
+            ("[0.3, 0.2, 1e9]", "[0.3, 0.2, 1000000000.0]"),
+        ] {
+            let e = with(&format!("place = {place}")).unwrap_err().to_string();
+            let at = format!("grasp-cylinder.toml:{line}: ");
+            assert!(e.contains(&at) && e.contains(&format!("task.place = {value}")), "{place}: {e}");
+        }
+        for place in ["[0.3, 0.2]", "\"table\"", "[0.3, \"x\", 0.2]", "[0.3, 0.2, 0.3, 0.4]"] {
+            let e = with(&format!("place = {place}")).unwrap_err().to_string();
+            let at = format!("grasp-cylinder.toml:{line}: task.place = {place}: must be [x, y, z]");
+            assert!(e.contains(&at), "{place}: {e}");
+        }
+        // Not a reach's.
+        let reach = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/reach-pillar.toml");
+        let reach_text =
+            std::fs::read_to_string(reach).unwrap().replacen("[task]\n", "[task]\nplace = [0.0, 0.0, 0.0]\n", 1);
+        let e = Scenario::from_toml(&reach_text, reach).unwrap_err().to_string();
+        assert!(e.contains("task.place") && e.contains("does not apply"), "{e}");
+        // Integers are coordinates too.
+        let s = with("place = [0, 1, 0]").unwrap();
+        assert!(matches!(s.task, Task::Grasp { place: Some(p), .. } if p == Vector3::y()));
+        for (criterion, field) in
+            [("max_push = -0.01", "criteria.max_push"), ("place_tolerance = 0.0", "criteria.place_tolerance")]
+        {
+            let e = Scenario::from_toml(&text.replace("max_push = 0.08", criterion), path).unwrap_err().to_string();
+            assert!(e.contains(field), "{criterion}: {e}");
         }
     }
 }

@@ -143,6 +143,8 @@ pub struct RawTask {
     // grasp
     pub object: Option<String>,
     pub sections: Option<usize>,
+    /// Read as any value so that one of the wrong type is refused naming the field (`Validator::place`).
+    pub place: Option<toml::Value>,
     pub squeeze: Option<f64>,
     pub lift: Option<f64>,
     pub hold: Option<f64>,
@@ -166,6 +168,8 @@ pub struct RawCriteria {
     pub pushable: Option<Vec<String>>,
     pub min_true_clearance: Option<f64>,
     pub contact_force_tolerance: Option<f64>,
+    pub place_tolerance: Option<f64>,
+    pub max_push: Option<f64>,
 }
 
 #[derive(Deserialize)]
