@@ -315,7 +315,7 @@ impl Probe for GraspProbe {
         let (push, t, phase) = self.push;
         out.push = Some(push);
         out.criteria.push(Criterion::at_most("push", "goal", push, c.max_push).with_detail(format!(
-            "the object's centre moved at most {push:.4} m from where it stood (at t = {t:.3} s, {})",
+            "the object's centre farthest from where it stood: {push:.4} m, at t = {t:.3} s ({})",
             phase.name()
         )));
         let Some(target) = self.place else { return };
@@ -867,7 +867,7 @@ mod tests {
         assert!((push.value - 0.02).abs() < 1e-12 && push.limit == 0.01 && !push.pass, "{push:?}");
         assert_eq!(out.push, Some(push.value));
         let detail = push.detail.as_deref().unwrap();
-        assert!(detail.contains("t = 0.030 s, wrap"), "{detail}");
+        assert!(detail.contains("0.0200 m, at t = 0.030 s (wrap)"), "{detail}");
         assert!(named(&out, "place_error").is_none() && out.place_error.is_none() && out.released.is_none());
         // Still through the wrap, moved 2 cm (and more) by the lift and the hold: no push.
         let lifted = [
