@@ -81,3 +81,26 @@ impl TaskSpec {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A grasp's wrapping sections (or none: the planner chooses), its place target and its obstacles go to the
+    /// planner's task as the scenario gives them.
+    #[test]
+    fn a_grasp_task_carries_sections_place_and_obstacles() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/grasp-cylinder.toml");
+        let text = std::fs::read_to_string(path).unwrap();
+        let placed = text.replacen("[task]\n", "[task]\nplace = [0.3, -0.2, 0.31]\n", 1);
+        let free = text.replacen("sections = 2 ", "# sections ", 1);
+        for (text, sections, place) in
+            [(&placed, Some(2), Some(nalgebra::Vector3::new(0.3, -0.2, 0.31))), (&free, None, None)]
+        {
+            let s = Scenario::from_toml(text, path).unwrap();
+            let TaskSpec::Grasp(task, object, _) = TaskSpec::of(&s) else { panic!("{:?}", s.task) };
+            assert_eq!((task.sections, task.place, object), (sections, place, 0));
+            assert_eq!(task.obstacles, s.obstacles);
+        }
+    }
+}

@@ -1105,8 +1105,8 @@ mod tests {
         }
     }
 
-    /// A grasp's `[task] place` is the object's centre's target (world frame), passed to the planner with
-    /// `sections`, which may be left to the planner; a place that is not three finite numbers is refused naming
+    /// A grasp's `[task] place` is the object's centre's target (world frame); `sections` may be left to the
+    /// planner; a place that is not three finite numbers is refused naming
     /// the file's line, `task.place` and the value; `place_tolerance` and `max_push` default to 1 cm.
     #[test]
     fn a_grasp_place_target_is_read_and_checked_and_sections_may_be_left_out() {
@@ -1117,14 +1117,10 @@ mod tests {
         let s = with("place = [0.3, -0.2, 0.31]").unwrap();
         let Task::Grasp { sections, place, .. } = s.task else { panic!("{:?}", s.task) };
         assert_eq!((sections, place), (Some(2), Some(Vector3::new(0.3, -0.2, 0.31))));
-        let crate::plan::TaskSpec::Grasp(task, _, _) = crate::plan::TaskSpec::of(&s) else { panic!() };
-        assert_eq!((task.sections, task.place), (Some(2), place));
         // Without a place the run ends holding; without sections the planner chooses.
         let s = Scenario::from_toml(&text.replacen("sections = 2 ", "# no sections ", 1), path).unwrap();
         let Task::Grasp { sections, place, .. } = s.task else { panic!("{:?}", s.task) };
         assert_eq!((sections, place), (None, None));
-        let crate::plan::TaskSpec::Grasp(task, _, _) = crate::plan::TaskSpec::of(&s) else { panic!() };
-        assert_eq!((task.sections, task.place), (None, None));
         // Defaults; the file's own max_push.
         assert_eq!((s.criteria.place_tolerance, s.criteria.max_push), (0.01, 0.08));
         let s = Scenario::from_toml(&text.replace("max_push = 0.08", "place_tolerance = 0.004"), path).unwrap();
