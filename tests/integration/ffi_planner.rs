@@ -9,7 +9,7 @@ use std::ptr::{null, null_mut};
 use nalgebra::Isometry3;
 use wholearm::control::{Command, Controller, ControllerConfig, Input};
 use wholearm::ffi::*;
-use wholearm::plan::{GraspConfig, GraspPlanner, Observation, Plan, Planner};
+use wholearm::plan::{GraspConfig, GraspPlanner, GraspTask, Observation, Plan, Planner};
 use wholearm::robot::ArmState;
 use wholearm::scenario::Scenario;
 use wholearm::scenario_plan::TaskSpec;
@@ -75,6 +75,11 @@ fn a_grasp_planned_through_the_c_abi_drives_the_controller_as_the_rust_plan_does
     assert_eq!(unsafe { wa_planner_grasp(c, &grasp_task(&s), &mut p) }, WA_OK, "{}", creation_error());
 
     let TaskSpec::Grasp(task, object, _) = TaskSpec::of(&s) else { unreachable!() };
+    // The C task carries no obstacles and no start (the planner takes the robot's home shape, which is this
+    // scenario's start): the Rust plan of the same task.
+    // Nor a mass (the lift-capacity term of the shape program).
+    let mut task = GraspTask { obstacles: Vec::new(), start: None, ..task };
+    (task.object.mass, task.object.friction) = (0.0, 0.0);
     let config = GraspConfig { max_speed: s.max_speed, ..GraspConfig::default() };
     let mut plan = GraspPlanner { config }.plan(&task, &s.robot).unwrap();
     let mut config = ControllerConfig::default();

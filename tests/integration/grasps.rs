@@ -92,21 +92,22 @@ fn on_octarm4_the_lift_raises_the_ring_level() {
     }
 }
 
-/// The same lifts without the orientation hold (weight 0, the planner before it): raising only the wrap's start
-/// lets the bent proximal sections turn the ring (8.2° and 8.7°), and off to the side the can rises only 77 %.
+/// The same lifts without the orientation row (weight 0): the plan's lifted keyframe already moves the whole ring
+/// rigidly (every sampled wrap point raised by the lift, solved before the arm moves), and tracking it keeps the
+/// ring level by itself (measured 0.6°), where raising only the wrap's start (the planner before issue 14) turned
+/// it by 8.2° and 8.7°.
 #[test]
-fn on_octarm4_without_the_orientation_hold_the_ring_tilts() {
+fn on_octarm4_the_planned_lift_keeps_the_ring_level_without_the_orientation_row() {
     for path in OCTARM4_GRASPS {
-        let (tilt, _) = ring_tilt_and_rise(path, Some(0.0));
-        assert!(tilt > 6f64.to_radians(), "{path}: the ring tilts only {:.2}°", tilt.to_degrees());
+        let (tilt, rise) = ring_tilt_and_rise(path, Some(0.0));
+        assert!(tilt <= 3f64.to_radians(), "{path}: the ring tilts {:.2}°", tilt.to_degrees());
+        assert!(rise >= 0.8, "{path}: the can rises {:.0} % of the lift", 100.0 * rise);
     }
-    let (_, rise) = ring_tilt_and_rise(OCTARM4_GRASPS[1], Some(0.0));
-    assert!(rise < 0.8, "the can off to the side rises {:.0} % of the lift", 100.0 * rise);
 }
 
 /// On the three-section octarm one section lies below the wrap: its end cannot rise without turning, so the
-/// planner leaves the ring free by default and grasp-cylinder lifts with the ring tilted (measured: 19.6° and 69 %
-/// of the commanded lift; the scenario asks for 3 of 6 cm).
+/// planner leaves the ring free by default and grasp-cylinder lifts with the ring tilted (measured with the shape
+/// plan of issue 14: 11.7° and 61 % of the commanded lift; the scenario asks for 3 of 6 cm).
 #[test]
 fn on_octarm_the_lift_tilts_the_ring_as_documented() {
     let summary = |path: &str| run_with(&Scenario::from_file(path).unwrap(), &Cancel::new(), |_| {}).unwrap();
@@ -114,6 +115,6 @@ fn on_octarm_the_lift_tilts_the_ring_as_documented() {
     assert!(note.is_some_and(|n| n.contains("tilts the wrapped ring")), "the summary says so: {note:?}");
     assert_eq!(summary(OCTARM4_GRASPS[0]).plan_note, None, "octarm4 holds the ring: nothing to say");
     let (tilt, rise) = ring_tilt_and_rise("scenarios/grasp-cylinder.toml", None);
-    assert!((15f64.to_radians()..25f64.to_radians()).contains(&tilt), "the ring tilts {:.2}°", tilt.to_degrees());
+    assert!((5f64.to_radians()..20f64.to_radians()).contains(&tilt), "the ring tilts {:.2}°", tilt.to_degrees());
     assert!((0.5..0.8).contains(&rise), "the can rises {:.0} % of the lift", 100.0 * rise);
 }

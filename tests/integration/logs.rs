@@ -31,7 +31,7 @@ fn log_has_the_channels_and_agrees_with_the_summary() {
     let dir = temp("agree");
     let path = dir.join("log.mcap");
     let mut scenario = Scenario::from_file("scenarios/grasp-cylinder.toml").unwrap();
-    scenario.duration = 4.0; // approach, wrap, settle and the start of the lift
+    scenario.duration = 12.0; // approach, wrap (the can no longer an obstacle: nothing near), settle, lift
     let (summary, stats) = run_logged(&scenario, &path, &Cancel::new()).unwrap();
     assert_eq!(stats.dropped, 0);
 

@@ -40,8 +40,8 @@
 pub mod explore;
 pub mod grasp;
 pub mod planner;
-mod sqp;
 pub mod reach;
+mod sqp;
 pub mod task;
 
 pub use explore::{ExploreConfig, ExplorePlan, ExplorePlanner};

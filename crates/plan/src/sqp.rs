@@ -106,12 +106,7 @@ pub(crate) fn solve(p: &dyn Nlp, x0: &[f64], config: &SqpConfig) -> SqpResult {
     let mut qp = match QpSolver::new(m, nc, &solver_config) {
         Ok(qp) => qp,
         Err(_) => {
-            return SqpResult {
-                cost: here.cost(),
-                violation: here.violation(),
-                x,
-                iterations: 0,
-            };
+            return SqpResult { cost: here.cost(), violation: here.violation(), x, iterations: 0 };
         }
     };
     let mut radius = config.radius;

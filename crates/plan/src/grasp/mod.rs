@@ -144,6 +144,10 @@ pub struct GraspReport {
 struct Move {
     phase: Phase,
     to: Vec<Shape>,
+    /// The section ends of `to`, base frame (the arrival check; computed when planned, so updates allocate nothing).
+    ends: Vec<Vector3<f64>>,
+    /// How long the move takes from the previous keyframe, s.
+    duration: f64,
     /// Squeeze at the end of the move (fraction), ramped from the previous.
     squeeze: f64,
     /// Whether the wrap's section ends are point targets (not while the wrap holds the object).
@@ -339,10 +343,9 @@ impl Planner for GraspPlanner {
         }
         let good = |g: &GraspShape| g.violation < 1e-3 && g.surface_error < c.surface_tolerance;
         // Good ones first (more sections below the wrap first, then cost), then the rest by cost.
-        candidates.sort_by(|a, b| {
-            good(b).cmp(&good(a)).then(b.first.cmp(&a.first)).then(a.cost.total_cmp(&b.cost))
-        });
-        let context = Context { task, robot, arm: &arm, clear: &clear, surface: &surface, search: &search, start: &start };
+        candidates.sort_by(|a, b| good(b).cmp(&good(a)).then(b.first.cmp(&a.first)).then(a.cost.total_cmp(&b.cost)));
+        let context =
+            Context { task, robot, arm: &arm, clear: &clear, surface: &surface, search: &search, start: &start };
         let mut first_error = None;
         for (k, g) in candidates.iter().enumerate() {
             if k > 0 && !good(g) {
@@ -397,8 +400,7 @@ impl GraspPlanner {
         }
         let chain = ChainState::new(&g.shapes);
         if g.violation >= 1e-3 {
-            let (d, what) =
-                clear.worst(&chain, &radii, &|i| Some(if i < first { c.object_clearance } else { -0.001 }));
+            let (d, what) = clear.worst(&chain, &radii, &|i| Some(if i < first { c.object_clearance } else { -0.001 }));
             if g.load.is_some_and(|l| l > 1.0) {
                 return Err(CannotDo::new(format!(
                     "cannot grasp \"{name}\": too heavy: lifting it needs {:.0} % of the actuators' strength",
@@ -460,7 +462,7 @@ impl GraspPlanner {
         // A keyframe away from the object (pre-wrap, released) need only come within the gap of where it is asked.
         let loose = c.keyframe_tolerance.max(c.wrap_gap);
         let mut key = |targets: &[Vector3<f64>], reference: &[Shape], object: Option<f64>, what: &str, tol: f64| {
-            let (shapes, error, violation) = search.keyframe(&arm, &clear, first, targets, reference, object);
+            let (shapes, error, violation) = search.keyframe(arm, clear, first, targets, reference, object);
             worst_key = (worst_key.0.max(error), worst_key.1.max(violation));
             if error > tol || violation > 1e-2 {
                 Err(CannotDo::new(format!(
@@ -478,15 +480,50 @@ impl GraspPlanner {
         let lifted = match key(&shape::moved(&ring, &lift), &g.shapes, None, "cannot lift it", c.keyframe_tolerance) {
             Ok(s) => s,
             // With one section below the wrap the ring cannot rise level: the lift tilts it (see `note`).
-            Err(_) if first < 2 => lift_tilted(&arm, &search, &clear, &g.shapes, first, &ring, &lift),
+            Err(_) if first < 2 => lift_tilted(arm, search, clear, &g.shapes, first, &ring, &lift),
             Err(e) => return Err(e),
         };
         let mut moves = vec![
-            Move { phase: Phase::Approach, to: prewrap.clone(), squeeze: 0.0, wrap_points: true },
-            Move { phase: Phase::Wrap, to: g.shapes.clone(), squeeze: 0.0, wrap_points: false },
-            Move { phase: Phase::Settle, to: g.shapes.clone(), squeeze: task.squeeze, wrap_points: false },
-            Move { phase: Phase::Lift, to: lifted.clone(), squeeze: task.squeeze, wrap_points: false },
-            Move { phase: Phase::Hold, to: lifted.clone(), squeeze: task.squeeze, wrap_points: false },
+            Move {
+                phase: Phase::Approach,
+                to: prewrap.clone(),
+                ends: Vec::new(),
+                duration: 0.0,
+                squeeze: 0.0,
+                wrap_points: true,
+            },
+            Move {
+                phase: Phase::Wrap,
+                to: g.shapes.clone(),
+                ends: Vec::new(),
+                duration: 0.0,
+                squeeze: 0.0,
+                wrap_points: false,
+            },
+            Move {
+                phase: Phase::Settle,
+                to: g.shapes.clone(),
+                ends: Vec::new(),
+                duration: 0.0,
+                squeeze: task.squeeze,
+                wrap_points: false,
+            },
+            Move {
+                phase: Phase::Lift,
+                to: lifted.clone(),
+                ends: Vec::new(),
+                duration: 0.0,
+                squeeze: task.squeeze,
+                wrap_points: false,
+            },
+            Move {
+                phase: Phase::Hold,
+                to: lifted.clone(),
+                ends: Vec::new(),
+                duration: 0.0,
+                squeeze: task.squeeze,
+                wrap_points: false,
+            },
         ];
         if let Some(place) = task.place {
             let shift = world_to_base.rotation * (place - task.object.body.pose.translation.vector);
@@ -497,15 +534,43 @@ impl GraspPlanner {
             let carried = key(&shape::moved(&ring, &over), &lifted, None, cannot_place, tol)?;
             let placed = key(&shape::moved(&ring, &set), &carried, None, cannot_place, tol)?;
             let released = key(&shape::moved(&opened, &set), &placed, None, cannot_place, loose)?;
-            moves.push(Move { phase: Phase::Place, to: carried, squeeze: task.squeeze, wrap_points: false });
-            moves.push(Move { phase: Phase::Place, to: placed.clone(), squeeze: task.squeeze, wrap_points: false });
-            moves.push(Move { phase: Phase::Release, to: placed, squeeze: 0.0, wrap_points: false });
-            moves.push(Move { phase: Phase::Release, to: released, squeeze: 0.0, wrap_points: true });
+            moves.push(Move {
+                phase: Phase::Place,
+                to: carried,
+                ends: Vec::new(),
+                duration: 0.0,
+                squeeze: task.squeeze,
+                wrap_points: false,
+            });
+            moves.push(Move {
+                phase: Phase::Place,
+                to: placed.clone(),
+                ends: Vec::new(),
+                duration: 0.0,
+                squeeze: task.squeeze,
+                wrap_points: false,
+            });
+            moves.push(Move {
+                phase: Phase::Release,
+                to: placed,
+                ends: Vec::new(),
+                duration: 0.0,
+                squeeze: 0.0,
+                wrap_points: false,
+            });
+            moves.push(Move {
+                phase: Phase::Release,
+                to: released,
+                ends: Vec::new(),
+                duration: 0.0,
+                squeeze: 0.0,
+                wrap_points: true,
+            });
         }
         // The approach: straight, or through a retracted shape, or through the pre-wrap backed off further.
         let obj_all = |_: usize| Some(0.0);
         let mut retracted = false;
-        if let Err((d, what)) = check_move(&start, &prewrap, &clear, &radii, &obj_all, false) {
+        if let Err((d, what)) = check_move(&start, &prewrap, clear, &radii, &obj_all, false) {
             let retract: Vec<Shape> = start
                 .iter()
                 .zip(&robot.sections)
@@ -513,16 +578,24 @@ impl GraspPlanner {
                 .collect();
             let far = Isometry3::from_parts(Translation3::from(out * 4.0 * c.wrap_gap), UnitQuaternion::identity());
             let standoff = search
-                .keyframe(&arm, &clear, first, &shape::moved(&shape::wrap_points(&open, first), &far), &open, Some(c.wrap_gap))
+                .keyframe(
+                    arm,
+                    clear,
+                    first,
+                    &shape::moved(&shape::wrap_points(&open, first), &far),
+                    &open,
+                    Some(c.wrap_gap),
+                )
                 .0;
             // The sections below the wrap first (the wrap as at the start), or the wrap first.
             let mixed = |below_from: &[Shape], wrap_from: &[Shape]| -> Vec<Shape> {
                 (0..n).map(|i| if i < first { below_from[i] } else { wrap_from[i] }).collect()
             };
-            let candidates = [retract, standoff.clone(), mixed(&prewrap, &start), mixed(&start, &prewrap), mixed(&standoff, &start)];
+            let candidates =
+                [retract, standoff.clone(), mixed(&prewrap, &start), mixed(&start, &prewrap), mixed(&standoff, &start)];
             let via = candidates.into_iter().find(|via| {
-                check_move(&start, via, &clear, &radii, &obj_all, false)
-                    .and_then(|_| check_move(via, &prewrap, &clear, &radii, &obj_all, false))
+                check_move(&start, via, clear, &radii, &obj_all, false)
+                    .and_then(|_| check_move(via, &prewrap, clear, &radii, &obj_all, false))
                     .is_ok()
             });
             let Some(via) = via else {
@@ -533,12 +606,22 @@ impl GraspPlanner {
                 )));
             };
             retracted = true;
-            moves.insert(0, Move { phase: Phase::Approach, to: via, squeeze: 0.0, wrap_points: true });
+            moves.insert(
+                0,
+                Move {
+                    phase: Phase::Approach,
+                    to: via,
+                    ends: Vec::new(),
+                    duration: 0.0,
+                    squeeze: 0.0,
+                    wrap_points: true,
+                },
+            );
         }
         // Closing the wrap: the sections below it keep clear of the object; the wrap touches it only at the end.
         let below = |i: usize| (i < first).then_some(0.0);
-        if let Err((d, what)) = check_move(&prewrap, &g.shapes, &clear, &radii, &below, false)
-            .and_then(|_| check_move(&prewrap, &g.shapes, &clear, &radii, &|_| Some(-0.002), true))
+        if let Err((d, what)) = check_move(&prewrap, &g.shapes, clear, &radii, &below, false)
+            .and_then(|_| check_move(&prewrap, &g.shapes, clear, &radii, &|_| Some(-0.002), true))
         {
             return Err(CannotDo::new(format!(
                 "cannot grasp \"{name}\": blocked: closing the wrap brings {what} {:.1} mm too close",
@@ -558,7 +641,14 @@ impl GraspPlanner {
             retracted,
             time: clock.elapsed().as_secs_f64(),
         };
-        let duration = duration(&start, &moves[0].to, first, c.max_speed);
+        let mut prev = start.clone();
+        for m in &mut moves {
+            m.duration = duration(&prev, &m.to, first, c.max_speed);
+            let chain = ChainState::new(&m.to);
+            m.ends = (0..n).map(|i| chain.frame(i + 1).translation.vector).collect();
+            prev.clone_from(&m.to);
+        }
+        let duration = moves[0].duration;
         Ok(GraspPlan {
             config: c,
             report,
@@ -644,13 +734,17 @@ impl Plan for GraspPlan {
         loop {
             let in_move = t - self.stage.since;
             let mv = &self.moves[self.current];
-            let hold_for = if mv.phase == Phase::Hold { self.hold } else if mv.phase == Phase::Settle { c.settle } else { 0.0 };
+            let hold_for = if mv.phase == Phase::Hold {
+                self.hold
+            } else if mv.phase == Phase::Settle {
+                c.settle
+            } else {
+                0.0
+            };
             let done = self.stage.phase != Phase::Done && in_move >= self.duration.max(hold_for) && {
                 let chain = o.state.chain();
-                let target = ChainState::new(&mv.to);
-                let worst = (0..n)
-                    .map(|i| (chain.frame(i + 1).translation.vector - target.frame(i + 1).translation.vector).norm())
-                    .fold(0.0, f64::max);
+                let worst =
+                    (0..n).map(|i| (chain.frame(i + 1).translation.vector - mv.ends[i]).norm()).fold(0.0, f64::max);
                 worst < c.tolerance || in_move > self.duration + hold_for + c.overtime || !mv.wrap_points
             };
             if !done || self.current + 1 >= self.moves.len() {
@@ -659,10 +753,10 @@ impl Plan for GraspPlan {
                 }
                 break;
             }
-            self.from = self.moves[self.current].to.clone();
+            self.from.clone_from(&self.moves[self.current].to);
             self.from_squeeze = self.moves[self.current].squeeze;
             self.current += 1;
-            self.duration = duration(&self.from, &self.moves[self.current].to, self.first, c.max_speed);
+            self.duration = self.moves[self.current].duration;
             self.stage.enter(self.moves[self.current].phase, t);
         }
         let mv = &self.moves[self.current];
@@ -678,7 +772,10 @@ impl Plan for GraspPlan {
                 continue;
             }
             let at = BackbonePoint::section_end(i);
-            let mut target = PointTarget { max_speed: 2.0 * speed, ..PointTarget::new(at, self.chain.frame(i + 1).translation.vector) };
+            let mut target = PointTarget {
+                max_speed: 2.0 * speed,
+                ..PointTarget::new(at, self.chain.frame(i + 1).translation.vector)
+            };
             if i + 1 == self.first && self.ring_weight > 0.0 {
                 let r = UnitQuaternion::from_rotation_matrix(&self.chain.frame(i + 1).rotation);
                 target = PointTarget { orientation_weight: self.ring_weight, ..target.with_rotation(r) };
@@ -761,20 +858,85 @@ mod tests {
         }
     }
 
+    /// A can 35 cm beside the arm's line, well beyond the band the old plan could reach (2–5 cm beside the arc of
+    /// the sections below the wrap), on octarm4: the program finds a wrap whose surface error and constraint
+    /// residual are within tolerance, the wrap more than 200° around.
     #[test]
-    fn explore() {
-        for (rname, at) in [
-            ("octarm", Vector3::new(0.375, 0.165, 0.3)),
-            ("octarm", Vector3::new(0.6, 0.25, 0.3)),
-            ("octarm4", Vector3::new(0.6, 0.25, 0.3)),
-        ] {
-            let r = robot(rname);
-            let t = task(can(0.09, at), vec![table(at)]);
-            let p = GraspPlanner::default().plan(&t, &r);
-            match p {
-                Ok(p) => println!("{rname} {at:?}: {:?}", p.report()),
-                Err(e) => println!("{rname} {at:?}: {e}"),
-            }
-        }
+    fn a_can_far_out_is_grasped_by_the_whole_arm() {
+        let at = Vector3::new(0.7, 0.35, 0.3);
+        let plan = GraspPlanner::default().plan(&task(can(0.09, at), vec![table(at)]), &robot("octarm4")).unwrap();
+        let r = plan.report();
+        assert!(r.surface_error < GraspConfig::default().surface_tolerance && r.violation < 1e-3, "{r:?}");
+        assert!(r.enclosure > 200f64.to_radians(), "{r:?}");
+        assert!(r.wrapping.start >= 1 && r.wrapping.end == 4, "{r:?}");
+    }
+
+    /// The arm hanging down (base frame z toward −z) wraps a can lying on its side (axis horizontal) held by two
+    /// posts at its ends: the wrap lies across the axis between them.
+    #[test]
+    fn a_lying_can_is_grasped_by_a_hanging_arm() {
+        let base = Isometry3::new(Vector3::new(0.0, 0.0, 1.45), Vector3::new(std::f64::consts::PI, 0.0, 0.0));
+        let lying = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2);
+        let body = Obstacle {
+            name: "can".into(),
+            shape: ObstacleShape::Cylinder { radius: 0.08, half_length: 0.15 },
+            pose: Isometry3::from_parts(Translation3::new(0.3, 0.0, 0.75), lying),
+        };
+        let post = |y: f64| Obstacle {
+            name: format!("post {y}"),
+            shape: ObstacleShape::Box { half_extents: Vector3::new(0.03, 0.02, 0.335) },
+            pose: Isometry3::translation(0.3, y, 0.335),
+        };
+        let t = GraspTask {
+            base,
+            object: GraspObject { body, mass: 0.3, friction: 0.9 },
+            obstacles: vec![post(-0.13), post(0.13)],
+            ..task(can(0.09, Vector3::zeros()), vec![])
+        };
+        let plan = GraspPlanner::default().plan(&t, &robot("octarm4")).unwrap();
+        let r = plan.report();
+        assert!(r.surface_error < GraspConfig::default().surface_tolerance && r.violation < 1e-3, "{r:?}");
+        assert!(r.along.abs() < 0.1, "the wrap lies between the posts: {r:?}");
+    }
+
+    /// A can larger than the wrap can close around is refused before the arm moves, saying so; so is one too small
+    /// for the wrapping sections' curvature.
+    #[test]
+    fn too_large_and_too_small_are_refused() {
+        let at = Vector3::new(0.6, 0.3, 0.3);
+        let e = GraspPlanner::default().plan(&task(can(0.3, at), vec![]), &robot("octarm")).unwrap_err();
+        assert!(e.to_string().contains("cannot grasp \"can\": too large to wrap"), "{e}");
+        let e = GraspPlanner::default().plan(&task(can(0.02, at), vec![]), &robot("octarm")).unwrap_err();
+        assert!(e.to_string().contains("too small to wrap"), "{e}");
+    }
+
+    /// Beyond the arm's length: out of reach.
+    #[test]
+    fn a_can_beyond_the_arm_is_out_of_reach() {
+        let at = Vector3::new(2.5, 0.0, 0.3);
+        let e = GraspPlanner::default().plan(&task(can(0.09, at), vec![]), &robot("octarm")).unwrap_err();
+        assert!(e.to_string().contains("out of reach"), "{e}");
+    }
+
+    /// A heavy can whose lift would need more than the actuators below the wrap can give is too heavy.
+    #[test]
+    fn a_can_too_heavy_for_the_actuators_is_refused() {
+        let at = Vector3::new(0.7, 0.35, 0.3);
+        let mut heavy = can(0.09, at);
+        heavy.mass = 20.0;
+        let e = GraspPlanner::default().plan(&task(heavy, vec![table(at)]), &robot("octarm4")).unwrap_err();
+        assert!(e.to_string().contains("too heavy"), "{e}");
+    }
+
+    /// A plan that places goes through place and release; one that does not ends holding.
+    #[test]
+    fn a_placing_plan_has_place_and_release_keyframes() {
+        let at = Vector3::new(0.7, 0.35, 0.3);
+        let t = GraspTask { place: Some(at + Vector3::new(0.0, 0.05, 0.0)), ..task(can(0.09, at), vec![table(at)]) };
+        let plan = GraspPlanner::default().plan(&t, &robot("octarm4")).unwrap();
+        let phases: Vec<Phase> = plan.keyframes().map(|(p, _)| p).collect();
+        assert!(phases.contains(&Phase::Place) && phases.ends_with(&[Phase::Release]), "{phases:?}");
+        let plan = GraspPlanner::default().plan(&task(can(0.09, at), vec![table(at)]), &robot("octarm4")).unwrap();
+        assert_eq!(plan.keyframes().last().map(|(p, _)| p), Some(Phase::Hold));
     }
 }

@@ -29,10 +29,10 @@
 use std::cell::RefCell;
 
 use nalgebra::{Isometry3, Point3, Vector3};
+use wholearm_core::actuation::Actuation;
 use wholearm_core::kinematics::{BackbonePoint, ChainState, Shape};
 use wholearm_core::robot::Robot;
 use wholearm_core::world::{GraspObject, Obstacle, ObstacleEntry, ObstacleShape, ProximityQuery};
-use wholearm_core::actuation::Actuation;
 
 use crate::sqp::{self, Nlp, SqpConfig};
 
@@ -86,7 +86,9 @@ impl Surface {
             ObstacleShape::Cylinder { half_length, .. } | ObstacleShape::Capsule { half_length, .. } => {
                 Surface::Axis { centre, axis, radius, half_length: along(*half_length) }
             }
-            ObstacleShape::Box { half_extents } => Surface::Axis { centre, axis, radius, half_length: along(half_extents.z) },
+            ObstacleShape::Box { half_extents } => {
+                Surface::Axis { centre, axis, radius, half_length: along(half_extents.z) }
+            }
             ObstacleShape::ConvexMesh { points } => {
                 let h = points.iter().map(|p| p.z.abs()).fold(0.0, f64::max);
                 Surface::Axis { centre, axis, radius, half_length: along(h) }
@@ -298,7 +300,8 @@ impl Clearances {
         for (i, r) in radii.iter().enumerate() {
             let mut prev = chain.frame(i).translation.vector;
             for k in 1..=PIECES {
-                let p = chain.point(BackbonePoint { section: i, fraction: k as f64 / PIECES as f64 }).translation.vector;
+                let p =
+                    chain.point(BackbonePoint { section: i, fraction: k as f64 / PIECES as f64 }).translation.vector;
                 for (e, safe) in &self.obstacles {
                     c.push((safe - self.distance(&prev, &p, *r, e)) / CLEARANCE_SCALE);
                 }
@@ -323,7 +326,8 @@ impl Clearances {
         for (i, r) in radii.iter().enumerate() {
             let mut prev = chain.frame(i).translation.vector;
             for k in 1..=PIECES {
-                let p = chain.point(BackbonePoint { section: i, fraction: k as f64 / PIECES as f64 }).translation.vector;
+                let p =
+                    chain.point(BackbonePoint { section: i, fraction: k as f64 / PIECES as f64 }).translation.vector;
                 for (e, safe) in &self.obstacles {
                     let d = self.distance(&prev, &p, *r, e) - safe;
                     if d < worst.0 {
@@ -551,7 +555,7 @@ impl ShapeSearch {
             let c = surface.centre();
             c.y.atan2(c.x)
         };
-        for below_bend in [0.0, 0.5] {
+        for (below_bend, below_length) in [(0.0, 0.5), (0.5, 0.5), (0.0, 1.0), (0.5, 1.0)] {
             for j in 0..6 {
                 let phi = j as f64 * std::f64::consts::TAU / 6.0;
                 let mut shapes = start.to_vec();
@@ -559,7 +563,8 @@ impl ShapeSearch {
                     let sec = &arm.robot.sections[i];
                     if i < first {
                         let k = below_bend * sec.max_curvature * 0.3;
-                        *sh = Shape::from_polar(sec.length.mid(), k, toward);
+                        let s = sec.length.min + below_length * (sec.length.max - sec.length.min);
+                        *sh = Shape::from_polar(s, k, toward);
                     } else {
                         let k = (1.0 / (surface.radius() + arm.radii[i])).min(0.95 * sec.max_curvature);
                         *sh = Shape::from_polar(sec.length.mid(), k, phi);
