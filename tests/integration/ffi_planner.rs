@@ -95,8 +95,15 @@ fn a_grasp_planned_through_the_c_abi_drives_the_controller_as_the_rust_plan_does
     for k in 0..3000 {
         let t = k as f64 * DT;
         state.set_actuators(&s.robot, &q).unwrap();
-        let step =
-            plan.update(&Observation { t, state: &state, object: Some(s.objects[object].body.pose) }, &mut command);
+        let step = plan.update(
+            &Observation {
+                t,
+                state: &state,
+                object: Some(s.objects[object].body.pose),
+                estimate: Some(rust.estimate()),
+            },
+            &mut command,
+        );
         rust.tick(&Input::new(&q, DT, &command, &obstacles).elapsed(DT), &mut out);
 
         let mut c_step = WaPlanStep::default();

@@ -39,7 +39,7 @@ fn grasp_cylinder() {
     // The push during the wrap is measured and judged against the file's `max_push`, and is in the JSON summary;
     // without a place target there is no place error.
     let push = s.criteria.iter().find(|c| c.name == "push").unwrap();
-    assert_eq!((s.push, push.limit, push.kind), (Some(push.value), 0.08, "goal"));
+    assert_eq!((s.push, push.limit, push.kind), (Some(push.value), 0.01, "goal"));
     assert!(push.value.is_finite() && push.detail.is_some(), "{push:?}");
     assert!(s.place_error.is_none() && s.released.is_none() && s.criteria.iter().all(|c| c.name != "place_error"));
     let json = serde_json::to_value(&s).unwrap();
@@ -239,7 +239,7 @@ fn bad_scenario_files_name_file_line_field_value() {
         ("object = \"can\"", "object = \"can\"\nplace = [0.3, 0.2, nan]", "task.place = [0.3, 0.2, nan]"),
         ("object = \"can\"", "object = \"can\"\nplace = [0.3, 0.2]", "task.place = [0.3, 0.2]"),
         ("object = \"can\"", "object = \"can\"\nplace = true", "task.place = true"),
-        ("max_push = 0.08", "max_push = -0.01", "criteria.max_push = -0.01"),
+        ("max_push = 0.01", "max_push = -0.01", "criteria.max_push = -0.01"),
         ("max_penetration = 0.001", "max_penetration = 0.001\nplace_tolerance = 0.0", "criteria.place_tolerance = 0.0"),
     ];
     for (from, to, expected) in cases {

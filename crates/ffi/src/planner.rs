@@ -424,7 +424,10 @@ pub unsafe extern "C" fn wa_planner_update(
             p.set_error(format_args!("measured values: {e}"));
             return WA_ERR_INPUT;
         }
-        let s = p.plan.update(&Observation { t, state: &p.state, object }, &mut c.command);
+        let s = p.plan.update(
+            &Observation { t, state: &p.state, object, estimate: Some(c.controller.estimate()) },
+            &mut c.command,
+        );
         if let Some(out) = unsafe { step.as_mut() } {
             *out = WaPlanStep {
                 phase: s.phase as u32,

@@ -26,7 +26,7 @@
 //! let mut plan = ReachPlanner::default().plan(&task, &robot).unwrap();
 //! let mut command = Command::default();
 //! // Once per tick, before the controller's tick:
-//! let step = plan.update(&Observation { t: 0.0, state: &state, object: None }, &mut command);
+//! let step = plan.update(&Observation { t: 0.0, state: &state, object: None, estimate: None }, &mut command);
 //! assert_eq!(step.phase, Phase::Reach);
 //! assert!(matches!(command.tip, TipCommand::Position(_)));
 //!

@@ -4,6 +4,7 @@
 
 use nalgebra::Isometry3;
 use wholearm_core::control::Command;
+use wholearm_core::control::sensing::Estimate;
 use wholearm_core::robot::{ArmState, Robot};
 
 /// Why a planner refuses a task, found before the arm moves. Displays as `cannot do: <reason>`.
@@ -101,6 +102,9 @@ pub struct Observation<'a> {
     /// Grasp: the object's pose now (world frame), as a tracker sees it; `None`: not tracked, the task's initial
     /// pose is used.
     pub object: Option<Isometry3<f64>>,
+    /// The controller's estimate of the arm at its last tick (the model corrected by the sensors,
+    /// `Controller::estimate`): where a plan that waits for the arm to arrive looks. `None`: the model.
+    pub estimate: Option<&'a Estimate>,
 }
 
 /// A task in progress: built by a [`Planner`], updated once per tick.

@@ -154,7 +154,7 @@ mod tests {
         let mut plan = ReachPlanner::default().plan(&task, &robot).unwrap();
         let mut command = Command::default();
         let at = |plan: &mut ReachPlan, command: &mut Command, t: f64| {
-            plan.update(&Observation { t, state: &state, object: None }, command);
+            plan.update(&Observation { t, state: &state, object: None, estimate: None }, command);
             let TipCommand::Position(p) = &command.tip else { panic!("a position target") };
             (base * Point3::from(p.position), base.rotation * p.velocity)
         };
@@ -183,7 +183,7 @@ mod tests {
             let config = ReachConfig { gain: 1.5, ..ReachConfig::default() };
             let mut plan = ReachPlanner { config }.plan(&task, &robot).unwrap();
             let mut command = Command::default();
-            plan.update(&Observation { t: 0.0, state: &state, object: None }, &mut command);
+            plan.update(&Observation { t: 0.0, state: &state, object: None, estimate: None }, &mut command);
             let gain = match &command.tip {
                 TipCommand::Position(p) => p.gain,
                 TipCommand::Pose(p) => p.position_gain,

@@ -376,7 +376,10 @@ impl<'s> Harness<'s> {
         let t = k as f64 * dt;
         self.world.faults(self.plant.inner_mut().scene_mut(), t, dt)?;
         let object = self.grasped.map(|o| self.world.objects[o]);
-        let step = self.plan.update(&Observation { t, state: &self.state, object }, &mut self.command);
+        let step = self.plan.update(
+            &Observation { t, state: &self.state, object, estimate: Some(self.controller.estimate()) },
+            &mut self.command,
+        );
         match self.phases.last_mut() {
             Some(p) if p.name == step.phase.name() => p.end = t + dt,
             _ => self.phases.push(PhaseSpan { name: step.phase.name(), start: t, end: t + dt }),

@@ -38,6 +38,9 @@ use crate::sqp::SqpConfig;
 use crate::task::GraspTask;
 use shape::{Arm, Clearances, GraspShape, ShapeSearch, Surface};
 
+/// Where on each wrapping section the wrap's point targets are (fractions).
+const WRAP_POINTS: [f64; 2] = [0.5, 1.0];
+
 /// Points at which each straight move in shape space is checked for clearance.
 pub const PATH_SAMPLES: usize = 16;
 
@@ -61,8 +64,14 @@ pub struct GraspConfig {
     /// A phase's move ends when its time is up and every section end is this close to the reference, m …
     /// Default 0.005.
     pub tolerance: f64,
+    /// … (this close while the wrap holds the object: its ends press into it by the squeeze) … Default 0.02.
+    pub wrap_tolerance: f64,
     /// … or this long after its time is up in any case, s. Default 3.
     pub overtime: f64,
+    /// Weight of the wrap's points (the middle and end of each wrapping section, measured by the controller on
+    /// its sensed estimate) while the wrap holds the object, against 1 for the points below it; 0 leaves the wrap
+    /// to its shape targets. Default 1.
+    pub wrap_point_weight: f64,
     /// Gain of the shape targets, 1/s. Default 2.
     pub wrap_gain: f64,
     /// How long the closed wrap settles (the squeeze ramping up) before lifting, s. Default 1.
@@ -93,7 +102,9 @@ impl Default for GraspConfig {
             surface_tolerance: 0.015,
             keyframe_tolerance: 0.01,
             tolerance: 0.005,
+            wrap_tolerance: 0.02,
             overtime: 3.0,
+            wrap_point_weight: 1.0,
             wrap_gain: 2.0,
             settle: 1.0,
             lift_orientation_weight: 0.1,
@@ -169,6 +180,10 @@ pub struct GraspPlan {
     stage: Stage,
     hold: f64,
     ring_weight: f64,
+    /// Per wrap point target (each wrapping section's middle and end): the unit direction into the object at the
+    /// grasp and how far the squeeze moves the point along it per unit of squeeze (the wrap's radius there), base
+    /// frame. The ring only translates after the grasp, so the directions hold for every keyframe.
+    inward: Vec<(Vector3<f64>, f64)>,
     /// Scratch.
     reference: Vec<Shape>,
     chain: ChainState,
@@ -186,7 +201,7 @@ fn lerp(a: &[Shape], b: &[Shape], t: f64, out: &mut Vec<Shape>) {
 
 /// How much faster than [`GraspConfig::max_speed`] the wrap's own points may move (its sections curl and open
 /// quickly; the sections below carry the arm).
-const WRAP_SPEEDUP: f64 = 3.0;
+const WRAP_SPEEDUP: f64 = 1.5;
 
 /// Duration of the move from `a` to `b` (wrap from section `first`) at `speed` for any sampled backbone point
 /// below the wrap and [`WRAP_SPEEDUP`] × that for the wrap's, s (at least 0.5).
@@ -641,6 +656,14 @@ impl GraspPlanner {
             retracted,
             time: clock.elapsed().as_secs_f64(),
         };
+        let grasp_chain = ChainState::new(&g.shapes);
+        let inward = (first..n)
+            .flat_map(|i| WRAP_POINTS.map(|f| (i, f)))
+            .map(|(i, f)| {
+                let p = grasp_chain.point(BackbonePoint { section: i, fraction: f }).translation.vector;
+                (-surface.outward(&p), surface.radius() + radii[i])
+            })
+            .collect();
         let mut prev = start.clone();
         for m in &mut moves {
             m.duration = duration(&prev, &m.to, first, c.max_speed);
@@ -661,6 +684,7 @@ impl GraspPlanner {
             stage: Stage::new(Phase::Approach),
             hold: task.hold,
             ring_weight: if first >= 2 { c.lift_orientation_weight } else { c.lift_orientation_weight_one_below },
+            inward,
             reference: start.clone(),
             chain: ChainState::new(&start),
         })
@@ -745,7 +769,8 @@ impl Plan for GraspPlan {
                 let chain = o.state.chain();
                 let worst =
                     (0..n).map(|i| (chain.frame(i + 1).translation.vector - mv.ends[i]).norm()).fold(0.0, f64::max);
-                worst < c.tolerance || in_move > self.duration + hold_for + c.overtime || !mv.wrap_points
+                let tolerance = if mv.wrap_points { c.tolerance } else { c.wrap_tolerance };
+                worst < tolerance || in_move > self.duration.max(hold_for) + c.overtime
             };
             if !done || self.current + 1 >= self.moves.len() {
                 if done {
@@ -766,9 +791,24 @@ impl Plan for GraspPlan {
         let squeeze = self.from_squeeze + tau * (mv.squeeze - self.from_squeeze);
         self.chain.update(&self.reference);
         let speed = c.max_speed;
+        let wrap_weight = c.wrap_point_weight;
         for i in 0..n {
             let wrap = i >= self.first;
             if wrap && !mv.wrap_points {
+                if wrap_weight > 0.0 {
+                    for (j, f) in WRAP_POINTS.into_iter().enumerate() {
+                        let at = BackbonePoint { section: i, fraction: f };
+                        // Squeezed: moved into the object by the squeeze, which the object resists with the arm's
+                        // stiffness (the contact force).
+                        let (into, radius) = self.inward[(i - self.first) * WRAP_POINTS.len() + j];
+                        let p = self.chain.point(at).translation.vector + into * (radius * squeeze);
+                        command.points.push(PointTarget {
+                            max_speed: 2.0 * speed,
+                            weight: wrap_weight,
+                            ..PointTarget::new(at, p)
+                        });
+                    }
+                }
                 continue;
             }
             let at = BackbonePoint::section_end(i);
@@ -809,7 +849,7 @@ impl Plan for GraspPlan {
 
     fn reserve(&self, command: &mut Command) {
         let n = self.from.len();
-        command.points.reserve(n.saturating_sub(command.points.len()));
+        command.points.reserve((2 * n).saturating_sub(command.points.len()));
         command.shapes.reserve(n.saturating_sub(command.shapes.len()));
     }
 }

@@ -1,0 +1,36 @@
+//! Traces a grasp run at 2 Hz: phase, the commanded points' errors on the true body, the object's position.
+//!
+//! `cargo run --release --example grasp_trace -- SCENARIO`
+
+use wholearm::run::{Cancel, run_with};
+use wholearm::scenario::Scenario;
+
+fn main() {
+    let path = std::env::args().nth(1).expect("a scenario");
+    let s = Scenario::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
+    let mut next = 0.0;
+    run_with(&s, &Cancel::new(), |v| {
+        if v.t + 1e-9 < next {
+            return;
+        }
+        next += 0.5;
+        let mut worst = 0.0_f64;
+        for p in &v.command.points {
+            // Both in the base frame.
+            worst = worst.max((v.body.point(p.at.section, p.at.fraction) - p.position).norm());
+        }
+        let o = v.objects.first().map(|o| o.translation.vector).unwrap_or_default();
+        println!(
+            "t {:5.1} {:8} points {:2} worst true error {:.3} m, object [{:.3} {:.3} {:.3}], object force {:.2} N",
+            v.t,
+            v.phase,
+            v.command.points.len(),
+            worst,
+            o.x,
+            o.y,
+            o.z,
+            v.contact.objects.iter().sum::<f64>()
+        );
+    })
+    .unwrap_or_else(|e| panic!("{e}"));
+}
