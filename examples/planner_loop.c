@@ -24,8 +24,8 @@
 #include "common.h"
 
 static const char *phase_name(unsigned phase) {
-    static const char *names[] = {"reach", "align",    "insert", "dwell", "retract", "approach",
-                                  "wrap",  "settle",   "lift",   "hold",  "done"};
+    static const char *names[] = {"reach", "align", "insert", "dwell", "retract", "approach", "wrap",
+                                  "settle", "lift", "hold", "done", "place", "release"};
     return phase < sizeof names / sizeof names[0] ? names[phase] : "?";
 }
 

@@ -593,7 +593,12 @@ typedef struct WaExploreTask {
 } WaExploreTask;
 
 /**
- * A grasp: wrap the distal sections around an object, lift it, hold it.
+ * A grasp: wrap the distal sections around an object, lift it, hold it and, if `use_place` is 1, set it down at
+ * `place` and let go.
+ *
+ * The planner also plans around the obstacles the controller holds when [`wa_planner_grasp`] is called (see
+ * there). The struct grew under `WA_ABI_VERSION` 2: a caller built against its first layout (up to `max_speed`)
+ * is still accepted, the later fields taking their defaults (no mass, no friction, no place, the home shape).
  */
 typedef struct WaGraspTask {
   /**
@@ -628,7 +633,100 @@ typedef struct WaGraspTask {
    * Largest speed of the commanded points, m/s (e.g. 0.05).
    */
   double max_speed;
+  /**
+   * The object's mass, kg (0 or more; 0: the planner neither bounds the lift moment by the actuators' strength
+   * nor checks that friction holds it).
+   */
+  double mass;
+  /**
+   * The friction coefficient between the arm and the object (0 or more), for the check that the wrap holds the
+   * object against sliding along its axis.
+   */
+  double friction;
+  /**
+   * 1: after the hold, set the object's centre down at `place` and release it; 0: the task ends holding it
+   * (another value is `WA_ERR_INVALID`).
+   */
+  uint32_t use_place;
+  /**
+   * Where to set the object's centre down, world frame, m (read if `use_place` is 1; it keeps the orientation
+   * the wrap holds it in).
+   */
+  double place[3];
+  /**
+   * The arm's actuator values when the grasp begins (`start_count` values, m or Pa, converted to section shapes
+   * by the robot's drive; read during `wa_planner_grasp` only): the planner checks the approach from there.
+   * Null with `start_count` 0: the robot's home shape (`wa_home_actuators`).
+   */
+  const double *start;
+  /**
+   * Number of values at `start`: the actuator count (else `WA_ERR_SIZE`), or 0 with a null `start`.
+   */
+  uintptr_t start_count;
 } WaGraspTask;
+
+/**
+ * What the grasp planner found ([`wa_planner_grasp_report`]): the sections it wraps with and the residuals of its
+ * plan (`wholearm_plan::GraspReport`). Set `size = sizeof(WaGraspReport)`.
+ */
+typedef struct WaGraspReport {
+  /**
+   * `sizeof(WaGraspReport)` as the caller compiled it; kept, and only that much is written.
+   */
+  uint32_t size;
+  /**
+   * The first section that wraps (0 at the base).
+   */
+  uint32_t wrapping_first;
+  /**
+   * The last section that wraps (inclusive: the tip's section).
+   */
+  uint32_t wrapping_last;
+  /**
+   * SQP iterations over all starts and keyframes.
+   */
+  uint32_t iterations;
+  /**
+   * 1 if the approach goes through another shape (retracted, or backed off further) on its way.
+   */
+  uint32_t retracted;
+  /**
+   * 1 if `load` is known (the robot has mechanics); 0: `load` is 0.
+   */
+  uint32_t has_load;
+  /**
+   * Where along the object's axis the wrap lies, m from its centre.
+   */
+  double along;
+  /**
+   * Enclosure angle of the wrap around the object, rad.
+   */
+  double enclosure;
+  /**
+   * Largest distance of the wrap from the object's surface, m.
+   */
+  double surface_error;
+  /**
+   * Constraint residual of the grasp shape (max(0, max c); 0.1 per mm of clearance).
+   */
+  double constraint_residual;
+  /**
+   * Largest keyframe point error (pre-wrap, lifted, placed, released), m.
+   */
+  double keyframe_error;
+  /**
+   * Largest constraint residual of the keyframes.
+   */
+  double keyframe_residual;
+  /**
+   * Largest lift moment as a fraction of the actuators' strength (if `has_load`).
+   */
+  double load;
+  /**
+   * The planner's own time for this plan, s.
+   */
+  double planner_time;
+} WaGraspReport;
 
 /**
  * What [`wa_planner_update`] reports.
@@ -856,13 +954,34 @@ int32_t wa_planner_explore(struct WaController *controller,
                            struct WaPlanner **out);
 
 /**
- * Creates a grasp planner (as [`wa_planner_reach`]). `WA_ERR_CANNOT_DO`: the wrapping sections are not between 1
- * and the section count − 1, or the object is too small (beyond the sections' curvature) or too large (the
- * sections do not go half way round it) to wrap.
+ * Creates a grasp planner (as [`wa_planner_reach`]) for the object `task->object` (world frame).
+ *
+ * The obstacles it plans around are the controller's: those it holds at this call (`wa_set_obstacles`, base
+ * frame, where `wa_set_obstacle_pose` last put them; turned into the world frame with `task->base`), whether or
+ * not the arm may touch them (`wa_set_obstacle_contact`). One among them that is the object itself (its kind and
+ * dims, at its pose within 1 µm and 1 µrad), as a caller that gives the controller its objects while
+ * `WaPlanStep::objects_are_obstacles` is 1 has it, is left out. Obstacles set later do not change the plan.
+ *
+ * `WA_ERR_INVALID` (text in `wa_last_error(NULL, ..)`): a pose not finite, an unknown object kind, `mass` or
+ * `friction` negative or not finite, `use_place` not 0 or 1, a `place` not finite, `start` values not finite or
+ * without a physical shape. `WA_ERR_NULL`: `start` null with a count. `WA_ERR_SIZE`: `start_count` not the
+ * actuator count. `WA_ERR_CANNOT_DO` (`cannot do: cannot grasp "object": <reason>`): the wrapping sections are not
+ * between 1 and the section count − 1, the object is too small or too large to wrap, out of reach, too heavy,
+ * the approach is blocked, or it cannot be placed there.
  */
 int32_t wa_planner_grasp(struct WaController *controller,
                          const struct WaGraspTask *task,
                          struct WaPlanner **out);
+
+/**
+ * Writes the report of a grasp planner's plan into `report` (its `size` must be one this library knows, else
+ * `WA_ERR_SIZE`; only that much is written): the sections it wraps with, the wrap's enclosure and surface error,
+ * the constraint residuals, the keyframe error, the load and the planner's time. `WA_ERR_INVALID` for a planner
+ * that is not a grasp's (the planner's error text says so). The report is that of the plan made at creation; it
+ * does not change as the plan runs.
+ */
+int32_t wa_planner_grasp_report(struct WaPlanner *planner,
+                                struct WaGraspReport *report);
 
 /**
  * Writes this tick's command into `controller` from the `count` measured actuator values at time `t` (s since

@@ -474,6 +474,7 @@ fn the_c_abi_planner_update_does_not_allocate() {
         lift: 0.06,
         hold: 2.0,
         max_speed: 0.05,
+        ..WaGraspTask::default()
     };
     for (name, ticks, until) in [("explore", 12_000, WA_PHASE_RETRACT), ("grasp", 4_000, WA_PHASE_WRAP)] {
         let c = c_controller();

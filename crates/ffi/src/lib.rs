@@ -12,8 +12,8 @@
 //!
 //! Versions and sizes, because the next releases extend the structs: the constructors take the caller's
 //! [`WA_ABI_VERSION`] and refuse any other ([`WA_ERR_VERSION`]); the version changes only when an existing function
-//! or field changes. Every struct that may grow ([`WaConfig`], [`WaObstacle`], [`WaDiagnostics`], [`WaSensors`])
-//! begins with `size`, which the caller sets to `sizeof` the struct as it compiled it; the library accepts each
+//! or field changes. Every struct that may grow ([`WaConfig`], [`WaObstacle`], [`WaDiagnostics`], [`WaSensors`],
+//! the planners' task structs and [`WaGraspReport`]) begins with `size`, which the caller sets to `sizeof` the struct as it compiled it; the library accepts each
 //! size the struct has had under this ABI version (fields appended later take their defaults when an older caller
 //! leaves them out, and are not written back to it) and refuses any other with [`WA_ERR_SIZE`] and a text.
 //! [`WaPose`] and [`WaShapePoint`] are values and carry no size.
@@ -31,7 +31,8 @@
 //! measurement time and the sensors), and `WaConfig` (the sensing settings) and `WaDiagnostics` (the sensing
 //! telemetry) grew. A caller built against version 1 is refused at creation ([`WA_ERR_VERSION`]) and must be
 //! rebuilt against this header: pass `time` (or 0 if it has no clock and no sensor) and `NULL` sensors to keep
-//! its old behaviour.
+//! its old behaviour. Within version 2, `WaGraspTask` grew (the object's mass and friction, a place target, the
+//! start): its first layout is still accepted, with those fields at their defaults.
 
 #![allow(clippy::missing_safety_doc)]
 
@@ -319,15 +320,17 @@ unsafe trait SizedStruct: Copy + Default {
     const SIZES: &'static [usize];
 }
 
-/// Implements [`SizedStruct`] for each named struct, with its own name and its current `sizeof` as the only size.
-/// The caller states, in a `// SAFETY:` comment at the call, that each is `repr(C)`, begins with `size: u32` and
-/// holds only plain numbers (or pointers the caller owns).
+/// Implements [`SizedStruct`] for each named struct, with its own name and the sizes it accepts: the `sizeof` of
+/// its earlier layouts under this ABI version, if it has grown (`WaGraspTask [offset_of!(WaGraspTask, mass)]`: the
+/// offset of the first field appended is the size of the layout before it), then its current `sizeof`. The caller
+/// states, in a `// SAFETY:` comment at the call, that each is `repr(C)`, begins with `size: u32` and holds only
+/// plain numbers (or pointers the caller owns), and that each earlier size is a prefix of the current layout.
 macro_rules! sized_structs {
-    ($($t:ident),+ $(,)?) => {
+    ($($t:ident $([$($old:expr),+])?),+ $(,)?) => {
         $(
             unsafe impl $crate::SizedStruct for $t {
                 const NAME: &'static str = stringify!($t);
-                const SIZES: &'static [usize] = &[size_of::<$t>()];
+                const SIZES: &'static [usize] = &[$($($old,)+)? size_of::<$t>()];
             }
         )+
     };

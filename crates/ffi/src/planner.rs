@@ -8,21 +8,27 @@
 //! object pose) and then `wa_tick`. [`wa_planner_update`] allocates nothing and takes no lock. Free it with
 //! [`wa_planner_free`]. A planner handle is not thread-safe; use it from one thread at a time, with its
 //! controller.
+//!
+//! A grasp is the Rust `GraspTask` in C: the object with its mass and friction, the wrapping sections (or the
+//! planner's choice), an optional place target, the start as actuator values, and as obstacles those the
+//! controller holds at creation (so the plan and the controller keep clear of the same things). Its plan's report
+//! (the sections it wraps with, enclosure, residuals, load, the planner's time) is [`wa_planner_grasp_report`].
 
 use std::ffi::c_char;
 use std::io::Write;
 
-use nalgebra::Vector3;
-use wholearm_core::robot::ArmState;
-use wholearm_core::world::{GraspObject, Obstacle, ObstacleShape, Tunnel};
+use nalgebra::{Isometry3, Vector3};
+use wholearm_core::actuation::Actuation;
+use wholearm_core::robot::{ArmState, Robot};
+use wholearm_core::world::{GraspObject, Obstacle, ObstacleSet, ObstacleShape, Tunnel};
 use wholearm_plan::{
-    CannotDo, ExploreConfig, ExplorePlanner, ExploreTask, GraspConfig, GraspPlanner, GraspTask, Observation, Phase,
-    Plan, Planner, ReachConfig, ReachPlanner, ReachTask,
+    CannotDo, ExploreConfig, ExplorePlanner, ExploreTask, GraspConfig, GraspPlanner, GraspReport, GraspTask,
+    Observation, Phase, Plan, Planner, ReachConfig, ReachPlanner, ReachTask,
 };
 
 use crate::{
     SizedStruct, WA_ERR_CANNOT_DO, WA_ERR_INPUT, WA_ERR_INVALID, WA_ERR_NULL, WA_ERR_SIZE, WA_OK, WaController,
-    WaObstacle, WaPose, creation_failed, declared_size, guard, obstacle_from_c, pose, read_sized,
+    WaObstacle, WaPose, creation_failed, declared_size, guard, obstacle_from_c, pose, read_sized, write_sized,
 };
 
 /// Phase: reach the tip target (a reach's only phase).
@@ -96,7 +102,12 @@ pub struct WaExploreTask {
     pub max_speed: f64,
 }
 
-/// A grasp: wrap the distal sections around an object, lift it, hold it.
+/// A grasp: wrap the distal sections around an object, lift it, hold it and, if `use_place` is 1, set it down at
+/// `place` and let go.
+///
+/// The planner also plans around the obstacles the controller holds when [`wa_planner_grasp`] is called (see
+/// there). The struct grew under `WA_ABI_VERSION` 2: a caller built against its first layout (up to `max_speed`)
+/// is still accepted, the later fields taking their defaults (no mass, no friction, no place, the home shape).
 #[repr(C)]
 #[derive(Clone, Copy, Debug)]
 pub struct WaGraspTask {
@@ -116,11 +127,31 @@ pub struct WaGraspTask {
     pub hold: f64,
     /// Largest speed of the commanded points, m/s (e.g. 0.05).
     pub max_speed: f64,
+    /// The object's mass, kg (0 or more; 0: the planner neither bounds the lift moment by the actuators' strength
+    /// nor checks that friction holds it).
+    pub mass: f64,
+    /// The friction coefficient between the arm and the object (0 or more), for the check that the wrap holds the
+    /// object against sliding along its axis.
+    pub friction: f64,
+    /// 1: after the hold, set the object's centre down at `place` and release it; 0: the task ends holding it
+    /// (another value is `WA_ERR_INVALID`).
+    pub use_place: u32,
+    /// Where to set the object's centre down, world frame, m (read if `use_place` is 1; it keeps the orientation
+    /// the wrap holds it in).
+    pub place: [f64; 3],
+    /// The arm's actuator values when the grasp begins (`start_count` values, m or Pa, converted to section shapes
+    /// by the robot's drive; read during `wa_planner_grasp` only): the planner checks the approach from there.
+    /// Null with `start_count` 0: the robot's home shape (`wa_home_actuators`).
+    pub start: *const f64,
+    /// Number of values at `start`: the actuator count (else `WA_ERR_SIZE`), or 0 with a null `start`.
+    pub start_count: usize,
 }
 
-// SAFETY: repr(C), `size: u32` first; numbers, or (the explore task's centreline) a pointer the
-// caller owns, for which any bit pattern read over a null default is what the caller wrote.
-sized_structs!(WaReachTask, WaExploreTask, WaGraspTask);
+// SAFETY: repr(C), `size: u32` first; numbers, or (the explore task's centreline, the grasp task's start) a
+// pointer the caller owns, for which any bit pattern read over a null default is what the caller wrote. The grasp
+// task's first layout ended at `max_speed`; `mass`, an f64, begins right after it, so its offset is that layout's
+// size, a prefix of this one.
+sized_structs!(WaReachTask, WaExploreTask, WaGraspTask[std::mem::offset_of!(WaGraspTask, mass)], WaGraspReport);
 
 /// The identity pose (the defaults of the task structs).
 const IDENTITY: WaPose = WaPose { position: [0.0; 3], quaternion: [0.0, 0.0, 0.0, 1.0] };
@@ -158,7 +189,8 @@ impl Default for WaExploreTask {
 }
 
 impl Default for WaGraspTask {
-    /// Identity base, a default object, one wrapping section; `size` = `sizeof(WaGraspTask)`.
+    /// Identity base, a default object, one wrapping section, no mass or friction, no place, the home shape;
+    /// `size` = `sizeof(WaGraspTask)`. The fields an older layout lacks take these values.
     fn default() -> Self {
         WaGraspTask {
             size: size_of::<WaGraspTask>() as u32,
@@ -169,7 +201,82 @@ impl Default for WaGraspTask {
             lift: 0.0,
             hold: 0.0,
             max_speed: 0.05,
+            mass: 0.0,
+            friction: 0.0,
+            use_place: 0,
+            place: [0.0; 3],
+            start: std::ptr::null(),
+            start_count: 0,
         }
+    }
+}
+
+/// What the grasp planner found ([`wa_planner_grasp_report`]): the sections it wraps with and the residuals of its
+/// plan (`wholearm_plan::GraspReport`). Set `size = sizeof(WaGraspReport)`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default)]
+pub struct WaGraspReport {
+    /// `sizeof(WaGraspReport)` as the caller compiled it; kept, and only that much is written.
+    pub size: u32,
+    /// The first section that wraps (0 at the base).
+    pub wrapping_first: u32,
+    /// The last section that wraps (inclusive: the tip's section).
+    pub wrapping_last: u32,
+    /// SQP iterations over all starts and keyframes.
+    pub iterations: u32,
+    /// 1 if the approach goes through another shape (retracted, or backed off further) on its way.
+    pub retracted: u32,
+    /// 1 if `load` is known (the robot has mechanics); 0: `load` is 0.
+    pub has_load: u32,
+    /// Where along the object's axis the wrap lies, m from its centre.
+    pub along: f64,
+    /// Enclosure angle of the wrap around the object, rad.
+    pub enclosure: f64,
+    /// Largest distance of the wrap from the object's surface, m.
+    pub surface_error: f64,
+    /// Constraint residual of the grasp shape (max(0, max c); 0.1 per mm of clearance).
+    pub constraint_residual: f64,
+    /// Largest keyframe point error (pre-wrap, lifted, placed, released), m.
+    pub keyframe_error: f64,
+    /// Largest constraint residual of the keyframes.
+    pub keyframe_residual: f64,
+    /// Largest lift moment as a fraction of the actuators' strength (if `has_load`).
+    pub load: f64,
+    /// The planner's own time for this plan, s.
+    pub planner_time: f64,
+}
+
+/// The C view of a grasp plan's report, destructured whole (a field added to `GraspReport` does not compile until
+/// it is carried here). `size` is `sizeof(WaGraspReport)`.
+fn grasp_report(r: &GraspReport) -> WaGraspReport {
+    let GraspReport {
+        wrapping,
+        along,
+        enclosure,
+        surface_error,
+        violation,
+        keyframe_error,
+        keyframe_violation,
+        load,
+        iterations,
+        retracted,
+        time,
+    } = r;
+    WaGraspReport {
+        size: size_of::<WaGraspReport>() as u32,
+        wrapping_first: wrapping.start as u32,
+        wrapping_last: wrapping.end.saturating_sub(1) as u32,
+        iterations: (*iterations).min(u32::MAX as usize) as u32,
+        retracted: u32::from(*retracted),
+        has_load: u32::from(load.is_some()),
+        along: *along,
+        enclosure: *enclosure,
+        surface_error: *surface_error,
+        constraint_residual: *violation,
+        keyframe_error: *keyframe_error,
+        keyframe_residual: *keyframe_violation,
+        load: load.unwrap_or(0.0),
+        planner_time: *time,
     }
 }
 
@@ -193,6 +300,8 @@ pub struct WaPlanner {
     sections: usize,
     /// The arm's state at the measured values (scratch: no allocation per update).
     state: ArmState,
+    /// A grasp plan's report (`None` for other planners).
+    report: Option<WaGraspReport>,
     error: [u8; 256],
     error_len: usize,
 }
@@ -221,6 +330,8 @@ fn copy_text(bytes: &[u8], buf: *mut c_char, len: usize) -> i32 {
 enum Refused {
     /// A null pointer in the task: `WA_ERR_NULL` (no text).
     Null,
+    /// A count that does not match the robot: `WA_ERR_SIZE` with this text.
+    Size(String),
     /// A field out of range or not finite: `WA_ERR_INVALID` with this text.
     Invalid(String),
     /// The planner cannot do the task: `WA_ERR_CANNOT_DO` with its reason.
@@ -245,13 +356,27 @@ impl From<CannotDo> for Refused {
     }
 }
 
-/// Reads the caller's `task` and plans it with `make` against the controller's robot, reserves room in its command
-/// and writes the handle to `out`: the body of every `wa_planner_*` constructor.
+/// A plan made by a constructor, with its report if it is a grasp.
+struct Planned {
+    plan: Box<dyn Plan>,
+    report: Option<WaGraspReport>,
+}
+
+impl Planned {
+    /// A plan without a report.
+    fn of(plan: impl Plan + 'static) -> Planned {
+        Planned { plan: Box::new(plan), report: None }
+    }
+}
+
+/// Reads the caller's `task` and plans it with `make` against the controller (its robot, and its obstacles for a
+/// grasp), reserves room in its command and writes the handle to `out`: the body of every `wa_planner_*`
+/// constructor.
 fn create<T: SizedStruct>(
     controller: *mut WaController,
     task: *const T,
     out: *mut *mut WaPlanner,
-    make: impl FnOnce(&T, &wholearm_core::robot::Robot) -> Result<Box<dyn Plan>, Refused>,
+    make: impl FnOnce(&T, &WaController) -> Result<Planned, Refused>,
 ) -> i32 {
     if task.is_null() {
         return WA_ERR_NULL;
@@ -262,17 +387,18 @@ fn create<T: SizedStruct>(
     };
     guard(|| {
         let (Some(c), false) = (unsafe { controller.as_mut() }, out.is_null()) else { return WA_ERR_NULL };
-        let robot = c.controller.robot();
-        let plan = match make(&t, robot) {
+        let Planned { plan, report } = match make(&t, c) {
             Err(Refused::Null) => return WA_ERR_NULL,
+            Err(Refused::Size(e)) => return creation_failed(WA_ERR_SIZE, e),
             Err(Refused::Invalid(e)) => return creation_failed(WA_ERR_INVALID, e),
             Err(Refused::CannotDo(cannot)) => return creation_failed(WA_ERR_CANNOT_DO, cannot.to_string()),
-            Ok(plan) => plan,
+            Ok(planned) => planned,
         };
+        let robot = c.controller.robot();
         let state = c.controller.state().clone();
         let (actuators, sections) = (robot.actuator_count(), robot.section_count());
         plan.reserve(&mut c.command);
-        let handle = Box::new(WaPlanner { plan, actuators, sections, state, error: [0; 256], error_len: 0 });
+        let handle = Box::new(WaPlanner { plan, actuators, sections, state, report, error: [0; 256], error_len: 0 });
         unsafe { *out = Box::into_raw(handle) };
         WA_OK
     })
@@ -291,7 +417,8 @@ pub unsafe extern "C" fn wa_planner_reach(
     task: *const WaReachTask,
     out: *mut *mut WaPlanner,
 ) -> i32 {
-    create(controller, task, out, |t, robot| {
+    create(controller, task, out, |t, c| {
+        let robot = c.controller.robot();
         let target = pose(&t.target).ok_or("target: pose not finite, or a zero quaternion")?;
         let task = ReachTask {
             base: base(&t.base)?,
@@ -300,7 +427,7 @@ pub unsafe extern "C" fn wa_planner_reach(
             motion: None,
         };
         let config = ReachConfig { max_speed: t.max_speed, ..ReachConfig::default() };
-        Ok(Box::new(ReachPlanner { config }.plan(&task, robot)?))
+        Ok(Planned::of(ReachPlanner { config }.plan(&task, robot)?))
     })
 }
 
@@ -312,7 +439,7 @@ pub unsafe extern "C" fn wa_planner_explore(
     task: *const WaExploreTask,
     out: *mut *mut WaPlanner,
 ) -> i32 {
-    create(controller, task, out, |t, robot| {
+    create(controller, task, out, |t, c| {
         if t.centreline.is_null() {
             return Err(Refused::Null);
         }
@@ -334,38 +461,128 @@ pub unsafe extern "C" fn wa_planner_explore(
             standoff: t.standoff,
         };
         let config = ExploreConfig { max_speed: t.max_speed, ..ExploreConfig::default() };
-        Ok(Box::new(ExplorePlanner { config }.plan(&task, robot)?))
+        Ok(Planned::of(ExplorePlanner { config }.plan(&task, c.controller.robot())?))
     })
 }
 
-/// Creates a grasp planner (as [`wa_planner_reach`]). `WA_ERR_CANNOT_DO`: the wrapping sections are not between 1
-/// and the section count − 1, or the object is too small (beyond the sections' curvature) or too large (the
-/// sections do not go half way round it) to wrap.
+/// Creates a grasp planner (as [`wa_planner_reach`]) for the object `task->object` (world frame).
+///
+/// The obstacles it plans around are the controller's: those it holds at this call (`wa_set_obstacles`, base
+/// frame, where `wa_set_obstacle_pose` last put them; turned into the world frame with `task->base`), whether or
+/// not the arm may touch them (`wa_set_obstacle_contact`). One among them that is the object itself (its kind and
+/// dims, at its pose within 1 µm and 1 µrad), as a caller that gives the controller its objects while
+/// `WaPlanStep::objects_are_obstacles` is 1 has it, is left out. Obstacles set later do not change the plan.
+///
+/// `WA_ERR_INVALID` (text in `wa_last_error(NULL, ..)`): a pose not finite, an unknown object kind, `mass` or
+/// `friction` negative or not finite, `use_place` not 0 or 1, a `place` not finite, `start` values not finite or
+/// without a physical shape. `WA_ERR_NULL`: `start` null with a count. `WA_ERR_SIZE`: `start_count` not the
+/// actuator count. `WA_ERR_CANNOT_DO` (`cannot do: cannot grasp "object": <reason>`): the wrapping sections are not
+/// between 1 and the section count − 1, the object is too small or too large to wrap, out of reach, too heavy,
+/// the approach is blocked, or it cannot be placed there.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn wa_planner_grasp(
     controller: *mut WaController,
     task: *const WaGraspTask,
     out: *mut *mut WaPlanner,
 ) -> i32 {
-    create(controller, task, out, |t, robot| {
-        // The embedded object's size follows the same rule as a WaObstacle passed by pointer.
-        if let Err(e) = declared_size(&t.object) {
-            return Err(format!("object: {e}").into());
-        }
-        let body = obstacle_from_c(&t.object, "object")?;
-        let task = GraspTask {
-            base: base(&t.base)?,
-            object: GraspObject { body, mass: 0.0, friction: 0.0 },
-            obstacles: Vec::new(),
-            sections: (t.sections > 0).then_some(t.sections as usize),
-            start: None,
-            squeeze: t.squeeze,
-            lift: t.lift,
-            hold: t.hold,
-            place: None,
-        };
+    create(controller, task, out, |t, c| {
+        let robot = c.controller.robot();
+        let task = grasp_task(t, robot, &c.obstacles)?;
         let config = GraspConfig { max_speed: t.max_speed, ..GraspConfig::default() };
-        Ok(Box::new(GraspPlanner { config }.plan(&task, robot)?))
+        let plan = GraspPlanner { config }.plan(&task, robot)?;
+        let report = Some(grasp_report(plan.report()));
+        Ok(Planned { plan: Box::new(plan), report })
+    })
+}
+
+/// The Rust task of a caller's grasp task on `robot`, with the controller's `obstacles` (base frame) in the world
+/// frame, less the object if it is among them.
+fn grasp_task(t: &WaGraspTask, robot: &Robot, obstacles: &ObstacleSet) -> Result<GraspTask, Refused> {
+    // The embedded object's size follows the same rule as a WaObstacle passed by pointer.
+    if let Err(e) = declared_size(&t.object) {
+        return Err(format!("object: {e}").into());
+    }
+    let body = obstacle_from_c(&t.object, "object")?;
+    let base = base(&t.base)?;
+    for (name, v) in [("mass", t.mass), ("friction", t.friction)] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(format!("WaGraspTask.{name} = {v}: must be 0 or more and finite").into());
+        }
+    }
+    let place = match t.use_place {
+        0 => None,
+        1 if t.place.iter().all(|v| v.is_finite()) => Some(Vector3::from(t.place)),
+        1 => return Err(format!("WaGraspTask.place = {:?}: must be finite", t.place).into()),
+        other => return Err(format!("WaGraspTask.use_place = {other}: must be 0 or 1").into()),
+    };
+    let start = match (t.start.is_null(), t.start_count) {
+        (true, 0) => None,
+        (true, _) => return Err(Refused::Null),
+        (false, n) if n != robot.actuator_count() => {
+            let m = robot.actuator_count();
+            return Err(Refused::Size(format!("WaGraspTask.start_count = {n}: the robot has {m} actuators")));
+        }
+        (false, n) => {
+            // SAFETY: non-null, and the caller's array holds `start_count` values (its contract).
+            let q = unsafe { std::slice::from_raw_parts(t.start, n) };
+            let mut shapes = robot.home_shapes();
+            robot.drive.shapes(q, &mut shapes).map_err(|e| format!("WaGraspTask.start: {e}"))?;
+            Some(shapes)
+        }
+    };
+    let object_in_base = base.inverse() * body.pose;
+    let obstacles = obstacles
+        .entries()
+        .iter()
+        .map(|e| e.obstacle())
+        .filter(|o| !same_body(o, &body.shape, &object_in_base))
+        .map(|o| Obstacle { pose: base * o.pose, ..o.clone() })
+        .collect();
+    Ok(GraspTask {
+        base,
+        object: GraspObject { body, mass: t.mass, friction: t.friction },
+        obstacles,
+        sections: (t.sections > 0).then_some(t.sections as usize),
+        start,
+        squeeze: t.squeeze,
+        lift: t.lift,
+        hold: t.hold,
+        place,
+    })
+}
+
+/// Whether obstacle `o` is a body of `shape` at `pose` (within 1 µm and 1 µrad): the grasped object, given to the
+/// controller too.
+fn same_body(o: &Obstacle, shape: &ObstacleShape, pose: &Isometry3<f64>) -> bool {
+    o.shape == *shape
+        && (o.pose.translation.vector - pose.translation.vector).norm() <= 1e-6
+        && o.pose.rotation.angle_to(&pose.rotation) <= 1e-6
+}
+
+/// Writes the report of a grasp planner's plan into `report` (its `size` must be one this library knows, else
+/// `WA_ERR_SIZE`; only that much is written): the sections it wraps with, the wrap's enclosure and surface error,
+/// the constraint residuals, the keyframe error, the load and the planner's time. `WA_ERR_INVALID` for a planner
+/// that is not a grasp's (the planner's error text says so). The report is that of the plan made at creation; it
+/// does not change as the plan runs.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn wa_planner_grasp_report(planner: *mut WaPlanner, report: *mut WaGraspReport) -> i32 {
+    guard(|| {
+        let Some(p) = (unsafe { planner.as_mut() }) else { return WA_ERR_NULL };
+        if report.is_null() {
+            p.set_error(format_args!("report: null pointer"));
+            return WA_ERR_NULL;
+        }
+        let Some(r) = p.report else {
+            p.set_error(format_args!("report: this planner is not a grasp's (only wa_planner_grasp reports one)"));
+            return WA_ERR_INVALID;
+        };
+        match write_sized(report, &r) {
+            Ok(()) => WA_OK,
+            Err(e) => {
+                p.set_error(format_args!("report: {e}"));
+                WA_ERR_SIZE
+            }
+        }
     })
 }
 
@@ -463,4 +680,78 @@ pub unsafe extern "C" fn wa_planner_free(planner: *mut WaPlanner) {
             drop(unsafe { Box::from_raw(planner) });
         }
     }));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `WaGraspTask` as its first callers compiled it (before the mass, friction, place and start).
+    #[repr(C)]
+    #[derive(Clone, Copy)]
+    struct FirstGraspTask {
+        size: u32,
+        base: WaPose,
+        object: WaObstacle,
+        sections: u32,
+        squeeze: f64,
+        lift: f64,
+        hold: f64,
+        max_speed: f64,
+    }
+
+    /// The first layout is a prefix of today's, accepted by its size; a struct of exactly that many bytes reads
+    /// as its fields with the later ones at their defaults.
+    #[test]
+    fn the_first_grasp_task_layout_is_a_prefix_read_with_defaults() {
+        use std::mem::offset_of;
+        let sizes = <WaGraspTask as SizedStruct>::SIZES;
+        assert_eq!(sizes, &[size_of::<FirstGraspTask>(), size_of::<WaGraspTask>()]);
+        assert_eq!(offset_of!(FirstGraspTask, object), offset_of!(WaGraspTask, object));
+        assert_eq!(offset_of!(FirstGraspTask, sections), offset_of!(WaGraspTask, sections));
+        assert_eq!(offset_of!(FirstGraspTask, max_speed), offset_of!(WaGraspTask, max_speed));
+        let object = WaObstacle { kind: crate::WA_CYLINDER, dims: [0.09, 0.1, 0.0], ..WaObstacle::default() };
+        let first = FirstGraspTask {
+            size: size_of::<FirstGraspTask>() as u32,
+            base: IDENTITY,
+            object,
+            sections: 2,
+            squeeze: 0.05,
+            lift: 0.06,
+            hold: 1.5,
+            max_speed: 0.04,
+        };
+        let t = read_sized((&first as *const FirstGraspTask).cast::<WaGraspTask>()).unwrap();
+        assert_eq!((t.sections, t.squeeze, t.lift, t.hold, t.max_speed), (2, 0.05, 0.06, 1.5, 0.04));
+        assert_eq!((t.object.kind, t.object.dims), (crate::WA_CYLINDER, [0.09, 0.1, 0.0]));
+        let d = WaGraspTask::default();
+        assert_eq!((t.mass, t.friction, t.use_place, t.place), (d.mass, d.friction, d.use_place, d.place));
+        assert!(t.start.is_null() && t.start_count == 0);
+    }
+
+    /// Every field of the Rust report lands in its C field; the wrapping range becomes its first and last section.
+    #[test]
+    fn the_c_report_carries_the_rust_report() {
+        let r = GraspReport {
+            wrapping: 1..3,
+            along: 0.01,
+            enclosure: 5.0,
+            surface_error: 0.002,
+            violation: 1e-4,
+            keyframe_error: 0.003,
+            keyframe_violation: 2e-4,
+            load: Some(0.4),
+            iterations: 77,
+            retracted: true,
+            time: 0.25,
+        };
+        let c = grasp_report(&r);
+        assert_eq!((c.size as usize, c.wrapping_first, c.wrapping_last), (size_of::<WaGraspReport>(), 1, 2));
+        assert_eq!((c.iterations, c.retracted, c.has_load), (77, 1, 1));
+        let values = [c.along, c.enclosure, c.surface_error, c.constraint_residual, c.keyframe_error];
+        assert_eq!(values, [0.01, 5.0, 0.002, 1e-4, 0.003]);
+        assert_eq!((c.keyframe_residual, c.load, c.planner_time), (2e-4, 0.4, 0.25));
+        let c = grasp_report(&GraspReport { load: None, retracted: false, ..r });
+        assert_eq!((c.has_load, c.load, c.retracted), (0, 0.0, 0));
+    }
 }
