@@ -9,11 +9,11 @@ use std::ptr::{null, null_mut};
 use nalgebra::Isometry3;
 use wholearm::control::{Command, Controller, ControllerConfig, Input};
 use wholearm::ffi::*;
-use wholearm::plan::{GraspConfig, GraspPlanner, GraspTask, Observation, Plan, Planner};
+use wholearm::plan::{GraspConfig, GraspPlanner, GraspReport, GraspTask, Observation, Plan, Planner};
 use wholearm::robot::ArmState;
 use wholearm::scenario::Scenario;
 use wholearm::scenario_plan::TaskSpec;
-use wholearm::world::{ObstacleSet, ObstacleShape};
+use wholearm::world::{Obstacle, ObstacleShape};
 
 const DT: f64 = 0.002;
 
@@ -45,54 +45,120 @@ fn planner_error(p: *const WaPlanner) -> String {
     unsafe { CStr::from_ptr(buf.as_ptr()) }.to_string_lossy().into_owned()
 }
 
+/// A WaObstacle of `o`'s shape at `pose`.
+fn wa_obstacle(o: &Obstacle, pose: &Isometry3<f64>) -> WaObstacle {
+    let (kind, dims) = match o.shape {
+        ObstacleShape::Sphere { radius } => (WA_SPHERE, [radius, 0.0, 0.0]),
+        ObstacleShape::Box { half_extents } => (WA_BOX, half_extents.into()),
+        ObstacleShape::Cylinder { radius, half_length } => (WA_CYLINDER, [radius, half_length, 0.0]),
+        ObstacleShape::Capsule { radius, half_length } => (WA_CAPSULE, [radius, half_length, 0.0]),
+        _ => panic!("{} is no primitive", o.name),
+    };
+    WaObstacle { size: std::mem::size_of::<WaObstacle>() as u32, kind, dims, pose: wa_pose(pose) }
+}
+
+/// The scenario's grasp as a C task: the object with its mass and friction, the place target, and the start as
+/// the scenario's actuator values (`s.start`, which the task points at).
 fn grasp_task(s: &Scenario) -> WaGraspTask {
     let TaskSpec::Grasp(task, _, _) = TaskSpec::of(s) else { panic!("{} is not a grasp", s.name) };
-    let ObstacleShape::Cylinder { radius, half_length } = task.object.body.shape else { panic!("not a cylinder") };
     WaGraspTask {
         size: std::mem::size_of::<WaGraspTask>() as u32,
         base: wa_pose(&task.base),
-        object: WaObstacle {
-            size: std::mem::size_of::<WaObstacle>() as u32,
-            kind: WA_CYLINDER,
-            dims: [radius, half_length, 0.0],
-            pose: wa_pose(&task.object.body.pose),
-        },
+        object: wa_obstacle(&task.object.body, &task.object.body.pose),
         sections: task.sections.unwrap_or(0) as u32,
         squeeze: task.squeeze,
         lift: task.lift,
         hold: task.hold,
         max_speed: s.max_speed,
+        mass: task.object.mass,
+        friction: task.object.friction,
+        use_place: u32::from(task.place.is_some()),
+        place: task.place.map_or([0.0; 3], Into::into),
+        start: s.start.as_ptr(),
+        start_count: s.start.len(),
     }
 }
 
-/// Tick by tick on the same measurements, the C planner and controller give the rates and phases of the Rust
-/// plan and controller of the same grasp.
-#[test]
-fn a_grasp_planned_through_the_c_abi_drives_the_controller_as_the_rust_plan_does() {
-    let s = Scenario::from_file("scenarios/grasp-cylinder.toml").unwrap();
+/// Gives the C controller `c` the scenario's obstacles (and, if `with_objects`, its objects), base frame, as a
+/// caller does with `wa_set_obstacles`.
+fn set_obstacles(c: *mut WaController, s: &Scenario, with_objects: bool) {
+    let set = s.obstacle_set(with_objects).unwrap();
+    let list: Vec<WaObstacle> = set.entries().iter().map(|e| wa_obstacle(e.obstacle(), &e.obstacle().pose)).collect();
+    assert_eq!(unsafe { wa_set_obstacles(c, list.as_ptr(), list.len()) }, WA_OK);
+}
+
+/// The scenario's obstacles as the C planner sees them: given to the controller in the base frame
+/// ([`set_obstacles`]), and taken back to the world frame with the task's base.
+fn controller_obstacles(s: &Scenario) -> Vec<Obstacle> {
+    let set = s.obstacle_set(false).unwrap();
+    set.entries().iter().map(|e| Obstacle { pose: s.base * e.obstacle().pose, ..e.obstacle().clone() }).collect()
+}
+
+/// The Rust plan of a grasp task on the scenario's robot, with its speed.
+fn rust_plan(s: &Scenario, task: &GraspTask) -> wholearm::plan::GraspPlan {
+    let config = GraspConfig { max_speed: s.max_speed, ..GraspConfig::default() };
+    GraspPlanner { config }.plan(task, &s.robot).unwrap()
+}
+
+/// The C planner's report.
+fn c_report(p: *mut WaPlanner) -> WaGraspReport {
+    let mut r = WaGraspReport { size: std::mem::size_of::<WaGraspReport>() as u32, ..WaGraspReport::default() };
+    assert_eq!(unsafe { wa_planner_grasp_report(p, &mut r) }, WA_OK, "{}", planner_error(p));
+    r
+}
+
+/// Asserts that a C report carries the Rust report's values (the planner's time apart: each plan times itself).
+fn assert_same_report(c: &WaGraspReport, r: &GraspReport, what: &str) {
+    assert_eq!(
+        (c.wrapping_first as usize, c.wrapping_last as usize + 1, c.iterations as usize, c.retracted == 1),
+        (r.wrapping.start, r.wrapping.end, r.iterations, r.retracted),
+        "{what}"
+    );
+    let values = [
+        ("along", c.along, r.along),
+        ("enclosure", c.enclosure, r.enclosure),
+        ("surface_error", c.surface_error, r.surface_error),
+        ("constraint_residual", c.constraint_residual, r.violation),
+        ("keyframe_error", c.keyframe_error, r.keyframe_error),
+        ("keyframe_residual", c.keyframe_residual, r.keyframe_violation),
+        ("load", c.load, r.load.unwrap_or(0.0)),
+    ];
+    for (name, a, b) in values {
+        assert!((a - b).abs() <= 1e-9 * (1.0 + b.abs()), "{what}: {name}: C {a} vs Rust {b}");
+    }
+    assert_eq!(c.has_load == 1, r.load.is_some(), "{what}");
+    assert!(c.planner_time > 0.0 && c.planner_time.is_finite(), "{what}: {}", c.planner_time);
+}
+
+/// Tick by tick on the same measurements (the ideal plant, no physics: the object stays where it was), the C
+/// planner and controller of the scenario's whole grasp task give the rates and phases of the Rust plan and
+/// controller of the same task, for `ticks` ticks or until done; both controllers hold the scenario's obstacles,
+/// and the C planner sees them through its controller. Returns the phases in order.
+fn same_rates_as_rust(scenario: &str, ticks: usize) -> Vec<u32> {
+    let s = Scenario::from_file(scenario).unwrap();
     let c = controller(&s.robot_path);
+    set_obstacles(c, &s, false);
     let mut p = null_mut();
     assert_eq!(unsafe { wa_planner_grasp(c, &grasp_task(&s), &mut p) }, WA_OK, "{}", creation_error());
 
-    let TaskSpec::Grasp(task, object, _) = TaskSpec::of(&s) else { unreachable!() };
-    // The C task carries no obstacles and no start (the planner takes the robot's home shape, which is this
-    // scenario's start): the Rust plan of the same task.
-    // Nor a mass (the lift-capacity term of the shape program).
-    let mut task = GraspTask { obstacles: Vec::new(), start: None, ..task };
-    (task.object.mass, task.object.friction) = (0.0, 0.0);
-    let config = GraspConfig { max_speed: s.max_speed, ..GraspConfig::default() };
-    let mut plan = GraspPlanner { config }.plan(&task, &s.robot).unwrap();
+    let TaskSpec::Grasp(mut task, object, _) = TaskSpec::of(&s) else { unreachable!() };
+    assert!(!task.obstacles.is_empty() && task.start.is_some() && task.object.mass > 0.0, "{scenario}");
+    // The C planner's obstacles are the controller's (base frame) taken back to the world frame: the scenario's,
+    // to the last bits of their poses (on which the SQP's iteration count can turn).
+    task.obstacles = controller_obstacles(&s);
+    let mut plan = rust_plan(&s, &task);
+    assert_same_report(&c_report(p), plan.report(), scenario);
     let mut config = ControllerConfig::default();
     config.solver.time_limit = f64::INFINITY;
     let mut rust = Controller::new(s.robot.clone(), config).unwrap();
     let mut out = rust.output();
-    let (mut command, obstacles) = (Command::default(), ObstacleSet::new());
+    let (mut command, obstacles) = (Command::default(), s.obstacle_set(false).unwrap());
     let mut state = ArmState::new(&s.robot).unwrap();
     let mut q = s.start.clone();
     let mut rates = vec![0.0; q.len()];
     let object_pose = wa_pose(&s.objects[object].body.pose);
     let mut phases = Vec::new();
-    for k in 0..3000 {
+    for k in 0..ticks {
         let t = k as f64 * DT;
         state.set_actuators(&s.robot, &q).unwrap();
         let step =
@@ -116,14 +182,43 @@ fn a_grasp_planned_through_the_c_abi_drives_the_controller_as_the_rust_plan_does
         if phases.last() != Some(&c_step.phase) {
             phases.push(c_step.phase);
         }
+        if c_step.done == 1 {
+            break;
+        }
         for (qi, r) in q.iter_mut().zip(&out.rates) {
             *qi += r * DT;
         }
     }
-    // Without physics the object never rises, but the plan goes from the approach into the wrap and beyond.
-    assert_eq!(&phases[..2], &[WA_PHASE_APPROACH, WA_PHASE_WRAP], "{phases:?}");
     unsafe { wa_planner_free(p) };
     unsafe { wa_controller_free(c) };
+    phases
+}
+
+/// Tick by tick on the same measurements, the C planner and controller give the rates and phases of the Rust
+/// plan and controller of the same grasp (the table, the can's mass and friction, the scenario's start).
+#[test]
+fn a_grasp_planned_through_the_c_abi_drives_the_controller_as_the_rust_plan_does() {
+    let phases = same_rates_as_rust("scenarios/grasp-cylinder.toml", 3000);
+    // Without physics the object never rises, but the plan goes from the approach into the wrap and beyond.
+    assert_eq!(&phases[..2], &[WA_PHASE_APPROACH, WA_PHASE_WRAP], "{phases:?}");
+}
+
+/// A placing grasp (the table, the can's mass and friction, the scenario's start, a place target) through the C
+/// planner goes through every phase to the end with the Rust plan's rates.
+#[test]
+fn a_placing_grasp_through_the_c_abi_drives_the_controller_as_the_rust_plan_does_to_the_end() {
+    let phases = same_rates_as_rust("scenarios/grasp-place-octarm4.toml", 25_000);
+    let expected = [
+        WA_PHASE_APPROACH,
+        WA_PHASE_WRAP,
+        WA_PHASE_SETTLE,
+        WA_PHASE_LIFT,
+        WA_PHASE_HOLD,
+        WA_PHASE_PLACE,
+        WA_PHASE_RELEASE,
+        WA_PHASE_DONE,
+    ];
+    assert_eq!(phases, expected);
 }
 
 /// Asserts that the scenario's grasp, changed by `change`, is refused on `c` with `code`, writes no handle, and
@@ -199,6 +294,27 @@ fn bad_arguments_are_codes_with_text() {
     assert_eq!(unsafe { wa_planner_grasp(c, &task, null_mut()) }, WA_ERR_NULL);
     refused_grasp(c, &s, |t| t.object.kind = 9, WA_ERR_INVALID, "kind 9");
     refused_grasp(c, &s, |t| t.base.quaternion = [0.0; 4], WA_ERR_INVALID, "base: pose not finite");
+    // The fields the Rust task has beyond the first layout: mass, friction, place and start.
+    refused_grasp(c, &s, |t| t.mass = -1.0, WA_ERR_INVALID, "WaGraspTask.mass = -1: must be 0 or more and finite");
+    refused_grasp(c, &s, |t| t.friction = f64::INFINITY, WA_ERR_INVALID, "WaGraspTask.friction = inf");
+    refused_grasp(
+        c,
+        &s,
+        |t| (t.use_place, t.place) = (1, [f64::NAN, 0.0, 0.3]),
+        WA_ERR_INVALID,
+        "WaGraspTask.place = [NaN, 0.0, 0.3]",
+    );
+    refused_grasp(c, &s, |t| t.use_place = 2, WA_ERR_INVALID, "WaGraspTask.use_place = 2: must be 0 or 1");
+    let m = s.start.len();
+    let text = format!("WaGraspTask.start_count = {}: the robot has {m} actuators", m - 1);
+    refused_grasp(c, &s, |t| t.start_count = m - 1, WA_ERR_SIZE, &text);
+    let mut bad_start = s.start.clone();
+    bad_start[4] = f64::NAN;
+    refused_grasp(c, &s, |t| t.start = bad_start.as_ptr(), WA_ERR_INVALID, "WaGraspTask.start: ");
+    let mut p_null = null_mut();
+    let null_start = WaGraspTask { start: null(), ..grasp_task(&s) };
+    assert_eq!(unsafe { wa_planner_grasp(c, &null_start, &mut p_null) }, WA_ERR_NULL);
+    assert!(p_null.is_null());
     let one = [0.0; 3];
     let short = WaExploreTask {
         size: std::mem::size_of::<WaExploreTask>() as u32,
@@ -243,6 +359,131 @@ fn bad_arguments_are_codes_with_text() {
     unsafe { wa_planner_free(null_mut()) };
     unsafe { wa_controller_free(c) };
     unsafe { wa_controller_free(other) };
+}
+
+/// Asserts that two C reports are the same plan's (the planner's time apart).
+fn assert_same_plan(a: &WaGraspReport, b: &WaGraspReport, what: &str) {
+    let key = |r: &WaGraspReport| {
+        let values = [r.along, r.enclosure, r.surface_error, r.constraint_residual, r.keyframe_error, r.load];
+        (r.wrapping_first, r.wrapping_last, r.iterations, r.retracted, r.has_load, values.map(f64::to_bits))
+    };
+    assert_eq!(key(a), key(b), "{what}: {a:?} vs {b:?}");
+}
+
+/// A caller built against the first layout of `WaGraspTask` (up to `max_speed`) is accepted: the library reads
+/// only that much (whatever follows in its memory), and the later fields take their defaults: no mass or
+/// friction, no place, the home shape. A size between the two layouts is refused, naming both.
+#[test]
+fn a_grasp_task_of_the_first_layout_is_accepted_with_the_later_fields_defaulted() {
+    let s = Scenario::from_file("scenarios/grasp-cylinder.toml").unwrap();
+    let c = controller(&s.robot_path);
+    set_obstacles(c, &s, false);
+    let first = std::mem::offset_of!(WaGraspTask, mass);
+    let garbage = [f64::NAN; 2];
+    let old = WaGraspTask {
+        size: first as u32,
+        mass: -1.0,
+        friction: f64::NAN,
+        use_place: 7,
+        place: [f64::NAN; 3],
+        start: garbage.as_ptr(),
+        start_count: 2,
+        ..grasp_task(&s)
+    };
+    let mut p = null_mut();
+    assert_eq!(unsafe { wa_planner_grasp(c, &old, &mut p) }, WA_OK, "{}", creation_error());
+    let defaults = WaGraspTask {
+        size: std::mem::size_of::<WaGraspTask>() as u32,
+        ..WaGraspTask { mass: 0.0, friction: 0.0, use_place: 0, start: null(), start_count: 0, ..grasp_task(&s) }
+    };
+    let mut q = null_mut();
+    assert_eq!(unsafe { wa_planner_grasp(c, &defaults, &mut q) }, WA_OK, "{}", creation_error());
+    assert_same_plan(&c_report(p), &c_report(q), "first layout vs defaults");
+    // The Rust task of those defaults: no mass, no friction, no place, the home shape; the controller's obstacles.
+    let TaskSpec::Grasp(task, _, _) = TaskSpec::of(&s) else { unreachable!() };
+    let mut task = GraspTask { obstacles: controller_obstacles(&s), start: None, place: None, ..task };
+    (task.object.mass, task.object.friction) = (0.0, 0.0);
+    assert_same_report(&c_report(p), rust_plan(&s, &task).report(), "first layout");
+
+    let between = WaGraspTask { size: first as u32 + 8, ..grasp_task(&s) };
+    let mut r = null_mut();
+    assert_eq!(unsafe { wa_planner_grasp(c, &between, &mut r) }, WA_ERR_SIZE);
+    let (e, full) = (creation_error(), std::mem::size_of::<WaGraspTask>());
+    assert!(
+        e.contains(&format!("WaGraspTask.size = {}", first + 8)) && e.contains(&format!("{first} or {full}")),
+        "{e}"
+    );
+    assert!(r.is_null());
+    unsafe { wa_planner_free(p) };
+    unsafe { wa_planner_free(q) };
+    unsafe { wa_controller_free(c) };
+}
+
+/// The grasp planner plans around the controller's obstacles: a wall the controller holds just beyond the can
+/// leaves no wrap ("cannot do: cannot grasp ..."); the can itself among the controller's obstacles (as a caller
+/// who gives the controller its objects has it) is left out, and the plan is the one without it.
+#[test]
+fn the_grasp_planner_plans_around_the_controllers_obstacles_less_the_object() {
+    let s = Scenario::from_file("scenarios/grasp-cylinder.toml").unwrap();
+    let c = controller(&s.robot_path);
+    let task = grasp_task(&s);
+    let mut plans = Vec::new();
+    for with_object in [false, true] {
+        set_obstacles(c, &s, with_object);
+        let mut p = null_mut();
+        assert_eq!(unsafe { wa_planner_grasp(c, &task, &mut p) }, WA_OK, "{}", creation_error());
+        plans.push(c_report(p));
+        unsafe { wa_planner_free(p) };
+    }
+    assert_same_plan(&plans[0], &plans[1], "the can among the controller's obstacles");
+
+    // A wall just beyond the can (its far side at y = 0.255 m, the wall from y = 0.265 m), in the base frame.
+    let wall = WaObstacle {
+        size: std::mem::size_of::<WaObstacle>() as u32,
+        kind: WA_BOX,
+        dims: [0.5, 0.1, 0.3],
+        pose: wa_pose(&(s.base.inverse() * Isometry3::translation(0.375, 0.365, 0.3))),
+    };
+    assert_eq!(unsafe { wa_set_obstacles(c, &wall, 1) }, WA_OK);
+    let mut p = null_mut();
+    assert_eq!(unsafe { wa_planner_grasp(c, &task, &mut p) }, WA_ERR_CANNOT_DO);
+    let e = creation_error();
+    // (The planner's reason: no wrap it finds both clear of the wall and near enough the can's surface.)
+    assert!(e.starts_with("cannot do: cannot grasp \"object\": "), "{e}");
+    assert!(p.is_null());
+    unsafe { wa_controller_free(c) };
+}
+
+/// The report getter: the plan's report for a grasp planner; `WA_ERR_INVALID` with a text for another planner,
+/// `WA_ERR_NULL` for a null pointer, `WA_ERR_SIZE` for a report of a size this library does not know.
+#[test]
+fn the_grasp_report_is_refused_for_other_planners_and_bad_pointers() {
+    let s = Scenario::from_file("scenarios/grasp-cylinder.toml").unwrap();
+    let c = controller(&s.robot_path);
+    let reach = WaReachTask {
+        target: WaPose { position: [0.3, 0.0, 0.7], quaternion: [0.0, 0.0, 0.0, 1.0] },
+        ..WaReachTask::default()
+    };
+    let mut p = null_mut();
+    assert_eq!(unsafe { wa_planner_reach(c, &reach, &mut p) }, WA_OK, "{}", creation_error());
+    let mut r = WaGraspReport { size: std::mem::size_of::<WaGraspReport>() as u32, ..WaGraspReport::default() };
+    assert_eq!(unsafe { wa_planner_grasp_report(p, &mut r) }, WA_ERR_INVALID);
+    assert!(planner_error(p).contains("not a grasp's"), "{}", planner_error(p));
+    assert_eq!(r.iterations, 0, "nothing written");
+    unsafe { wa_planner_free(p) };
+
+    assert_eq!(unsafe { wa_planner_grasp(c, &grasp_task(&s), &mut p) }, WA_OK, "{}", creation_error());
+    assert_eq!(unsafe { wa_planner_grasp_report(null_mut(), &mut r) }, WA_ERR_NULL);
+    assert_eq!(unsafe { wa_planner_grasp_report(p, null_mut()) }, WA_ERR_NULL);
+    let mut wrong = WaGraspReport { size: 12, ..WaGraspReport::default() };
+    assert_eq!(unsafe { wa_planner_grasp_report(p, &mut wrong) }, WA_ERR_SIZE);
+    assert!(planner_error(p).contains("WaGraspReport.size = 12"), "{}", planner_error(p));
+    assert_eq!((wrong.size, wrong.iterations), (12, 0), "nothing written");
+    let r = c_report(p);
+    assert_eq!(r.size as usize, std::mem::size_of::<WaGraspReport>());
+    assert!(r.iterations > 0 && r.enclosure > 0.0, "{r:?}");
+    unsafe { wa_planner_free(p) };
+    unsafe { wa_controller_free(c) };
 }
 
 /// An exploration of a straight tunnel through the ABI (the ideal plant, the tunnel not given to the controller)
