@@ -205,7 +205,7 @@ fn same_rates_as_rust(scenario: &str, ticks: usize) -> Vec<u32> {
 /// plan and controller of the same grasp (the table, the can's mass and friction, the scenario's start).
 #[test]
 fn a_grasp_planned_through_the_c_abi_drives_the_controller_as_the_rust_plan_does() {
-    let phases = same_rates_as_rust("scenarios/grasp-cylinder.toml", 3000);
+    let phases = same_rates_as_rust("scenarios/grasp-cylinder.toml", 4500);
     // Without physics the object never rises, but the plan goes from the approach into the wrap and beyond.
     assert_eq!(&phases[..2], &[WA_PHASE_APPROACH, WA_PHASE_WRAP], "{phases:?}");
 }

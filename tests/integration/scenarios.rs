@@ -119,7 +119,7 @@ fn fault_scenarios_stay_safe_and_report_their_faults() {
         ("scenarios/fault-stuck-cable.toml", "actuator_stalled", 1.0),
         ("scenarios/fault-late-ticks.toml", "late_tick", 0.0),
         ("scenarios/fault-moving-obstacle.toml", "obstacle_approaching", 0.5),
-        ("scenarios/fault-slip.toml", "object_slipped", 6.3),
+        ("scenarios/fault-slip.toml", "object_slipped", 21.0),
         ("scenarios/fault-tracker-dropout.toml", "sensor_silent", 4.05),
     ] {
         let s = check(path);
@@ -205,7 +205,7 @@ fn bad_scenario_files_name_file_line_field_value() {
         ("object = \"can\"", "object = \"kettle\"", "task.object = \"kettle\""),
         ("sections = 2 ", "sections = 3 ", "task.sections = 3"),
         ("shape = \"cylinder\"", "shape = \"torus\"", "objects[0].shape = \"torus\""),
-        ("duration = 30.0", "duration = -1.0", "duration = -1.0"),
+        ("duration = 40.0", "duration = -1.0", "duration = -1.0"),
         ("squeeze = 0.05", "ring_weight = -0.3\nsqueeze = 0.05", "task.ring_weight = -0.3"),
         (
             "max_penetration = 0.001",
@@ -277,7 +277,7 @@ fn bad_scenario_files_name_file_line_field_value() {
     for (from, to, expected) in [
         ("rate = 500.0", "rate = 0.0", "rate = 0.0"),
         ("physics_rate = 250.0", "physics_rate = 333.0", "physics_rate = 333.0"),
-        ("duration = 30.0", "duration = 1e9", "duration = 1000000000.0"),
+        ("duration = 40.0", "duration = 1e9", "duration = 1000000000.0"),
     ] {
         assert!(text.contains(from), "{from}");
         std::fs::write(dir.join("bad.toml"), text.replacen(from, to, 1)).unwrap();

@@ -201,7 +201,7 @@ fn lerp(a: &[Shape], b: &[Shape], t: f64, out: &mut Vec<Shape>) {
 
 /// How much faster than [`GraspConfig::max_speed`] the wrap's own points may move (its sections curl and open
 /// quickly; the sections below carry the arm).
-const WRAP_SPEEDUP: f64 = 1.5;
+const WRAP_SPEEDUP: f64 = 2.0;
 
 /// Duration of the move from `a` to `b` (wrap from section `first`) at `speed` for any sampled backbone point
 /// below the wrap and [`WRAP_SPEEDUP`] × that for the wrap's, s (at least 0.5).

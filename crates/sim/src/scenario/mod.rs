@@ -1122,8 +1122,8 @@ mod tests {
         let Task::Grasp { sections, place, .. } = s.task else { panic!("{:?}", s.task) };
         assert_eq!((sections, place), (None, None));
         // Defaults; the file's own max_push.
-        assert_eq!((s.criteria.place_tolerance, s.criteria.max_push), (0.01, 0.08));
-        let s = Scenario::from_toml(&text.replace("max_push = 0.08", "place_tolerance = 0.004"), path).unwrap();
+        assert_eq!((s.criteria.place_tolerance, s.criteria.max_push), (0.01, 0.01));
+        let s = Scenario::from_toml(&text.replace("max_push = 0.01", "place_tolerance = 0.004"), path).unwrap();
         assert_eq!((s.criteria.place_tolerance, s.criteria.max_push), (0.004, 0.01));
         // Refused, at the line of the field.
         let line = text.lines().position(|l| l == "[task]").unwrap() + 2;
@@ -1153,7 +1153,7 @@ mod tests {
         for (criterion, field) in
             [("max_push = -0.01", "criteria.max_push"), ("place_tolerance = 0.0", "criteria.place_tolerance")]
         {
-            let e = Scenario::from_toml(&text.replace("max_push = 0.08", criterion), path).unwrap_err().to_string();
+            let e = Scenario::from_toml(&text.replace("max_push = 0.01", criterion), path).unwrap_err().to_string();
             assert!(e.contains(field), "{criterion}: {e}");
         }
     }
