@@ -282,7 +282,7 @@ impl GraspPlanner {
             }));
         }
         // More sections below the wrap first: they can lift the ring without turning it.
-        ok.sort_by(|a, b| b.cmp(a).reverse());
+        ok.sort_by(|a, b| b.cmp(a));
         Ok(ok)
     }
 }
@@ -347,39 +347,51 @@ impl Planner for GraspPlanner {
             None => robot.home_shapes(),
         };
         let search = self.search();
-        // The grasp shapes of every wrap count, best first; the first that makes a whole plan (keyframes, a clear
-        // approach and closing) is the plan, else the reason the best one could not.
-        let mut candidates = Vec::new();
-        let mut iterations = 0;
-        for first in firsts {
-            let found = search.grasp(&arm, &clear, &surface, first, task.object.mass, &start);
-            iterations += found.iter().map(|g| g.iterations).sum::<usize>();
-            candidates.extend(found);
-        }
+        // Wrap counts in order (more sections below the wrap first: they lift the ring level); for each, starts
+        // until GOOD_ENOUGH of them meet the surface within the constraints, and the best of those that makes a
+        // whole plan (keyframes, a clear approach and closing) is the plan. When none does, the reason is the best
+        // candidate's.
         let good = |g: &GraspShape| g.violation < 1e-3 && g.surface_error < c.surface_tolerance;
-        // Good ones first (more sections below the wrap first, then cost), then the rest by cost.
-        candidates.sort_by(|a, b| good(b).cmp(&good(a)).then(b.first.cmp(&a.first)).then(a.cost.total_cmp(&b.cost)));
+        let by_quality = |a: &GraspShape, b: &GraspShape| {
+            good(b).cmp(&good(a)).then(b.first.cmp(&a.first)).then(a.cost.total_cmp(&b.cost))
+        };
         let context =
             Context { task, robot, arm: &arm, clear: &clear, surface: &surface, search: &search, start: &start };
-        let mut first_error = None;
-        for (k, g) in candidates.iter().enumerate() {
-            if k > 0 && !good(g) {
-                break;
-            }
-            match self.build(&context, g) {
-                Ok(mut plan) => {
-                    plan.report.iterations = iterations;
-                    plan.report.time = clock.elapsed().as_secs_f64();
-                    return Ok(plan);
+        let (mut all, mut first_error, mut iterations) = (Vec::new(), None, 0);
+        for first in firsts {
+            let mut found = search.grasp(&arm, &clear, &surface, first, task.object.mass, &start, &|f| {
+                f.iter().filter(|g| good(g)).count() >= GOOD_ENOUGH
+            });
+            iterations += found.iter().map(|g| g.iterations).sum::<usize>();
+            found.sort_by(by_quality);
+            for g in found.iter().take_while(|g| good(g)) {
+                match self.build(&context, g) {
+                    Ok(mut plan) => {
+                        plan.report.iterations = iterations;
+                        plan.report.time = clock.elapsed().as_secs_f64();
+                        return Ok(plan);
+                    }
+                    Err(e) => {
+                        first_error.get_or_insert(e);
+                    }
                 }
-                Err(e) => {
-                    first_error.get_or_insert(e);
-                }
             }
+            all.extend(found);
         }
-        Err(first_error.unwrap_or_else(|| CannotDo::new(format!("cannot grasp \"{name}\": no wrap found"))))
+        all.sort_by(by_quality);
+        Err(match (first_error, all.first()) {
+            (Some(e), _) => e,
+            (None, Some(best)) => match self.build(&context, best) {
+                Err(e) => e,
+                Ok(_) => CannotDo::new(format!("cannot grasp \"{name}\": no wrap found")),
+            },
+            (None, None) => CannotDo::new(format!("cannot grasp \"{name}\": no wrap found")),
+        })
     }
 }
+
+/// Solutions within tolerance a wrap count's starts look for before its best is tried.
+const GOOD_ENOUGH: usize = 3;
 
 /// What building a plan from a grasp shape needs.
 struct Context<'a> {

@@ -531,7 +531,7 @@ pub(crate) fn wrap_points(shapes: &[Shape], first: usize) -> Vec<Vector3<f64>> {
 }
 
 impl ShapeSearch {
-    /// The best grasp shape wrapping `surface` with sections `first..`, from several starts.
+    /// Grasp shapes wrapping `surface` with sections `first..`, one per start, until `enough` says so.
     pub(crate) fn grasp(
         &self,
         arm: &Arm,
@@ -540,6 +540,7 @@ impl ShapeSearch {
         first: usize,
         mass: f64,
         start: &[Shape],
+        enough: &dyn Fn(&[GraspShape]) -> bool,
     ) -> Vec<GraspShape> {
         let n = arm.sections();
         let half_length = match surface {
@@ -573,6 +574,9 @@ impl ShapeSearch {
                 arm.scale(&shapes, &mut z);
                 z[3 * n] = 0.0;
                 found.push(self.grasp_shape(arm, surface, first, mass, sqp::solve(&program, &z, &self.sqp)));
+                if enough(&found) {
+                    return found;
+                }
             }
         }
         found
