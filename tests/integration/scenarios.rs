@@ -176,6 +176,81 @@ fn families_are_reproducible_and_inside_their_ranges() {
     assert_eq!(a[3].name, "grasp-family#3");
 }
 
+/// `[family.link]`: a support follows the object it carries (drawn values), and a can rests on its posts (its
+/// height follows its drawn radius); the linked values follow the drawn ones in the instance's list.
+#[test]
+fn linked_family_fields_follow_their_sources() {
+    let pose = |o: &wholearm::world::Obstacle| o.pose.translation.vector;
+    let radius = |s: &Scenario| match &s.objects[0].body.shape {
+        wholearm::world::ObstacleShape::Cylinder { radius, .. } => *radius,
+        other => panic!("{other:?}"),
+    };
+    let cans = instances("scenarios/grasp-family-octarm4.toml").unwrap();
+    for s in &cans {
+        let (can, table) = (pose(&s.objects[0].body), pose(&s.obstacles[0]));
+        assert_eq!((table.x, table.y, table.z), (can.x, can.y, 0.10), "{}", s.name);
+        let wholearm::world::ObstacleShape::Box { half_extents } = s.obstacles[0].shape else { panic!() };
+        assert!((half_extents.x - (radius(s) - 0.02)).abs() < 1e-12 && half_extents.y == half_extents.x, "{}", s.name);
+        let (_, drawn) = s.instance.as_ref().unwrap();
+        let linked: Vec<&str> = drawn[5..].iter().map(|(f, _)| f.as_str()).collect();
+        assert!(linked.len() == 4 && linked.iter().all(|f| f.starts_with("obstacles[0].")), "{drawn:?}");
+    }
+    assert!(cans.windows(2).all(|w| pose(&w[0].obstacles[0]) != pose(&w[1].obstacles[0])));
+    for s in &instances("scenarios/grasp-family-hanging.toml").unwrap() {
+        let can = pose(&s.objects[0].body);
+        assert!((can.z - (radius(s) + 0.67)).abs() < 1e-12, "{}: rests on the posts", s.name);
+        let (left, right) = (pose(&s.obstacles[0]), pose(&s.obstacles[1]));
+        assert!((left.y - (can.y - 0.13)).abs() < 1e-12 && (right.y - (can.y + 0.13)).abs() < 1e-12, "{}", s.name);
+        assert_eq!((left.x, right.x), (can.x, can.x));
+    }
+}
+
+/// A bad link is named by file, field and value: to a field the scenario does not have, of a field that is also
+/// varied, from a field that is itself linked, or not a `{ from, offset }` table.
+#[test]
+fn bad_family_links_name_file_field_and_value() {
+    let text = std::fs::read_to_string("scenarios/grasp-family-octarm4.toml").unwrap();
+    let dir = std::env::temp_dir().join(format!("wholearm-link-{}", std::process::id()));
+    std::fs::create_dir_all(dir.join("robots")).unwrap();
+    std::fs::copy("scenarios/robots/octarm4.toml", dir.join("robots/octarm4.toml")).unwrap();
+    let from = "\"obstacles[0].position[0]\" = { from = \"objects[0].position[0]\", offset = 0.0 }";
+    assert!(text.contains(from));
+    let cases = [
+        (
+            "\"obstacles[0].position[0]\" = { from = \"objects[3].position[0]\", offset = 0.0 }",
+            "family.link.\"obstacles[0].position[0]\".from = \"objects[3].position[0]\": names no number",
+        ),
+        (
+            "\"obstacles[4].position[0]\" = { from = \"objects[0].position[0]\" }",
+            "family.link.\"obstacles[4].position[0]\" = \"obstacles[4].position[0]\": names no number",
+        ),
+        (
+            "\"objects[0].mass\" = { from = \"objects[0].radius\" }",
+            "family.link.\"objects[0].mass\" = { from = \"objects[0].radius\" }: is also in [family.vary]",
+        ),
+        (
+            "\"obstacles[0].position[2]\" = { from = \"obstacles[0].position[1]\" }",
+            "family.link.\"obstacles[0].position[2]\".from = \"obstacles[0].position[1]\": is itself linked",
+        ),
+        (
+            "\"obstacles[0].position[0]\" = { from = \"objects[0].position[0]\", offset = \"2 cm\" }",
+            "family.link.\"obstacles[0].position[0]\".offset = \"2 cm\": must be a finite number",
+        ),
+        (
+            "\"obstacles[0].position[0]\" = { offset = 0.1 }",
+            "family.link.\"obstacles[0].position[0]\".from: is missing",
+        ),
+        ("\"obstacles[0].position[0]\" = 0.5", "family.link.\"obstacles[0].position[0]\" = 0.5: must be { from"),
+    ];
+    for (to, expected) in cases {
+        let path = dir.join("bad.toml");
+        std::fs::write(&path, text.replacen(from, to, 1)).unwrap();
+        let e = Scenario::from_file(&path).unwrap_err().to_string();
+        assert!(e.starts_with(&format!("{}:", path.display())) && e.contains(expected), "{e}\nexpected {expected}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 #[test]
 fn shards_partition_the_sweep() {
     let whole = || sweep::Sweep::of(&[Path::new("scenarios")]).unwrap();

@@ -151,6 +151,9 @@ pub struct Family {
     pub min_success: f64,
     /// Field paths and their [min, max] ranges.
     pub vary: Vec<(String, f64, f64)>,
+    /// Linked fields (`[family.link]`): field path, the field path it follows, and the offset; set after the draws
+    /// to the value of the field it follows (drawn, or the file's) plus the offset.
+    pub link: Vec<(String, String, f64)>,
 }
 
 /// Most control ticks a run may have (`duration` × `rate`): an hour at 500 Hz is 1.8 million. A run keeps figures
@@ -263,7 +266,7 @@ pub struct Scenario {
     /// For a family instance: the family's name.
     pub family_name: Option<String>,
     /// For a family instance: its index and the value drawn for each varied field (field path, value), in the
-    /// order of `[family.vary]`.
+    /// order of `[family.vary]`, then the value each linked field took, in the order of `[family.link]`.
     pub instance: Option<(usize, Vec<(String, f64)>)>,
 }
 

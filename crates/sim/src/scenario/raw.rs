@@ -191,6 +191,8 @@ pub struct RawFamily {
     pub seed: u64,
     pub min_success: Option<f64>,
     pub vary: toml::Table,
+    #[serde(default)]
+    pub link: toml::Table,
 }
 
 #[derive(Deserialize)]
