@@ -176,7 +176,7 @@ fn families_are_reproducible_and_inside_their_ranges() {
     assert_eq!(a[3].name, "grasp-family#3");
 }
 
-/// `[family.link]`: a support follows the object it carries (drawn values), and a can rests on its posts (its
+/// `[family.link]`: a support follows the object it carries (drawn values), and a ball rests on its post (its
 /// height follows its drawn radius); the linked values follow the drawn ones in the instance's list.
 #[test]
 fn linked_family_fields_follow_their_sources() {
@@ -197,11 +197,10 @@ fn linked_family_fields_follow_their_sources() {
     }
     assert!(cans.windows(2).all(|w| pose(&w[0].obstacles[0]) != pose(&w[1].obstacles[0])));
     for s in &instances("scenarios/grasp-family-hanging.toml").unwrap() {
-        let can = pose(&s.objects[0].body);
-        assert!((can.z - (radius(s) + 0.67)).abs() < 1e-12, "{}: rests on the posts", s.name);
-        let (left, right) = (pose(&s.obstacles[0]), pose(&s.obstacles[1]));
-        assert!((left.y - (can.y - 0.13)).abs() < 1e-12 && (right.y - (can.y + 0.13)).abs() < 1e-12, "{}", s.name);
-        assert_eq!((left.x, right.x), (can.x, can.x));
+        let (ball, post) = (pose(&s.objects[0].body), pose(&s.obstacles[0]));
+        let wholearm::world::ObstacleShape::Sphere { radius } = s.objects[0].body.shape else { panic!() };
+        assert!((ball.z - (radius + 0.60)).abs() < 1e-12, "{}: rests on the post", s.name);
+        assert_eq!((post.x, post.y, post.z), (ball.x, ball.y, 0.30), "{}", s.name);
     }
 }
 
