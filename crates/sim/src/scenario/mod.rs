@@ -2,8 +2,8 @@
 //! phases, the control rate and duration, and the criteria a run must meet. Files are TOML (format in
 //! `scenarios/README.md`); loading validates everything and names the file, line, field and value of any error.
 //!
-//! A scenario may declare a family (`[family]`: parameter ranges, a seed and a count); [`instances`] expands it
-//! into seeded, reproducible scenarios named `name#k`.
+//! A scenario may declare a family (`[family]`: parameter ranges, fields linked to others, a seed and a count);
+//! [`instances`] expands it into seeded, reproducible scenarios named `name#k`.
 
 mod family;
 pub mod faults;
