@@ -165,7 +165,9 @@ fn the_c_path_gives_the_rust_paths_rates_with_the_same_readings() {
 /// `WA_ERR_INPUT`.
 #[test]
 fn bad_sensor_input_is_a_code_or_a_fault_and_never_a_nan_rate() {
-    let c = new_c(None).unwrap();
+    // No solver deadline: the claim is about the readings, and a solve cut short on a loaded machine falls back
+    // (WA_FALLBACK), which is not what this checks.
+    let c = new_c(Some(&WaConfig { solver_time_limit: f64::INFINITY, ..WaConfig::default() })).unwrap();
     let (q, tip) = at_home_with_a_goal(c);
     let mut rates = vec![0.0; q.len()];
     let mut d = WaDiagnostics::default();

@@ -118,3 +118,52 @@ fn on_octarm_the_lift_tilts_the_ring_as_documented() {
     assert!((5f64.to_radians()..20f64.to_radians()).contains(&tilt), "the ring tilts {:.2}°", tilt.to_degrees());
     assert!((0.5..0.8).contains(&rise), "the can rises {:.0} % of the lift", 100.0 * rise);
 }
+
+/// The grasp families sample what a user varies (object kind and size over the wrap range, position on both sides
+/// and in front, base pose, mass, friction): inside their stated ranges the planner refuses at most one of the
+/// first ten instances of each (a refusal inside the range is a failure; measured over all 20: none for cans and
+/// boxes, 2 of 20 for the tilted base, results/grasp-plan.md), and each plan's wrap lies on the object within
+/// tolerance with its constraints holding.
+#[test]
+fn the_planner_refuses_at_most_one_in_ten_inside_the_families_ranges() {
+    use wholearm::plan::{GraspConfig, GraspPlanner, Planner};
+    for path in [
+        "scenarios/grasp-family-octarm4.toml",
+        "scenarios/grasp-family-boxes.toml",
+        "scenarios/grasp-family-hanging.toml",
+        "scenarios/grasp-family-tilted-base.toml",
+    ] {
+        let mut refused = Vec::new();
+        for s in wholearm::scenario::instances(path).unwrap().iter().take(10) {
+            let TaskSpec::Grasp(task, _, _) = TaskSpec::of(s) else { panic!("{path}: not a grasp") };
+            let config = GraspConfig { max_speed: s.max_speed, ..GraspConfig::default() };
+            let planned = GraspPlanner { config }.plan(&task, &s.robot);
+            let plan = match planned {
+                Ok(plan) => plan,
+                Err(e) => {
+                    assert!(e.to_string().starts_with("cannot do: cannot grasp"), "{}: {e}", s.name);
+                    refused.push(format!("{}: {e}", s.name));
+                    continue;
+                }
+            };
+            let r = plan.report();
+            assert!(r.violation < 1e-3 && r.surface_error < config.surface_tolerance, "{}: {r:?}", s.name);
+            assert!(r.enclosure >= config.min_wrap_angle - 1e-6, "{}: {r:?}", s.name);
+        }
+        assert!(refused.len() <= 1, "{path}: {refused:#?}");
+    }
+}
+
+/// Pick and place on the ideal plant: the can is lifted, carried 6 cm along the table, set down within the 1 cm
+/// tolerance (measured 1.6–2.5 mm) and let go, pushed less than 1 cm while the wrap closed.
+#[test]
+fn a_placed_can_ends_within_tolerance_and_released() {
+    let s = Scenario::from_file("scenarios/grasp-place-octarm4.toml").unwrap();
+    let summary = run_with(&s, &Cancel::new(), |_| {}).unwrap();
+    let names: Vec<_> = summary.phases.iter().map(|p| p.name).collect();
+    assert_eq!(names, ["approach", "wrap", "settle", "lift", "hold", "place", "release", "done"]);
+    assert!(summary.place_error.is_some_and(|e| e <= 0.01), "{:?}", summary.place_error);
+    assert_eq!(summary.released, Some(true));
+    assert!(summary.push.is_some_and(|p| p <= 0.01), "{:?}", summary.push);
+    assert!(summary.object_rise.is_some_and(|r| r >= 0.048), "{:?}", summary.object_rise);
+}

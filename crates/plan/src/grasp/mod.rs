@@ -1,10 +1,10 @@
 //! Grasp and place: the whole arm's shape is planned before the arm moves, then tracked.
 //!
-//! **Planning** ([`GraspPlanner::plan`], the program in [`shape`]). The planner chooses which distal sections
+//! **Planning** ([`GraspPlanner::plan`], the program in `shape.rs`). The planner chooses which distal sections
 //! wrap, where on the object the wrap lies (its plane across the object's axis, its start and where along the
 //! axis) and every section's shape, by a nonlinear program over all the section shapes solved by sequential QP
-//! with Clarabel subproblems from several starts (the method and the program are in [`shape`]'s and
-//! `sqp`'s docs). From the grasp shape it solves the *keyframes*, each the same program with the wrap's points
+//! with Clarabel subproblems from several starts (the method and the program are in the docs of `shape.rs` and
+//! `sqp.rs`). From the grasp shape it solves the *keyframes*, each the same program with the wrap's points
 //! asked somewhere: the **pre-wrap** (the wrap opened to a fraction of its curvature and backed off from the
 //! object by [`GraspConfig::wrap_gap`]), the **lifted** shape (the ring raised by the lift, its orientation kept),
 //! and for a placing task the **carried** (over the place), **placed** and **released** shapes. The moves between
@@ -15,20 +15,23 @@
 //! ([`GraspPlan::report`]).
 //!
 //! **Execution** ([`Plan::update`]). Each phase moves a reference shape from one keyframe to the next (eased, at
-//! most [`GraspConfig::max_speed`] for any sampled point), and the command asks for it: the end of every section
-//! below the wrap as a point target (measured by the controller on its sensed estimate, so a sagging arm is
-//! corrected), the wrap's start frame's orientation, and every section's shape (lightly for the sections below the
-//! wrap, whose points lead). Phases: *approach* (start → pre-wrap, the object an obstacle); *wrap* (pre-wrap →
-//! grasp: the start closes the gap while the wrap curls, and since an arc curling about a fixed tangent point
-//! stays outside the circle it closes onto, the wrap meets the object without sweeping into it); *settle* (the
-//! squeeze ramps up); *lift*; *hold*; then, placing: *place* (carried, then set down), *release* (the wrap opens
-//! and backs off); *done*.
+//! most [`GraspConfig::max_speed`] for any sampled point below the wrap and twice that for the wrap's), and the
+//! command asks for it: the end of every section below the wrap as a point target, the wrap's start frame's
+//! orientation, every section's shape (lightly for the sections below the wrap, whose points lead), and, while the
+//! wrap holds the object, the middle and end of each wrapping section as point targets moved into the object by
+//! the squeeze (the object resists them: that is the grip). Point targets are measured by the controller on its
+//! sensed estimate, and a move ends when the arm has arrived there ([`Observation::estimate`]) or is overdue.
+//! Phases: *approach* (start → pre-wrap, the object an obstacle); *wrap* (pre-wrap → grasp: the start closes the
+//! gap while the wrap curls, and since an arc curling about a fixed tangent point stays outside the circle it
+//! closes onto, the wrap meets the object without sweeping into it); *settle* (the squeeze ramps up); *lift*;
+//! *hold*; then, placing: *place* (carried, then set down), *release* (the wrap opens and backs off); *done*.
 
 pub(crate) mod shape;
 
 use std::time::Instant;
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use wholearm_core::actuation::Actuation;
 use wholearm_core::control::{Command, PointTarget, ShapeTarget, TipCommand};
 use wholearm_core::kinematics::{BackbonePoint, ChainState, Shape};
 use wholearm_core::robot::Robot;
@@ -254,13 +257,20 @@ impl GraspPlanner {
             let mut too_small = None;
             for (i, section) in robot.sections.iter().enumerate().skip(first) {
                 let kappa = 1.0 / (radius + radii[i]);
-                if kappa > section.max_curvature {
-                    too_small = Some(format!(
-                        "section {i} would bend to {kappa:.3} 1/m around it, beyond its {:.3} 1/m",
-                        section.max_curvature
-                    ));
+                match longest_at(robot, i, kappa) {
+                    _ if kappa > section.max_curvature => {
+                        too_small = Some(format!(
+                            "section {i} would bend to {kappa:.3} 1/m around it, beyond its {:.3} 1/m",
+                            section.max_curvature
+                        ))
+                    }
+                    None => {
+                        too_small = Some(format!(
+                            "section {i} cannot bend to {kappa:.3} 1/m around it within its actuators' travel"
+                        ))
+                    }
+                    Some(s) => angle += kappa * s,
                 }
-                angle += kappa * section.length.max;
             }
             if let Some(why) = too_small {
                 small.get_or_insert(why);
@@ -285,6 +295,43 @@ impl GraspPlanner {
         ok.sort_by(|a, b| b.cmp(a));
         Ok(ok)
     }
+}
+
+/// The longest section `i` can be bent to curvature `kappa` (in its best direction) with every actuator inside its
+/// travel, less the program's margin; `None` if no length can. The other sections straight at mid length (a tendon
+/// drive's cables through them change little with their shape).
+fn longest_at(robot: &Robot, i: usize, kappa: f64) -> Option<f64> {
+    let section = &robot.sections[i];
+    let mut shapes = robot.home_shapes();
+    let mut actuators = vec![0.0; robot.actuator_count()];
+    let inside = |shapes: &[Shape], actuators: &mut [f64]| {
+        robot.drive.actuators(shapes, actuators).is_ok()
+            && actuators.iter().zip(&robot.limits.travel).all(|(a, r)| {
+                let u = (a - r.min) / (r.max - r.min);
+                (shape::TRAVEL_MARGIN..=1.0 - shape::TRAVEL_MARGIN).contains(&u)
+            })
+    };
+    let mut best: Option<f64> = None;
+    for k in 0..24 {
+        let phi = k as f64 * std::f64::consts::TAU / 24.0;
+        // Lengths that fit form an interval: scan for one, then push its top end up by bisection.
+        let steps = 32;
+        let at = |j: usize| section.length.min + (section.length.max - section.length.min) * j as f64 / steps as f64;
+        let Some(j) = (0..=steps).rev().find(|&j| {
+            shapes[i] = Shape::from_polar(at(j), kappa, phi);
+            inside(&shapes, &mut actuators)
+        }) else {
+            continue;
+        };
+        let (mut lo, mut hi) = (at(j), if j == steps { at(j) } else { at(j + 1) });
+        for _ in 0..20 {
+            let mid = 0.5 * (lo + hi);
+            shapes[i] = Shape::from_polar(mid, kappa, phi);
+            if inside(&shapes, &mut actuators) { lo = mid } else { hi = mid }
+        }
+        best = Some(best.map_or(lo, |b: f64| b.max(lo)));
+    }
+    best
 }
 
 /// Checks the straight move `a` → `b` in shape space; `Err` names the closest pair where a sample comes nearer
@@ -359,9 +406,9 @@ impl Planner for GraspPlanner {
             Context { task, robot, arm: &arm, clear: &clear, surface: &surface, search: &search, start: &start };
         let (mut all, mut first_error, mut iterations) = (Vec::new(), None, 0);
         for first in firsts {
-            let mut found = search.grasp(&arm, &clear, &surface, first, task.object.mass, &start, &|f| {
-                f.iter().filter(|g| good(g)).count() >= GOOD_ENOUGH
-            });
+            let wrap = shape::Wrapping { surface: &surface, first, mass: task.object.mass };
+            let mut found =
+                search.grasp((&arm, &clear), &wrap, &start, &|f| f.iter().filter(|g| good(g)).count() >= GOOD_ENOUGH);
             iterations += found.iter().map(|g| g.iterations).sum::<usize>();
             found.sort_by(by_quality);
             for g in found.iter().take_while(|g| good(g)) {
@@ -504,7 +551,9 @@ impl GraspPlanner {
         };
         let prewrap = key(&opened, &open, Some(0.5 * c.wrap_gap), "no pre-wrap shape clear of it", loose)?;
         let lift = Isometry3::from_parts(Translation3::from(up * task.lift), UnitQuaternion::identity());
-        let lifted = match key(&shape::moved(&ring, &lift), &g.shapes, None, "cannot lift it", c.keyframe_tolerance) {
+        // A lifted ring a little off its rigid motion still carries the object most of the way (the criterion is 80 %).
+        let lift_tolerance = c.keyframe_tolerance.max(0.2 * task.lift);
+        let lifted = match key(&shape::moved(&ring, &lift), &g.shapes, None, "cannot lift it", lift_tolerance) {
             Ok(s) => s,
             // With one section below the wrap the ring cannot rise level: the lift tilts it (see `note`).
             Err(_) if first < 2 => lift_tilted(arm, search, clear, &g.shapes, first, &ring, &lift),

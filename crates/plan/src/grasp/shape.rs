@@ -56,7 +56,7 @@ const ENCLOSURE_WEIGHT: f64 = 0.3;
 /// Weight of the distance from the reference shape in keyframes (scaled units).
 const REFERENCE_WEIGHT: f64 = 0.05;
 /// Fraction of each actuator's travel kept free at both ends.
-const TRAVEL_MARGIN: f64 = 0.02;
+pub(crate) const TRAVEL_MARGIN: f64 = 0.02;
 /// Largest distance a proximity query reports, m.
 const QUERY_REACH: f64 = 0.3;
 
@@ -362,6 +362,14 @@ pub(crate) struct ShapeSearch {
     pub sqp: SqpConfig,
 }
 
+/// What a grasp shape wraps: the surface, from which section on, and the object's mass (for the lift load).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Wrapping<'a> {
+    pub surface: &'a Surface,
+    pub first: usize,
+    pub mass: f64,
+}
+
 /// A solved grasp shape.
 #[derive(Clone, Debug)]
 pub(crate) struct GraspShape {
@@ -534,14 +542,12 @@ impl ShapeSearch {
     /// Grasp shapes wrapping `surface` with sections `first..`, one per start, until `enough` says so.
     pub(crate) fn grasp(
         &self,
-        arm: &Arm,
-        clear: &Clearances,
-        surface: &Surface,
-        first: usize,
-        mass: f64,
+        (arm, clear): (&Arm, &Clearances),
+        wrap: &Wrapping,
         start: &[Shape],
         enough: &dyn Fn(&[GraspShape]) -> bool,
     ) -> Vec<GraspShape> {
+        let Wrapping { surface, first, mass } = *wrap;
         let n = arm.sections();
         let half_length = match surface {
             Surface::Axis { half_length, .. } => *half_length,
@@ -556,7 +562,17 @@ impl ShapeSearch {
             let c = surface.centre();
             c.y.atan2(c.x)
         };
-        for (below_bend, below_length) in [(0.0, 0.5), (0.5, 0.5), (0.0, 1.0), (0.5, 1.0)] {
+        let quarter = std::f64::consts::FRAC_PI_2;
+        let below_starts = [
+            (0.0, 0.5, 0.0),
+            (0.5, 0.5, 0.0),
+            (0.0, 1.0, 0.0),
+            (0.5, 1.0, 0.0),
+            (0.5, 0.75, quarter),
+            (0.5, 0.75, -quarter),
+            (1.0, 0.75, 0.0),
+        ];
+        for (below_bend, below_length, turn) in below_starts {
             for j in 0..6 {
                 let phi = j as f64 * std::f64::consts::TAU / 6.0;
                 let mut shapes = start.to_vec();
@@ -565,7 +581,7 @@ impl ShapeSearch {
                     if i < first {
                         let k = below_bend * sec.max_curvature * 0.3;
                         let s = sec.length.min + below_length * (sec.length.max - sec.length.min);
-                        *sh = Shape::from_polar(s, k, toward);
+                        *sh = Shape::from_polar(s, k, toward + turn);
                     } else {
                         let k = (1.0 / (surface.radius() + arm.radii[i])).min(0.95 * sec.max_curvature);
                         *sh = Shape::from_polar(sec.length.mid(), k, phi);
