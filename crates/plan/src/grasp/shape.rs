@@ -294,24 +294,36 @@ impl Clearances {
         self.query.borrow_mut().capsule(a, b, r, e, QUERY_REACH).map_or(QUERY_REACH, |p| p.distance)
     }
 
-    /// Constraints of every body chord: clearance from the obstacles, and from the object of `object_clear(i)`
-    /// for section i (`None`: the object may be touched or is carried).
-    fn write(&self, chain: &ChainState, radii: &[f64], object_clear: &dyn Fn(usize) -> Option<f64>, c: &mut Vec<f64>) {
+    /// Visits every body chord's clearance from every obstacle and from the object: section, the entry, whether it
+    /// is the object, and the clearance less the required distance (`None`: the object is not checked for this
+    /// section, `object_clear(i)` being `None`).
+    fn each(
+        &self,
+        chain: &ChainState,
+        radii: &[f64],
+        object_clear: &dyn Fn(usize) -> Option<f64>,
+        mut visit: impl FnMut(usize, &ObstacleEntry, bool, Option<f64>),
+    ) {
         for (i, r) in radii.iter().enumerate() {
             let mut prev = chain.frame(i).translation.vector;
             for k in 1..=PIECES {
                 let p =
                     chain.point(BackbonePoint { section: i, fraction: k as f64 / PIECES as f64 }).translation.vector;
                 for (e, safe) in &self.obstacles {
-                    c.push((safe - self.distance(&prev, &p, *r, e)) / CLEARANCE_SCALE);
+                    visit(i, e, false, Some(self.distance(&prev, &p, *r, e) - safe));
                 }
                 if let Some(e) = &self.object {
-                    let clear = object_clear(i);
-                    c.push(clear.map_or(-1.0, |clear| (clear - self.distance(&prev, &p, *r, e)) / CLEARANCE_SCALE));
+                    visit(i, e, true, object_clear(i).map(|clear| self.distance(&prev, &p, *r, e) - clear));
                 }
                 prev = p;
             }
         }
+    }
+
+    /// Constraints of every body chord: clearance from the obstacles, and from the object of `object_clear(i)`
+    /// for section i (`None`: the object may be touched or is carried).
+    fn write(&self, chain: &ChainState, radii: &[f64], object_clear: &dyn Fn(usize) -> Option<f64>, c: &mut Vec<f64>) {
+        self.each(chain, radii, object_clear, |_, _, _, gap| c.push(gap.map_or(-1.0, |g| -g / CLEARANCE_SCALE)));
     }
 
     /// The smallest clearance of `shapes` from the obstacles (and from the object for sections with
@@ -323,26 +335,12 @@ impl Clearances {
         object_clear: &dyn Fn(usize) -> Option<f64>,
     ) -> (f64, String) {
         let mut worst = (f64::INFINITY, String::new());
-        for (i, r) in radii.iter().enumerate() {
-            let mut prev = chain.frame(i).translation.vector;
-            for k in 1..=PIECES {
-                let p =
-                    chain.point(BackbonePoint { section: i, fraction: k as f64 / PIECES as f64 }).translation.vector;
-                for (e, safe) in &self.obstacles {
-                    let d = self.distance(&prev, &p, *r, e) - safe;
-                    if d < worst.0 {
-                        worst = (d, format!("section {i} and obstacle \"{}\"", e.obstacle().name));
-                    }
-                }
-                if let (Some(e), Some(clear)) = (&self.object, object_clear(i)) {
-                    let d = self.distance(&prev, &p, *r, e) - clear;
-                    if d < worst.0 {
-                        worst = (d, format!("section {i} and the object \"{}\"", e.obstacle().name));
-                    }
-                }
-                prev = p;
+        self.each(chain, radii, object_clear, |i, e, object, gap| {
+            if let Some(d) = gap.filter(|d| *d < worst.0) {
+                let what = if object { "the object" } else { "obstacle" };
+                worst = (d, format!("section {i} and {what} \"{}\"", e.obstacle().name));
             }
-        }
+        });
         worst
     }
 }
