@@ -116,13 +116,13 @@ pub(crate) fn solve(p: &dyn Nlp, x0: &[f64], config: &SqpConfig) -> SqpResult {
     let (mut g, mut b) = (vec![0.0; m], vec![0.0; nc.max(1)]);
     let (mut lo, mut hi) = (vec![0.0; m], vec![0.0; m]);
     let mut iterations = 0;
-    let fd: f64 = 1e-6;
+    // Central-difference step (scaled units).
+    let step = 1e-6;
     let mut xp = x.clone();
     while iterations < config.max_iterations {
         iterations += 1;
         // Central-difference Jacobians.
         for j in 0..n {
-            let step = fd.max(1e-9);
             xp.copy_from_slice(&x);
             xp[j] = x[j] + step;
             let plus = evaluate(p, &xp);

@@ -175,11 +175,10 @@ pub struct GraspPlan {
     report: GraspReport,
     first: usize,
     moves: Vec<Move>,
-    /// The move under way, the shape it started from and when, and its duration.
+    /// The move under way (its duration is the move's), the shape and squeeze it started from.
     current: usize,
     from: Vec<Shape>,
     from_squeeze: f64,
-    duration: f64,
     stage: Stage,
     hold: f64,
     ring_weight: f64,
@@ -461,8 +460,6 @@ impl GraspPlanner {
         let name = task.object.body.name.clone();
         let world_to_base = task.base.inverse();
         let radii = robot.body_radii();
-        let iterations = 0;
-        let clock = Instant::now();
         let first = g.first;
         if g.surface_error >= c.surface_tolerance {
             return Err(CannotDo::new(format!(
@@ -502,7 +499,7 @@ impl GraspPlanner {
         // Holding by friction against the slide along the axis (an estimate: each wrapping section can press with
         // about 2 M / ρ, M its actuators' moment beyond the bend's own stiffness, ρ the wrap's radius).
         if let Surface::Axis { axis, .. } = surface {
-            let g_axis = arm_gravity(robot, &world_to_base).dot(&axis).abs();
+            let g_axis = arm.gravity().dot(&axis).abs();
             let press: f64 = (first..n)
                 .filter_map(|i| {
                     let m = robot.actuator_strength(i)?.max_moment;
@@ -535,9 +532,12 @@ impl GraspPlanner {
         let mut worst_key = (0.0_f64, 0.0_f64);
         // A keyframe away from the object (pre-wrap, released) need only come within the gap of where it is asked.
         let loose = c.keyframe_tolerance.max(c.wrap_gap);
-        let mut key = |targets: &[Vector3<f64>], reference: &[Shape], object: Option<f64>, what: &str, tol: f64| {
+        let mut solve = |targets: &[Vector3<f64>], reference: &[Shape], object: Option<f64>| {
             let (shapes, error, violation) = search.keyframe(arm, clear, first, targets, reference, object);
             worst_key = (worst_key.0.max(error), worst_key.1.max(violation));
+            (shapes, error, violation)
+        };
+        let check = |(shapes, error, violation): (Vec<Shape>, f64, f64), what: &str, tol: f64| {
             if error > tol || violation > 1e-2 {
                 Err(CannotDo::new(format!(
                     "cannot grasp \"{name}\": {what}: the wrap comes {:.1} mm from where it is asked (tolerance {:.1} \
@@ -549,15 +549,17 @@ impl GraspPlanner {
                 Ok(shapes)
             }
         };
-        let prewrap = key(&opened, &open, Some(0.5 * c.wrap_gap), "no pre-wrap shape clear of it", loose)?;
+        let prewrap = check(solve(&opened, &open, Some(0.5 * c.wrap_gap)), "no pre-wrap shape clear of it", loose)?;
         let lift = Isometry3::from_parts(Translation3::from(up * task.lift), UnitQuaternion::identity());
         // A lifted ring a little off its rigid motion still carries the object most of the way (the criterion is 80 %).
         let lift_tolerance = c.keyframe_tolerance.max(0.2 * task.lift);
-        let lifted = match key(&shape::moved(&ring, &lift), &g.shapes, None, "cannot lift it", lift_tolerance) {
-            Ok(s) => s,
-            // With one section below the wrap the ring cannot rise level: the lift tilts it (see `note`).
-            Err(_) if first < 2 => lift_tilted(arm, search, clear, &g.shapes, first, &ring, &lift),
-            Err(e) => return Err(e),
+        let lifted = solve(&shape::moved(&ring, &lift), &g.shapes, None);
+        let lifted = if first < 2 {
+            // With one section below the wrap the ring cannot rise level: the lift tilts it (see `note`), and the
+            // closest the program comes to the rigid lift is the plan.
+            lifted.0
+        } else {
+            check(lifted, "cannot lift it", lift_tolerance)?
         };
         let mut moves = vec![
             Move {
@@ -607,9 +609,9 @@ impl GraspPlanner {
             let over = Isometry3::from_parts(Translation3::from(shift + up * task.lift), UnitQuaternion::identity());
             let cannot_place = "cannot place it there (out of reach or blocked)";
             let tol = c.keyframe_tolerance;
-            let carried = key(&shape::moved(&ring, &over), &lifted, None, cannot_place, tol)?;
-            let placed = key(&shape::moved(&ring, &set), &carried, None, cannot_place, tol)?;
-            let released = key(&shape::moved(&opened, &set), &placed, None, cannot_place, loose)?;
+            let carried = check(solve(&shape::moved(&ring, &over), &lifted, None), cannot_place, tol)?;
+            let placed = check(solve(&shape::moved(&ring, &set), &carried, None), cannot_place, tol)?;
+            let released = check(solve(&shape::moved(&opened, &set), &placed, None), cannot_place, loose)?;
             moves.push(Move {
                 phase: Phase::Place,
                 to: carried,
@@ -713,9 +715,10 @@ impl GraspPlanner {
             keyframe_error: worst_key.0,
             keyframe_violation: worst_key.1,
             load: g.load,
-            iterations,
+            // The caller counts every start's iterations and times the whole planning.
+            iterations: 0,
             retracted,
-            time: clock.elapsed().as_secs_f64(),
+            time: 0.0,
         };
         let grasp_chain = ChainState::new(&g.shapes);
         let inward = (first..n)
@@ -732,7 +735,6 @@ impl GraspPlanner {
             m.ends = (0..n).map(|i| chain.frame(i + 1).translation.vector).collect();
             prev.clone_from(&m.to);
         }
-        let duration = moves[0].duration;
         Ok(GraspPlan {
             config: c,
             report,
@@ -741,7 +743,6 @@ impl GraspPlanner {
             current: 0,
             from: start.clone(),
             from_squeeze: 0.0,
-            duration,
             stage: Stage::new(Phase::Approach),
             hold: task.hold,
             ring_weight: if first >= 2 { c.lift_orientation_weight } else { c.lift_orientation_weight_one_below },
@@ -750,27 +751,6 @@ impl GraspPlanner {
             chain: ChainState::new(&start),
         })
     }
-}
-
-/// Gravity in the base frame, m/s².
-fn arm_gravity(_robot: &Robot, world_to_base: &Isometry3<f64>) -> Vector3<f64> {
-    world_to_base.rotation * Vector3::new(0.0, 0.0, -9.81)
-}
-
-/// With one section below the wrap: the lifted shape that raises the ring's centroid by the lift, its shape kept
-/// and its orientation free (the keyframe asks only the wrap's start to rise; the ring tilts).
-fn lift_tilted(
-    arm: &Arm,
-    search: &ShapeSearch,
-    clear: &Clearances,
-    grasp: &[Shape],
-    first: usize,
-    ring: &[Vector3<f64>],
-    lift: &Isometry3<f64>,
-) -> Vec<Shape> {
-    let targets = shape::moved(ring, lift);
-    let (shapes, _, _) = search.keyframe(arm, clear, first, &targets, grasp, None);
-    shapes
 }
 
 impl GraspPlan {
@@ -819,6 +799,7 @@ impl Plan for GraspPlan {
         loop {
             let in_move = t - self.stage.since;
             let mv = &self.moves[self.current];
+            let duration = mv.duration;
             let hold_for = if mv.phase == Phase::Hold {
                 self.hold
             } else if mv.phase == Phase::Settle {
@@ -826,12 +807,12 @@ impl Plan for GraspPlan {
             } else {
                 0.0
             };
-            let done = self.stage.phase != Phase::Done && in_move >= self.duration.max(hold_for) && {
+            let done = self.stage.phase != Phase::Done && in_move >= duration.max(hold_for) && {
                 let chain = o.state.chain();
                 let worst =
                     (0..n).map(|i| (chain.frame(i + 1).translation.vector - mv.ends[i]).norm()).fold(0.0, f64::max);
                 let tolerance = if mv.wrap_points { c.tolerance } else { c.wrap_tolerance };
-                worst < tolerance || in_move > self.duration.max(hold_for) + c.overtime
+                worst < tolerance || in_move > duration.max(hold_for) + c.overtime
             };
             if !done || self.current + 1 >= self.moves.len() {
                 if done {
@@ -842,12 +823,11 @@ impl Plan for GraspPlan {
             self.from.clone_from(&self.moves[self.current].to);
             self.from_squeeze = self.moves[self.current].squeeze;
             self.current += 1;
-            self.duration = self.moves[self.current].duration;
             self.stage.enter(self.moves[self.current].phase, t);
         }
         let mv = &self.moves[self.current];
         let phase = self.stage.phase;
-        let tau = if phase == Phase::Done { 1.0 } else { ease((t - self.stage.since) / self.duration) };
+        let tau = if phase == Phase::Done { 1.0 } else { ease((t - self.stage.since) / mv.duration) };
         lerp(&self.from, &mv.to, tau, &mut self.reference);
         let squeeze = self.from_squeeze + tau * (mv.squeeze - self.from_squeeze);
         self.chain.update(&self.reference);

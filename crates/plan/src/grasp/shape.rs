@@ -167,6 +167,11 @@ impl Arm {
         }
     }
 
+    /// Gravity in the base frame, m/s².
+    pub(crate) fn gravity(&self) -> Vector3<f64> {
+        self.gravity
+    }
+
     pub(crate) fn sections(&self) -> usize {
         self.radii.len()
     }
