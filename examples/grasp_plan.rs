@@ -37,8 +37,8 @@ fn main() {
 
 /// Plans the grasp of `s` (if it is one), prints the report under `path` and keeps the planner's time.
 fn plan(s: &wholearm::scenario::Scenario, path: &str, times: &mut Vec<f64>) {
-    let TaskSpec::Grasp(task, _, _) = TaskSpec::of(s) else { return };
-    let config = GraspConfig { max_speed: s.max_speed, ..GraspConfig::default() };
+    let TaskSpec::Grasp(task, _, _, sag) = TaskSpec::of(s) else { return };
+    let config = GraspConfig { max_speed: s.max_speed, sag, ..GraspConfig::default() };
     let clock = std::time::Instant::now();
     let plan = GraspPlanner { config }.plan(&task, &s.robot);
     let time = clock.elapsed().as_secs_f64();

@@ -1,4 +1,6 @@
-//! Traces a grasp run at 2 Hz: phase, the commanded points' errors on the true body, the object's position.
+//! Traces a grasp run at 2 Hz: phase, the commanded points' errors on the true body, the object's position, and
+//! the controller's largest point error on its sensed estimate with the constraints that bind, and the heights
+//! (world z) of the true body's section ends.
 //!
 //! `cargo run --release --example grasp_trace -- SCENARIO`
 
@@ -19,9 +21,13 @@ fn main() {
             // Both in the base frame.
             worst = worst.max((v.body.point(p.at.section, p.at.fraction) - p.position).norm());
         }
+        let ends: Vec<String> = (0..v.state.chain().sections())
+            .map(|i| format!("{:.3}", (s.base * nalgebra::Point3::from(v.body.point(i, 1.0))).z))
+            .collect();
         let o = v.objects.first().map(|o| o.translation.vector).unwrap_or_default();
         println!(
-            "t {:5.1} {:8} points {:2} worst true error {:.3} m, object [{:.3} {:.3} {:.3}], object force {:.2} N",
+            "t {:5.1} {:8} points {:2} worst true error {:.3} m, object [{:.3} {:.3} {:.3}], object force {:.2} N, \
+             sensed point error {:.3} m, active {:?}, section ends' heights [{}] m",
             v.t,
             v.phase,
             v.command.points.len(),
@@ -29,7 +35,10 @@ fn main() {
             o.x,
             o.y,
             o.z,
-            v.contact.objects.iter().sum::<f64>()
+            v.contact.objects.iter().sum::<f64>(),
+            v.output.diagnostics.errors.point,
+            v.output.diagnostics.active,
+            ends.join(" "),
         );
     })
     .unwrap_or_else(|e| panic!("{e}"));

@@ -76,15 +76,23 @@ fn the_compliant_arm_resting_on_a_bench_reports_its_force() {
     assert!(!c.pass && c.value == force && c.detail.as_deref().unwrap().contains("bench"), "{c:?}");
 }
 
-/// The shipped compliant grasp: open loop, the sagging arm never closes its wrap on the can (no force on it), the
-/// can stays on the table, and the run fails its goal safely: the expected failure the scenario declares.
+/// The shipped compliant grasp, open loop: with the plan commanding what sags into its shapes (the default on a
+/// compliant plant) the arm closes on the can without pushing it, grips it and lifts it; the same run planned as if
+/// the arm were its model (`[task] sag = false`) sags onto the table and never lifts it, safely.
 #[test]
-fn the_shipped_compliant_grasp_fails_safely_because_the_arm_sags() {
-    let s = Scenario::from_file("scenarios/grasp-cylinder-compliant.toml").unwrap();
+fn the_shipped_compliant_grasp_lifts_the_can_when_the_plan_knows_the_arm_sags() {
+    let path = "scenarios/grasp-cylinder-compliant.toml";
+    let s = Scenario::from_file(path).unwrap();
     assert!(matches!(s.plant, PlantKind::Compliant { .. }));
     let summary = wholearm::run::run(&s, &Cancel::new()).unwrap();
-    assert_eq!(summary.verdict, "expected failure", "{:?}", summary.criteria);
+    assert_eq!(summary.verdict, "pass", "{:?}", summary.criteria);
+    assert!(summary.object_rise.unwrap() > 0.03, "rise {:?}", summary.object_rise);
+    assert!(summary.max_object_force > 1.0, "no grip: {} N", summary.max_object_force);
+    assert!(summary.push.unwrap() < 0.01, "pushed {:?}", summary.push);
+    let text =
+        std::fs::read_to_string(path).unwrap().replacen("kind = \"grasp\"\n", "kind = \"grasp\"\nsag = false\n", 1);
+    let rigid = Scenario::from_toml(&text, path).unwrap();
+    let summary = wholearm::run::run(&rigid, &Cancel::new()).unwrap();
     assert!(summary.criteria.iter().filter(|c| c.kind != "goal").all(|c| c.pass), "{:?}", summary.criteria);
     assert!(summary.object_rise.unwrap() < 0.005, "rise {:?}", summary.object_rise);
-    assert!(summary.max_object_force < 1.0, "the wrap touched the can: {} N", summary.max_object_force);
 }

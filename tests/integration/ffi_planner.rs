@@ -60,7 +60,7 @@ fn wa_obstacle(o: &Obstacle, pose: &Isometry3<f64>) -> WaObstacle {
 /// The scenario's grasp as a C task: the object with its mass and friction, the place target, and the start as
 /// the scenario's actuator values (`s.start`, which the task points at).
 fn grasp_task(s: &Scenario) -> WaGraspTask {
-    let TaskSpec::Grasp(task, _, _) = TaskSpec::of(s) else { panic!("{} is not a grasp", s.name) };
+    let TaskSpec::Grasp(task, _, _, _) = TaskSpec::of(s) else { panic!("{} is not a grasp", s.name) };
     WaGraspTask {
         size: std::mem::size_of::<WaGraspTask>() as u32,
         base: wa_pose(&task.base),
@@ -141,7 +141,7 @@ fn same_rates_as_rust(scenario: &str, ticks: usize) -> Vec<u32> {
     let mut p = null_mut();
     assert_eq!(unsafe { wa_planner_grasp(c, &grasp_task(&s), &mut p) }, WA_OK, "{}", creation_error());
 
-    let TaskSpec::Grasp(mut task, object, _) = TaskSpec::of(&s) else { unreachable!() };
+    let TaskSpec::Grasp(mut task, object, _, _) = TaskSpec::of(&s) else { unreachable!() };
     assert!(!task.obstacles.is_empty() && task.start.is_some() && task.object.mass > 0.0, "{scenario}");
     // The C planner's obstacles are the controller's (base frame) taken back to the world frame: the scenario's,
     // to the last bits of their poses (on which the SQP's iteration count can turn).
@@ -407,7 +407,7 @@ fn a_grasp_task_of_the_first_layout_is_accepted_with_the_later_fields_defaulted(
     assert_eq!(unsafe { wa_planner_grasp(c, &defaults, &mut q) }, WA_OK, "{}", creation_error());
     assert_same_plan(&c_report(p), &c_report(q), "first layout vs defaults");
     // The Rust task of those defaults: no mass, no friction, no place, the home shape; the controller's obstacles.
-    let TaskSpec::Grasp(task, _, _) = TaskSpec::of(&s) else { unreachable!() };
+    let TaskSpec::Grasp(task, _, _, _) = TaskSpec::of(&s) else { unreachable!() };
     let mut task = GraspTask { obstacles: controller_obstacles(&s), start: None, place: None, ..task };
     (task.object.mass, task.object.friction) = (0.0, 0.0);
     assert_same_report(&c_report(p), rust_plan(&s, &task).report(), "first layout");

@@ -135,7 +135,7 @@ fn the_planner_refuses_at_most_one_in_ten_inside_the_families_ranges() {
     ] {
         let mut refused = Vec::new();
         for s in wholearm::scenario::instances(path).unwrap().iter().take(10) {
-            let TaskSpec::Grasp(task, _, _) = TaskSpec::of(s) else { panic!("{path}: not a grasp") };
+            let TaskSpec::Grasp(task, _, _, _) = TaskSpec::of(s) else { panic!("{path}: not a grasp") };
             let config = GraspConfig { max_speed: s.max_speed, ..GraspConfig::default() };
             let planned = GraspPlanner { config }.plan(&task, &s.robot);
             let plan = match planned {

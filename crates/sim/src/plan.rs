@@ -8,7 +8,7 @@ use wholearm_plan::{
     Planner, ReachConfig, ReachPlanner, ReachTask, TunnelFrame,
 };
 
-use crate::scenario::{Scenario, Task};
+use crate::scenario::{PlantKind, Scenario, Task};
 
 /// A scenario's task, described for a planner.
 #[derive(Clone, Debug, PartialEq)]
@@ -18,8 +18,9 @@ pub enum TaskSpec {
     /// Explore a tunnel.
     Explore(ExploreTask),
     /// Grasp an object (its index among the scenario's objects, whose poses the run tracks), with the scenario's
-    /// ring weight if it sets one.
-    Grasp(GraspTask, usize, Option<f64>),
+    /// ring weight if it sets one, and whether the plan commands what sags into its shapes (by default when the
+    /// plant is compliant: a soft arm sags).
+    Grasp(GraspTask, usize, Option<f64>, bool),
 }
 
 /// The shapes of `s`'s start state (`None` if its actuators map to none, which loading has ruled out).
@@ -39,7 +40,7 @@ impl TaskSpec {
             Task::Explore { tunnel, depth, speed, standoff } => {
                 TaskSpec::Explore(ExploreTask { base, tunnel: s.obstacles[tunnel].clone(), depth, speed, standoff })
             }
-            Task::Grasp { object, sections, place, squeeze, lift, hold, ring_weight } => TaskSpec::Grasp(
+            Task::Grasp { object, sections, place, squeeze, lift, hold, ring_weight, sag } => TaskSpec::Grasp(
                 GraspTask {
                     base,
                     object: s.objects[object].clone(),
@@ -53,6 +54,7 @@ impl TaskSpec {
                 },
                 object,
                 ring_weight,
+                sag.unwrap_or(matches!(s.plant, PlantKind::Compliant { .. })),
             ),
         }
     }
@@ -78,8 +80,8 @@ impl TaskSpec {
                 let config = ExploreConfig { max_speed, ..ExploreConfig::default() };
                 Box::new(ExplorePlanner { config }.plan(task, &s.robot)?)
             }
-            TaskSpec::Grasp(task, _, ring_weight) => {
-                let mut config = GraspConfig { max_speed, ..GraspConfig::default() };
+            TaskSpec::Grasp(task, _, ring_weight, sag) => {
+                let mut config = GraspConfig { max_speed, sag: *sag, ..GraspConfig::default() };
                 if let Some(w) = *ring_weight {
                     config.lift_orientation_weight = w;
                     config.lift_orientation_weight_one_below = w;
@@ -106,7 +108,7 @@ mod tests {
             [(&placed, Some(2), Some(nalgebra::Vector3::new(0.3, -0.2, 0.31))), (&free, None, None)]
         {
             let s = Scenario::from_toml(text, path).unwrap();
-            let TaskSpec::Grasp(task, object, _) = TaskSpec::of(&s) else { panic!("{:?}", s.task) };
+            let TaskSpec::Grasp(task, object, _, _) = TaskSpec::of(&s) else { panic!("{:?}", s.task) };
             assert_eq!((task.sections, task.place, object), (sections, place, 0));
             assert_eq!(task.obstacles, s.obstacles);
         }

@@ -98,7 +98,7 @@ pub fn probe_for(s: &Scenario, task: &TaskSpec, wrapping: Option<Range<usize>>) 
             max_depth: f64::NEG_INFINITY,
             outside_passage: 0,
         }),
-        TaskSpec::Grasp(grasp, object, _) => {
+        TaskSpec::Grasp(grasp, object, _, _) => {
             let n = s.robot.section_count();
             let wrap = wrapping.unwrap_or(1.min(n)..n);
             Box::new(GraspProbe::new(*object, s.objects[*object].body.pose.translation.vector.z, wrap, grasp.place, c))

@@ -340,7 +340,7 @@ impl<'s> Harness<'s> {
         let mut body = Body::default();
         true_body(plant.scene(), &state, &mut body);
         let grasped = match task {
-            TaskSpec::Grasp(_, object, _) => Some(object),
+            TaskSpec::Grasp(_, object, _, _) => Some(object),
             _ => None,
         };
         let plan = task.plan(s)?;

@@ -3,6 +3,8 @@
 //! actuators are. The controller never reads these (it plans on the constant-curvature model); the compliant plant
 //! does, and the robots' README gives the source or the reasoning behind every shipped value.
 
+use nalgebra::Vector3;
+
 use super::{Drive, Robot};
 
 /// The mechanics of one section (a robot file's `[sections.mechanics]`).
@@ -54,7 +56,74 @@ pub struct ActuatorStrength {
     pub max_shorten: f64,
 }
 
+/// How a section's actuators hold a shape against its body's springs (gravity off, nothing touching): the axial
+/// force EA (s / rest − 1) and the moment EI (−κy, κx, 0) (section base frame, the same along the section), shared
+/// by the three actuators at radius r along the lines (cos ψ_j, sin ψ_j): F_j = F/3 + (2 / 3r) (M_x sin ψ_j −
+/// M_y cos ψ_j), each within `force_range`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Holding {
+    /// Unstressed arc length, m.
+    pub rest_length: f64,
+    /// EA of the body, N.
+    pub axial_stiffness: f64,
+    /// EI of the body, N·m².
+    pub bending_stiffness: f64,
+    /// Radius of the actuators' lines, m.
+    pub radius: f64,
+    /// (cos ψ_j, sin ψ_j) of the three lines.
+    pub lines: [(f64, f64); 3],
+    /// Range of one actuator's force on the distal plate along z, N (McKibbens push: [0, p_max A]; cables pull:
+    /// [−T_max, 0]).
+    pub force_range: (f64, f64),
+}
+
+impl Holding {
+    /// The axial force and moment that hold shape (s, κx, κy).
+    pub fn wrench(&self, s: f64, kx: f64, ky: f64) -> (f64, Vector3<f64>) {
+        (self.axial_stiffness * (s / self.rest_length - 1.0), Vector3::new(-ky, kx, 0.0) * self.bending_stiffness)
+    }
+
+    /// Each actuator's share of the wrench (`force`, `moment`), uncapped.
+    pub fn forces(&self, force: f64, moment: &Vector3<f64>) -> [f64; 3] {
+        let r = self.radius;
+        self.lines.map(|(c, sn)| force / 3.0 + 2.0 / (3.0 * r) * (moment.x * sn - moment.y * c))
+    }
+
+    /// The actuators' forces holding (s, κx, κy) as fractions of their range (within [0, 1] if they can).
+    pub fn load(&self, s: f64, kx: f64, ky: f64) -> [f64; 3] {
+        let (force, moment) = self.wrench(s, kx, ky);
+        let (lo, hi) = self.force_range;
+        self.forces(force, &moment).map(|f| (f - lo) / (hi - lo).max(1e-12))
+    }
+}
+
 impl Robot {
+    /// How section `i`'s actuators hold its shapes (`None` without mechanics, or if the mechanics' strength does
+    /// not match the drive).
+    pub fn holding(&self, i: usize) -> Option<Holding> {
+        let m = self.sections.get(i)?.mechanics?;
+        let (radius, offset, force_range) = match (&self.drive, m.strength) {
+            (Drive::Tendon(d), Strength::Tendon { max_tension, .. }) => {
+                let g = d.section_geometry().get(i)?;
+                (g.cable_radius, g.offset, (-max_tension, 0.0))
+            }
+            (Drive::Pneumatic(d), Strength::Pneumatic { effective_area }) => {
+                let g = d.section_geometry().get(i)?;
+                let p = (0..3).filter_map(|j| self.limits.travel.get(3 * i + j)).map(|r| r.max).fold(0.0, f64::max);
+                (g.actuator_radius, g.offset, (0.0, p * effective_area))
+            }
+            _ => return None,
+        };
+        Some(Holding {
+            rest_length: m.rest_length,
+            axial_stiffness: m.axial_stiffness,
+            bending_stiffness: m.bending_stiffness,
+            radius,
+            lines: crate::actuation::geometry::line_directions(offset),
+            force_range,
+        })
+    }
+
     /// The mechanics of every section, or the first section without them (a robot file may leave them out when the
     /// robot only runs on the ideal plant).
     pub fn mechanics(&self) -> Result<Vec<Mechanics>, usize> {

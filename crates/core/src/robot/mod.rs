@@ -9,14 +9,16 @@
 pub mod file;
 mod mechanics;
 mod state;
+mod statics;
 
 use nalgebra::DMatrix;
 
 use crate::actuation::{Actuation, ActuationError, ActuatorKind, PneumaticDrive, TendonDrive};
 use crate::kinematics::Shape;
 pub use file::RobotFileError;
-pub use mechanics::{ActuatorStrength, Mechanics, Strength};
+pub use mechanics::{ActuatorStrength, Holding, Mechanics, Strength};
 pub use state::ArmState;
+pub use statics::{PIECES as SAG_PIECES, Payload, Sag};
 
 /// An inclusive range [min, max].
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -34,7 +34,7 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use wholearm_core::actuation::Actuation;
 use wholearm_core::control::{Command, PointTarget, ShapeTarget, TipCommand};
 use wholearm_core::kinematics::{BackbonePoint, ChainState, Shape};
-use wholearm_core::robot::Robot;
+use wholearm_core::robot::{Payload, Robot};
 
 use crate::planner::{CannotDo, Observation, Phase, Plan, Planner, Stage, Step, not_negative, positive};
 use crate::sqp::SqpConfig;
@@ -92,6 +92,20 @@ pub struct GraspConfig {
     pub enclosure_target: f64,
     /// Largest lift moment as a fraction of the actuators' strength. Default 1.
     pub max_load: f64,
+    /// Whether the arm sags under gravity (a soft arm: the compliant plant, a real pneumatic arm). Each keyframe
+    /// is then commanded as the shapes whose sagged equilibrium is the planned one, from the robot's mechanics
+    /// (`Robot::sag_compensated`; the object's weight on the wrap from the lift until it is set down), while the
+    /// point targets stay on the planned shapes, measured on the sensed estimate. Default false: the arm is its
+    /// model.
+    pub sag: bool,
+    /// On an arm that sags, measured by sensors: the rate at which the sensed error of each point target is
+    /// integrated into its correction (the residual of the sag model), 1/s. Default 1.
+    pub sag_correction_gain: f64,
+    /// … and the largest correction, m. Default 0.05.
+    pub sag_correction_limit: f64,
+    /// On an arm that sags: how many times the object's weight over its friction the wrap's squeeze presses with.
+    /// Default 1.5.
+    pub grip_safety: f64,
 }
 
 impl Default for GraspConfig {
@@ -115,6 +129,10 @@ impl Default for GraspConfig {
             min_wrap_angle: 200f64.to_radians(),
             enclosure_target: 300f64.to_radians(),
             max_load: 1.0,
+            sag: false,
+            sag_correction_gain: 0.0,
+            sag_correction_limit: 0.15,
+            grip_safety: 3.0,
         }
     }
 }
@@ -157,15 +175,52 @@ pub struct GraspReport {
 #[derive(Clone, Debug)]
 struct Move {
     phase: Phase,
+    /// The arm's shapes at the end of the move.
     to: Vec<Shape>,
-    /// The section ends of `to`, base frame (the arrival check; computed when planned, so updates allocate nothing).
+    /// The shapes commanded for them: `to`, or what sags into it ([`GraspConfig::sag`]).
+    command: Vec<Shape>,
+    /// The section ends of `to` and of `command`, base frame (the arrival check on the sensed estimate and on the
+    /// model; computed when planned, so updates allocate nothing).
     ends: Vec<Vector3<f64>>,
+    command_ends: Vec<Vector3<f64>>,
     /// How long the move takes from the previous keyframe, s.
     duration: f64,
     /// Squeeze at the end of the move (fraction), ramped from the previous.
     squeeze: f64,
     /// Whether the wrap's section ends are point targets (not while the wrap holds the object).
     wrap_points: bool,
+}
+
+impl Move {
+    /// A move to `to`, its command and arrival points set once the plan is whole ([`Move::finish`]).
+    fn new(phase: Phase, to: Vec<Shape>, squeeze: f64, wrap_points: bool) -> Move {
+        Move {
+            phase,
+            to,
+            command: Vec::new(),
+            ends: Vec::new(),
+            command_ends: Vec::new(),
+            duration: 0.0,
+            squeeze,
+            wrap_points,
+        }
+    }
+
+    /// Sets the command (`command`: the shapes commanded for `to`), the arrival points and the duration from
+    /// the previous move `prev` (the start if none): as long as the planned move or the commanded one takes.
+    fn finish(&mut self, command: Vec<Shape>, prev: (&[Shape], &[Shape]), first: usize, speed: f64) {
+        self.duration = duration(prev.0, &self.to, first, speed, 1);
+        if command != self.to {
+            self.duration = self.duration.max(duration(prev.1, &command, first, speed, COMMAND_STEPS));
+        }
+        let ends = |shapes: &[Shape]| {
+            let chain = ChainState::new(shapes);
+            (0..shapes.len()).map(|i| chain.frame(i + 1).translation.vector).collect()
+        };
+        self.ends = ends(&self.to);
+        self.command_ends = ends(&command);
+        self.command = command;
+    }
 }
 
 /// A grasp in progress.
@@ -175,9 +230,10 @@ pub struct GraspPlan {
     report: GraspReport,
     first: usize,
     moves: Vec<Move>,
-    /// The move under way (its duration is the move's), the shape and squeeze it started from.
+    /// The move under way (its duration is the move's), the shape, command and squeeze it started from.
     current: usize,
     from: Vec<Shape>,
+    from_command: Vec<Shape>,
     from_squeeze: f64,
     stage: Stage,
     hold: f64,
@@ -186,9 +242,18 @@ pub struct GraspPlan {
     /// grasp and how far the squeeze moves the point along it per unit of squeeze (the wrap's radius there), base
     /// frame. The ring only translates after the grasp, so the directions hold for every keyframe.
     inward: Vec<(Vector3<f64>, f64)>,
-    /// Scratch.
+    /// Scratch: the reference shape and its command, and their chains.
     reference: Vec<Shape>,
     chain: ChainState,
+    command_reference: Vec<Shape>,
+    command_chain: ChainState,
+    /// Sagging arm: per point target slot (each section's middle and end) the correction the sensed error has
+    /// integrated, base frame, and the time of the last update.
+    corrections: Vec<Vector3<f64>>,
+    last_t: Option<f64>,
+    /// Per section: what multiplies the squeeze (1 but on the wrap of an arm that sags, whose soft body presses
+    /// the object only as hard as its commanded overbend, see [`grip`]).
+    grip: Vec<f64>,
 }
 
 /// The lerp of two shape lists.
@@ -206,20 +271,33 @@ fn lerp(a: &[Shape], b: &[Shape], t: f64, out: &mut Vec<Shape>) {
 const WRAP_SPEEDUP: f64 = 2.0;
 
 /// Duration of the move from `a` to `b` (wrap from section `first`) at `speed` for any sampled backbone point
-/// below the wrap and [`WRAP_SPEEDUP`] × that for the wrap's, s (at least 0.5).
-fn duration(a: &[Shape], b: &[Shape], first: usize, speed: f64) -> f64 {
-    let (ca, cb) = (ChainState::new(a), ChainState::new(b));
-    let mut d = 0.0_f64;
-    for i in 0..a.len() {
-        let v = if i < first { speed } else { WRAP_SPEEDUP * speed };
-        for k in 0..=4 {
-            let at = BackbonePoint { section: i, fraction: k as f64 / 4.0 };
-            d = d.max((ca.point(at).translation.vector - cb.point(at).translation.vector).norm() / v);
+/// below the wrap and [`WRAP_SPEEDUP`] × that for the wrap's, s (at least 0.5): along the straight line in shape
+/// space, measured over `steps` pieces of it (1: the points' straight distance).
+fn duration(a: &[Shape], b: &[Shape], first: usize, speed: f64, steps: usize) -> f64 {
+    let steps = steps.max(1);
+    let mut chains = (ChainState::new(a), ChainState::new(a));
+    let mut between = Vec::with_capacity(a.len());
+    let mut path = vec![0.0_f64; 5 * a.len()];
+    for step in 1..=steps {
+        lerp(a, b, step as f64 / steps as f64, &mut between);
+        chains.1.update(&between);
+        for (j, d) in path.iter_mut().enumerate() {
+            let at = BackbonePoint { section: j / 5, fraction: (j % 5) as f64 / 4.0 };
+            *d += (chains.0.point(at).translation.vector - chains.1.point(at).translation.vector).norm();
         }
+        std::mem::swap(&mut chains.0, &mut chains.1);
     }
+    let d = path
+        .iter()
+        .enumerate()
+        .map(|(j, d)| d / if j / 5 < first { speed } else { WRAP_SPEEDUP * speed })
+        .fold(0.0_f64, f64::max);
     // The eased profile's peak speed is 1.5 × the mean.
     (1.5 * d).max(0.5)
 }
+
+/// Pieces of a commanded move on a sagging arm along which its duration is measured (its points' paths bend).
+const COMMAND_STEPS: usize = 8;
 
 impl GraspPlanner {
     fn search(&self) -> ShapeSearch {
@@ -384,7 +462,7 @@ impl Planner for GraspPlanner {
         let thickest = radii.iter().copied().fold(0.0, f64::max);
         let surface = Surface::of(&task.object, &world_to_base, thickest).map_err(CannotDo::new)?;
         let firsts = self.candidates(task, robot, surface.radius())?;
-        let arm = Arm::new(robot, &world_to_base);
+        let arm = Arm::new(robot, &world_to_base).sagging(c.sag, None);
         let clear = Clearances::new(&task.obstacles, Some(&task.object.body), &world_to_base, c.obstacle_clearance)
             .map_err(CannotDo::new)?;
         let start = match &task.start {
@@ -532,7 +610,9 @@ impl GraspPlanner {
         let mut worst_key = (0.0_f64, 0.0_f64);
         // A keyframe away from the object (pre-wrap, released) need only come within the gap of where it is asked.
         let loose = c.keyframe_tolerance.max(c.wrap_gap);
-        let mut solve = |targets: &[Vector3<f64>], reference: &[Shape], object: Option<f64>| {
+        // Carrying the object: its weight on the wrap (for an arm that sags).
+        let carrying = arm.sagging(c.sag, Some(Payload { mass: task.object.mass, first }));
+        let mut solve = |targets: &[Vector3<f64>], reference: &[Shape], object: Option<f64>, arm: &Arm| {
             let (shapes, error, violation) = search.keyframe(arm, clear, first, targets, reference, object);
             worst_key = (worst_key.0.max(error), worst_key.1.max(violation));
             (shapes, error, violation)
@@ -549,11 +629,12 @@ impl GraspPlanner {
                 Ok(shapes)
             }
         };
-        let prewrap = check(solve(&opened, &open, Some(0.5 * c.wrap_gap)), "no pre-wrap shape clear of it", loose)?;
+        let prewrap =
+            check(solve(&opened, &open, Some(0.5 * c.wrap_gap), arm), "no pre-wrap shape clear of it", loose)?;
         let lift = Isometry3::from_parts(Translation3::from(up * task.lift), UnitQuaternion::identity());
         // A lifted ring a little off its rigid motion still carries the object most of the way (the criterion is 80 %).
-        let lift_tolerance = c.keyframe_tolerance.max(0.2 * task.lift);
-        let lifted = solve(&shape::moved(&ring, &lift), &g.shapes, None);
+        let lift_tolerance = c.keyframe_tolerance.max(if c.sag { 0.3 } else { 0.2 } * task.lift);
+        let lifted = solve(&shape::moved(&ring, &lift), &g.shapes, None, &carrying);
         let lifted = if first < 2 {
             // With one section below the wrap the ring cannot rise level: the lift tilts it (see `note`), and the
             // closest the program comes to the rigid lift is the plan.
@@ -562,46 +643,11 @@ impl GraspPlanner {
             check(lifted, "cannot lift it", lift_tolerance)?
         };
         let mut moves = vec![
-            Move {
-                phase: Phase::Approach,
-                to: prewrap.clone(),
-                ends: Vec::new(),
-                duration: 0.0,
-                squeeze: 0.0,
-                wrap_points: true,
-            },
-            Move {
-                phase: Phase::Wrap,
-                to: g.shapes.clone(),
-                ends: Vec::new(),
-                duration: 0.0,
-                squeeze: 0.0,
-                wrap_points: false,
-            },
-            Move {
-                phase: Phase::Settle,
-                to: g.shapes.clone(),
-                ends: Vec::new(),
-                duration: 0.0,
-                squeeze: task.squeeze,
-                wrap_points: false,
-            },
-            Move {
-                phase: Phase::Lift,
-                to: lifted.clone(),
-                ends: Vec::new(),
-                duration: 0.0,
-                squeeze: task.squeeze,
-                wrap_points: false,
-            },
-            Move {
-                phase: Phase::Hold,
-                to: lifted.clone(),
-                ends: Vec::new(),
-                duration: 0.0,
-                squeeze: task.squeeze,
-                wrap_points: false,
-            },
+            Move::new(Phase::Approach, prewrap.clone(), 0.0, true),
+            Move::new(Phase::Wrap, g.shapes.clone(), 0.0, false),
+            Move::new(Phase::Settle, g.shapes.clone(), task.squeeze, false),
+            Move::new(Phase::Lift, lifted.clone(), task.squeeze, false),
+            Move::new(Phase::Hold, lifted.clone(), task.squeeze, false),
         ];
         if let Some(place) = task.place {
             let shift = world_to_base.rotation * (place - task.object.body.pose.translation.vector);
@@ -609,41 +655,13 @@ impl GraspPlanner {
             let over = Isometry3::from_parts(Translation3::from(shift + up * task.lift), UnitQuaternion::identity());
             let cannot_place = "cannot place it there (out of reach or blocked)";
             let tol = c.keyframe_tolerance;
-            let carried = check(solve(&shape::moved(&ring, &over), &lifted, None), cannot_place, tol)?;
-            let placed = check(solve(&shape::moved(&ring, &set), &carried, None), cannot_place, tol)?;
-            let released = check(solve(&shape::moved(&opened, &set), &placed, None), cannot_place, loose)?;
-            moves.push(Move {
-                phase: Phase::Place,
-                to: carried,
-                ends: Vec::new(),
-                duration: 0.0,
-                squeeze: task.squeeze,
-                wrap_points: false,
-            });
-            moves.push(Move {
-                phase: Phase::Place,
-                to: placed.clone(),
-                ends: Vec::new(),
-                duration: 0.0,
-                squeeze: task.squeeze,
-                wrap_points: false,
-            });
-            moves.push(Move {
-                phase: Phase::Release,
-                to: placed,
-                ends: Vec::new(),
-                duration: 0.0,
-                squeeze: 0.0,
-                wrap_points: false,
-            });
-            moves.push(Move {
-                phase: Phase::Release,
-                to: released,
-                ends: Vec::new(),
-                duration: 0.0,
-                squeeze: 0.0,
-                wrap_points: true,
-            });
+            let carried = check(solve(&shape::moved(&ring, &over), &lifted, None, &carrying), cannot_place, tol)?;
+            let placed = check(solve(&shape::moved(&ring, &set), &carried, None, &carrying), cannot_place, tol)?;
+            let released = check(solve(&shape::moved(&opened, &set), &placed, None, arm), cannot_place, loose)?;
+            moves.push(Move::new(Phase::Place, carried, task.squeeze, false));
+            moves.push(Move::new(Phase::Place, placed.clone(), task.squeeze, false));
+            moves.push(Move::new(Phase::Release, placed, 0.0, false));
+            moves.push(Move::new(Phase::Release, released, 0.0, true));
         }
         // The approach: straight, or through a retracted shape, or through the pre-wrap backed off further.
         let obj_all = |_: usize| Some(0.0);
@@ -684,17 +702,7 @@ impl GraspPlanner {
                 )));
             };
             retracted = true;
-            moves.insert(
-                0,
-                Move {
-                    phase: Phase::Approach,
-                    to: via,
-                    ends: Vec::new(),
-                    duration: 0.0,
-                    squeeze: 0.0,
-                    wrap_points: true,
-                },
-            );
+            moves.insert(0, Move::new(Phase::Approach, via, 0.0, true));
         }
         // Closing the wrap: the sections below it keep clear of the object; the wrap touches it only at the end.
         let below = |i: usize| (i < first).then_some(0.0);
@@ -728,12 +736,22 @@ impl GraspPlanner {
                 (-surface.outward(&p), surface.radius() + radii[i])
             })
             .collect();
-        let mut prev = start.clone();
+        // The arm at the start: sagged from its commanded start if it sags.
+        let at_start = if c.sag {
+            let mut sagged = Vec::new();
+            robot.sagged(&start, &arm.gravity(), None, &mut sagged).ok_or_else(|| sag_refusal(&name, "the start"))?;
+            sagged
+        } else {
+            start.clone()
+        };
+        let (mut prev, mut prev_command) = (at_start.clone(), start.clone());
         for m in &mut moves {
-            m.duration = duration(&prev, &m.to, first, c.max_speed);
-            let chain = ChainState::new(&m.to);
-            m.ends = (0..n).map(|i| chain.frame(i + 1).translation.vector).collect();
+            let carried = matches!(m.phase, Phase::Lift | Phase::Hold | Phase::Place);
+            let command = commanded_for(robot, if carried { &carrying } else { arm }, &m.to)
+                .ok_or_else(|| sag_refusal(&name, m.phase.name()))?;
+            m.finish(command, (&prev, &prev_command), first, c.max_speed);
             prev.clone_from(&m.to);
+            prev_command.clone_from(&m.command);
         }
         Ok(GraspPlan {
             config: c,
@@ -741,14 +759,20 @@ impl GraspPlanner {
             first,
             moves,
             current: 0,
-            from: start.clone(),
+            from: at_start.clone(),
+            from_command: start.clone(),
             from_squeeze: 0.0,
             stage: Stage::new(Phase::Approach),
             hold: task.hold,
             ring_weight: if first >= 2 { c.lift_orientation_weight } else { c.lift_orientation_weight_one_below },
             inward,
-            reference: start.clone(),
-            chain: ChainState::new(&start),
+            reference: at_start.clone(),
+            chain: ChainState::new(&at_start),
+            command_reference: start.clone(),
+            command_chain: ChainState::new(&start),
+            corrections: vec![Vector3::zeros(); 2 * n],
+            last_t: None,
+            grip: grip(robot, task, &g.shapes, first, surface.radius(), c),
         })
     }
 }
@@ -772,6 +796,95 @@ impl GraspPlan {
     /// The planned shapes at the end of each move, with the phase of the move.
     pub fn keyframes(&self) -> impl Iterator<Item = (Phase, &[Shape])> {
         self.moves.iter().map(|m| (m.phase, m.to.as_slice()))
+    }
+}
+
+/// The shapes to command for `wanted` on `arm` (what sags into it, if the arm sags), if its actuators can hold
+/// them (within travel).
+fn commanded_for(robot: &Robot, arm: &Arm, wanted: &[Shape]) -> Option<Vec<Shape>> {
+    let mut command = Vec::new();
+    arm.fitted_command(wanted, &mut command);
+    let mut actuators = vec![0.0; robot.actuator_count()];
+    robot.drive.actuators(&command, &mut actuators).ok()?;
+    let within = actuators.iter().zip(&robot.limits.travel).all(|(a, r)| (r.min - 1e-9..=r.max + 1e-9).contains(a));
+    // What sags must be held by force: each actuator's within its range.
+    let held = !arm.sags()
+        || command.iter().enumerate().all(|(i, sh)| {
+            robot.holding(i).is_none_or(|h| h.load(sh.s, sh.kx, sh.ky).iter().all(|u| (-1e-6..=1.0 + 1e-6).contains(u)))
+        });
+    (within && held).then_some(command)
+}
+
+/// The refusal of a plan whose `what` the actuators cannot hold against the arm's sag.
+fn sag_refusal(name: &str, what: &str) -> CannotDo {
+    CannotDo::new(format!(
+        "cannot grasp \"{name}\": too heavy: the arm sags under its weight and the object's, and holding {what} \
+         against it needs more than its actuators' travel (or the robot has no mechanics)"
+    ))
+}
+
+/// Per section, what multiplies the task's squeeze. On the wrap of an arm that sags (its soft body presses the
+/// object only as hard as its commanded overbend): a wrapping section of bending stiffness EI overbent by Δκ around
+/// a ring of radius ρ presses the object with about F = EI Δκ / ρ at its end, and the wrap's sections together must
+/// press with [`GraspConfig::grip_safety`] × m g / μ to hold the object's weight by friction; the squeeze grows
+/// until each section gives its share (its curvature kept within 98 % of its limit). Elsewhere 1.
+fn grip(robot: &Robot, task: &GraspTask, grasp: &[Shape], first: usize, radius: f64, c: GraspConfig) -> Vec<f64> {
+    let n = grasp.len();
+    let mut out = vec![1.0; n];
+    let (mass, mu) = (task.object.mass, task.object.friction);
+    if !c.sag || task.squeeze <= 0.0 || mu <= 0.0 || first >= n {
+        return out;
+    }
+    let share = c.grip_safety * mass * 9.81 / mu / (n - first) as f64;
+    let radii = robot.body_radii();
+    for i in first..n {
+        let (Some(ei), kappa) = (robot.effective_bending_stiffness(i), grasp[i].kappa()) else { continue };
+        if kappa <= 0.0 {
+            continue;
+        }
+        let need = share * (radius + radii[i]) / ei;
+        let room = (0.98 * robot.sections[i].max_curvature / kappa - 1.0).max(0.0);
+        out[i] = (need / (task.squeeze * kappa)).min(room / task.squeeze).max(1.0);
+    }
+    out
+}
+
+/// Where a point target goes, for the arm the controller observes.
+struct Aim<'o, 'a> {
+    o: &'o Observation<'a>,
+    sag: bool,
+    gain: f64,
+    limit: f64,
+    dt: f64,
+}
+
+impl Aim<'_, '_> {
+    /// The target for the backbone point `at` whose planned position is `planned` and commanded (the model's,
+    /// at the commanded shapes) `commanded`.
+    /// - Measured on the model (no sensor shapes the estimate): the commanded position.
+    /// - Measured on the sensed estimate, the arm its model: the planned position (feedback).
+    /// - Measured on the sensed estimate, the arm sagging: the commanded position shifted by the estimate's
+    ///   offset there (the model goes to the command, which sags into the plan: feedforward) and by
+    ///   `correction`, the sensed error toward the plan integrated at `gain` up to `limit` (the statics' residual).
+    fn at(
+        &mut self,
+        correction: &mut Vector3<f64>,
+        at: BackbonePoint,
+        planned: Vector3<f64>,
+        commanded: Vector3<f64>,
+    ) -> Vector3<f64> {
+        let Some(e) = self.o.estimate.filter(|e| !e.is_model()) else { return commanded };
+        if !self.sag {
+            return planned;
+        }
+        let model = self.o.state.chain().point(at).translation.vector;
+        let sensed = e.point(at, &model);
+        *correction += (planned - sensed) * (self.gain * self.dt);
+        let norm = correction.norm();
+        if norm > self.limit {
+            *correction *= self.limit / norm;
+        }
+        commanded + (sensed - model) + *correction
     }
 }
 
@@ -808,9 +921,19 @@ impl Plan for GraspPlan {
                 0.0
             };
             let done = self.stage.phase != Phase::Done && in_move >= duration.max(hold_for) && {
+                // Where the sensors place the arm, against the planned shapes; with no sensor shaping the
+                // estimate, the model against the command.
                 let chain = o.state.chain();
-                let worst =
-                    (0..n).map(|i| (chain.frame(i + 1).translation.vector - mv.ends[i]).norm()).fold(0.0, f64::max);
+                let sensed = o.estimate.filter(|e| !e.is_model());
+                let worst = (0..n)
+                    .map(|i| {
+                        let model = chain.frame(i + 1).translation.vector;
+                        match sensed {
+                            Some(e) => (e.point(BackbonePoint::section_end(i), &model) - mv.ends[i]).norm(),
+                            None => (model - mv.command_ends[i]).norm(),
+                        }
+                    })
+                    .fold(0.0, f64::max);
                 let tolerance = if mv.wrap_points { c.tolerance } else { c.wrap_tolerance };
                 worst < tolerance || in_move > duration.max(hold_for) + c.overtime
             };
@@ -821,6 +944,7 @@ impl Plan for GraspPlan {
                 break;
             }
             self.from.clone_from(&self.moves[self.current].to);
+            self.from_command.clone_from(&self.moves[self.current].command);
             self.from_squeeze = self.moves[self.current].squeeze;
             self.current += 1;
             self.stage.enter(self.moves[self.current].phase, t);
@@ -829,8 +953,13 @@ impl Plan for GraspPlan {
         let phase = self.stage.phase;
         let tau = if phase == Phase::Done { 1.0 } else { ease((t - self.stage.since) / mv.duration) };
         lerp(&self.from, &mv.to, tau, &mut self.reference);
+        lerp(&self.from_command, &mv.command, tau, &mut self.command_reference);
         let squeeze = self.from_squeeze + tau * (mv.squeeze - self.from_squeeze);
         self.chain.update(&self.reference);
+        self.command_chain.update(&self.command_reference);
+        let dt = self.last_t.map_or(0.0, |last| (t - last).clamp(0.0, 0.1));
+        self.last_t = Some(t);
+        let mut aim = Aim { o, sag: c.sag, gain: c.sag_correction_gain, limit: c.sag_correction_limit, dt };
         let speed = c.max_speed;
         let wrap_weight = c.wrap_point_weight;
         for i in 0..n {
@@ -842,7 +971,10 @@ impl Plan for GraspPlan {
                         // Squeezed: moved into the object by the squeeze, which the object resists with the arm's
                         // stiffness (the contact force).
                         let (into, radius) = self.inward[(i - self.first) * WRAP_POINTS.len() + j];
-                        let p = self.chain.point(at).translation.vector + into * (radius * squeeze);
+                        let planned = self.chain.point(at).translation.vector;
+                        let commanded = self.command_chain.point(at).translation.vector;
+                        let p = aim.at(&mut self.corrections[2 * i + j], at, planned, commanded)
+                            + into * (radius * squeeze * self.grip[i]);
                         command.points.push(PointTarget {
                             max_speed: 2.0 * speed,
                             weight: wrap_weight,
@@ -853,21 +985,23 @@ impl Plan for GraspPlan {
                 continue;
             }
             let at = BackbonePoint::section_end(i);
-            let mut target = PointTarget {
-                max_speed: 2.0 * speed,
-                ..PointTarget::new(at, self.chain.frame(i + 1).translation.vector)
-            };
+            let (planned, commanded) =
+                (self.chain.frame(i + 1).translation.vector, self.command_chain.frame(i + 1).translation.vector);
+            let p = aim.at(&mut self.corrections[2 * i + 1], at, planned, commanded);
+            let mut target = PointTarget { max_speed: 2.0 * speed, ..PointTarget::new(at, p) };
             if i + 1 == self.first && self.ring_weight > 0.0 {
-                let r = UnitQuaternion::from_rotation_matrix(&self.chain.frame(i + 1).rotation);
+                // Measured on the model: the command's orientation.
+                let r = UnitQuaternion::from_rotation_matrix(&self.command_chain.frame(i + 1).rotation);
                 target = PointTarget { orientation_weight: self.ring_weight, ..target.with_rotation(r) };
             }
             command.points.push(target);
         }
-        for (i, sh) in self.reference.iter().enumerate() {
-            let polar = sh.to_polar();
+        for (i, (sh, planned)) in self.command_reference.iter().zip(&self.reference).enumerate() {
             let wrap = i >= self.first;
-            let kappa = if wrap { polar.kappa * (1.0 + squeeze) } else { polar.kappa };
-            let mut target = ShapeTarget { gain: c.wrap_gain, ..ShapeTarget::new(i).curvature(kappa, polar.phi) };
+            // The wrap squeezed: its planned curvature grown by the squeeze, on top of the command.
+            let grow = if wrap { squeeze * self.grip[i] } else { 0.0 };
+            let polar = Shape { s: sh.s, kx: sh.kx + grow * planned.kx, ky: sh.ky + grow * planned.ky }.to_polar();
+            let mut target = ShapeTarget { gain: c.wrap_gain, ..ShapeTarget::new(i).curvature(polar.kappa, polar.phi) };
             if wrap {
                 target = target.length(polar.s);
             } else {
@@ -978,6 +1112,42 @@ mod tests {
         let r = plan.report();
         assert!(r.surface_error < GraspConfig::default().surface_tolerance && r.violation < 1e-3, "{r:?}");
         assert!(r.along.abs() < 0.1, "the wrap lies between the posts: {r:?}");
+    }
+
+    /// On an arm that sags (the shipped grasp-cylinder's can, octarm horizontal), every move's command sags, by the
+    /// robot's statics with the can's weight on the wrap from the lift on, onto the planned shapes' section ends
+    /// within 1 cm, while the planned shapes themselves are 5 cm and more from their own sag; the actuators hold
+    /// each command within their force range; the wrap's squeeze grows to grip the can; the same task planned for a
+    /// stiff arm commands its planned shapes.
+    #[test]
+    fn a_plan_for_a_sagging_arm_commands_what_sags_into_its_shapes() {
+        let robot = robot("octarm");
+        let at = Vector3::new(0.375, 0.165, 0.3);
+        let t = GraspTask { sections: Some(2), ..task(can(0.09, at), vec![table(at)]) };
+        let config = GraspConfig { sag: true, ..GraspConfig::default() };
+        let plan = GraspPlanner { config }.plan(&t, &robot).unwrap();
+        let gravity = horizontal().inverse().rotation * Vector3::new(0.0, 0.0, -9.81);
+        let worst =
+            |a: &[Vector3<f64>], b: &[Vector3<f64>]| a.iter().zip(b).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
+        let mut sagged = Vec::new();
+        let sagged_ends = |points: &[Vector3<f64>]| points.iter().skip(1).step_by(2).copied().collect::<Vec<_>>();
+        for m in &plan.moves {
+            let carried = matches!(m.phase, Phase::Lift | Phase::Hold | Phase::Place);
+            let payload = carried.then_some(Payload { mass: 0.3, first: plan.first });
+            robot.sagged_points(&m.command, &gravity, payload, &mut sagged).unwrap();
+            let miss = worst(&sagged_ends(&sagged), &m.ends);
+            assert!(miss < 0.01, "{:?}: the command sags {miss} m from the plan", m.phase);
+            robot.sagged_points(&m.to, &gravity, payload, &mut sagged).unwrap();
+            let uncompensated = worst(&sagged_ends(&sagged), &m.ends);
+            assert!(uncompensated > 0.05, "{:?}: the planned shape itself sags only {uncompensated} m", m.phase);
+            for (i, sh) in m.command.iter().enumerate() {
+                let load = robot.holding(i).unwrap().load(sh.s, sh.kx, sh.ky);
+                assert!(load.iter().all(|u| (0.0..=1.0).contains(u)), "{:?} section {i}: {load:?}", m.phase);
+            }
+        }
+        assert!(plan.grip[plan.first..].iter().all(|g| *g > 1.0) && plan.grip[..plan.first].iter().all(|g| *g == 1.0));
+        let stiff = GraspPlanner::default().plan(&t, &robot).unwrap();
+        assert!(stiff.moves.iter().all(|m| m.command == m.to) && stiff.grip.iter().all(|g| *g == 1.0));
     }
 
     /// A can larger than the wrap can close around is refused before the arm moves, saying so; so is one too small

@@ -31,7 +31,7 @@ use std::cell::RefCell;
 use nalgebra::{Isometry3, Point3, Vector3};
 use wholearm_core::actuation::Actuation;
 use wholearm_core::kinematics::{BackbonePoint, ChainState, Shape};
-use wholearm_core::robot::Robot;
+use wholearm_core::robot::{Payload, Robot};
 use wholearm_core::world::{GraspObject, Obstacle, ObstacleEntry, ObstacleShape, ProximityQuery};
 
 use crate::sqp::{self, Nlp, SqpConfig};
@@ -148,6 +148,10 @@ pub(crate) struct Arm {
     point_mass: Vec<f64>,
     /// Per section: the largest bending moment of its actuators, N·m (`None` without mechanics).
     max_moment: Vec<Option<f64>>,
+    /// Whether the arm sags under gravity: the limits then bind the shapes commanded for the planned ones
+    /// (`Robot::sag_compensated`), with the payload it carries.
+    sag: bool,
+    payload: Option<Payload>,
 }
 
 impl Arm {
@@ -164,6 +168,34 @@ impl Arm {
             gravity: world_to_base.rotation * Vector3::new(0.0, 0.0, -9.81),
             point_mass,
             max_moment: (0..n).map(|i| robot.actuator_strength(i).map(|s| s.max_moment)).collect(),
+            sag: false,
+            payload: None,
+        }
+    }
+
+    /// The same arm sagging under gravity (`sag`), carrying `payload`.
+    pub(crate) fn sagging(&self, sag: bool, payload: Option<Payload>) -> Arm {
+        Arm { sag, payload, ..self.clone() }
+    }
+
+    /// Whether the arm sags.
+    pub(crate) fn sags(&self) -> bool {
+        self.sag
+    }
+
+    /// The shapes to command for `planned` on this arm, fitted (what its sagged rod passes closest to; the same
+    /// if it does not sag), into `out`.
+    pub(crate) fn fitted_command(&self, planned: &[Shape], out: &mut Vec<Shape>) {
+        if !(self.sag && self.robot.sag_fitted(planned, &self.gravity, self.payload, out).is_some()) {
+            self.command(planned, out);
+        }
+    }
+
+    /// The shapes to command for `planned` (the same unless the arm sags), into `out`.
+    pub(crate) fn command(&self, planned: &[Shape], out: &mut Vec<Shape>) {
+        if !(self.sag && self.robot.sag_compensated(planned, &self.gravity, self.payload, out).is_some()) {
+            out.clear();
+            out.extend_from_slice(planned);
         }
     }
 
@@ -200,9 +232,13 @@ impl Arm {
     /// Writes the limit constraints (curvature, then actuator travel at both ends) of `shapes` into `c`. A shape
     /// the drive cannot map at all (beyond its actuators' model) is mapped with its curvatures scaled back until it
     /// can, and the scale-back is added to the upper travel rows, so that the rows stay continuous and lead back.
-    fn limits(&self, z: &[f64], shapes: &[Shape], actuators: &mut [f64], c: &mut Vec<f64>) {
-        for i in 0..self.sections() {
-            c.push(z[3 * i] * z[3 * i] + z[3 * i + 1] * z[3 * i + 1] - 1.0);
+    /// On an arm that sags, the limits bind the commanded shapes.
+    fn limits(&self, planned: &[Shape], command: &mut Vec<Shape>, actuators: &mut [f64], c: &mut Vec<f64>) {
+        self.command(planned, command);
+        let shapes = &command[..];
+        for (sh, sec) in shapes.iter().zip(&self.robot.sections) {
+            let k = sec.max_curvature.max(1e-9);
+            c.push((sh.kx / k).powi(2) + (sh.ky / k).powi(2) - 1.0);
         }
         let mut excess = 0.0;
         if self.robot.drive.actuators(shapes, actuators).is_err() {
@@ -228,6 +264,16 @@ impl Arm {
             let u = if u.is_finite() { u } else { 2.0 };
             c.push(TRAVEL_MARGIN - u);
             c.push(u - 1.0 + TRAVEL_MARGIN + excess);
+        }
+        // A sagging arm holds its commanded shapes by actuator force: each within its range.
+        if self.sag {
+            for (i, sh) in shapes.iter().enumerate() {
+                let Some(h) = self.robot.holding(i) else { continue };
+                for u in h.load(sh.s, sh.kx, sh.ky) {
+                    c.push(TRAVEL_MARGIN - u);
+                    c.push(u - 1.0 + TRAVEL_MARGIN);
+                }
+            }
         }
     }
 
@@ -418,6 +464,8 @@ struct Program<'a> {
 /// Scratch of one evaluation.
 struct Scratch {
     shapes: Vec<Shape>,
+    /// The shapes commanded for `shapes`.
+    command: Vec<Shape>,
     actuators: Vec<f64>,
     load: Vec<Option<f64>>,
     r: Vec<f64>,
@@ -445,6 +493,7 @@ impl<'a> Program<'a> {
         Scratch {
             shapes: Vec::new(),
             actuators: vec![0.0; self.arm.robot.actuator_count()],
+            command: Vec::new(),
             load: Vec::new(),
             r: Vec::new(),
             c: Vec::new(),
@@ -457,7 +506,7 @@ impl<'a> Program<'a> {
         let n = self.arm.sections();
         self.arm.shapes(&x[..3 * n], &mut s.shapes);
         let chain = ChainState::new(&s.shapes);
-        self.arm.limits(x, &s.shapes, &mut s.actuators, &mut s.c);
+        self.arm.limits(&s.shapes, &mut s.command, &mut s.actuators, &mut s.c);
         self.arm.margins(&s.actuators, &mut s.r);
         match self.goal {
             Goal::Wrap { surface, first, mass, .. } => {

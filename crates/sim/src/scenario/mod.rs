@@ -74,6 +74,9 @@ pub enum Task {
         /// Weight of the ring's orientation while lifting and holding; `None`: the planner's default for the
         /// robot (see `wholearm_plan::GraspConfig`).
         ring_weight: Option<f64>,
+        /// Whether the plan commands what sags into its shapes (`wholearm_plan::GraspConfig::sag`); `None`: when
+        /// the plant is compliant.
+        sag: Option<bool>,
     },
 }
 
@@ -834,6 +837,7 @@ impl Validator<'_> {
             ("lift", t.lift.is_some()),
             ("hold", t.hold.is_some()),
             ("ring_weight", t.ring_weight.is_some()),
+            ("sag", t.sag.is_some()),
             ("motion_amplitude", t.motion_amplitude.is_some()),
             ("motion_period", t.motion_period.is_some()),
             ("motion_from", t.motion_from.is_some()),
@@ -851,6 +855,7 @@ impl Validator<'_> {
                 "lift",
                 "hold",
                 "ring_weight",
+                "sag",
                 "max_contact_force",
                 "contact_stiffness",
             ],
@@ -908,7 +913,7 @@ impl Validator<'_> {
                     }
                     w => w,
                 };
-                Task::Grasp { object: index, sections: t.sections, place, squeeze, lift, hold, ring_weight }
+                Task::Grasp { object: index, sections: t.sections, place, squeeze, lift, hold, ring_weight, sag: t.sag }
             }
         })
     }

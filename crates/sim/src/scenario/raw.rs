@@ -149,6 +149,7 @@ pub struct RawTask {
     pub lift: Option<f64>,
     pub hold: Option<f64>,
     pub ring_weight: Option<f64>,
+    pub sag: Option<bool>,
     pub max_contact_force: Option<f64>,
     pub contact_stiffness: Option<f64>,
 }

@@ -70,9 +70,8 @@
 use nalgebra::{Isometry3, Rotation3, UnitQuaternion, Vector3};
 use rapier3d_f64::prelude::*;
 
-use wholearm_core::actuation::geometry::line_directions;
 use wholearm_core::kinematics::{BackbonePoint, Body, ChainState};
-use wholearm_core::robot::{ArmState, Drive, Robot, Strength};
+use wholearm_core::robot::{ArmState, Drive, Holding, Robot, Strength};
 use wholearm_core::world::convert::{pose_from_glam, pose_to_glam};
 use wholearm_core::world::{GraspObject, Obstacle};
 
@@ -174,6 +173,8 @@ pub(super) struct SectionModel {
     /// Tendon sections: per-joint bending stiffness of the position-held cables (interior node) and the largest
     /// moment of one cable, N·m.
     cable: Option<(f64, f64)>,
+    /// How the actuators hold a shape (the robot's).
+    holding: Holding,
 }
 
 /// The wrench a section's actuators apply: what holds the commanded shape, capped.
@@ -198,13 +199,11 @@ impl SectionModel {
 
     /// The hold wrench of shape (s, κx, κy), capped actuator by actuator.
     pub(super) fn hold(&self, s: f64, kx: f64, ky: f64) -> Hold {
-        let force = self.axial * (s / self.rest_length - 1.0);
-        let moment = Vector3::new(-ky, kx, 0.0) * self.bending;
+        let (force, moment) = self.holding.wrench(s, kx, ky);
         let r = self.actuator_radius;
         let (mut f2, mut m2) = (0.0, Vector3::zeros());
         let mut capped = false;
-        for &(c, sn) in &self.lines {
-            let fj = force / 3.0 + 2.0 / (3.0 * r) * (moment.x * sn - moment.y * c);
+        for (fj, &(c, sn)) in self.holding.forces(force, &moment).into_iter().zip(&self.lines) {
             let clamped = fj.clamp(self.force_range.0, self.force_range.1);
             capped |= (clamped - fj).abs() > 1e-9 * (1.0 + fj.abs());
             f2 += clamped;
@@ -278,20 +277,16 @@ pub(super) fn section_models(robot: &Robot, segments: usize) -> Result<Vec<Secti
     let mut out = Vec::new();
     for (i, (spec, m)) in robot.sections.iter().zip(&mech).enumerate() {
         let l_rest = m.rest_length / segments as f64;
-        let (actuator_radius, offset, force_range, cable) = match (&robot.drive, m.strength) {
-            (Drive::Tendon(d), Strength::Tendon { max_tension, cable_stiffness }) => {
-                let g = &d.section_geometry()[i];
-                let r = g.cable_radius;
-                let k = 0.75 * cable_stiffness * r * r / l_rest;
-                (r, g.offset, (-max_tension, 0.0), Some((k, max_tension * r)))
+        let mismatch = || fail(format!("section {i}: the mechanics' actuator strength does not match the drive"));
+        let holding = robot.holding(i).ok_or_else(mismatch)?;
+        let cable = match m.strength {
+            Strength::Tendon { max_tension, cable_stiffness } => {
+                let r = holding.radius;
+                Some((0.75 * cable_stiffness * r * r / l_rest, max_tension * r))
             }
-            (Drive::Pneumatic(d), Strength::Pneumatic { effective_area }) => {
-                let g = &d.section_geometry()[i];
-                let p = (0..3).map(|j| robot.limits.travel[3 * i + j].max).fold(0.0, f64::max);
-                (g.actuator_radius, g.offset, (0.0, p * effective_area), None)
-            }
-            _ => return Err(fail(format!("section {i}: the mechanics' actuator strength does not match the drive"))),
+            Strength::Pneumatic { .. } => None,
         };
+        let (actuator_radius, force_range) = (holding.radius, holding.force_range);
         if !(m.rest_length > 0.0 && m.bending_stiffness > 0.0 && m.axial_stiffness > 0.0 && actuator_radius > 0.0) {
             return Err(fail(format!("section {i}: rest length, stiffnesses and actuator radius must be positive")));
         }
@@ -304,9 +299,10 @@ pub(super) fn section_models(robot: &Robot, segments: usize) -> Result<Vec<Secti
             damping: m.damping.max(0.0),
             mass_per_length: m.mass_per_length.max(0.0),
             actuator_radius,
-            lines: line_directions(offset),
+            lines: holding.lines,
             force_range,
             cable,
+            holding,
         });
     }
     Ok(out)
@@ -917,6 +913,65 @@ mod tests {
         );
         let stiffer = sag(CompliantConfig::default().segments, 2.0 * ei);
         assert!((stiffer / fine - 0.5).abs() < 0.02, "doubling EI: sag {stiffer} m against {fine} m");
+    }
+
+    /// The statics of the core (`Robot::sagged`, `Robot::sag_compensated`, `Robot::sag_fitted`) against the
+    /// settled arm: the shipped four-section arm hanging from its base, its distal sections curled sideways (a bend
+    /// gravity pulls back down). Measured (default segments, dt 4 ms, 8 s settle), at the section ends: the arm
+    /// sags 15, 80, 218 and 342 mm from the commanded chain; the statics place the ends within 1, 2, 7 and 15 mm;
+    /// the first-order compensated command settles within 1, 1, 12 and 14 mm of the wanted ends, the fitted one
+    /// within 0, 1, 2 and 2 mm. Asserted at every end: prediction and first order within 10 % of the sag plus
+    /// 5 mm, the fit within 2 % plus 3 mm.
+    #[test]
+    fn the_statics_predict_the_settled_sag() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/robots/octarm4.toml");
+        let robot = Robot::from_file(path).unwrap();
+        let base = Isometry3::from_parts(
+            nalgebra::Translation3::new(0.0, 0.0, 1.45),
+            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
+        );
+        let gravity = base.inverse().rotation * Vector3::new(0.0, 0.0, -9.81);
+        let shapes = [
+            Shape::straight(0.375),
+            Shape { s: 0.335, kx: 1.0, ky: 0.0 },
+            Shape { s: 0.30, kx: 4.0, ky: 0.0 },
+            Shape { s: 0.26, kx: 4.0, ky: 0.0 },
+        ];
+        let settled = |command: &[Shape]| {
+            let mut state = ArmState::new(&robot).unwrap();
+            state.set_shapes(&robot, command).unwrap();
+            let config = CompliantConfig::default();
+            let mut scene = Scene::compliant(&[], &[], &[], base, &robot, &state, 0.004, &config).unwrap();
+            scene.settle(state.chain(), 8.0);
+            let body = scene.body();
+            (0..4).map(|i| body.point(i, 1.0)).collect::<Vec<_>>()
+        };
+        let ends = |shapes: &[Shape]| {
+            let chain = ChainState::new(shapes);
+            (0..4).map(|i| chain.frame(i + 1).translation.vector).collect::<Vec<_>>()
+        };
+        let truth = settled(&shapes);
+        let mut predicted = Vec::new();
+        robot.sagged(&shapes, &gravity, None, &mut predicted).unwrap();
+        let (commanded, predicted) = (ends(&shapes), ends(&predicted));
+        for i in 0..4 {
+            let sag = (truth[i] - commanded[i]).norm();
+            let error = (truth[i] - predicted[i]).norm();
+            assert!(error < 0.1 * sag + 0.005, "section {i}: sag {sag:.3} m, predicted within {error:.3} m");
+        }
+        assert!((truth[3] - commanded[3]).norm() > 0.15, "the test's bend should sag");
+        let mut command = Vec::new();
+        robot.sag_compensated(&shapes, &gravity, None, &mut command).unwrap();
+        let compensated = settled(&command);
+        robot.sag_fitted(&shapes, &gravity, None, &mut command).unwrap();
+        let fitted = settled(&command);
+        for i in 0..4 {
+            let sag = (truth[i] - commanded[i]).norm();
+            let error = (compensated[i] - commanded[i]).norm();
+            assert!(error < 0.1 * sag + 0.005, "section {i}: sag {sag:.3} m, compensated within {error:.3} m");
+            let error = (fitted[i] - commanded[i]).norm();
+            assert!(error < 0.02 * sag + 0.003, "section {i}: sag {sag:.3} m, fitted within {error:.3} m");
+        }
     }
 
     /// A force F down at the tip of the horizontal cantilever (gravity off) deflects it by F L³ / (3 EI).
