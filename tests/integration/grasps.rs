@@ -167,3 +167,20 @@ fn a_placed_can_ends_within_tolerance_and_released() {
     assert!(summary.push.is_some_and(|p| p <= 0.01), "{:?}", summary.push);
     assert!(summary.object_rise.is_some_and(|r| r >= 0.048), "{:?}", summary.object_rise);
 }
+
+/// The compliant arm, sensed, with the sag-aware plan: the first instances of the compliant families (both sides
+/// of the arm) lift their cans, hold them and push them less than 1 cm while the wrap closes (measured over all 40:
+/// 38 pass, pushes ≤ 6 mm, results/grasp-plan.md); each instance's plan commands what sags into its shapes.
+#[test]
+fn the_compliant_arm_grasps_the_first_instances_of_its_families() {
+    for path in ["scenarios/grasp-family-compliant.toml", "scenarios/grasp-family-compliant-mirrored.toml"] {
+        for s in wholearm::scenario::instances(path).unwrap().iter().take(2) {
+            let TaskSpec::Grasp(_, _, _, sag) = TaskSpec::of(s) else { panic!("{path}: not a grasp") };
+            assert!(sag, "{}: a compliant plant's grasp plans for the sag", s.name);
+            let summary = run_with(s, &Cancel::new(), |_| {}).unwrap();
+            assert_eq!(summary.verdict, "pass", "{}: {:?}", s.name, summary.criteria);
+            assert!(summary.push.is_some_and(|p| p <= 0.01), "{}: {:?}", s.name, summary.push);
+            assert!(summary.max_object_force > 1.0, "{}: no grip", s.name);
+        }
+    }
+}

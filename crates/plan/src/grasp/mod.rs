@@ -130,7 +130,7 @@ impl Default for GraspConfig {
             enclosure_target: 300f64.to_radians(),
             max_load: 1.0,
             sag: false,
-            sag_correction_gain: 0.0,
+            sag_correction_gain: 1.0,
             sag_correction_limit: 0.15,
             grip_safety: 3.0,
         }
@@ -739,7 +739,9 @@ impl GraspPlanner {
         // The arm at the start: sagged from its commanded start if it sags.
         let at_start = if c.sag {
             let mut sagged = Vec::new();
-            robot.sagged(&start, &arm.gravity(), None, &mut sagged).ok_or_else(|| sag_refusal(&name, "the start"))?;
+            robot
+                .sagged(&start, &arm.gravity(), None, &mut sagged)
+                .ok_or_else(|| sag_refusal(&name, "start", "more than a static equilibrium (or mechanics)"))?;
             sagged
         } else {
             start.clone()
@@ -748,7 +750,7 @@ impl GraspPlanner {
         for m in &mut moves {
             let carried = matches!(m.phase, Phase::Lift | Phase::Hold | Phase::Place);
             let command = commanded_for(robot, if carried { &carrying } else { arm }, &m.to)
-                .ok_or_else(|| sag_refusal(&name, m.phase.name()))?;
+                .map_err(|why| sag_refusal(&name, m.phase.name(), &why))?;
             m.finish(command, (&prev, &prev_command), first, c.max_speed);
             prev.clone_from(&m.to);
             prev_command.clone_from(&m.command);
@@ -799,27 +801,49 @@ impl GraspPlan {
     }
 }
 
-/// The shapes to command for `wanted` on `arm` (what sags into it, if the arm sags), if its actuators can hold
-/// them (within travel).
-fn commanded_for(robot: &Robot, arm: &Arm, wanted: &[Shape]) -> Option<Vec<Shape>> {
-    let mut command = Vec::new();
-    arm.fitted_command(wanted, &mut command);
-    let mut actuators = vec![0.0; robot.actuator_count()];
-    robot.drive.actuators(&command, &mut actuators).ok()?;
-    let within = actuators.iter().zip(&robot.limits.travel).all(|(a, r)| (r.min - 1e-9..=r.max + 1e-9).contains(a));
-    // What sags must be held by force: each actuator's within its range.
-    let held = !arm.sags()
-        || command.iter().enumerate().all(|(i, sh)| {
-            robot.holding(i).is_none_or(|h| h.load(sh.s, sh.kx, sh.ky).iter().all(|u| (-1e-6..=1.0 + 1e-6).contains(u)))
-        });
-    (within && held).then_some(command)
+/// The shapes to command for `wanted` on `arm` (what sags into it, if the arm sags: the fitted command, or the
+/// first-order one where the fit leaves the actuators' range), if its actuators can hold them; else what they
+/// cannot do.
+fn commanded_for(robot: &Robot, arm: &Arm, wanted: &[Shape]) -> Result<Vec<Shape>, String> {
+    let mut fitted = Vec::new();
+    arm.fitted_command(wanted, &mut fitted);
+    let why = match holds(robot, arm, &fitted) {
+        Ok(()) => return Ok(fitted),
+        Err(why) => why,
+    };
+    let mut first = Vec::new();
+    arm.command(wanted, &mut first);
+    holds(robot, arm, &first).map(|()| first).map_err(|_| why)
 }
 
-/// The refusal of a plan whose `what` the actuators cannot hold against the arm's sag.
-fn sag_refusal(name: &str, what: &str) -> CannotDo {
+/// Whether the actuators hold `command`: within their travel and, on an arm that sags (held by force), each
+/// actuator's force within its range; else which does not, and by how much.
+fn holds(robot: &Robot, arm: &Arm, command: &[Shape]) -> Result<(), String> {
+    let mut actuators = vec![0.0; robot.actuator_count()];
+    robot.drive.actuators(command, &mut actuators).map_err(|e| format!("its actuators cannot make it ({e})"))?;
+    for (k, (a, r)) in actuators.iter().zip(&robot.limits.travel).enumerate() {
+        if !(r.min - 1e-9..=r.max + 1e-9).contains(a) {
+            return Err(format!("actuator {k} at {a:.4} beyond its travel [{:.4}, {:.4}]", r.min, r.max));
+        }
+    }
+    if arm.sags() {
+        for (i, sh) in command.iter().enumerate() {
+            let Some(h) = robot.holding(i) else { continue };
+            for (j, u) in h.load(sh.s, sh.kx, sh.ky).into_iter().enumerate() {
+                if !(-1e-6..=1.0 + 1e-6).contains(&u) {
+                    return Err(format!("section {i}'s actuator {j} at {:.0} % of its force range", 100.0 * u));
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The refusal of a plan whose `what` the actuators cannot hold against the arm's sag (`why`).
+fn sag_refusal(name: &str, what: &str, why: &str) -> CannotDo {
     CannotDo::new(format!(
-        "cannot grasp \"{name}\": too heavy: the arm sags under its weight and the object's, and holding {what} \
-         against it needs more than its actuators' travel (or the robot has no mechanics)"
+        "cannot grasp \"{name}\": too heavy: the arm sags under its weight and the object's, and holding the {what} \
+         shape against it needs {why}"
     ))
 }
 
