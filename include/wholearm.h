@@ -663,6 +663,14 @@ typedef struct WaGraspTask {
    * Number of values at `start`: the actuator count (else `WA_ERR_SIZE`), or 0 with a null `start`.
    */
   uintptr_t start_count;
+  /**
+   * 1: the arm sags under gravity (a soft arm, e.g. pneumatic): every keyframe is commanded as the shapes whose
+   * sagged equilibrium is the planned one, from the robot file's `[sections.mechanics]`, within the actuators'
+   * force and travel, the point targets aimed feedforward and corrected by the sensed error, and the squeeze
+   * grown until the soft wrap grips (`wholearm_plan::GraspConfig::sag`); 0: the arm is its model (another value
+   * is `WA_ERR_INVALID`).
+   */
+  uint32_t sag;
 } WaGraspTask;
 
 /**
@@ -963,7 +971,7 @@ int32_t wa_planner_explore(struct WaController *controller,
  * `WaPlanStep::objects_are_obstacles` is 1 has it, is left out. Obstacles set later do not change the plan.
  *
  * `WA_ERR_INVALID` (text in `wa_last_error(NULL, ..)`): a pose not finite, an unknown object kind, `mass` or
- * `friction` negative or not finite, `use_place` not 0 or 1, a `place` not finite, `start` values not finite or
+ * `friction` negative or not finite, `use_place` or `sag` not 0 or 1, a `place` not finite, `start` values not finite or
  * without a physical shape. `WA_ERR_NULL`: `start` null with a count. `WA_ERR_SIZE`: `start_count` not the
  * actuator count. `WA_ERR_CANNOT_DO` (`cannot do: cannot grasp "object": <reason>`): the wrapping sections are not
  * between 1 and the section count − 1, the object is too small or too large to wrap, out of reach, too heavy,

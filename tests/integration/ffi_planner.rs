@@ -60,7 +60,7 @@ fn wa_obstacle(o: &Obstacle, pose: &Isometry3<f64>) -> WaObstacle {
 /// The scenario's grasp as a C task: the object with its mass and friction, the place target, and the start as
 /// the scenario's actuator values (`s.start`, which the task points at).
 fn grasp_task(s: &Scenario) -> WaGraspTask {
-    let TaskSpec::Grasp(task, _, _, _) = TaskSpec::of(s) else { panic!("{} is not a grasp", s.name) };
+    let TaskSpec::Grasp(task, _, _, sag) = TaskSpec::of(s) else { panic!("{} is not a grasp", s.name) };
     WaGraspTask {
         size: std::mem::size_of::<WaGraspTask>() as u32,
         base: wa_pose(&task.base),
@@ -76,6 +76,7 @@ fn grasp_task(s: &Scenario) -> WaGraspTask {
         place: task.place.map_or([0.0; 3], Into::into),
         start: s.start.as_ptr(),
         start_count: s.start.len(),
+        sag: u32::from(sag),
     }
 }
 
@@ -94,9 +95,10 @@ fn controller_obstacles(s: &Scenario) -> Vec<Obstacle> {
     set.entries().iter().map(|e| Obstacle { pose: s.base * e.obstacle().pose, ..e.obstacle().clone() }).collect()
 }
 
-/// The Rust plan of a grasp task on the scenario's robot, with its speed.
+/// The Rust plan of a grasp task on the scenario's robot, with its speed and whether it plans for the sag.
 fn rust_plan(s: &Scenario, task: &GraspTask) -> wholearm::plan::GraspPlan {
-    let config = GraspConfig { max_speed: s.max_speed, ..GraspConfig::default() };
+    let TaskSpec::Grasp(_, _, _, sag) = TaskSpec::of(s) else { panic!("{} is not a grasp", s.name) };
+    let config = GraspConfig { max_speed: s.max_speed, sag, ..GraspConfig::default() };
     GraspPlanner { config }.plan(task, &s.robot).unwrap()
 }
 
@@ -208,6 +210,32 @@ fn a_grasp_planned_through_the_c_abi_drives_the_controller_as_the_rust_plan_does
     let phases = same_rates_as_rust("scenarios/grasp-cylinder.toml", 4500);
     // Without physics the object never rises, but the plan goes from the approach into the wrap and beyond.
     assert_eq!(&phases[..2], &[WA_PHASE_APPROACH, WA_PHASE_WRAP], "{phases:?}");
+}
+
+/// A grasp planned for an arm that sags (`WaGraspTask::sag`, the compliant scenario's default) through the C
+/// planner drives the controller as the Rust plan for the sag does, and differs from the stiff arm's plan; a `sag`
+/// other than 0 or 1 is refused.
+#[test]
+fn a_grasp_planned_for_the_sag_through_the_c_abi_drives_the_controller_as_the_rust_plan_does() {
+    let phases = same_rates_as_rust("scenarios/grasp-cylinder-compliant.toml", 4000);
+    assert_eq!(phases[0], WA_PHASE_APPROACH, "{phases:?}");
+    let s = Scenario::from_file("scenarios/grasp-cylinder-compliant.toml").unwrap();
+    let c = controller(&s.robot_path);
+    set_obstacles(c, &s, false);
+    let mut reports = Vec::new();
+    for sag in [0, 1] {
+        let mut p = null_mut();
+        let task = WaGraspTask { sag, ..grasp_task(&s) };
+        assert_eq!(unsafe { wa_planner_grasp(c, &task, &mut p) }, WA_OK, "{}", creation_error());
+        reports.push(c_report(p));
+        unsafe { wa_planner_free(p) };
+    }
+    assert_ne!(reports[0].keyframe_error, reports[1].keyframe_error, "the sag changes the plan");
+    let mut p = null_mut();
+    let code = unsafe { wa_planner_grasp(c, &WaGraspTask { sag: 2, ..grasp_task(&s) }, &mut p) };
+    assert_eq!(code, WA_ERR_INVALID);
+    assert!(creation_error().contains("WaGraspTask.sag = 2"), "{}", creation_error());
+    unsafe { wa_controller_free(c) };
 }
 
 /// A placing grasp (the table, the can's mass and friction, the scenario's start, a place target) through the C
@@ -339,7 +367,7 @@ fn bad_arguments_are_codes_with_text() {
     assert_eq!(unsafe { wa_planner_explore(c, &short, &mut p) }, WA_ERR_INVALID);
     assert!(creation_error().contains("2 or more"), "{}", creation_error());
     // A task struct of a layout this library does not know (a caller built against another header).
-    refused_grasp(c, &s, |t| t.size -= 8, WA_ERR_SIZE, "WaGraspTask.size");
+    refused_grasp(c, &s, |t| t.size -= 4, WA_ERR_SIZE, "WaGraspTask.size");
     refused_grasp(c, &s, |t| t.object.size += 8, WA_ERR_INVALID, "WaObstacle.size");
     let reach = WaReachTask { size: 0, ..WaReachTask::default() };
     assert_eq!(unsafe { wa_planner_reach(c, &reach, &mut p) }, WA_ERR_SIZE);
@@ -379,7 +407,8 @@ fn assert_same_plan(a: &WaGraspReport, b: &WaGraspReport, what: &str) {
 
 /// A caller built against the first layout of `WaGraspTask` (up to `max_speed`) is accepted: the library reads
 /// only that much (whatever follows in its memory), and the later fields take their defaults: no mass or
-/// friction, no place, the home shape. A size between the two layouts is refused, naming both.
+/// friction, no place, the home shape; so is one built against the second (up to `start_count`), without `sag`. A
+/// size between the layouts is refused, naming all three.
 #[test]
 fn a_grasp_task_of_the_first_layout_is_accepted_with_the_later_fields_defaulted() {
     let s = Scenario::from_file("scenarios/grasp-cylinder.toml").unwrap();
@@ -416,10 +445,22 @@ fn a_grasp_task_of_the_first_layout_is_accepted_with_the_later_fields_defaulted(
     let mut r = null_mut();
     assert_eq!(unsafe { wa_planner_grasp(c, &between, &mut r) }, WA_ERR_SIZE);
     let (e, full) = (creation_error(), std::mem::size_of::<WaGraspTask>());
+    let second = std::mem::offset_of!(WaGraspTask, sag);
     assert!(
-        e.contains(&format!("WaGraspTask.size = {}", first + 8)) && e.contains(&format!("{first} or {full}")),
+        e.contains(&format!("WaGraspTask.size = {}", first + 8))
+            && e.contains(&format!("{first} or {second} or {full}")),
         "{e}"
     );
+    // The second layout (before `sag`) is read with `sag` at its default, 0: a bit pattern past its end is not
+    // read (here a 1, which a full-size task would plan for).
+    let (mut a, mut b) = (null_mut(), null_mut());
+    let second_layout = WaGraspTask { size: second as u32, sag: 1, ..grasp_task(&s) };
+    assert_eq!(unsafe { wa_planner_grasp(c, &second_layout, &mut a) }, WA_OK, "{}", creation_error());
+    let stiff = WaGraspTask { sag: 0, ..grasp_task(&s) };
+    assert_eq!(unsafe { wa_planner_grasp(c, &stiff, &mut b) }, WA_OK, "{}", creation_error());
+    assert_same_plan(&c_report(a), &c_report(b), "second layout vs sag 0");
+    unsafe { wa_planner_free(a) };
+    unsafe { wa_planner_free(b) };
     assert!(r.is_null());
     unsafe { wa_planner_free(p) };
     unsafe { wa_planner_free(q) };

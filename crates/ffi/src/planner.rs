@@ -145,13 +145,25 @@ pub struct WaGraspTask {
     pub start: *const f64,
     /// Number of values at `start`: the actuator count (else `WA_ERR_SIZE`), or 0 with a null `start`.
     pub start_count: usize,
+    /// 1: the arm sags under gravity (a soft arm, e.g. pneumatic): every keyframe is commanded as the shapes whose
+    /// sagged equilibrium is the planned one, from the robot file's `[sections.mechanics]`, within the actuators'
+    /// force and travel, the point targets aimed feedforward and corrected by the sensed error, and the squeeze
+    /// grown until the soft wrap grips (`wholearm_plan::GraspConfig::sag`); 0: the arm is its model (another value
+    /// is `WA_ERR_INVALID`).
+    pub sag: u32,
 }
 
 // SAFETY: repr(C), `size: u32` first; numbers, or (the explore task's centreline, the grasp task's start) a
 // pointer the caller owns, for which any bit pattern read over a null default is what the caller wrote. The grasp
 // task's first layout ended at `max_speed`; `mass`, an f64, begins right after it, so its offset is that layout's
-// size, a prefix of this one.
-sized_structs!(WaReachTask, WaExploreTask, WaGraspTask[std::mem::offset_of!(WaGraspTask, mass)], WaGraspReport);
+// size, a prefix of this one. Its second ended at `start_count` (a usize, so the layout's size is its end), where
+// `sag` begins.
+sized_structs!(
+    WaReachTask,
+    WaExploreTask,
+    WaGraspTask[std::mem::offset_of!(WaGraspTask, mass), std::mem::offset_of!(WaGraspTask, sag)],
+    WaGraspReport
+);
 
 /// The identity pose (the defaults of the task structs).
 const IDENTITY: WaPose = WaPose { position: [0.0; 3], quaternion: [0.0, 0.0, 0.0, 1.0] };
@@ -207,6 +219,7 @@ impl Default for WaGraspTask {
             place: [0.0; 3],
             start: std::ptr::null(),
             start_count: 0,
+            sag: 0,
         }
     }
 }
@@ -474,7 +487,7 @@ pub unsafe extern "C" fn wa_planner_explore(
 /// `WaPlanStep::objects_are_obstacles` is 1 has it, is left out. Obstacles set later do not change the plan.
 ///
 /// `WA_ERR_INVALID` (text in `wa_last_error(NULL, ..)`): a pose not finite, an unknown object kind, `mass` or
-/// `friction` negative or not finite, `use_place` not 0 or 1, a `place` not finite, `start` values not finite or
+/// `friction` negative or not finite, `use_place` or `sag` not 0 or 1, a `place` not finite, `start` values not finite or
 /// without a physical shape. `WA_ERR_NULL`: `start` null with a count. `WA_ERR_SIZE`: `start_count` not the
 /// actuator count. `WA_ERR_CANNOT_DO` (`cannot do: cannot grasp "object": <reason>`): the wrapping sections are not
 /// between 1 and the section count − 1, the object is too small or too large to wrap, out of reach, too heavy,
@@ -488,7 +501,12 @@ pub unsafe extern "C" fn wa_planner_grasp(
     create(controller, task, out, |t, c| {
         let robot = c.controller.robot();
         let task = grasp_task(t, robot, &c.obstacles)?;
-        let config = GraspConfig { max_speed: t.max_speed, ..GraspConfig::default() };
+        let sag = match t.sag {
+            0 => false,
+            1 => true,
+            other => return Err(format!("WaGraspTask.sag = {other}: must be 0 or 1").into()),
+        };
+        let config = GraspConfig { max_speed: t.max_speed, sag, ..GraspConfig::default() };
         let plan = GraspPlanner { config }.plan(&task, robot)?;
         let report = Some(grasp_report(plan.report()));
         Ok(Planned { plan: Box::new(plan), report })
@@ -709,7 +727,7 @@ mod tests {
     fn the_first_grasp_task_layout_is_a_prefix_read_with_defaults() {
         use std::mem::offset_of;
         let sizes = <WaGraspTask as SizedStruct>::SIZES;
-        assert_eq!(sizes, &[size_of::<FirstGraspTask>(), size_of::<WaGraspTask>()]);
+        assert_eq!(sizes, &[size_of::<FirstGraspTask>(), offset_of!(WaGraspTask, sag), size_of::<WaGraspTask>()]);
         assert_eq!(offset_of!(FirstGraspTask, object), offset_of!(WaGraspTask, object));
         assert_eq!(offset_of!(FirstGraspTask, sections), offset_of!(WaGraspTask, sections));
         assert_eq!(offset_of!(FirstGraspTask, max_speed), offset_of!(WaGraspTask, max_speed));
@@ -729,7 +747,7 @@ mod tests {
         assert_eq!((t.object.kind, t.object.dims), (crate::WA_CYLINDER, [0.09, 0.1, 0.0]));
         let d = WaGraspTask::default();
         assert_eq!((t.mass, t.friction, t.use_place, t.place), (d.mass, d.friction, d.use_place, d.place));
-        assert!(t.start.is_null() && t.start_count == 0);
+        assert!(t.start.is_null() && t.start_count == 0 && t.sag == 0);
     }
 
     /// Every field of the Rust report lands in its C field; the wrapping range becomes its first and last section.
