@@ -55,7 +55,15 @@ impl Robot {
             return None;
         }
         let per_piece = self.piece_sag(&subdivide(shapes), gravity, payload)?;
-        Some(per_piece.chunks(PIECES).map(mean).collect())
+        Some(
+            per_piece
+                .chunks(PIECES)
+                .map(|c| {
+                    let [kx, ky, s] = mean(c.iter().map(|p| [p.kx, p.ky, p.s]));
+                    Sag { kx, ky, s }
+                })
+                .collect(),
+        )
     }
 
     /// Per piece of the rod `pieces` ([`PIECES`] constant-curvature pieces per section, base to tip): the
@@ -151,12 +159,8 @@ impl Robot {
         self.sagged_pieces(commanded, gravity, payload, &mut pieces)?;
         out.clear();
         out.extend(pieces.chunks(PIECES).map(|c| {
-            let m = c.iter().fold(Shape { s: 0.0, kx: 0.0, ky: 0.0 }, |a, p| Shape {
-                s: a.s + p.s,
-                kx: a.kx + p.kx,
-                ky: a.ky + p.ky,
-            });
-            Shape { s: m.s, kx: m.kx / PIECES as f64, ky: m.ky / PIECES as f64 }
+            let [kx, ky, s] = mean(c.iter().map(|p| [p.kx, p.ky, p.s]));
+            Shape { s, kx, ky }
         }));
         Some(())
     }
@@ -211,7 +215,15 @@ impl Robot {
         let residual = |command: &[Shape], pieces: &mut Vec<Shape>| -> Option<Vec<f64>> {
             self.sagged_pieces(command, gravity, payload, pieces)?;
             let at = fit_points(pieces);
-            Some(at.iter().zip(&target).flat_map(|(a, b)| (a - b).iter().copied().collect::<Vec<_>>()).collect())
+            Some(
+                at.iter()
+                    .zip(&target)
+                    .flat_map(|(a, b)| {
+                        let d = a - b;
+                        [d.x, d.y, d.z]
+                    })
+                    .collect(),
+            )
         };
         let mut r = residual(out, &mut pieces)?;
         let worst =
@@ -277,11 +289,11 @@ fn subdivide(shapes: &[Shape]) -> Vec<Shape> {
     shapes.iter().flat_map(|s| [Shape { s: s.s / PIECES as f64, kx: s.kx, ky: s.ky }; PIECES]).collect()
 }
 
-/// The mean of pieces' sags, the stretches summed (a section's stretch).
-fn mean(pieces: &[Sag]) -> Sag {
+/// A section of pieces' [κx, κy, length] as one: the curvatures' mean and the lengths' sum.
+fn mean(pieces: impl ExactSizeIterator<Item = [f64; 3]>) -> [f64; 3] {
     let k = pieces.len().max(1) as f64;
-    let sum = pieces.iter().fold(Sag::default(), |a, p| Sag { kx: a.kx + p.kx, ky: a.ky + p.ky, s: a.s + p.s });
-    Sag { kx: sum.kx / k, ky: sum.ky / k, s: sum.s }
+    let [kx, ky, s] = pieces.fold([0.0; 3], |a, p| [a[0] + p[0], a[1] + p[1], a[2] + p[2]]);
+    [kx / k, ky / k, s]
 }
 
 /// The middle and end of every section of a rod of pieces.

@@ -93,18 +93,19 @@ pub struct GraspConfig {
     /// Largest lift moment as a fraction of the actuators' strength. Default 1.
     pub max_load: f64,
     /// Whether the arm sags under gravity (a soft arm: the compliant plant, a real pneumatic arm). Each keyframe
-    /// is then commanded as the shapes whose sagged equilibrium is the planned one, from the robot's mechanics
-    /// (`Robot::sag_compensated`; the object's weight on the wrap from the lift until it is set down), while the
-    /// point targets stay on the planned shapes, measured on the sensed estimate. Default false: the arm is its
-    /// model.
+    /// is then commanded as the shapes whose sagged equilibrium is the planned one, from the robot's statics
+    /// (`Robot::sag_fitted`, or `Robot::sag_compensated` where the fit leaves the actuators' range; the object's
+    /// weight on the wrap from the lift until it is set down), the point targets aimed at the command shifted by
+    /// the sensed estimate's offset and corrected by the sensed error, and the squeeze grown until the soft wrap
+    /// grips. Default false: the arm is its model.
     pub sag: bool,
     /// On an arm that sags, measured by sensors: the rate at which the sensed error of each point target is
     /// integrated into its correction (the residual of the sag model), 1/s. Default 1.
     pub sag_correction_gain: f64,
-    /// … and the largest correction, m. Default 0.05.
+    /// … and the largest correction, m. Default 0.15.
     pub sag_correction_limit: f64,
-    /// On an arm that sags: how many times the object's weight over its friction the wrap's squeeze presses with.
-    /// Default 1.5.
+    /// On an arm that sags: how many times the object's weight over its friction the wrap's squeeze presses with
+    /// (by the estimate F ≈ EI Δκ / ρ, which the compliant arm was measured to press at about 40 % of). Default 3.
     pub grip_safety: f64,
 }
 
@@ -977,10 +978,15 @@ impl Plan for GraspPlan {
         let phase = self.stage.phase;
         let tau = if phase == Phase::Done { 1.0 } else { ease((t - self.stage.since) / mv.duration) };
         lerp(&self.from, &mv.to, tau, &mut self.reference);
-        lerp(&self.from_command, &mv.command, tau, &mut self.command_reference);
-        let squeeze = self.from_squeeze + tau * (mv.squeeze - self.from_squeeze);
         self.chain.update(&self.reference);
-        self.command_chain.update(&self.command_reference);
+        // On an arm that does not sag the command is the plan: one reference and one chain serve both.
+        if c.sag {
+            lerp(&self.from_command, &mv.command, tau, &mut self.command_reference);
+            self.command_chain.update(&self.command_reference);
+        }
+        let (commands, command_chain) =
+            if c.sag { (&self.command_reference, &self.command_chain) } else { (&self.reference, &self.chain) };
+        let squeeze = self.from_squeeze + tau * (mv.squeeze - self.from_squeeze);
         let dt = self.last_t.map_or(0.0, |last| (t - last).clamp(0.0, 0.1));
         self.last_t = Some(t);
         let mut aim = Aim { o, sag: c.sag, gain: c.sag_correction_gain, limit: c.sag_correction_limit, dt };
@@ -996,7 +1002,7 @@ impl Plan for GraspPlan {
                         // stiffness (the contact force).
                         let (into, radius) = self.inward[(i - self.first) * WRAP_POINTS.len() + j];
                         let planned = self.chain.point(at).translation.vector;
-                        let commanded = self.command_chain.point(at).translation.vector;
+                        let commanded = command_chain.point(at).translation.vector;
                         let p = aim.at(&mut self.corrections[2 * i + j], at, planned, commanded)
                             + into * (radius * squeeze * self.grip[i]);
                         command.points.push(PointTarget {
@@ -1010,17 +1016,17 @@ impl Plan for GraspPlan {
             }
             let at = BackbonePoint::section_end(i);
             let (planned, commanded) =
-                (self.chain.frame(i + 1).translation.vector, self.command_chain.frame(i + 1).translation.vector);
+                (self.chain.frame(i + 1).translation.vector, command_chain.frame(i + 1).translation.vector);
             let p = aim.at(&mut self.corrections[2 * i + 1], at, planned, commanded);
             let mut target = PointTarget { max_speed: 2.0 * speed, ..PointTarget::new(at, p) };
             if i + 1 == self.first && self.ring_weight > 0.0 {
                 // Measured on the model: the command's orientation.
-                let r = UnitQuaternion::from_rotation_matrix(&self.command_chain.frame(i + 1).rotation);
+                let r = UnitQuaternion::from_rotation_matrix(&command_chain.frame(i + 1).rotation);
                 target = PointTarget { orientation_weight: self.ring_weight, ..target.with_rotation(r) };
             }
             command.points.push(target);
         }
-        for (i, (sh, planned)) in self.command_reference.iter().zip(&self.reference).enumerate() {
+        for (i, (sh, planned)) in commands.iter().zip(&self.reference).enumerate() {
             let wrap = i >= self.first;
             // The wrap squeezed: its planned curvature grown by the squeeze, on top of the command.
             let grow = if wrap { squeeze * self.grip[i] } else { 0.0 };

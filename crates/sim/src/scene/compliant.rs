@@ -159,21 +159,13 @@ fn arm_groups() -> InteractionGroups {
 #[derive(Clone, Debug)]
 pub(super) struct SectionModel {
     segments: usize,
-    rest_length: f64,
     radius: f64,
-    bending: f64,
-    axial: f64,
     damping: f64,
     mass_per_length: f64,
-    actuator_radius: f64,
-    /// (cos ψ_j, sin ψ_j) of the three actuators.
-    lines: [(f64, f64); 3],
-    /// Range of one actuator's force on the distal plate along z, N.
-    force_range: (f64, f64),
     /// Tendon sections: per-joint bending stiffness of the position-held cables (interior node) and the largest
     /// moment of one cable, N·m.
     cable: Option<(f64, f64)>,
-    /// How the actuators hold a shape (the robot's).
+    /// The body's rest length and stiffnesses, and how the actuators hold a shape (the robot's).
     holding: Holding,
 }
 
@@ -194,17 +186,18 @@ pub(super) struct Hold {
 
 impl SectionModel {
     fn l_rest(&self) -> f64 {
-        self.rest_length / self.segments as f64
+        self.holding.rest_length / self.segments as f64
     }
 
     /// The hold wrench of shape (s, κx, κy), capped actuator by actuator.
     pub(super) fn hold(&self, s: f64, kx: f64, ky: f64) -> Hold {
         let (force, moment) = self.holding.wrench(s, kx, ky);
-        let r = self.actuator_radius;
+        let h = &self.holding;
+        let r = h.radius;
         let (mut f2, mut m2) = (0.0, Vector3::zeros());
         let mut capped = false;
-        for (fj, &(c, sn)) in self.holding.forces(force, &moment).into_iter().zip(&self.lines) {
-            let clamped = fj.clamp(self.force_range.0, self.force_range.1);
+        for (fj, &(c, sn)) in h.forces(force, &moment).into_iter().zip(&h.lines) {
+            let clamped = fj.clamp(h.force_range.0, h.force_range.1);
             capped |= (clamped - fj).abs() > 1e-9 * (1.0 + fj.abs());
             f2 += clamped;
             m2 += r * clamped * Vector3::new(sn, -c, 0.0);
@@ -286,21 +279,14 @@ pub(super) fn section_models(robot: &Robot, segments: usize) -> Result<Vec<Secti
             }
             Strength::Pneumatic { .. } => None,
         };
-        let (actuator_radius, force_range) = (holding.radius, holding.force_range);
-        if !(m.rest_length > 0.0 && m.bending_stiffness > 0.0 && m.axial_stiffness > 0.0 && actuator_radius > 0.0) {
+        if !(m.rest_length > 0.0 && m.bending_stiffness > 0.0 && m.axial_stiffness > 0.0 && holding.radius > 0.0) {
             return Err(fail(format!("section {i}: rest length, stiffnesses and actuator radius must be positive")));
         }
         out.push(SectionModel {
             segments,
-            rest_length: m.rest_length,
             radius: spec.body_radius,
-            bending: m.bending_stiffness,
-            axial: m.axial_stiffness,
             damping: m.damping.max(0.0),
             mass_per_length: m.mass_per_length.max(0.0),
-            actuator_radius,
-            lines: holding.lines,
-            force_range,
             cable,
             holding,
         });
@@ -583,12 +569,12 @@ impl Scene {
             // tip, half of each at a junction.
             let last = n == segments.len() || second != first;
             let (compliance, cable_compliance) = if n == 0 || n == segments.len() {
-                (0.5 * la / sa.bending, sa.cable.map(|(k, _)| 0.5 / k))
+                (0.5 * la / sa.holding.bending_stiffness, sa.cable.map(|(k, _)| 0.5 / k))
             } else if second != first {
                 let cable = sa.cable.zip(sb.cable).map(|((ka, _), (kb, _))| 0.5 / ka + 0.5 / kb);
-                (0.5 * la / sa.bending + 0.5 * lb / sb.bending, cable)
+                (0.5 * la / sa.holding.bending_stiffness + 0.5 * lb / sb.holding.bending_stiffness, cable)
             } else {
-                (la / sa.bending, sa.cable.map(|(k, _)| 1.0 / k))
+                (la / sa.holding.bending_stiffness, sa.cable.map(|(k, _)| 1.0 / k))
             };
             let parent = if n == 0 { root } else { segments[n - 1].body };
             let parent_length = if n == 0 { 0.0 } else { la };
@@ -642,7 +628,7 @@ impl Scene {
                 extends,
                 last,
                 k_bend: 1.0 / compliance,
-                k_axial: if extends { sa.axial / la } else { 0.0 },
+                k_axial: if extends { sa.holding.axial_stiffness / la } else { 0.0 },
                 k_cable: cable_compliance.map(|c| 1.0 / c).unwrap_or(0.0),
             });
         }
@@ -1259,12 +1245,12 @@ mod tests {
         let models = section_models(&robot, CompliantConfig::default().segments).unwrap();
         for (i, m) in models.iter().enumerate() {
             let max = robot.actuator_strength(i).unwrap().max_moment;
-            let (c0, s0) = m.lines[0];
+            let (c0, s0) = m.holding.lines[0];
             let outside = s0.atan2(c0) + std::f64::consts::PI;
             for k in 0..12 {
                 let phi = outside + k as f64 * std::f64::consts::TAU / 12.0;
-                for s in [m.rest_length, 1.2 * m.rest_length, 1.5 * m.rest_length] {
-                    let kappa = 10.0 * max / m.bending;
+                for s in [m.holding.rest_length, 1.2 * m.holding.rest_length, 1.5 * m.holding.rest_length] {
+                    let kappa = 10.0 * max / m.holding.bending_stiffness;
                     let hold = m.hold(s, kappa * phi.cos(), kappa * phi.sin());
                     assert!(hold.capped, "section {i}, φ {phi}: κ {kappa} should be capped");
                     let got = hold.capped_moment.norm();
