@@ -2,14 +2,17 @@
 //! the controller's largest point error on its sensed estimate with the constraints that bind, and the heights
 //! (world z) of the true body's section ends.
 //!
-//! `cargo run --release --example grasp_trace -- SCENARIO`
+//! `cargo run --release --example grasp_trace -- SCENARIO [INSTANCE]` (a family's instance, 0 if not given)
 
 use wholearm::run::{Cancel, run_with};
-use wholearm::scenario::Scenario;
+use wholearm::scenario::instances;
 
 fn main() {
     let path = std::env::args().nth(1).expect("a scenario");
-    let s = Scenario::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
+    let k: usize = std::env::args().nth(2).map_or(0, |k| k.parse().expect("an instance number"));
+    let mut all = instances(&path).unwrap_or_else(|e| panic!("{e}"));
+    assert!(k < all.len(), "{path} has {} instances", all.len());
+    let s = all.swap_remove(k);
     let mut next = 0.0;
     run_with(&s, &Cancel::new(), |v| {
         if v.t + 1e-9 < next {

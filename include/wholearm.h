@@ -223,6 +223,16 @@
 
 
 /**
+ * [`WaPhaseTimeout::decision`]: the plan went on to its next phase.
+ */
+#define WA_DECISION_GO_ON 0
+
+/**
+ * [`WaPhaseTimeout::decision`]: the plan stopped the task.
+ */
+#define WA_DECISION_ABORT 1
+
+/**
  * An opaque controller handle.
  */
 typedef struct WaController WaController;
@@ -754,6 +764,41 @@ typedef struct WaPlanStep {
   uint32_t objects_are_obstacles;
 } WaPlanStep;
 
+/**
+ * A phase that ran out of time before its end condition held, and what the plan decided
+ * ([`wa_planner_timeouts`]).
+ */
+typedef struct WaPhaseTimeout {
+  /**
+   * The phase that ran out of time: a `WA_PHASE_*` value.
+   */
+  uint32_t phase;
+  /**
+   * `WA_DECISION_GO_ON` (the plan went on to its next phase) or `WA_DECISION_ABORT` (the task stopped there:
+   * the plan is done).
+   */
+  uint32_t decision;
+  /**
+   * `t` of the update at which it ran out, s.
+   */
+  double t;
+  /**
+   * How long the phase had run, s.
+   */
+  double after;
+  /**
+   * Its end condition's quantity when time ran out (explore align: the tip's distance from the point in
+   * front of the entrance, m, or its axis's angle from the centreline, rad, whichever missed more; insert:
+   * the depth the tip came short by, m; grasp: the largest distance of a section end from its planned place,
+   * m).
+   */
+  double value;
+  /**
+   * What it had to come within.
+   */
+  double tolerance;
+} WaPhaseTimeout;
+
 #ifdef __cplusplus
 extern "C" {
 #endif // __cplusplus
@@ -1008,6 +1053,13 @@ int32_t wa_planner_update(struct WaPlanner *planner,
                           uintptr_t count,
                           const struct WaPose *object_pose,
                           struct WaPlanStep *step);
+
+/**
+ * How many phases have run out of time so far (0: none), or a negative code for a null handle; the last of them
+ * is written to `last` if it is not null and one has. Allocation-free.
+ */
+int32_t wa_planner_timeouts(const struct WaPlanner *planner,
+                            struct WaPhaseTimeout *last);
 
 /**
  * The planner's current phase (`WA_PHASE_*`), or a negative code for a null handle.

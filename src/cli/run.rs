@@ -110,6 +110,9 @@ pub fn summary_text(s: &Summary) -> String {
     }
     let phases: Vec<String> = s.phases.iter().map(|p| format!("{} {:.2}–{:.2} s", p.name, p.start, p.end)).collect();
     line!("  phases                    {}", phases.join(", "));
+    for timeout in &s.timeouts {
+        line!("  phase timed out           {timeout}");
+    }
     line!(
         "  tick time                 p50 {:.1} µs, p99 {:.1} µs (physics step p50 {:.1} µs)",
         s.tick_us.p50,

@@ -582,6 +582,22 @@ fn an_exploration_through_the_c_abi_goes_through_its_phases_to_the_end() {
     }
     let expected = [WA_PHASE_ALIGN, WA_PHASE_INSERT, WA_PHASE_DWELL, WA_PHASE_RETRACT, WA_PHASE_DONE];
     assert_eq!(phases, expected);
+    let mut last = WaPhaseTimeout { phase: 99, ..WaPhaseTimeout::default() };
+    assert_eq!(unsafe { wa_planner_timeouts(p, &mut last) }, 0, "every phase ended on its condition");
+    assert_eq!(last.phase, 99, "nothing written");
+    unsafe { wa_planner_free(p) };
+    // An arm that never moves: the align runs out of time far from the entrance, and the plan aborts.
+    let mut p = null_mut();
+    assert_eq!(unsafe { wa_planner_explore(c, &explore, &mut p) }, WA_OK, "{}", creation_error());
+    let q = s.start.clone();
+    for k in 0..(9.0 / DT) as usize {
+        assert_eq!(unsafe { wa_planner_update(p, c, k as f64 * DT, q.as_ptr(), q.len(), null(), &mut step) }, WA_OK);
+    }
+    assert_eq!((step.phase, step.done), (WA_PHASE_DONE, 1));
+    assert_eq!(unsafe { wa_planner_timeouts(p, &mut last) }, 1);
+    assert_eq!((last.phase, last.decision), (WA_PHASE_ALIGN, WA_DECISION_ABORT), "{last:?}");
+    assert!(last.after >= 8.0 && last.t >= 8.0 && last.value > 0.05 && last.tolerance == 0.003, "{last:?}");
+    assert_eq!(unsafe { wa_planner_timeouts(null(), &mut last) }, WA_ERR_NULL);
     unsafe { wa_planner_free(p) };
     unsafe { wa_controller_free(c) };
 }

@@ -559,6 +559,7 @@ fn sensor_log(path: &std::path::Path, ticks: usize, sensors: bool) -> Vec<Sensor
             penetration: 0.0,
             moving: &[],
             object_slipped: false,
+            timed_out: None,
             dropped: false,
             sensors: Sensors { tip, shape },
         };

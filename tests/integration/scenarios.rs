@@ -7,7 +7,7 @@ use std::path::Path;
 
 use wholearm::outcome::Summary;
 use wholearm::run::{Cancel, run};
-use wholearm::scenario::{Expect, Scenario, instances};
+use wholearm::scenario::{Expect, Scenario, instance, instances};
 use wholearm::sweep;
 
 fn run_file(path: &str) -> Summary {
@@ -68,6 +68,46 @@ fn grasp_box() {
 fn hole_straight() {
     let s = check("scenarios/hole-straight.toml");
     assert!(s.max_depth.unwrap() >= 0.075);
+}
+
+/// A hole whose entrance faces down above the arm's base, out of the arm's reach: the align runs out of time, far
+/// from the entrance, and the plan aborts before the tip goes in. The timeout is in the summary (phase, shortfall,
+/// decision) and its criterion fails the run; the log's `/log` carries it as an event.
+#[test]
+fn an_align_that_runs_out_of_time_far_off_aborts_and_is_reported() {
+    let t = crate::common::TempDir::new("align-timeout");
+    let file = t.path("hole-unalignable.toml");
+    crate::common::scenario_copy(
+        "hole-straight.toml",
+        &file,
+        &[
+            ("name = \"hole-straight\"", "name = \"hole-unalignable\""),
+            ("position = [0.484, 0.0, 0.994]", "position = [0.25, 0.0, 1.10]"),
+            ("rotation_deg = [0.0, 36.84, 0.0]", "rotation_deg = [180.0, 0.0, 0.0]"),
+        ],
+    );
+    let s = Scenario::from_file(&file).unwrap();
+    let log = t.path("log.mcap");
+    let (summary, _) = wholearm::run::run_logged(&s, &log, &Cancel::new()).unwrap();
+    assert_eq!(summary.timeouts.len(), 1, "{:?}", summary.timeouts);
+    let x = &summary.timeouts[0];
+    assert_eq!((x.phase, x.decision, x.unit), ("align", "aborted", "m"));
+    assert!(x.value > 0.1 && x.after >= 8.0, "{x:?}");
+    let names: Vec<_> = summary.phases.iter().map(|p| p.name).collect();
+    assert_eq!(names, ["align", "done"], "never inserted");
+    let aborted = summary.criteria.iter().find(|c| c.name == "aborted").expect("an aborted criterion");
+    assert!(!aborted.pass && aborted.detail.as_deref().unwrap().contains("phase align timed out"), "{aborted:?}");
+    assert_eq!(summary.outcome, "fail");
+    let json = serde_json::to_value(&summary).unwrap();
+    assert_eq!(json["timeouts"][0]["decision"], "aborted");
+    let events: Vec<String> = wholearm::log::read::read(&log)
+        .unwrap()
+        .topic(wholearm::log::messages::topic::LOG)
+        .filter_map(|m| m.str("message"))
+        .collect();
+    assert!(events.iter().any(|e| e.contains("phase align timed out") && e.ends_with("aborted")), "{events:?}");
+    // The shipped hole aligns in time: nothing timed out.
+    assert!(run_file("scenarios/hole-straight.toml").timeouts.is_empty());
 }
 
 #[test]
@@ -365,6 +405,45 @@ fn bad_scenario_files_name_file_line_field_value() {
     let e = Scenario::from_file(dir.join("bad.toml")).unwrap_err().to_string();
     assert!(e.contains("bad.toml:") && !e.contains('\n'), "{e}");
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A tunnel given by its bend is the tunnel of `world::Tunnel::bent` with the file's values (degrees turned to
+/// radians, the straight runs defaulted), and a family draws its fields; a bend that cannot be (angle, radius,
+/// runs), or one given with a centreline too, is refused naming the file, line, field and value.
+#[test]
+fn a_tunnel_given_by_its_bend_loads_and_bad_bends_are_refused() {
+    use wholearm::world::{Bend, ObstacleShape, Tunnel};
+    let s = instance("scenarios/tunnel-family.toml", 3).unwrap();
+    let ObstacleShape::Tunnel(t) = &s.obstacles[0].shape else { panic!("a tunnel") };
+    let drawn = |field: &str| s.instance.as_ref().unwrap().1.iter().find(|(f, _)| f == field).unwrap().1;
+    let bend = Bend {
+        angle: drawn("obstacles[0].bend.angle_deg").to_radians(),
+        radius: drawn("obstacles[0].bend.radius"),
+        direction: drawn("obstacles[0].bend.direction_deg").to_radians(),
+        before: 0.02,
+        after: 0.4,
+    };
+    assert_eq!(*t, Tunnel::bent(t.block_half_extents, drawn("obstacles[0].radius"), &bend));
+    let t = crate::common::TempDir::new("bad-bend");
+    let file = t.path("bad.toml");
+    let bend = "bend = { angle_deg = 50.0, radius = 0.3, direction_deg = 0.0, before = 0.02, after = 0.4 }";
+    for (to, expected) in [
+        ("bend = { angle_deg = 190.0, radius = 0.3 }", "obstacles[0].bend.angle_deg = 190.0"),
+        ("bend = { angle_deg = 50.0, radius = 0.05 }", "obstacles[0].bend.radius = 0.05"),
+        ("bend = { angle_deg = 50.0, radius = 0.3, before = -0.1 }", "obstacles[0].bend.before = -0.1"),
+        ("bend = { angle_deg = 50.0, radius = 0.3, after = inf }", "obstacles[0].bend.after = inf"),
+        (
+            "centreline = [[0.0, 0.0, -0.2], [0.0, 0.0, 0.2]]\nbend = { angle_deg = 50.0, radius = 0.3 }",
+            "obstacles[0].bend",
+        ),
+        ("bend = { angle_deg = 50.0, radius = 0.3, turns = 2 }", "turns"),
+    ] {
+        crate::common::scenario_copy("tunnel-family.toml", &file, &[(bend, to)]);
+        let e = Scenario::from_file(&file).unwrap_err().to_string();
+        let line = std::fs::read_to_string(&file).unwrap().lines().position(|l| l.starts_with("bend")).unwrap() + 1;
+        assert!(e.starts_with(&format!("{}:", file.display())) && e.contains(expected), "{e}\nexpected {expected}");
+        assert!(e.contains(&format!(":{line}:")) || expected == "turns", "{e}: line {line}");
+    }
 }
 
 #[test]

@@ -22,8 +22,8 @@ use wholearm_core::actuation::Actuation;
 use wholearm_core::robot::{ArmState, Robot};
 use wholearm_core::world::{GraspObject, Obstacle, ObstacleSet, ObstacleShape, Tunnel};
 use wholearm_plan::{
-    CannotDo, ExploreConfig, ExplorePlanner, ExploreTask, GraspConfig, GraspPlanner, GraspReport, GraspTask,
-    Observation, Phase, Plan, Planner, ReachConfig, ReachPlanner, ReachTask,
+    CannotDo, Decision, ExploreConfig, ExplorePlanner, ExploreTask, GraspConfig, GraspPlanner, GraspReport, GraspTask,
+    Observation, Phase, Plan, Planner, ReachConfig, ReachPlanner, ReachTask, TimedOut,
 };
 
 use crate::{
@@ -315,6 +315,9 @@ pub struct WaPlanner {
     state: ArmState,
     /// A grasp plan's report (`None` for other planners).
     report: Option<WaGraspReport>,
+    /// How many phases ran out of time so far, and the last of them.
+    timeouts: u32,
+    last_timeout: Option<(f64, TimedOut)>,
     error: [u8; 256],
     error_len: usize,
 }
@@ -411,7 +414,17 @@ fn create<T: SizedStruct>(
         let state = c.controller.state().clone();
         let (actuators, sections) = (robot.actuator_count(), robot.section_count());
         plan.reserve(&mut c.command);
-        let handle = Box::new(WaPlanner { plan, actuators, sections, state, report, error: [0; 256], error_len: 0 });
+        let handle = Box::new(WaPlanner {
+            plan,
+            actuators,
+            sections,
+            state,
+            report,
+            timeouts: 0,
+            last_timeout: None,
+            error: [0; 256],
+            error_len: 0,
+        });
         unsafe { *out = Box::into_raw(handle) };
         WA_OK
     })
@@ -663,6 +676,10 @@ pub unsafe extern "C" fn wa_planner_update(
             &Observation { t, state: &p.state, object, estimate: Some(c.controller.estimate()) },
             &mut c.command,
         );
+        if let Some(x) = s.timed_out {
+            p.timeouts = p.timeouts.saturating_add(1);
+            p.last_timeout = Some((t, x));
+        }
         if let Some(out) = unsafe { step.as_mut() } {
             *out = WaPlanStep {
                 phase: s.phase as u32,
@@ -671,6 +688,57 @@ pub unsafe extern "C" fn wa_planner_update(
             };
         }
         WA_OK
+    })
+}
+
+/// A phase that ran out of time before its end condition held, and what the plan decided
+/// ([`wa_planner_timeouts`]).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default)]
+pub struct WaPhaseTimeout {
+    /// The phase that ran out of time: a `WA_PHASE_*` value.
+    pub phase: u32,
+    /// `WA_DECISION_GO_ON` (the plan went on to its next phase) or `WA_DECISION_ABORT` (the task stopped there:
+    /// the plan is done).
+    pub decision: u32,
+    /// `t` of the update at which it ran out, s.
+    pub t: f64,
+    /// How long the phase had run, s.
+    pub after: f64,
+    /// Its end condition's quantity when time ran out (explore align: the tip's distance from the point in
+    /// front of the entrance, m, or its axis's angle from the centreline, rad, whichever missed more; insert:
+    /// the depth the tip came short by, m; grasp: the largest distance of a section end from its planned place,
+    /// m).
+    pub value: f64,
+    /// What it had to come within.
+    pub tolerance: f64,
+}
+
+/// [`WaPhaseTimeout::decision`]: the plan went on to its next phase.
+pub const WA_DECISION_GO_ON: u32 = 0;
+/// [`WaPhaseTimeout::decision`]: the plan stopped the task.
+pub const WA_DECISION_ABORT: u32 = 1;
+
+/// How many phases have run out of time so far (0: none), or a negative code for a null handle; the last of them
+/// is written to `last` if it is not null and one has. Allocation-free.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn wa_planner_timeouts(planner: *const WaPlanner, last: *mut WaPhaseTimeout) -> i32 {
+    guard(|| {
+        let Some(p) = (unsafe { planner.as_ref() }) else { return WA_ERR_NULL };
+        if let (Some((t, x)), Some(out)) = (p.last_timeout, unsafe { last.as_mut() }) {
+            *out = WaPhaseTimeout {
+                phase: x.phase as u32,
+                decision: match x.decision {
+                    Decision::GoOn => WA_DECISION_GO_ON,
+                    Decision::Abort => WA_DECISION_ABORT,
+                },
+                t,
+                after: x.after,
+                value: x.value,
+                tolerance: x.tolerance,
+            };
+        }
+        p.timeouts.min(i32::MAX as u32) as i32
     })
 }
 

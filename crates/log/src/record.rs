@@ -9,7 +9,7 @@ use wholearm_core::control::{
 };
 use wholearm_core::kinematics::{BackbonePoint, Body, Shape};
 use wholearm_core::robot::file::MAX_SECTIONS;
-use wholearm_outcome::{ContactForces, TickView};
+use wholearm_outcome::{ContactForces, PhaseTimeout, TickView};
 
 /// Objects whose poses a record carries.
 pub const MAX_OBJECTS: usize = 8;
@@ -230,6 +230,8 @@ pub struct TickRecord {
     pub moving: [Isometry3<f64>; MAX_OBJECTS],
     /// The grasped object slipped this tick.
     pub object_slipped: bool,
+    /// The phase that ran out of time this tick, if one did.
+    pub timed_out: Option<PhaseTimeout>,
     /// The tick was dropped: the controller did not run (its status and diagnostics are the last tick's).
     pub dropped: bool,
     /// The contact forces of the last physics step.
@@ -264,6 +266,7 @@ impl Default for TickRecord {
             moving_len: 0,
             moving: [Isometry3::identity(); MAX_OBJECTS],
             object_slipped: false,
+            timed_out: None,
             dropped: false,
             contact: ContactRecord::default(),
             body: BodyRecord::default(),
@@ -286,6 +289,7 @@ impl TickRecord {
             penetration: v.penetration,
             moving_len: v.moving.len().min(MAX_OBJECTS),
             object_slipped: v.object_slipped,
+            timed_out: v.timed_out,
             dropped: v.dropped,
             contact: ContactRecord::new(v.contact),
             body: BodyRecord::new(v.body),

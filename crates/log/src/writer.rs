@@ -521,8 +521,13 @@ impl<'a> Writer<'a> {
         self.ticks += 1;
     }
 
-    /// Events: phase changes, and the first tick of every stretch of fallbacks or rejected input.
+    /// Events: phase changes (a phase that ran out of time first: a warning if the plan went on, an error if it
+    /// aborted), and the first tick of every stretch of fallbacks or rejected input.
     fn status_events(&mut self, r: &TickRecord, ns: u64) {
+        if let Some(timeout) = &r.timed_out {
+            let level = if timeout.aborted() { Level::Error } else { Level::Warning };
+            self.event(ns, level, timeout.to_string());
+        }
         if r.phase != self.last_phase {
             self.event(ns, Level::Info, format!("t = {:.3} s: phase {}", r.t, r.phase));
             self.last_phase = r.phase;
@@ -1041,6 +1046,7 @@ mod tests {
             penetration: 0.0,
             moving: &[],
             object_slipped: false,
+            timed_out: None,
             dropped: false,
             sensors: wholearm_core::control::Sensors::NONE,
         }

@@ -63,6 +63,55 @@ pub struct PhaseSpan {
     pub end: f64,
 }
 
+/// A phase that ran out of time before its end condition held, as the plan reported it (`TimedOut` of the plan
+/// crate), and what the plan decided.
+#[derive(Clone, Copy, Debug, Serialize, PartialEq)]
+pub struct PhaseTimeout {
+    /// The phase's name.
+    pub phase: &'static str,
+    /// When it ran out, s.
+    pub t: f64,
+    /// How long it had run, s.
+    pub after: f64,
+    /// What its end condition measures.
+    pub quantity: &'static str,
+    /// The quantity's unit.
+    pub unit: &'static str,
+    /// That quantity when time ran out.
+    pub value: f64,
+    /// What it had to come within.
+    pub tolerance: f64,
+    /// "went on" (to the next phase as planned) or "aborted" (the task stopped there: the run fails).
+    pub decision: &'static str,
+}
+
+impl PhaseTimeout {
+    /// Whether the plan stopped the task.
+    pub fn aborted(&self) -> bool {
+        self.decision == ABORTED
+    }
+}
+
+impl std::fmt::Display for PhaseTimeout {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "t = {:.3} s: phase {} timed out after {:.2} s: {} {:.4} {u}, to come within {:.4} {u}; {}",
+            self.t,
+            self.phase,
+            self.after,
+            self.quantity,
+            self.value,
+            self.tolerance,
+            self.decision,
+            u = self.unit
+        )
+    }
+}
+
+/// [`PhaseTimeout::decision`] of a plan that stopped its task.
+pub const ABORTED: &str = "aborted";
+
 /// Latency percentiles, µs.
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct Latency {
@@ -214,6 +263,9 @@ pub struct Summary {
     pub max_travel_excursion: f64,
     /// Phases with their times.
     pub phases: Vec<PhaseSpan>,
+    /// The phases that ran out of time, in order, with what the plan decided (empty: every phase ended on its
+    /// condition).
+    pub timeouts: Vec<PhaseTimeout>,
     /// Control ticks.
     pub ticks: usize,
     /// Simulated time, s.
@@ -339,6 +391,8 @@ pub struct TickView<'a> {
     pub moving: &'a [Isometry3<f64>],
     /// Run-level faults of this tick (the grasped object slipped).
     pub object_slipped: bool,
+    /// The phase that ran out of time this tick, if one did.
+    pub timed_out: Option<PhaseTimeout>,
     /// The tick was dropped (an injected fault): the controller did not run and `output` is the last tick's.
     pub dropped: bool,
     /// The sensor readings the controller was given this tick (the latest of each sensor in the loop; none

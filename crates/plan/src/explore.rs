@@ -8,7 +8,9 @@ use wholearm_core::kinematics::BackbonePoint;
 use wholearm_core::robot::Robot;
 use wholearm_core::world::convert::to_isometry;
 
-use crate::planner::{CannotDo, Observation, Phase, Plan, Planner, Stage, Step, not_negative, positive};
+use crate::planner::{
+    CannotDo, Decision, Observation, Phase, Plan, Planner, Stage, Step, TimedOut, not_negative, positive,
+};
 use crate::task::{ExploreTask, TunnelFrame};
 
 /// Settings of the explore planner: when phases end, and how the backbone follows the tip.
@@ -20,11 +22,19 @@ pub struct ExploreConfig {
     pub align_position_tolerance: f64,
     /// … and its z axis this close to the centreline's direction, rad. Default 3°.
     pub align_angle_tolerance: f64,
-    /// Align ends after this long in any case, s. Default 8.
+    /// Align ends after this long in any case, s. Default 8. A timed-out align is reported ([`TimedOut`]) and goes
+    /// on to insert only if the tip is within `align_go_on` of the passage's radial room (its radius less the
+    /// distal body's) from the point in front of the entrance and its axis within three times the angle
+    /// tolerance; otherwise the exploration is aborted before the tip goes in.
     pub align_timeout: f64,
+    /// Of the passage's radial room, how far off the entrance point a timed-out align may be and still go on.
+    /// Default 0.5.
+    pub align_go_on: f64,
     /// Insert ends when the tip is this close to the commanded depth, m. Default 0.001.
     pub depth_tolerance: f64,
     /// … or this long after the insertion should have arrived (depth plus standoff over speed), s. Default 6.
+    /// A timed-out insert is reported ([`TimedOut`]: the depth it came short by) and goes on to dwell and retract:
+    /// the way back out.
     pub insert_overtime: f64,
     /// How long the tip dwells at depth, s. Default 0.5.
     pub dwell: f64,
@@ -48,6 +58,7 @@ impl Default for ExploreConfig {
             align_position_tolerance: 0.003,
             align_angle_tolerance: 3f64.to_radians(),
             align_timeout: 8.0,
+            align_go_on: 0.5,
             depth_tolerance: 0.001,
             insert_overtime: 6.0,
             dwell: 0.5,
@@ -82,6 +93,8 @@ pub struct ExplorePlan {
     depth: f64,
     /// The arm's longest total length, m.
     arm_length: f64,
+    /// The passage's radial room around the distal section: its radius less the body's, m.
+    room: f64,
 }
 
 /// The rotation that turns the tip's z axis onto `dir` by the smallest angle, applied to the tip's orientation:
@@ -116,6 +129,8 @@ impl Planner for ExplorePlanner {
             )));
         }
         let world_to_base = task.base.inverse();
+        let room = frame.radius() - robot.sections.last().map_or(0.0, |s| s.body_radius);
+        reachable_depth(task, &frame, robot)?;
         Ok(ExplorePlan {
             config: c,
             tunnel_to_base: world_to_base * *frame.pose(),
@@ -125,8 +140,48 @@ impl Planner for ExplorePlanner {
             stage: Stage::new(Phase::Align),
             depth: 0.0,
             arm_length: robot.sections.iter().map(|s| s.length.max).sum(),
+            room,
         })
     }
+}
+
+/// Refuses a depth the arm cannot reach whatever its shape: its backbone, at its longest, is shorter than the
+/// straight line from its base to the entrance plus the centreline from the entrance to the depth (the shortest
+/// path the tip can take there), or the passage is too narrow for the body that must enter it.
+fn reachable_depth(task: &ExploreTask, frame: &TunnelFrame, robot: &Robot) -> Result<(), CannotDo> {
+    let (entrance, _) = frame.point_at(0.0);
+    let entrance = frame.pose() * Point3::from(entrance);
+    let to_entrance = (entrance.coords - task.base.translation.vector).norm();
+    let longest: f64 = robot.sections.iter().map(|s| s.length.max).sum();
+    let reach = longest - to_entrance;
+    if task.depth > reach {
+        return Err(CannotDo::new(format!(
+            "cannot reach depth {} m in tunnel \"{}\": the arm is at most {longest:.3} m long and the entrance is \
+             {to_entrance:.3} m from its base, so its tip reaches at most {:.3} m in",
+            task.depth,
+            task.tunnel.name,
+            reach.max(0.0)
+        )));
+    }
+    // The sections that enter: from the tip back over the depth (at their longest: the fewest that can).
+    let mut inside = 0.0;
+    for (i, s) in robot.sections.iter().enumerate().rev() {
+        if s.body_radius >= frame.radius() {
+            return Err(CannotDo::new(format!(
+                "cannot reach depth {} m in tunnel \"{}\": section {i}'s body (radius {} m) must enter it and does \
+                 not fit its passage (radius {} m)",
+                task.depth,
+                task.tunnel.name,
+                s.body_radius,
+                frame.radius()
+            )));
+        }
+        inside += s.length.max;
+        if inside >= task.depth {
+            break;
+        }
+    }
+    Ok(())
 }
 
 impl ExplorePlan {
@@ -164,21 +219,57 @@ impl Plan for ExplorePlan {
             let world = (self.base_to_world * Point3::from(tip.translation.vector)).coords;
             self.frame.depth_of(&world)
         };
+        let mut timed_out = None;
         match self.stage.phase {
             Phase::Align => {
                 self.depth = -standoff;
                 let (p, d) = self.at(-standoff);
-                let aligned = (tip.translation.vector - p).norm() < c.align_position_tolerance
-                    && (tip.rotation * Vector3::z()).angle(&d) < c.align_angle_tolerance;
-                if aligned || in_phase > c.align_timeout {
+                let off = (tip.translation.vector - p).norm();
+                let angle = (tip.rotation * Vector3::z()).angle(&d);
+                if off < c.align_position_tolerance && angle < c.align_angle_tolerance {
                     self.stage.enter(Phase::Insert, t);
+                } else if in_phase > c.align_timeout {
+                    let go_on = off <= c.align_go_on * self.room && angle < 3.0 * c.align_angle_tolerance;
+                    let decision = if go_on { Decision::GoOn } else { Decision::Abort };
+                    // The larger miss, position or angle, as a fraction of its tolerance names the shortfall.
+                    timed_out = Some(if off / c.align_position_tolerance >= angle / c.align_angle_tolerance {
+                        TimedOut {
+                            phase: Phase::Align,
+                            after: in_phase,
+                            quantity: "the tip's distance from the point in front of the entrance",
+                            unit: "m",
+                            value: off,
+                            tolerance: c.align_position_tolerance,
+                            decision,
+                        }
+                    } else {
+                        TimedOut {
+                            phase: Phase::Align,
+                            after: in_phase,
+                            quantity: "the angle of the tip's axis from the centreline",
+                            unit: "rad",
+                            value: angle,
+                            tolerance: c.align_angle_tolerance,
+                            decision,
+                        }
+                    });
+                    self.stage.enter(if go_on { Phase::Insert } else { Phase::Done }, t);
                 }
             }
             Phase::Insert => {
                 self.depth = (-standoff + insert_speed * in_phase).min(depth);
-                if tip_depth >= depth - c.depth_tolerance
-                    || in_phase > (depth + standoff) / insert_speed + c.insert_overtime
-                {
+                if tip_depth >= depth - c.depth_tolerance {
+                    self.stage.enter(Phase::Dwell, t);
+                } else if in_phase > (depth + standoff) / insert_speed + c.insert_overtime {
+                    timed_out = Some(TimedOut {
+                        phase: Phase::Insert,
+                        after: in_phase,
+                        quantity: "the depth the tip came short by",
+                        unit: "m",
+                        value: depth - tip_depth,
+                        tolerance: c.depth_tolerance,
+                        decision: Decision::GoOn,
+                    });
                     self.stage.enter(Phase::Dwell, t);
                 }
             }
@@ -214,7 +305,7 @@ impl Plan for ExplorePlan {
                 behind += c.follow_spacing;
             }
         }
-        Step { phase: self.stage.phase, objects_are_obstacles: true }
+        Step { phase: self.stage.phase, objects_are_obstacles: true, timed_out }
     }
 
     fn phase(&self) -> Phase {
@@ -225,5 +316,135 @@ impl Plan for ExplorePlan {
         // One follow point per spacing along the arm's longest backbone, at most.
         let most = (self.arm_length / self.config.follow_spacing).ceil() as usize + 1;
         command.points.reserve(most.saturating_sub(command.points.len()));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use wholearm_core::robot::ArmState;
+    use wholearm_core::world::{Obstacle, ObstacleShape, Tunnel};
+
+    fn octarm() -> Robot {
+        Robot::from_file(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/robots/octarm.toml")).unwrap()
+    }
+
+    /// A straight hole along world z whose align point is `off` beside the tip of the arm at `state` (the base at
+    /// the world's origin), its axis along the tip's.
+    fn hole_beside(state: &ArmState, off: f64, standoff: f64) -> ExploreTask {
+        let tip = to_isometry(state.chain().tip());
+        assert!((tip.rotation * Vector3::z()).angle(&Vector3::z()) < 1e-9, "the arm starts straight up");
+        let half = Vector3::new(0.2, 0.2, 0.08);
+        let centre = tip.translation.vector + Vector3::new(off, 0.0, standoff + half.z);
+        let tunnel = Tunnel {
+            block_half_extents: half,
+            centreline: vec![Vector3::new(0.0, 0.0, -0.15), Vector3::new(0.0, 0.0, 0.15)],
+            radius: 0.055,
+        };
+        ExploreTask {
+            base: Isometry3::identity(),
+            tunnel: Obstacle {
+                name: "hole".into(),
+                shape: ObstacleShape::Tunnel(tunnel),
+                pose: Isometry3::translation(centre.x, centre.y, centre.z),
+            },
+            depth: 0.08,
+            speed: 0.02,
+            standoff,
+        }
+    }
+
+    /// Runs the plan on an arm that never moves until `until` s, ticking at 100 Hz: the ticks that timed out.
+    fn timeouts(plan: &mut ExplorePlan, state: &ArmState, until: f64) -> Vec<(f64, TimedOut, Phase)> {
+        let mut command = Command::default();
+        let mut out = Vec::new();
+        for k in 0..=(until * 100.0) as usize {
+            let t = k as f64 * 0.01;
+            let step = plan.update(&Observation { t, state, object: None, estimate: None }, &mut command);
+            if let Some(x) = step.timed_out {
+                out.push((t, x, step.phase));
+            }
+        }
+        out
+    }
+
+    /// A depth beyond what the arm's longest backbone reaches past the entrance is refused before the arm moves,
+    /// naming the lengths; one just within it is planned; a passage narrower than the body that must enter it is
+    /// refused naming the section.
+    #[test]
+    fn a_depth_the_arm_cannot_reach_is_refused_with_the_reason() {
+        let robot = octarm();
+        let state = ArmState::new(&robot).unwrap();
+        let hole = hole_beside(&state, 0.0, 0.03);
+        let longest: f64 = robot.sections.iter().map(|s| s.length.max).sum();
+        let frame = TunnelFrame::new(&hole.tunnel).unwrap();
+        let entrance = (frame.pose() * Point3::from(frame.point_at(0.0).0)).coords.norm();
+        let planner = ExplorePlanner::default();
+        // The block is 0.16 m deep: the hole goes 0.16 m in; this one is out of reach only by the arm's length.
+        let long = Tunnel {
+            centreline: vec![Vector3::new(0.0, 0.0, -0.15), Vector3::new(0.0, 0.0, 0.08)],
+            block_half_extents: Vector3::new(0.2, 0.2, 0.08),
+            radius: 0.055,
+        };
+        let mut far = hole.clone();
+        far.tunnel.shape = ObstacleShape::Tunnel(long);
+        far.tunnel.pose.translation.vector.z += (longest - entrance) - 0.05;
+        far.depth = 0.1;
+        let err = planner.plan(&far, &robot).unwrap_err().to_string();
+        assert!(err.contains("cannot reach depth 0.1 m") && err.contains(&format!("{longest:.3} m long")), "{err}");
+        assert!(err.contains("reaches at most 0.050 m in"), "{err}");
+        far.depth = 0.045;
+        assert!(planner.plan(&far, &robot).is_ok());
+        let ObstacleShape::Tunnel(t) = &mut far.tunnel.shape else { unreachable!() };
+        t.radius = 0.03;
+        let err = planner.plan(&far, &robot).unwrap_err().to_string();
+        assert!(err.contains("section 2's body (radius 0.032 m)") && err.contains("passage (radius 0.03 m)"), "{err}");
+    }
+
+    /// An align that runs out of time is reported with its shortfall; it goes on to insert when the tip is well
+    /// inside the passage's room, and aborts (done, never inserting) when it is not; an insert that runs out of
+    /// time is reported with the depth it came short by and goes on to the way back out.
+    #[test]
+    fn a_phase_that_runs_out_of_time_is_reported_and_decided() {
+        let robot = octarm();
+        let state = ArmState::new(&robot).unwrap();
+        let c = ExploreConfig::default();
+        let room = 0.055 - robot.sections.last().unwrap().body_radius;
+        // Within the go-on share of the room (but beyond the align tolerance): reported, then insert.
+        let near = hole_beside(&state, 0.6 * c.align_go_on * room, 0.03);
+        let mut plan = ExplorePlanner::default().plan(&near, &robot).unwrap();
+        let insert_ends = c.align_timeout + (near.depth + near.standoff) / near.speed + c.insert_overtime;
+        let got = timeouts(&mut plan, &state, insert_ends + 1.0);
+        assert_eq!(got.len(), 2, "{got:?}");
+        let (t, align, phase) = got[0];
+        assert!((t - c.align_timeout).abs() <= 0.011, "{t}");
+        assert_eq!(
+            (align.phase, align.decision, phase, align.unit),
+            (Phase::Align, Decision::GoOn, Phase::Insert, "m")
+        );
+        assert!(
+            (align.value - 0.6 * c.align_go_on * room).abs() < 1e-6 && align.tolerance == c.align_position_tolerance
+        );
+        let (t, insert, phase) = got[1];
+        assert!((t - insert_ends).abs() <= 0.011, "{t} against {insert_ends}");
+        assert_eq!((insert.phase, insert.decision, phase), (Phase::Insert, Decision::GoOn, Phase::Dwell));
+        // The arm never moved: it came short by the whole depth and the standoff.
+        assert!((insert.value - (near.depth + near.standoff)).abs() < 1e-6, "{insert:?}");
+        let text = insert.to_string();
+        assert!(text.contains("phase insert timed out") && text.contains("went on"), "{text}");
+        // Beyond it: reported, and the exploration stops before the tip goes in.
+        let far = hole_beside(&state, 1.5 * c.align_go_on * room, 0.03);
+        let mut plan = ExplorePlanner::default().plan(&far, &robot).unwrap();
+        let got = timeouts(&mut plan, &state, 30.0);
+        assert_eq!(got.len(), 1, "{got:?}");
+        let (_, align, phase) = got[0];
+        assert_eq!((align.phase, align.decision, phase), (Phase::Align, Decision::Abort, Phase::Done));
+        assert_eq!(plan.commanded_depth(), -far.standoff, "the tip target stays in front of the entrance");
+        // Aligned: nothing to report.
+        let on = hole_beside(&state, 0.0, 0.03);
+        let mut plan = ExplorePlanner::default().plan(&on, &robot).unwrap();
+        let mut command = Command::default();
+        let step = plan.update(&Observation { t: 0.0, state: &state, object: None, estimate: None }, &mut command);
+        assert_eq!((step.phase, step.timed_out), (Phase::Insert, None));
     }
 }

@@ -46,7 +46,7 @@ pub mod task;
 
 pub use explore::{ExploreConfig, ExplorePlan, ExplorePlanner};
 pub use grasp::{GraspConfig, GraspPlan, GraspPlanner, GraspReport};
-pub use planner::{CannotDo, Observation, Phase, Plan, Planner, Step};
+pub use planner::{CannotDo, Decision, Observation, Phase, Plan, Planner, Step, TimedOut};
 pub use reach::{OutOfReach, ReachConfig, ReachPlan, ReachPlanner};
 pub use task::{ExploreTask, GraspTask, ReachTask, TargetMotion, TunnelFrame};
 

@@ -90,6 +90,72 @@ pub struct Step {
     pub phase: Phase,
     /// Whether the graspable objects are obstacles for the controller now (false once the wrap begins).
     pub objects_are_obstacles: bool,
+    /// A phase that ran out of time this tick, before its end condition held, and what the plan did about it;
+    /// `None` on every other tick.
+    pub timed_out: Option<TimedOut>,
+}
+
+impl Step {
+    /// A step in `phase`, nothing timed out.
+    pub fn new(phase: Phase, objects_are_obstacles: bool) -> Step {
+        Step { phase, objects_are_obstacles, timed_out: None }
+    }
+}
+
+/// A phase that ran out of time before its end condition held: which, how far from the condition, and what the
+/// plan decided. A plan never moves on from a timed-out phase without saying so.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TimedOut {
+    /// The phase that ran out of time.
+    pub phase: Phase,
+    /// How long it had run, s.
+    pub after: f64,
+    /// What its end condition measures (e.g. "the tip's distance from the point in front of the entrance").
+    pub quantity: &'static str,
+    /// The quantity's unit ("m", "rad").
+    pub unit: &'static str,
+    /// That quantity when time ran out.
+    pub value: f64,
+    /// What it had to come within to end the phase.
+    pub tolerance: f64,
+    /// What the plan did.
+    pub decision: Decision,
+}
+
+/// What a plan does when a phase runs out of time.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Decision {
+    /// Go on to the next phase as planned: close enough to carry on, or the next phase is the way back.
+    GoOn,
+    /// Stop the task here (the plan is then [`Phase::Done`] and holds the arm where it is asked to be): going on
+    /// would do harm or cannot succeed. The run counts it as a failure.
+    Abort,
+}
+
+impl Decision {
+    /// The decision's name, as logs and summaries print it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Decision::GoOn => "went on",
+            Decision::Abort => "aborted",
+        }
+    }
+}
+
+impl std::fmt::Display for TimedOut {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "phase {} timed out after {:.2} s: {} {:.4} {u}, to come within {:.4} {u}; {}",
+            self.phase.name(),
+            self.after,
+            self.quantity,
+            self.value,
+            self.tolerance,
+            self.decision.name(),
+            u = self.unit
+        )
+    }
 }
 
 /// What a plan is told each tick.

@@ -121,7 +121,7 @@ impl Plan for ReachPlan {
             p.position += rotation * offset;
             p.velocity = rotation * velocity;
         }
-        Step { phase: Phase::Reach, objects_are_obstacles: true }
+        Step::new(Phase::Reach, true)
     }
 
     fn phase(&self) -> Phase {

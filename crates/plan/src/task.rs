@@ -135,6 +135,11 @@ impl TunnelFrame {
         self.entrance
     }
 
+    /// The passage's radius, m.
+    pub fn radius(&self) -> f64 {
+        self.tunnel.radius
+    }
+
     /// How deep the centreline goes from the entrance to its end, m.
     pub fn deepest(&self) -> f64 {
         self.tunnel.length() - self.entrance

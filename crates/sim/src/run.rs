@@ -13,7 +13,7 @@ use wholearm_core::kinematics::Body;
 use wholearm_core::robot::ArmState;
 use wholearm_core::world::{Obstacle, ObstacleError, ObstacleId, ObstacleSet};
 use wholearm_log::{Backpressure, LogSetup};
-use wholearm_outcome::{Criterion, Latency, OBJECT_SLIPPED, PhaseSpan, Summary, TickView};
+use wholearm_outcome::{Criterion, Latency, OBJECT_SLIPPED, PhaseSpan, PhaseTimeout, Summary, TickView};
 use wholearm_plan::{CannotDo, Observation, Plan, Step};
 
 use crate::plan::TaskSpec;
@@ -176,8 +176,9 @@ fn true_body(scene: &Scene, state: &ArmState, body: &mut Body) {
 /// How long a compliant arm may settle under gravity before the run starts, s.
 pub const SETTLE_TIME: f64 = 3.0;
 
-/// The physics scene of `s` with its arm at `state` (ideal: kinematic capsules; compliant: the robot's body).
-fn scene_for(s: &Scenario, state: &ArmState) -> Result<Scene, SceneError> {
+/// The physics scene of `s` with its arm at `state` (ideal: kinematic capsules; compliant: the robot's body), as a
+/// run builds it.
+pub fn scene_for(s: &Scenario, state: &ArmState) -> Result<Scene, SceneError> {
     let moving_ids: Vec<usize> = s.faults.moving.iter().map(|f| f.obstacle).collect();
     let step_dt = (1.0 / s.rate) * s.ticks_per_step as f64;
     match s.plant {
@@ -322,6 +323,7 @@ struct Harness<'s> {
     /// The physics check's clearance of the true body.
     clearance: TrueClearance,
     phases: Vec<PhaseSpan>,
+    timeouts: Vec<PhaseTimeout>,
     tick_times: Vec<f64>,
     physics_times: Vec<f64>,
     ticks_run: usize,
@@ -362,6 +364,7 @@ impl<'s> Harness<'s> {
             safety: Safety::new(robot, &s.start),
             clearance: TrueClearance::new(robot, s.controller.collision.influence_distance),
             phases: Vec::new(),
+            timeouts: Vec::new(),
             tick_times: Vec::with_capacity(ticks),
             physics_times: Vec::with_capacity(ticks),
             ticks_run: 0,
@@ -384,6 +387,17 @@ impl<'s> Harness<'s> {
             Some(p) if p.name == step.phase.name() => p.end = t + dt,
             _ => self.phases.push(PhaseSpan { name: step.phase.name(), start: t, end: t + dt }),
         }
+        let timed_out = step.timed_out.map(|x| PhaseTimeout {
+            phase: x.phase.name(),
+            t,
+            after: x.after,
+            quantity: x.quantity,
+            unit: x.unit,
+            value: x.value,
+            tolerance: x.tolerance,
+            decision: x.decision.name(),
+        });
+        self.timeouts.extend(timed_out);
         let obstacles = self.world.obstacles(&step);
         let readings = self.plant.readings();
         let delivered = readings.delivered;
@@ -434,6 +448,7 @@ impl<'s> Harness<'s> {
             penetration: report.penetration,
             moving,
             object_slipped: slipped,
+            timed_out,
             dropped: !delivered,
             sensors,
         });
@@ -459,6 +474,9 @@ impl<'s> Harness<'s> {
             findings.criteria.push(criterion);
         }
         self.probe.finish(&self.body, &s.base, &self.safety, &mut findings);
+        if let Some(abort) = self.timeouts.iter().find(|x| x.aborted()) {
+            findings.criteria.push(Criterion::at_most("aborted", "goal", 1.0, 0.0).with_detail(abort.to_string()));
+        }
         let criteria = findings.criteria;
         let all = criteria.iter().all(|c| c.pass);
         let safe = criteria.iter().filter(|c| c.kind != "goal").all(|c| c.pass);
@@ -510,6 +528,7 @@ impl<'s> Harness<'s> {
             injected: self.plant.injected(),
             max_travel_excursion: safety.max_excursion,
             phases: self.phases,
+            timeouts: self.timeouts,
             ticks: self.ticks_run,
             sim_time,
             wall_time,

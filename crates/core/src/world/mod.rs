@@ -17,4 +17,4 @@ pub use obstacle::{
     Aabb3, ContactBound, Obstacle, ObstacleEntry, ObstacleError, ObstacleId, ObstacleSet, ObstacleShape, ObstacleSource,
 };
 pub use proximity::{Proximity, ProximityQuery};
-pub use tunnel::Tunnel;
+pub use tunnel::{Bend, Tunnel};

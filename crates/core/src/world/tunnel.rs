@@ -68,7 +68,51 @@ pub fn clip_segment(p: &Vector3<f64>, q: &Vector3<f64>, half: &Vector3<f64>) -> 
     (t0 < t1).then_some((t0, t1))
 }
 
+/// A passage that enters its block straight along the block's local +z, then bends by `angle` on a circle of
+/// radius `radius` toward `direction`, then runs straight on: the centreline of [`Tunnel::bent`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Bend {
+    /// How far the passage turns, rad (0: a straight hole).
+    pub angle: f64,
+    /// Radius of the bend's centreline, m.
+    pub radius: f64,
+    /// Which way it turns: the angle of the turn's direction in the block's local x–y plane from +x, rad.
+    pub direction: f64,
+    /// Straight run from the entrance face to the start of the bend, m.
+    pub before: f64,
+    /// Straight run after the bend, m (the passage goes on to the block's face or ends there, blind).
+    pub after: f64,
+}
+
+/// The bend's arc is drawn in pieces of at most this angle, rad (the centreline is a polyline).
+const BEND_STEP: f64 = 5.0 * std::f64::consts::PI / 180.0;
+
+/// How far before the entrance face the centreline starts, m (the passage's mouth is cut cleanly).
+const LEAD_IN: f64 = 0.05;
+
 impl Tunnel {
+    /// A block of half extents `block_half_extents` with a passage of radius `radius` entering the face at local
+    /// z = −h_z at its centre and following `bend`.
+    pub fn bent(block_half_extents: Vector3<f64>, radius: f64, bend: &Bend) -> Tunnel {
+        let (sin_d, cos_d) = bend.direction.sin_cos();
+        let turn = Vector3::new(cos_d, sin_d, 0.0);
+        let start = Vector3::new(0.0, 0.0, -block_half_extents.z);
+        let mut centreline = vec![start - Vector3::z() * LEAD_IN, start + Vector3::z() * bend.before];
+        let pieces = (bend.angle.abs() / BEND_STEP).ceil() as usize;
+        let origin = centreline[1];
+        for k in 1..=pieces {
+            let a = bend.angle * k as f64 / pieces as f64;
+            // Along the circle: z forward by R sin a, sideways (toward `turn`) by R (1 − cos a).
+            centreline.push(origin + Vector3::z() * (bend.radius * a.sin()) + turn * (bend.radius * (1.0 - a.cos())));
+        }
+        let end = *centreline.last().unwrap_or(&origin);
+        let tangent = Vector3::z() * bend.angle.cos() + turn * bend.angle.sin();
+        if bend.after > 0.0 {
+            centreline.push(end + tangent * bend.after);
+        }
+        Tunnel { block_half_extents, centreline, radius }
+    }
+
     /// Arc length along the centreline (from its first point) at which it enters the block, if it does.
     pub fn entrance_arc_length(&self) -> Option<f64> {
         let mut walked = 0.0;
@@ -183,6 +227,32 @@ impl Tunnel {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A bent passage enters straight at the entrance face's centre, turns by its angle toward its direction on
+    /// its radius (every centreline point of the arc that far from the circle's centre), and leaves along the
+    /// turned tangent for its straight run.
+    #[test]
+    fn a_bent_passage_turns_by_its_angle_on_its_radius() {
+        let half = Vector3::new(0.3, 0.25, 0.16);
+        let bend = Bend { angle: 50f64.to_radians(), radius: 0.3, direction: 2.0, before: 0.04, after: 0.1 };
+        let t = Tunnel::bent(half, 0.06, &bend);
+        assert!((t.entrance_arc_length().unwrap() - LEAD_IN).abs() < 1e-12);
+        let turn = Vector3::new(2f64.cos(), 2f64.sin(), 0.0);
+        let centre = Vector3::new(0.0, 0.0, -half.z + bend.before) + turn * bend.radius;
+        let arc = &t.centreline[1..t.centreline.len() - 1];
+        assert_eq!(arc.len(), 1 + 10, "5° pieces");
+        for p in arc {
+            assert!(((p - centre).norm() - bend.radius).abs() < 1e-12);
+        }
+        let n = t.centreline.len();
+        let out = (t.centreline[n - 1] - t.centreline[n - 2]) / bend.after;
+        assert!((out.angle(&Vector3::z()) - bend.angle).abs() < 1e-12 && out.dot(&turn) > 0.0, "{out}");
+        let expected = LEAD_IN + bend.before + bend.radius * bend.angle + bend.after;
+        assert!((t.length() - expected).abs() < 2e-4 * expected, "the chords are a little shorter than the arc");
+        // No bend: a straight hole along z.
+        let straight = Tunnel::bent(half, 0.06, &Bend { angle: 0.0, ..bend });
+        assert!(straight.centreline.iter().all(|p| p.x == 0.0 && p.y == 0.0));
+    }
 
     #[test]
     fn distances_inside_outside_and_in_the_wall() {

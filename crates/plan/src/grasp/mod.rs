@@ -36,7 +36,9 @@ use wholearm_core::control::{Command, PointTarget, ShapeTarget, TipCommand};
 use wholearm_core::kinematics::{BackbonePoint, ChainState, Shape};
 use wholearm_core::robot::{Payload, Robot};
 
-use crate::planner::{CannotDo, Observation, Phase, Plan, Planner, Stage, Step, not_negative, positive};
+use crate::planner::{
+    CannotDo, Decision, Observation, Phase, Plan, Planner, Stage, Step, TimedOut, not_negative, positive,
+};
 use crate::sqp::SqpConfig;
 use crate::task::GraspTask;
 use shape::{Arm, Clearances, GraspShape, ShapeSearch, Surface};
@@ -69,7 +71,10 @@ pub struct GraspConfig {
     pub tolerance: f64,
     /// … (this close while the wrap holds the object: its ends press into it by the squeeze) … Default 0.02.
     pub wrap_tolerance: f64,
-    /// … or this long after its time is up in any case, s. Default 3.
+    /// … or this long after its time is up in any case, s. Default 3. A move that runs out of time is reported
+    /// ([`TimedOut`]: its largest section-end error) and the plan goes on from where the arm is: the soft arm
+    /// often stops short of a planned wrap against the object it squeezes, and the run's criteria (rise, push,
+    /// contact) judge the grasp that results.
     pub overtime: f64,
     /// Weight of the wrap's points (the middle and end of each wrapping section, measured by the controller on
     /// its sensed estimate) while the wrap holds the object, against 1 for the points below it; 0 leaves the wrap
@@ -933,7 +938,8 @@ impl Plan for GraspPlan {
         let c = self.config;
         let t = o.t;
         let n = self.from.len();
-        // Move on when this move's time is up and the arm has arrived (or is overdue).
+        // Move on when this move's time is up and the arm has arrived (or is overdue: reported, and go on).
+        let mut timed_out = None;
         loop {
             let in_move = t - self.stage.since;
             let mv = &self.moves[self.current];
@@ -945,22 +951,38 @@ impl Plan for GraspPlan {
             } else {
                 0.0
             };
-            let done = self.stage.phase != Phase::Done && in_move >= duration.max(hold_for) && {
-                // Where the sensors place the arm, against the planned shapes; with no sensor shaping the
-                // estimate, the model against the command.
-                let chain = o.state.chain();
-                let sensed = o.estimate.filter(|e| !e.is_model());
-                let worst = (0..n)
-                    .map(|i| {
-                        let model = chain.frame(i + 1).translation.vector;
-                        match sensed {
-                            Some(e) => (e.point(BackbonePoint::section_end(i), &model) - mv.ends[i]).norm(),
-                            None => (model - mv.command_ends[i]).norm(),
-                        }
-                    })
-                    .fold(0.0, f64::max);
-                let tolerance = if mv.wrap_points { c.tolerance } else { c.wrap_tolerance };
-                worst < tolerance || in_move > duration.max(hold_for) + c.overtime
+            if self.stage.phase == Phase::Done || in_move < duration.max(hold_for) {
+                break;
+            }
+            // Where the sensors place the arm, against the planned shapes; with no sensor shaping the estimate,
+            // the model against the command.
+            let chain = o.state.chain();
+            let sensed = o.estimate.filter(|e| !e.is_model());
+            let worst = (0..n)
+                .map(|i| {
+                    let model = chain.frame(i + 1).translation.vector;
+                    match sensed {
+                        Some(e) => (e.point(BackbonePoint::section_end(i), &model) - mv.ends[i]).norm(),
+                        None => (model - mv.command_ends[i]).norm(),
+                    }
+                })
+                .fold(0.0, f64::max);
+            let tolerance = if mv.wrap_points { c.tolerance } else { c.wrap_tolerance };
+            let done = worst < tolerance || {
+                let overdue = in_move > duration.max(hold_for) + c.overtime;
+                if overdue {
+                    // Go on: the next move starts from where the arm is, and the run's criteria judge the grasp.
+                    timed_out = Some(TimedOut {
+                        phase: mv.phase,
+                        after: in_move,
+                        quantity: "the largest distance of a section end from its planned place",
+                        unit: "m",
+                        value: worst,
+                        tolerance,
+                        decision: Decision::GoOn,
+                    });
+                }
+                overdue
             };
             if !done || self.current + 1 >= self.moves.len() {
                 if done {
@@ -1041,7 +1063,7 @@ impl Plan for GraspPlan {
         }
         command.tip = TipCommand::None;
         let objects_are_obstacles = phase == Phase::Approach;
-        Step { phase, objects_are_obstacles }
+        Step { phase, objects_are_obstacles, timed_out }
     }
 
     fn phase(&self) -> Phase {
@@ -1142,6 +1164,35 @@ mod tests {
         let r = plan.report();
         assert!(r.surface_error < GraspConfig::default().surface_tolerance && r.violation < 1e-3, "{r:?}");
         assert!(r.along.abs() < 0.1, "the wrap lies between the posts: {r:?}");
+    }
+
+    /// A move whose arm does not arrive is reported when its overtime runs out, with its largest section-end
+    /// error, and the plan goes on to the next move (here: an arm held at its start never reaches the approach's
+    /// pre-wrap shape).
+    #[test]
+    fn a_move_the_arm_does_not_finish_is_reported_and_the_plan_goes_on() {
+        let robot = robot("octarm");
+        let at = Vector3::new(0.375, 0.165, 0.3);
+        let t = GraspTask { sections: Some(2), ..task(can(0.09, at), vec![table(at)]) };
+        let mut plan = GraspPlanner::default().plan(&t, &robot).unwrap();
+        let state = wholearm_core::robot::ArmState::new(&robot).unwrap();
+        let approach = plan.moves[0].duration;
+        let c = GraspConfig::default();
+        let mut command = Command::default();
+        let mut got = Vec::new();
+        for k in 0..=((approach + c.overtime + 1.0) * 100.0) as usize {
+            let t = k as f64 * 0.01;
+            let step = plan.update(&Observation { t, state: &state, object: None, estimate: None }, &mut command);
+            got.extend(step.timed_out.map(|x| (t, x, step.phase)));
+        }
+        assert_eq!(got.len(), 1, "{got:?}");
+        let (t, x, phase) = got[0];
+        assert!(t > approach + c.overtime && t <= approach + c.overtime + 0.011, "{t}");
+        assert_eq!(
+            (x.phase, x.decision, phase, x.tolerance),
+            (Phase::Approach, Decision::GoOn, Phase::Wrap, c.tolerance)
+        );
+        assert!(x.value > c.tolerance, "{x:?}");
     }
 
     /// On an arm that sags (the shipped grasp-cylinder's can, octarm horizontal), every move's command sags, by the

@@ -16,14 +16,14 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
-use raw::{RawScenario, RawShape};
+use raw::{RawBend, RawScenario, RawShape};
 use wholearm_core::actuation::Actuation;
 use wholearm_core::control::{ControllerConfig, SolverConfig};
 use wholearm_core::file::{self, FileError};
 use wholearm_core::kinematics::Shape;
 use wholearm_core::robot::Robot;
 use wholearm_core::world::obstacle::{MAX_OBSTACLES, check_size};
-use wholearm_core::world::{ContactBound, GraspObject, Obstacle, ObstacleSet, ObstacleShape, Tunnel};
+use wholearm_core::world::{Bend, ContactBound, GraspObject, Obstacle, ObstacleSet, ObstacleShape, Tunnel};
 
 /// Whether a scenario is meant to succeed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -508,6 +508,41 @@ impl Validator<'_> {
         Ok(Some(wholearm_plan::TargetMotion { amplitude: vec3(amplitude), period, from }))
     }
 
+    /// A tunnel's `bend` table: its angle (0–180°), radius (more than the passage's `radius`), direction, and
+    /// straight runs before and after (≥ 0 m; 0 and 0.1 m when not given).
+    fn bend(&self, prefix: &str, b: &RawBend, radius: f64) -> Result<Bend, FileError> {
+        let f = |name: &str| format!("{prefix}.bend.{name}");
+        if !(b.angle_deg.is_finite() && (0.0..=180.0).contains(&b.angle_deg)) {
+            return Err(self.invalid(&f("angle_deg"), b.angle_deg, "must be between 0 and 180°"));
+        }
+        if !(b.radius.is_finite() && b.radius > radius && b.radius <= 1e3) {
+            return Err(self.invalid(
+                &f("radius"),
+                b.radius,
+                format!("must be more than the passage's radius {radius} m"),
+            ));
+        }
+        let direction = b.direction_deg.unwrap_or(0.0);
+        if !(direction.is_finite() && direction.abs() <= 1e4) {
+            return Err(self.invalid(&f("direction_deg"), direction, "must be finite, °"));
+        }
+        let run = |name: &str, v: Option<f64>, default: f64| -> Result<f64, FileError> {
+            let v = v.unwrap_or(default);
+            if v.is_finite() && (0.0..=1e3).contains(&v) {
+                Ok(v)
+            } else {
+                Err(self.invalid(&f(name), v, "must be a length ≥ 0, m"))
+            }
+        };
+        Ok(Bend {
+            angle: b.angle_deg.to_radians(),
+            radius: b.radius,
+            direction: direction.to_radians(),
+            before: run("before", b.before, 0.0)?,
+            after: run("after", b.after, 0.1)?,
+        })
+    }
+
     fn absent(&self, prefix: &str, fields: &[(&str, bool)], kind: &str) -> Result<(), FileError> {
         self.fields().absent(prefix, fields, &format!("a {kind}"))
     }
@@ -527,7 +562,7 @@ impl Validator<'_> {
             Ok(v.iter().copied().map(vec3).collect())
         };
         let present = |names: &[&str]| -> Vec<(&'static str, bool)> {
-            let all: [(&'static str, bool); 8] = [
+            let all: [(&'static str, bool); 9] = [
                 ("radius", r.radius.is_some()),
                 ("half_extents", r.half_extents.is_some()),
                 ("half_length", r.half_length.is_some()),
@@ -536,6 +571,7 @@ impl Validator<'_> {
                 ("triangles", r.triangles.is_some()),
                 ("centreline", r.centreline.is_some()),
                 ("block_half_extents", r.block_half_extents.is_some()),
+                ("bend", r.bend.is_some()),
             ];
             all.into_iter().filter(|(n, _)| !names.contains(n)).collect()
         };
@@ -575,17 +611,30 @@ impl Validator<'_> {
                 ObstacleShape::TriMesh { vertices, triangles }
             }
             "tunnel" if !object => {
-                self.absent(prefix, &present(&["radius", "centreline", "block_half_extents"]), "tunnel")?;
+                self.absent(prefix, &present(&["radius", "centreline", "block_half_extents", "bend"]), "tunnel")?;
                 let radius = self.size(&f("radius"), self.required(&f("radius"), r.radius, &why)?)?;
                 let block = self.required(&f("block_half_extents"), r.block_half_extents, &why)?;
                 for (i, v) in block.iter().enumerate() {
                     self.size(&format!("{}[{i}]", f("block_half_extents")), *v)?;
                 }
-                let centreline = points("centreline", &r.centreline)?;
-                if centreline.len() < 2 {
-                    return Err(self.invalid(&f("centreline"), centreline.len(), "needs at least 2 points"));
+                match (&r.bend, &r.centreline) {
+                    (Some(bend), None) => {
+                        ObstacleShape::Tunnel(Tunnel::bent(vec3(block), radius, &self.bend(prefix, bend, radius)?))
+                    }
+                    (None, Some(_)) => {
+                        let centreline = points("centreline", &r.centreline)?;
+                        if centreline.len() < 2 {
+                            return Err(self.invalid(&f("centreline"), centreline.len(), "needs at least 2 points"));
+                        }
+                        ObstacleShape::Tunnel(Tunnel { block_half_extents: vec3(block), centreline, radius })
+                    }
+                    (Some(_), Some(_)) => {
+                        return Err(self.invalid(&f("bend"), "set", "a tunnel takes a centreline or a bend, not both"));
+                    }
+                    (None, None) => {
+                        return Err(self.invalid(&f("centreline"), "missing", "a tunnel needs a centreline or a bend"));
+                    }
                 }
-                ObstacleShape::Tunnel(Tunnel { block_half_extents: vec3(block), centreline, radius })
             }
             other => {
                 let allowed = if object {

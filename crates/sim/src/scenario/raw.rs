@@ -117,12 +117,24 @@ pub struct RawShape {
     pub triangles: Option<Vec<[u32; 3]>>,
     pub centreline: Option<Vec<[f64; 3]>>,
     pub block_half_extents: Option<[f64; 3]>,
+    pub bend: Option<RawBend>,
     // Graspable objects only.
     pub mass: Option<f64>,
     pub friction: Option<f64>,
     // Obstacles only: the arm may touch it, up to this force (N), at this stiffness (N/m).
     pub max_contact_force: Option<f64>,
     pub contact_stiffness: Option<f64>,
+}
+
+/// A tunnel's passage given by its bend instead of a centreline.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawBend {
+    pub angle_deg: f64,
+    pub radius: f64,
+    pub direction_deg: Option<f64>,
+    pub before: Option<f64>,
+    pub after: Option<f64>,
 }
 
 #[derive(Deserialize)]

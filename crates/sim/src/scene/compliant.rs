@@ -763,7 +763,7 @@ impl Scene {
         arm.command(&mut self.world, chain);
         for _ in 0..arm.substeps {
             arm.fit_segments(&mut self.world);
-            self.world.step();
+            super::physics_step(&mut self.world, &self.cull, self.culling);
         }
         arm.read_body(&self.world, &self.base, &mut self.body);
     }

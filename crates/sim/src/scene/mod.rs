@@ -18,6 +18,7 @@
 //! its forces on dynamic objects are real).
 
 pub mod compliant;
+mod cull;
 
 use std::collections::HashMap;
 
@@ -105,6 +106,10 @@ pub struct Scene {
     body: Body,
     /// The compliant arm (`None`: the ideal kinematic arm of `links`).
     arm: Option<compliant::Arm>,
+    /// The tunnels' wall pieces, whose far pairs skip the narrow phase.
+    cull: cull::WallCull,
+    /// Whether they do (on unless `WHOLEARM_WALL_CULL=off`: what the cull saves is measured with it off).
+    culling: bool,
 }
 
 /// World pose and half length of the collider of an arm capsule (base frame) for a base at `base`.
@@ -140,18 +145,29 @@ fn shape_collider(shape: &ObstacleShape) -> Result<ColliderBuilder, String> {
 }
 
 /// A tunnel's colliders: its block faces as one mesh and its passage wall as thin convex pieces (see
-/// [`mesh::tunnel_parts`]), so that the broad phase pairs each arm capsule only with the wall near it.
-fn tunnel_colliders(t: &wholearm_core::world::Tunnel) -> Result<Vec<ColliderBuilder>, String> {
+/// [`mesh::tunnel_parts`]), so that the broad phase pairs each arm capsule only with the wall near it; each wall
+/// piece with its points (in the collider's frame), for the cull of far pairs ([`cull`]).
+#[allow(clippy::type_complexity)]
+fn tunnel_colliders(t: &wholearm_core::world::Tunnel) -> Result<Vec<(ColliderBuilder, Option<Vec<Vector>>)>, String> {
     let parts = mesh::tunnel_parts(t);
-    let mut out = vec![
-        ColliderBuilder::trimesh(parts.faces.vertices.iter().map(to_glam).collect(), parts.faces.triangles)
-            .map_err(|e| format!("{e:?}"))?,
-    ];
+    let faces = ColliderBuilder::trimesh(parts.faces.vertices.iter().map(to_glam).collect(), parts.faces.triangles)
+        .map_err(|e| format!("{e:?}"))?;
+    let mut out = vec![(faces, None)];
     for piece in &parts.wall {
         let pts: Vec<_> = piece.iter().map(to_glam).collect();
-        out.push(ColliderBuilder::convex_hull(&pts).ok_or("degenerate wall piece")?);
+        let collider = ColliderBuilder::convex_hull(&pts).ok_or("degenerate wall piece")?;
+        out.push((collider.active_hooks(ActiveHooks::FILTER_CONTACT_PAIRS), Some(pts)));
     }
     Ok(out)
+}
+
+/// One rapier step, the far wall pairs culled if `culling`.
+fn physics_step(world: &mut PhysicsWorld, cull: &cull::WallCull, culling: bool) {
+    if culling {
+        world.step_with_events(cull, &());
+    } else {
+        world.step();
+    }
 }
 
 impl Scene {
@@ -201,11 +217,12 @@ impl Scene {
         world.integration_parameters.contact_recycling = false;
         let mut statics = HashMap::new();
         let mut obstacle_bodies = Vec::new();
+        let mut cull = cull::WallCull::default();
         for (i, o) in obstacles.iter().enumerate() {
             let fail = |reason| SceneError { name: o.name.clone(), reason };
             let colliders = match &o.shape {
                 ObstacleShape::Tunnel(t) => tunnel_colliders(t).map_err(fail)?,
-                shape => vec![shape_collider(shape).map_err(fail)?],
+                shape => vec![(shape_collider(shape).map_err(fail)?, None)],
             };
             let builder = if moving.contains(&i) {
                 RigidBodyBuilder::kinematic_position_based()
@@ -214,7 +231,7 @@ impl Scene {
             };
             let body = world.bodies.insert(builder.pose(pose_to_glam(&o.pose)));
             obstacle_bodies.push(body);
-            for collider in colliders {
+            for (collider, wall) in colliders {
                 // A moving obstacle is kinematic like the arm: switch on kinematic–kinematic contacts for it alone
                 // (on the arm's own capsules they would also pair the arm with itself).
                 let collider = if moving.contains(&i) {
@@ -226,6 +243,9 @@ impl Scene {
                 };
                 let c = world.colliders.insert_with_parent(collider.friction(0.7), body, &mut world.bodies);
                 statics.insert(c, i);
+                if let Some(points) = wall {
+                    cull.add(c, &points);
+                }
             }
         }
         let mut objs = Vec::new();
@@ -257,6 +277,8 @@ impl Scene {
             sums: ForceSums::default(),
             body: Body::default(),
             arm: None,
+            culling: !cull.is_empty() && std::env::var("WHOLEARM_WALL_CULL").map_or(true, |v| v != "off"),
+            cull,
         })
     }
 
@@ -288,7 +310,13 @@ impl Scene {
                 link.radius = cap.radius;
             }
         }
-        self.world.step();
+        physics_step(&mut self.world, &self.cull, self.culling);
+    }
+
+    /// Whether far pairs of an arm body and a tunnel's wall piece skip the narrow phase (on by default; see
+    /// [`cull`]): off, every pair the broad phase finds is computed.
+    pub fn set_wall_culling(&mut self, on: bool) {
+        self.culling = on && !self.cull.is_empty();
     }
 
     /// The arm's colliders, base first (capsules of the ideal arm, segments of the compliant one), into `out`.
@@ -447,6 +475,81 @@ mod tests {
 
     fn object(shape: ObstacleShape, pose: Isometry3<f64>) -> GraspObject {
         GraspObject { body: Obstacle { name: "o".into(), shape, pose }, mass: 0.3, friction: 0.9 }
+    }
+
+    /// A straight hole around section 1 of octarm (2 mm of room), block 0.45–0.75 m up.
+    fn hole() -> Obstacle {
+        let tunnel = wholearm_core::world::Tunnel {
+            block_half_extents: Vector3::new(0.2, 0.2, 0.15),
+            centreline: vec![Vector3::new(0.0, 0.0, -0.3), Vector3::new(0.0, 0.0, 0.3)],
+            radius: 0.045,
+        };
+        Obstacle {
+            name: "hole".into(),
+            shape: ObstacleShape::Tunnel(tunnel),
+            pose: Isometry3::from_parts(
+                Translation3::new(0.0, 0.0, 0.6),
+                UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.3),
+            ),
+        }
+    }
+
+    /// Culling the far pairs of arm and passage wall changes nothing the physics computes: with an arm that
+    /// bends into the wall of a hole, in every direction and by more each step, the ideal and the compliant
+    /// arm's penetration, penetrated obstacle, segment and obstacle forces are the same, step by step, with the
+    /// cull on and off, while the cull skips a quarter and more of the pairs the broad phase found even in this tight hole.
+    #[test]
+    fn culling_far_wall_pairs_changes_nothing_the_physics_computes() {
+        let robot = octarm();
+        let obstacles = [hole()];
+        let base = Isometry3::identity();
+        let mut state = ArmState::new(&robot).unwrap();
+        let bends: Vec<Vec<wholearm_core::kinematics::Shape>> = (0..40)
+            .map(|k| {
+                let a = 0.4 * k as f64;
+                let kappa = 0.08 * k as f64;
+                let mut shapes = state.shapes().to_vec();
+                shapes[0] = wholearm_core::kinematics::Shape {
+                    s: shapes[0].s,
+                    kx: 0.3 * kappa * a.cos(),
+                    ky: 0.3 * kappa * a.sin(),
+                };
+                shapes[1] =
+                    wholearm_core::kinematics::Shape { s: shapes[1].s, kx: kappa * a.sin(), ky: -kappa * a.cos() };
+                shapes
+            })
+            .collect();
+        let dt = 0.004;
+        let compliant = crate::scene::compliant::CompliantConfig::default();
+        for soft in [false, true] {
+            let make = |state: &ArmState| {
+                if soft {
+                    Scene::compliant(&obstacles, &[], &[], base, &robot, state, dt, &compliant).unwrap()
+                } else {
+                    Scene::new(&obstacles, &[], &[], base, state.chain(), &robot.body_radii(), 2, dt).unwrap()
+                }
+            };
+            let start = ArmState::new(&robot).unwrap();
+            let (mut on, mut off) = (make(&start), make(&start));
+            assert!(on.culling, "a scene with a tunnel culls");
+            off.set_wall_culling(false);
+            let mut touched = 0;
+            for (k, shapes) in bends.iter().enumerate() {
+                state.set_shapes(&robot, shapes).unwrap();
+                let (a, b) = (on.step(state.chain()), off.step(state.chain()));
+                assert_eq!(a.penetrated, b.penetrated, "soft {soft}, step {k}");
+                assert!((a.penetration - b.penetration).abs() <= 1e-12, "soft {soft}, step {k}: {a:?} {b:?}");
+                let (fa, fb) = (on.contact_forces(), off.contact_forces());
+                for (x, y) in fa.segments.iter().chain(&fa.obstacles).zip(fb.segments.iter().chain(&fb.obstacles)) {
+                    assert!((x - y).abs() <= 1e-9 * (1.0 + y.abs()), "soft {soft}, step {k}: {x} {y}");
+                }
+                touched += usize::from(b.penetration > 0.0 || fb.obstacles[0] > 0.0);
+            }
+            assert!(touched > 5, "soft {soft}: the arm reaches the wall ({touched} steps)");
+            let [offered, dropped] = on.cull.counts.each_ref().map(|c| c.load(std::sync::atomic::Ordering::Relaxed));
+            // In this tight hole (2 mm of room) most pairs are near; a quarter is still far.
+            assert!(4 * dropped > offered, "soft {soft}: {dropped} of {offered} wall pairs culled");
+        }
     }
 
     /// What the run reads back from the scene is the pose the object was given, for every shape and rotation: before
