@@ -2,7 +2,8 @@
 //! status and task errors, the smallest clearance, the rows, the first object's position and the physics scene's
 //! penetration; then the verdict. For looking into a run before the logs of the review tools.
 //!
-//! `cargo run --release --example trace -- scenarios/grasp-cylinder.toml [every_n_ticks]`
+//! `cargo run --release --example trace -- scenarios/grasp-cylinder.toml [every_n_ticks] [instance]` (a family's
+//! instance)
 
 use wholearm::run::{Cancel, run_with};
 use wholearm::scenario::Scenario;
@@ -10,11 +11,13 @@ use wholearm::scenario::Scenario;
 fn main() {
     let mut args = std::env::args().skip(1);
     let Some(path) = args.next() else {
-        eprintln!("usage: trace SCENARIO [every_n_ticks]");
+        eprintln!("usage: trace SCENARIO [every_n_ticks] [instance]");
         std::process::exit(2);
     };
     let every: usize = args.next().and_then(|s| s.parse().ok()).unwrap_or(250);
-    let scenario = match Scenario::from_file(&path) {
+    let instance: Option<usize> = args.next().and_then(|s| s.parse().ok());
+    let scenario = match instance.map_or_else(|| Scenario::from_file(&path), |k| wholearm::scenario::instance(&path, k))
+    {
         Ok(s) => s,
         Err(e) => {
             eprintln!("error: {e}");

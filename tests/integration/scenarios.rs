@@ -70,8 +70,9 @@ fn hole_straight() {
     assert!(s.max_depth.unwrap() >= 0.075);
 }
 
-/// A hole whose entrance faces down above the arm's base, out of the arm's reach: the align runs out of time, far
-/// from the entrance, and the plan aborts before the tip goes in. The timeout is in the summary (phase, shortfall,
+/// A hole whose entrance faces down just above the arm's base: within the arm's length (the planner takes it), but
+/// the arm cannot turn its tip down there: the align runs out of time, far from the entrance, and the plan aborts
+/// before the tip goes in. The timeout is in the summary (phase, shortfall,
 /// decision) and its criterion fails the run; the log's `/log` carries it as an event.
 #[test]
 fn an_align_that_runs_out_of_time_far_off_aborts_and_is_reported() {
@@ -82,7 +83,7 @@ fn an_align_that_runs_out_of_time_far_off_aborts_and_is_reported() {
         &file,
         &[
             ("name = \"hole-straight\"", "name = \"hole-unalignable\""),
-            ("position = [0.484, 0.0, 0.994]", "position = [0.25, 0.0, 1.10]"),
+            ("position = [0.484, 0.0, 0.994]", "position = [0.25, 0.0, 0.95]"),
             ("rotation_deg = [0.0, 36.84, 0.0]", "rotation_deg = [180.0, 0.0, 0.0]"),
         ],
     );
@@ -518,14 +519,14 @@ fn a_family_count_beyond_the_maximum_is_refused() {
     let t = crate::common::TempDir::new("family-count");
     let file = t.path("fam.toml");
     for count in [wholearm::scenario::MAX_FAMILY_COUNT + 1, 1_000_000_000, 0] {
-        crate::common::scenario_copy("hole-family.toml", &file, &[("count = 12", &format!("count = {count}"))]);
+        crate::common::scenario_copy("hole-family.toml", &file, &[("count = 20", &format!("count = {count}"))]);
         let e = Scenario::from_file(&file).err().unwrap_or_else(|| panic!("count {count} accepted")).to_string();
         assert!(e.contains("fam.toml") && e.contains(&format!("family.count = {count}")), "{e}");
         assert!(e.contains("10000"), "the error says the maximum: {e}");
     }
     let max = wholearm::scenario::MAX_FAMILY_COUNT;
     assert_eq!(max, 10_000, "scenarios/README.md documents this maximum");
-    crate::common::scenario_copy("hole-family.toml", &file, &[("count = 12", &format!("count = {max}"))]);
+    crate::common::scenario_copy("hole-family.toml", &file, &[("count = 20", &format!("count = {max}"))]);
     assert_eq!(Scenario::from_file(&file).unwrap().family.unwrap().count, max);
     // One instance of the largest family, drawn alone, is the same as the sweep's.
     let one = wholearm::scenario::instance(&file, max - 1).unwrap();

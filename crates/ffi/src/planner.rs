@@ -486,7 +486,8 @@ pub unsafe extern "C" fn wa_planner_explore(
             speed: t.speed,
             standoff: t.standoff,
         };
-        let config = ExploreConfig { max_speed: t.max_speed, ..ExploreConfig::default() };
+        let safe_distance = c.controller.config().collision.safe_distance;
+        let config = ExploreConfig { max_speed: t.max_speed, safe_distance, ..ExploreConfig::default() };
         Ok(Planned::of(ExplorePlanner { config }.plan(&task, c.controller.robot())?))
     })
 }

@@ -49,6 +49,9 @@ pub struct ExploreConfig {
     pub follow_base_margin: f64,
     /// Weight of each follow point. Default 0.5.
     pub follow_weight: f64,
+    /// The controller's safe distance ([`wholearm_core::control::CollisionConfig::safe_distance`]), m: a section
+    /// whose body must enter the passage needs this much room around it. Default 0.01 (the controller's default).
+    pub safe_distance: f64,
 }
 
 impl Default for ExploreConfig {
@@ -67,6 +70,7 @@ impl Default for ExploreConfig {
             follow_spacing: 0.05,
             follow_base_margin: 0.1,
             follow_weight: 0.5,
+            safe_distance: 0.01,
         }
     }
 }
@@ -130,7 +134,8 @@ impl Planner for ExplorePlanner {
         }
         let world_to_base = task.base.inverse();
         let room = frame.radius() - robot.sections.last().map_or(0.0, |s| s.body_radius);
-        reachable_depth(task, &frame, robot)?;
+        not_negative("safe_distance", c.safe_distance, " m")?;
+        reachable_depth(task, &frame, robot, c.safe_distance)?;
         Ok(ExplorePlan {
             config: c,
             tunnel_to_base: world_to_base * *frame.pose(),
@@ -147,8 +152,9 @@ impl Planner for ExplorePlanner {
 
 /// Refuses a depth the arm cannot reach whatever its shape: its backbone, at its longest, is shorter than the
 /// straight line from its base to the entrance plus the centreline from the entrance to the depth (the shortest
-/// path the tip can take there), or the passage is too narrow for the body that must enter it.
-fn reachable_depth(task: &ExploreTask, frame: &TunnelFrame, robot: &Robot) -> Result<(), CannotDo> {
+/// path the tip can take there), or a section that must enter the passage (the sections from the tip back, at
+/// their longest, until they cover the depth) has less room around its body than the controller's safe distance.
+fn reachable_depth(task: &ExploreTask, frame: &TunnelFrame, robot: &Robot, safe: f64) -> Result<(), CannotDo> {
     let (entrance, _) = frame.point_at(0.0);
     let entrance = frame.pose() * Point3::from(entrance);
     let to_entrance = (entrance.coords - task.base.translation.vector).norm();
@@ -166,14 +172,17 @@ fn reachable_depth(task: &ExploreTask, frame: &TunnelFrame, robot: &Robot) -> Re
     // The sections that enter: from the tip back over the depth (at their longest: the fewest that can).
     let mut inside = 0.0;
     for (i, s) in robot.sections.iter().enumerate().rev() {
-        if s.body_radius >= frame.radius() {
+        let room = frame.radius() - s.body_radius;
+        if room < safe {
             return Err(CannotDo::new(format!(
-                "cannot reach depth {} m in tunnel \"{}\": section {i}'s body (radius {} m) must enter it and does \
-                 not fit its passage (radius {} m)",
+                "cannot reach depth {} m in tunnel \"{}\": section {i}'s body (radius {} m) must enter its passage \
+                 (radius {} m), which leaves it {:.1} mm of room, less than the safe distance {:.1} mm",
                 task.depth,
                 task.tunnel.name,
                 s.body_radius,
-                frame.radius()
+                frame.radius(),
+                room * 1e3,
+                safe * 1e3
             )));
         }
         inside += s.length.max;
@@ -399,6 +408,13 @@ mod tests {
         t.radius = 0.03;
         let err = planner.plan(&far, &robot).unwrap_err().to_string();
         assert!(err.contains("section 2's body (radius 0.032 m)") && err.contains("passage (radius 0.03 m)"), "{err}");
+        // Room for the body, but not the safe distance: 3 mm against 10 mm.
+        let ObstacleShape::Tunnel(t) = &mut far.tunnel.shape else { unreachable!() };
+        t.radius = 0.035;
+        let err = planner.plan(&far, &robot).unwrap_err().to_string();
+        assert!(err.contains("3.0 mm of room, less than the safe distance 10.0 mm"), "{err}");
+        let lax = ExplorePlanner { config: ExploreConfig { safe_distance: 0.002, ..ExploreConfig::default() } };
+        assert!(lax.plan(&far, &robot).is_ok(), "a smaller safe distance lets it in");
     }
 
     /// An align that runs out of time is reported with its shortfall; it goes on to insert when the tip is well

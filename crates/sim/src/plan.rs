@@ -77,7 +77,8 @@ impl TaskSpec {
                 Box::new(ReachPlanner { config }.plan(task, &s.robot)?)
             }
             TaskSpec::Explore(task) => {
-                let config = ExploreConfig { max_speed, ..ExploreConfig::default() };
+                let safe_distance = s.controller.collision.safe_distance;
+                let config = ExploreConfig { max_speed, safe_distance, ..ExploreConfig::default() };
                 Box::new(ExplorePlanner { config }.plan(task, &s.robot)?)
             }
             TaskSpec::Grasp(task, _, ring_weight, sag) => {
