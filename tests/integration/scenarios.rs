@@ -73,7 +73,8 @@ fn hole_straight() {
 /// A hole whose entrance faces down just above the arm's base: within the arm's length (the planner takes it), but
 /// the arm cannot turn its tip down there: the align runs out of time, far from the entrance, and the plan aborts
 /// before the tip goes in. The timeout is in the summary (phase, shortfall,
-/// decision) and its criterion fails the run; the log's `/log` carries it as an event.
+/// decision) and its criterion fails the run; the log's `/log` carries it as an event, and the log's review lists
+/// it.
 #[test]
 fn an_align_that_runs_out_of_time_far_off_aborts_and_is_reported() {
     let t = crate::common::TempDir::new("align-timeout");
@@ -101,12 +102,14 @@ fn an_align_that_runs_out_of_time_far_off_aborts_and_is_reported() {
     assert_eq!(summary.outcome, "fail");
     let json = serde_json::to_value(&summary).unwrap();
     assert_eq!(json["timeouts"][0]["decision"], "aborted");
-    let events: Vec<String> = wholearm::log::read::read(&log)
-        .unwrap()
-        .topic(wholearm::log::messages::topic::LOG)
-        .filter_map(|m| m.str("message"))
-        .collect();
+    let read = wholearm::log::read::read(&log).unwrap();
+    let events: Vec<String> =
+        read.topic(wholearm::log::messages::topic::LOG).filter_map(|m| m.str("message")).collect();
     assert!(events.iter().any(|e| e.contains("phase align timed out") && e.ends_with("aborted")), "{events:?}");
+    // The review, from the log alone, lists it as the run printed it.
+    let review = wholearm::review::review(&read);
+    assert_eq!(review.timeouts, [x.to_string()]);
+    assert!(wholearm::review::text(&review).contains("phase timed out"), "{}", wholearm::review::text(&review));
     // The shipped hole aligns in time: nothing timed out.
     assert!(run_file("scenarios/hole-straight.toml").timeouts.is_empty());
 }

@@ -90,6 +90,8 @@ pub mod result {
     pub const VERDICT: &str = "verdict";
     /// Records dropped.
     pub const DROPPED: &str = "dropped";
+    /// The run's summary, as JSON.
+    pub const SUMMARY_JSON: &str = "summary_json";
 }
 
 /// Names of the [`ContactForces`] fields that readers look up.

@@ -39,6 +39,8 @@ pub struct Review {
     pub ticks: usize,
     /// Phases: name, start, end (s).
     pub phases: Vec<(String, f64, f64)>,
+    /// The phases that ran out of time, as the run's summary (in the result message) lists them, each as text.
+    pub timeouts: Vec<String>,
     /// Smallest clearance within the influence distance and when (m, s).
     pub min_clearance: Option<(f64, f64)>,
     /// Deepest penetration and when (m, s).
@@ -362,6 +364,7 @@ pub struct Reviewer {
     tick_us: Vec<f64>,
     duration: f64,
     result: Option<(String, String, u64)>,
+    timeouts: Vec<String>,
     contact: Option<ContactSeries>,
     sensors: SensorSeries,
     sensing: Option<SensingReview>,
@@ -381,6 +384,7 @@ impl Reviewer {
             return;
         }
         if m.topic == topic::RESULT {
+            self.timeouts = m.str(result::SUMMARY_JSON).map_or_else(Vec::new, |json| timeouts(&json));
             self.result = Some((
                 m.str(result::SCENARIO).unwrap_or_default(),
                 m.str(result::VERDICT).unwrap_or_default(),
@@ -450,6 +454,7 @@ impl Reviewer {
             duration: self.duration,
             ticks,
             phases: self.phases,
+            timeouts: self.timeouts,
             min_clearance: self.min_clearance,
             max_penetration: self.max_penetration,
             tick_us: [p50, p99, max].map(|v| if v.is_finite() { v } else { 0.0 }),
@@ -482,6 +487,28 @@ pub fn review(log: &Log) -> Review {
     r.finish(&Ending { finished: log.finished, truncated: log.truncated.clone(), bytes: log.bytes })
 }
 
+/// The phase timeouts a run's summary JSON lists, as text (none if it lists none, or is not a summary).
+fn timeouts(json: &str) -> Vec<String> {
+    let Ok(summary) = serde_json::from_str::<serde_json::Value>(json) else { return Vec::new() };
+    let Some(list) = summary.get("timeouts").and_then(|v| v.as_array()) else { return Vec::new() };
+    list.iter()
+        .map(|x| {
+            let s = |k: &str| x.get(k).and_then(|v| v.as_str()).unwrap_or("?");
+            let f = |k: &str| x.get(k).and_then(|v| v.as_f64()).unwrap_or(f64::NAN);
+            wholearm_outcome::timeout_text(
+                s("phase"),
+                f("t"),
+                f("after"),
+                s("quantity"),
+                f("value"),
+                f("tolerance"),
+                s("unit"),
+                s("decision"),
+            )
+        })
+        .collect()
+}
+
 /// The review as text.
 pub fn text(r: &Review) -> String {
     use std::fmt::Write;
@@ -490,6 +517,9 @@ pub fn text(r: &Review) -> String {
     let _ = writeln!(o, "  duration                  {:.3} s, {} ticks", r.duration, r.ticks);
     let phases: Vec<String> = r.phases.iter().map(|(n, a, b)| format!("{n} {a:.2}–{b:.2} s")).collect();
     let _ = writeln!(o, "  phases                    {}", phases.join(", "));
+    for timeout in &r.timeouts {
+        let _ = writeln!(o, "  phase timed out           {timeout}");
+    }
     match r.min_clearance {
         Some((c, t)) => _ = writeln!(o, "  smallest clearance        {c:.4} m at t = {t:.3} s"),
         None => _ = writeln!(o, "  smallest clearance        no obstacle within the influence distance"),

@@ -94,19 +94,28 @@ impl PhaseTimeout {
 
 impl std::fmt::Display for PhaseTimeout {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(
-            f,
-            "t = {:.3} s: phase {} timed out after {:.2} s: {} {:.4} {u}, to come within {:.4} {u}; {}",
-            self.t,
-            self.phase,
-            self.after,
-            self.quantity,
-            self.value,
-            self.tolerance,
-            self.decision,
-            u = self.unit
-        )
+        let PhaseTimeout { phase, t, after, quantity, value, tolerance, unit, decision } = *self;
+        f.write_str(&timeout_text(phase, t, after, quantity, value, tolerance, unit, decision))
     }
+}
+
+/// How a phase timeout reads (in `run`'s output, the log's `/log` event and `review`): what [`PhaseTimeout`]
+/// displays, from its fields.
+#[allow(clippy::too_many_arguments)]
+pub fn timeout_text(
+    phase: &str,
+    t: f64,
+    after: f64,
+    quantity: &str,
+    value: f64,
+    tolerance: f64,
+    unit: &str,
+    decision: &str,
+) -> String {
+    format!(
+        "t = {t:.3} s: phase {phase} timed out after {after:.2} s: {quantity} {value:.4} {unit}, to come within \
+         {tolerance:.4} {unit}; {decision}"
+    )
 }
 
 /// [`PhaseTimeout::decision`] of a plan that stopped its task.
