@@ -135,7 +135,8 @@ impl Planner for ExplorePlanner {
         let world_to_base = task.base.inverse();
         let room = frame.radius() - robot.sections.last().map_or(0.0, |s| s.body_radius);
         not_negative("safe_distance", c.safe_distance, " m")?;
-        reachable_depth(task, &frame, robot, c.safe_distance)?;
+        let arm_length = robot.sections.iter().map(|s| s.length.max).sum();
+        reachable_depth(task, &frame, robot, arm_length, c.safe_distance)?;
         Ok(ExplorePlan {
             config: c,
             tunnel_to_base: world_to_base * *frame.pose(),
@@ -144,7 +145,7 @@ impl Planner for ExplorePlanner {
             task: task.clone(),
             stage: Stage::new(Phase::Align),
             depth: 0.0,
-            arm_length: robot.sections.iter().map(|s| s.length.max).sum(),
+            arm_length,
             room,
         })
     }
@@ -154,11 +155,17 @@ impl Planner for ExplorePlanner {
 /// straight line from its base to the entrance plus the centreline from the entrance to the depth (the shortest
 /// path the tip can take there), or a section that must enter the passage (the sections from the tip back, at
 /// their longest, until they cover the depth) has less room around its body than the controller's safe distance.
-fn reachable_depth(task: &ExploreTask, frame: &TunnelFrame, robot: &Robot, safe: f64) -> Result<(), CannotDo> {
+/// `longest` is the arm's backbone at its longest, m.
+fn reachable_depth(
+    task: &ExploreTask,
+    frame: &TunnelFrame,
+    robot: &Robot,
+    longest: f64,
+    safe: f64,
+) -> Result<(), CannotDo> {
     let (entrance, _) = frame.point_at(0.0);
     let entrance = frame.pose() * Point3::from(entrance);
     let to_entrance = (entrance.coords - task.base.translation.vector).norm();
-    let longest: f64 = robot.sections.iter().map(|s| s.length.max).sum();
     let reach = longest - to_entrance;
     if task.depth > reach {
         return Err(CannotDo::new(format!(
@@ -241,26 +248,25 @@ impl Plan for ExplorePlan {
                     let go_on = off <= c.align_go_on * self.room && angle < 3.0 * c.align_angle_tolerance;
                     let decision = if go_on { Decision::GoOn } else { Decision::Abort };
                     // The larger miss, position or angle, as a fraction of its tolerance names the shortfall.
-                    timed_out = Some(if off / c.align_position_tolerance >= angle / c.align_angle_tolerance {
-                        TimedOut {
-                            phase: Phase::Align,
-                            after: in_phase,
-                            quantity: "the tip's distance from the point in front of the entrance",
-                            unit: "m",
-                            value: off,
-                            tolerance: c.align_position_tolerance,
-                            decision,
-                        }
-                    } else {
-                        TimedOut {
-                            phase: Phase::Align,
-                            after: in_phase,
-                            quantity: "the angle of the tip's axis from the centreline",
-                            unit: "rad",
-                            value: angle,
-                            tolerance: c.align_angle_tolerance,
-                            decision,
-                        }
+                    let (quantity, unit, value, tolerance) =
+                        if off / c.align_position_tolerance >= angle / c.align_angle_tolerance {
+                            (
+                                "the tip's distance from the point in front of the entrance",
+                                "m",
+                                off,
+                                c.align_position_tolerance,
+                            )
+                        } else {
+                            ("the angle of the tip's axis from the centreline", "rad", angle, c.align_angle_tolerance)
+                        };
+                    timed_out = Some(TimedOut {
+                        phase: Phase::Align,
+                        after: in_phase,
+                        quantity,
+                        unit,
+                        value,
+                        tolerance,
+                        decision,
                     });
                     self.stage.enter(if go_on { Phase::Insert } else { Phase::Done }, t);
                 }
