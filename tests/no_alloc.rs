@@ -432,7 +432,7 @@ fn the_c_abi_tick_does_not_allocate_with_many_obstacles_overlapping_the_arm() {
 }
 
 /// Through the C ABI, a planner's per-tick call allocates nothing either: `wa_planner_update` then `wa_tick`, over
-/// an exploration from the alignment through the insertion (follow-the-leader points), the dwell and the
+/// an exploration from the alignment through the insertion (the planned backbone points and lengths), the dwell and the
 /// retraction, and over a grasp's approach and wrap (point and shape targets).
 #[test]
 fn the_c_abi_planner_update_does_not_allocate() {

@@ -70,11 +70,11 @@ fn hole_straight() {
     assert!(s.max_depth.unwrap() >= 0.075);
 }
 
-/// A hole whose entrance faces down just above the arm's base: within the arm's length (the planner takes it), but
-/// the arm cannot turn its tip down there: the align runs out of time, far from the entrance, and the plan aborts
-/// before the tip goes in. The timeout is in the summary (phase, shortfall,
-/// decision) and its criterion fails the run; the log's `/log` carries it as an event, and the log's review lists
-/// it.
+/// A hole whose entrance faces down just above the arm's base is within the arm's length, but no shape turns the
+/// tip down there: the planned insertion refuses it before the arm moves. The shipped hole with a controller too
+/// slow to get there in time (1 cm/s): the align runs out of time far from the entrance, and the plan aborts before
+/// the tip goes in. The timeout is in the summary (phase, shortfall, decision) and its criterion fails the run; the
+/// log's `/log` carries it as an event, and the log's review lists it.
 #[test]
 fn an_align_that_runs_out_of_time_far_off_aborts_and_is_reported() {
     let t = crate::common::TempDir::new("align-timeout");
@@ -87,6 +87,15 @@ fn an_align_that_runs_out_of_time_far_off_aborts_and_is_reported() {
             ("position = [0.484, 0.0, 0.994]", "position = [0.25, 0.0, 0.95]"),
             ("rotation_deg = [0.0, 36.84, 0.0]", "rotation_deg = [180.0, 0.0, 0.0]"),
         ],
+    );
+    let s = Scenario::from_file(&file).unwrap();
+    let err = run(&s, &Cancel::new()).unwrap_err().to_string();
+    assert!(err.contains("cannot reach depth 0.08 m in tunnel \"tilted block\": at -0.030 m no shape"), "{err}");
+    let file = t.path("hole-slow.toml");
+    crate::common::scenario_copy(
+        "hole-straight.toml",
+        &file,
+        &[("name = \"hole-straight\"", "name = \"hole-slow\""), ("max_speed = 0.06", "max_speed = 0.01")],
     );
     let s = Scenario::from_file(&file).unwrap();
     let log = t.path("log.mcap");
@@ -122,6 +131,20 @@ fn hole_narrow() {
 #[test]
 fn tunnel_bent() {
     check("scenarios/tunnel-bent.toml");
+}
+
+/// A tight bent tunnel (`tunnel-tight-family` instance 1: a 49° bend on a 0.30 m radius with 16.6 mm of room
+/// around the distal body, the entrance 1.50 m up where the 1.52 m arm has little length to spare), where the tick
+/// alone stalled 6 cm short with the distal section at the end of its travel: the planned insertion shares the
+/// advance, and the tip reaches the depth without touching the wall.
+#[test]
+fn a_tight_bent_tunnel_is_explored_to_its_depth() {
+    let s = instance("scenarios/tunnel-tight-family.toml", 1).unwrap();
+    let summary = run(&s, &Cancel::new()).unwrap();
+    let depth = summary.criteria.iter().find(|c| c.name == "max_depth").unwrap();
+    assert!(depth.pass && depth.value >= 0.155, "{depth:?}");
+    assert!(summary.timeouts.is_empty(), "{:?}", summary.timeouts);
+    assert!(!summary.unexpected && summary.max_penetration == 0.0, "{}", summary.verdict);
 }
 
 #[test]

@@ -37,6 +37,7 @@
 //! ```
 #![deny(missing_docs)]
 
+mod arm;
 pub mod explore;
 pub mod grasp;
 pub mod planner;

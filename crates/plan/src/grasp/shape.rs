@@ -10,7 +10,7 @@
 //! - *residuals* (least squares): the distance of sampled wrap points from that circle (radial and along the
 //!   axis); the enclosure angle toward [`ShapeSearch::enclosure_target`]; each actuator toward the middle of its
 //!   travel (margin to the limits); and the gravity moment at each section below the wrap as a fraction of what its
-//!   actuators can hold (lift capacity, from the robot's mechanics: [`Robot::actuator_strength`]);
+//!   actuators can hold (lift capacity, from the robot's mechanics: [`wholearm_core::robot::Robot::actuator_strength`]);
 //! - *constraints*: curvature and actuator travel (the same limits as the controller's); clearance of every body
 //!   capsule from every obstacle (the controller's own proximity queries, [`ProximityQuery`]); clearance of the
 //!   sections below the wrap from the object; the enclosure at least the smallest wrap angle and short of a full
@@ -26,39 +26,27 @@
 //! off from the object), near a reference shape. The plan is the grasp shape and its keyframes, all solved before
 //! the arm moves.
 
-use std::cell::RefCell;
-
 use nalgebra::{Isometry3, Point3, Vector3};
-use wholearm_core::actuation::Actuation;
 use wholearm_core::kinematics::{BackbonePoint, ChainState, Shape};
-use wholearm_core::robot::{Payload, Robot};
-use wholearm_core::world::{GraspObject, Obstacle, ObstacleEntry, ObstacleShape, ProximityQuery};
+use wholearm_core::world::{GraspObject, ObstacleShape};
 
-use crate::sqp::{self, Nlp, SqpConfig};
+pub(crate) use crate::arm::{Arm, Clearances, TRAVEL_MARGIN};
+use crate::arm::{Layout, Scratch, ShapeProgram};
+use crate::sqp::{self, SqpConfig};
 
-/// Backbone points sampled per section for clearance (chords) and residuals.
-const PIECES: usize = 4;
 /// Fractions at which wrap points are sampled.
 const WRAP_FRACTIONS: [f64; 5] = [0.0, 0.25, 0.5, 0.75, 1.0];
 /// Of those, the first the surface residual counts on the first wrapping section: where it joins the (thicker)
 /// section below, the wrap cannot touch the object yet, since the section below must keep clear of it.
 const FIRST_TOUCH: usize = 2;
-/// Scale of clearances in the constraints, m (a violation of 1 mm reads 0.1).
-const CLEARANCE_SCALE: f64 = 0.01;
 /// Weight of position residuals, per m.
 const POSITION_WEIGHT: f64 = 100.0;
-/// Weight of the actuators' distance from mid-travel (fraction of travel).
-const MARGIN_WEIGHT: f64 = 0.05;
 /// Weight of the lift moment (fraction of the actuators' strength).
 const CAPACITY_WEIGHT: f64 = 0.2;
 /// Weight of the enclosure angle's distance from its target, per rad.
 const ENCLOSURE_WEIGHT: f64 = 0.3;
 /// Weight of the distance from the reference shape in keyframes (scaled units).
 const REFERENCE_WEIGHT: f64 = 0.05;
-/// Fraction of each actuator's travel kept free at both ends.
-pub(crate) const TRAVEL_MARGIN: f64 = 0.02;
-/// Largest distance a proximity query reports, m.
-const QUERY_REACH: f64 = 0.3;
 
 /// The surface the wrap lies on, base frame.
 #[derive(Clone, Copy, Debug)]
@@ -137,265 +125,6 @@ impl Surface {
     }
 }
 
-/// What the sections can do, for the search: limits, radii and strength.
-#[derive(Clone, Debug)]
-pub(crate) struct Arm {
-    robot: Robot,
-    radii: Vec<f64>,
-    /// Gravity in the base frame, m/s².
-    gravity: Vector3<f64>,
-    /// Per section: mass per sample point, kg.
-    point_mass: Vec<f64>,
-    /// Per section: the largest bending moment of its actuators, N·m (`None` without mechanics).
-    max_moment: Vec<Option<f64>>,
-    /// Whether the arm sags under gravity: the limits then bind the shapes commanded for the planned ones
-    /// (`Robot::sag_compensated`), with the payload it carries.
-    sag: bool,
-    payload: Option<Payload>,
-}
-
-impl Arm {
-    pub(crate) fn new(robot: &Robot, world_to_base: &Isometry3<f64>) -> Arm {
-        let n = robot.section_count();
-        let point_mass = robot
-            .sections
-            .iter()
-            .map(|s| s.mechanics.map_or(0.0, |m| m.mass_per_length * m.rest_length / (PIECES + 1) as f64))
-            .collect();
-        Arm {
-            robot: robot.clone(),
-            radii: robot.body_radii(),
-            gravity: world_to_base.rotation * Vector3::new(0.0, 0.0, -9.81),
-            point_mass,
-            max_moment: (0..n).map(|i| robot.actuator_strength(i).map(|s| s.max_moment)).collect(),
-            sag: false,
-            payload: None,
-        }
-    }
-
-    /// The same arm sagging under gravity (`sag`), carrying `payload`.
-    pub(crate) fn sagging(&self, sag: bool, payload: Option<Payload>) -> Arm {
-        Arm { sag, payload, ..self.clone() }
-    }
-
-    /// Whether the arm sags.
-    pub(crate) fn sags(&self) -> bool {
-        self.sag
-    }
-
-    /// The shapes to command for `planned` on this arm, fitted (what its sagged rod passes closest to; the same
-    /// if it does not sag), into `out`.
-    pub(crate) fn fitted_command(&self, planned: &[Shape], out: &mut Vec<Shape>) {
-        if !(self.sag && self.robot.sag_fitted(planned, &self.gravity, self.payload, out).is_some()) {
-            self.command(planned, out);
-        }
-    }
-
-    /// The shapes to command for `planned` (the same unless the arm sags), into `out`.
-    pub(crate) fn command(&self, planned: &[Shape], out: &mut Vec<Shape>) {
-        if !(self.sag && self.robot.sag_compensated(planned, &self.gravity, self.payload, out).is_some()) {
-            out.clear();
-            out.extend_from_slice(planned);
-        }
-    }
-
-    /// Gravity in the base frame, m/s².
-    pub(crate) fn gravity(&self) -> Vector3<f64> {
-        self.gravity
-    }
-
-    pub(crate) fn sections(&self) -> usize {
-        self.radii.len()
-    }
-
-    /// Variables (scaled) of `shapes`: per section κx/κmax, κy/κmax, and the length's fraction of its range.
-    pub(crate) fn scale(&self, shapes: &[Shape], z: &mut [f64]) {
-        for (i, (sh, sec)) in shapes.iter().zip(&self.robot.sections).enumerate() {
-            let k = sec.max_curvature.max(1e-9);
-            let span = (sec.length.max - sec.length.min).max(1e-9);
-            z[3 * i] = sh.kx / k;
-            z[3 * i + 1] = sh.ky / k;
-            z[3 * i + 2] = (sh.s - sec.length.min) / span;
-        }
-    }
-
-    /// The shapes of scaled variables `z`.
-    pub(crate) fn shapes(&self, z: &[f64], out: &mut Vec<Shape>) {
-        out.clear();
-        for (i, sec) in self.robot.sections.iter().enumerate() {
-            let k = sec.max_curvature;
-            let s = sec.length.min + z[3 * i + 2] * (sec.length.max - sec.length.min);
-            out.push(Shape { s, kx: z[3 * i] * k, ky: z[3 * i + 1] * k });
-        }
-    }
-
-    /// Writes the limit constraints (curvature, then actuator travel at both ends) of `shapes` into `c`. A shape
-    /// the drive cannot map at all (beyond its actuators' model) is mapped with its curvatures scaled back until it
-    /// can, and the scale-back is added to the upper travel rows, so that the rows stay continuous and lead back.
-    /// On an arm that sags, the limits bind the commanded shapes.
-    fn limits(&self, planned: &[Shape], command: &mut Vec<Shape>, actuators: &mut [f64], c: &mut Vec<f64>) {
-        self.command(planned, command);
-        let shapes = &command[..];
-        for (sh, sec) in shapes.iter().zip(&self.robot.sections) {
-            let k = sec.max_curvature.max(1e-9);
-            c.push((sh.kx / k).powi(2) + (sh.ky / k).powi(2) - 1.0);
-        }
-        let mut excess = 0.0;
-        if self.robot.drive.actuators(shapes, actuators).is_err() {
-            let (mut lo, mut hi) = (0.0, 1.0);
-            let mut scaled = shapes.to_vec();
-            for _ in 0..12 {
-                let mid = 0.5 * (lo + hi);
-                for (t, s) in scaled.iter_mut().zip(shapes) {
-                    *t = Shape { s: s.s, kx: mid * s.kx, ky: mid * s.ky };
-                }
-                if self.robot.drive.actuators(&scaled, actuators).is_ok() { lo = mid } else { hi = mid }
-            }
-            for (t, s) in scaled.iter_mut().zip(shapes) {
-                *t = Shape { s: s.s, kx: lo * s.kx, ky: lo * s.ky };
-            }
-            if self.robot.drive.actuators(&scaled, actuators).is_err() {
-                actuators.iter_mut().for_each(|a| *a = f64::NAN);
-            }
-            excess = 5.0 * (1.0 - lo);
-        }
-        for (a, range) in actuators.iter().zip(&self.robot.limits.travel) {
-            let u = (a - range.min) / (range.max - range.min);
-            let u = if u.is_finite() { u } else { 2.0 };
-            c.push(TRAVEL_MARGIN - u);
-            c.push(u - 1.0 + TRAVEL_MARGIN + excess);
-        }
-        // A sagging arm holds its commanded shapes by actuator force: each within its range.
-        if self.sag {
-            for (i, sh) in shapes.iter().enumerate() {
-                let Some(h) = self.robot.holding(i) else { continue };
-                for u in h.load(sh.s, sh.kx, sh.ky) {
-                    c.push(TRAVEL_MARGIN - u);
-                    c.push(u - 1.0 + TRAVEL_MARGIN);
-                }
-            }
-        }
-    }
-
-    /// Residuals of each actuator's distance from mid-travel.
-    fn margins(&self, actuators: &[f64], r: &mut Vec<f64>) {
-        for (a, range) in actuators.iter().zip(&self.robot.limits.travel) {
-            let u = (a - range.min) / (range.max - range.min);
-            r.push(MARGIN_WEIGHT * if u.is_finite() { u - 0.5 } else { 1.0 });
-        }
-    }
-
-    /// Gravity moment at the base of each section in `below`, as a fraction of its actuators' strength, with an
-    /// object of `mass` at `centre` held by the sections after them (`None`: the section has no mechanics).
-    pub(crate) fn lift_load(
-        &self,
-        chain: &ChainState,
-        below: usize,
-        object: Option<(f64, Vector3<f64>)>,
-        out: &mut Vec<Option<f64>>,
-    ) {
-        out.clear();
-        for j in 0..below {
-            let Some(max) = self.max_moment[j] else {
-                out.push(None);
-                continue;
-            };
-            let root = chain.frame(j).translation.vector;
-            let mut moment = Vector3::zeros();
-            for i in j..self.sections() {
-                for k in 0..=PIECES {
-                    let p = chain.point(BackbonePoint { section: i, fraction: k as f64 / PIECES as f64 });
-                    moment += (p.translation.vector - root).cross(&(self.gravity * self.point_mass[i]));
-                }
-            }
-            if let Some((m, c)) = object {
-                moment += (c - root).cross(&(self.gravity * m));
-            }
-            out.push(Some(moment.norm() / max.max(1e-9)));
-        }
-    }
-}
-
-/// The obstacles and the object, base frame, for the clearance constraints.
-pub(crate) struct Clearances {
-    obstacles: Vec<(ObstacleEntry, f64)>,
-    object: Option<ObstacleEntry>,
-    query: RefCell<ProximityQuery>,
-}
-
-impl Clearances {
-    /// `obstacles` (world) kept `safe` away; the object (world) too if given.
-    pub(crate) fn new(
-        obstacles: &[Obstacle],
-        object: Option<&Obstacle>,
-        world_to_base: &Isometry3<f64>,
-        safe: f64,
-    ) -> Result<Clearances, String> {
-        let entry = |o: &Obstacle| {
-            ObstacleEntry::new(Obstacle { pose: world_to_base * o.pose, ..o.clone() }).map_err(|e| e.to_string())
-        };
-        Ok(Clearances {
-            obstacles: obstacles.iter().map(|o| entry(o).map(|e| (e, safe))).collect::<Result<_, _>>()?,
-            object: object.map(entry).transpose()?,
-            query: RefCell::new(ProximityQuery::new()),
-        })
-    }
-
-    fn distance(&self, a: &Vector3<f64>, b: &Vector3<f64>, r: f64, e: &ObstacleEntry) -> f64 {
-        self.query.borrow_mut().capsule(a, b, r, e, QUERY_REACH).map_or(QUERY_REACH, |p| p.distance)
-    }
-
-    /// Visits every body chord's clearance from every obstacle and from the object: section, the entry, whether it
-    /// is the object, and the clearance less the required distance (`None`: the object is not checked for this
-    /// section, `object_clear(i)` being `None`).
-    fn each(
-        &self,
-        chain: &ChainState,
-        radii: &[f64],
-        object_clear: &dyn Fn(usize) -> Option<f64>,
-        mut visit: impl FnMut(usize, &ObstacleEntry, bool, Option<f64>),
-    ) {
-        for (i, r) in radii.iter().enumerate() {
-            let mut prev = chain.frame(i).translation.vector;
-            for k in 1..=PIECES {
-                let p =
-                    chain.point(BackbonePoint { section: i, fraction: k as f64 / PIECES as f64 }).translation.vector;
-                for (e, safe) in &self.obstacles {
-                    visit(i, e, false, Some(self.distance(&prev, &p, *r, e) - safe));
-                }
-                if let Some(e) = &self.object {
-                    visit(i, e, true, object_clear(i).map(|clear| self.distance(&prev, &p, *r, e) - clear));
-                }
-                prev = p;
-            }
-        }
-    }
-
-    /// Constraints of every body chord: clearance from the obstacles, and from the object of `object_clear(i)`
-    /// for section i (`None`: the object may be touched or is carried).
-    fn write(&self, chain: &ChainState, radii: &[f64], object_clear: &dyn Fn(usize) -> Option<f64>, c: &mut Vec<f64>) {
-        self.each(chain, radii, object_clear, |_, _, _, gap| c.push(gap.map_or(-1.0, |g| -g / CLEARANCE_SCALE)));
-    }
-
-    /// The smallest clearance of `shapes` from the obstacles (and from the object for sections with
-    /// `object_clear`), less each one's required distance, and what it is from.
-    pub(crate) fn worst(
-        &self,
-        chain: &ChainState,
-        radii: &[f64],
-        object_clear: &dyn Fn(usize) -> Option<f64>,
-    ) -> (f64, String) {
-        let mut worst = (f64::INFINITY, String::new());
-        self.each(chain, radii, object_clear, |i, e, object, gap| {
-            if let Some(d) = gap.filter(|d| *d < worst.0) {
-                let what = if object { "the object" } else { "obstacle" };
-                worst = (d, format!("section {i} and {what} \"{}\"", e.obstacle().name));
-            }
-        });
-        worst
-    }
-}
-
 /// Settings of the search.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct ShapeSearch {
@@ -456,58 +185,30 @@ struct Program<'a> {
     clear: &'a Clearances,
     search: &'a ShapeSearch,
     goal: Goal<'a>,
-    lower: Vec<f64>,
-    upper: Vec<f64>,
-    dims: (usize, usize, usize),
-}
-
-/// Scratch of one evaluation.
-struct Scratch {
-    shapes: Vec<Shape>,
-    /// The shapes commanded for `shapes`.
-    command: Vec<Shape>,
-    actuators: Vec<f64>,
-    load: Vec<Option<f64>>,
-    r: Vec<f64>,
-    c: Vec<f64>,
+    layout: Layout,
 }
 
 impl<'a> Program<'a> {
     fn new(arm: &'a Arm, clear: &'a Clearances, search: &'a ShapeSearch, goal: Goal<'a>) -> Program<'a> {
-        let n = arm.sections();
-        let mut lower: Vec<f64> = (0..n).flat_map(|_| [-1.0, -1.0, 0.0]).collect();
-        let mut upper: Vec<f64> = (0..n).flat_map(|_| [1.0, 1.0, 1.0]).collect();
+        let mut layout = arm.layout();
         if let Goal::Wrap { half_length, .. } = goal {
-            lower.push(-half_length);
-            upper.push(half_length);
+            layout.lower.push(-half_length);
+            layout.upper.push(half_length);
         }
-        let mut p = Program { arm, clear, search, goal, lower, upper, dims: (0, 0, 0) };
-        let x = vec![0.5; p.lower.len()];
-        let mut s = p.scratch();
-        p.run(&x, &mut s);
-        p.dims = (x.len(), s.r.len(), s.c.len());
+        let mut p = Program { arm, clear, search, goal, layout };
+        p.layout.dims = p.measure(&vec![0.5; p.layout.lower.len()]);
         p
     }
+}
 
-    fn scratch(&self) -> Scratch {
-        Scratch {
-            shapes: Vec::new(),
-            actuators: vec![0.0; self.arm.robot.actuator_count()],
-            command: Vec::new(),
-            load: Vec::new(),
-            r: Vec::new(),
-            c: Vec::new(),
-        }
+impl ShapeProgram for Program<'_> {
+    fn parts(&self) -> (&Arm, &Layout) {
+        (self.arm, &self.layout)
     }
 
     fn run(&self, x: &[f64], s: &mut Scratch) {
-        s.r.clear();
-        s.c.clear();
         let n = self.arm.sections();
-        self.arm.shapes(&x[..3 * n], &mut s.shapes);
-        let chain = ChainState::new(&s.shapes);
-        self.arm.limits(&s.shapes, &mut s.command, &mut s.actuators, &mut s.c);
-        self.arm.margins(&s.actuators, &mut s.r);
+        let chain = self.arm.begin(&x[..3 * n], s);
         match self.goal {
             Goal::Wrap { surface, first, mass, .. } => {
                 let h = x[3 * n];
@@ -559,21 +260,6 @@ impl<'a> Program<'a> {
                 self.clear.write(&chain, &self.arm.radii, &|_| object_clear, &mut s.c);
             }
         }
-    }
-}
-
-impl Nlp for Program<'_> {
-    fn dims(&self) -> (usize, usize, usize) {
-        self.dims
-    }
-    fn eval(&self, x: &[f64], r: &mut [f64], c: &mut [f64]) {
-        let mut s = self.scratch();
-        self.run(x, &mut s);
-        r.copy_from_slice(&s.r);
-        c.copy_from_slice(&s.c);
-    }
-    fn bounds(&self) -> (&[f64], &[f64]) {
-        (&self.lower, &self.upper)
     }
 }
 

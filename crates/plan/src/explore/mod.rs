@@ -1,17 +1,27 @@
 //! Explore a tunnel: *align* the tip in front of the entrance with its z axis (the camera axis) along the
-//! centreline; *insert* by moving the tip target along the centreline at the task's speed, with follow-the-leader
-//! targets that put the backbone behind the tip on the centreline too; *dwell*; *retract* the same way; *done*.
+//! centreline; *insert* by moving the tip target along the centreline at the task's speed, with the whole arm's
+//! backbone asked onto the shapes planned for each depth before the arm moved ([`insertion`]: the advance shared
+//! among the sections, every body the safe distance from the wall); *dwell*; *retract* the same way; *done*.
+//!
+//! Before the arm moves the planner refuses a depth it cannot reach: beyond the arm's length, past a section too
+//! thick for the passage, or where the insertion search finds no shape inside the passage ("cannot reach depth d").
+
+mod insertion;
+
+pub use insertion::InsertionReport;
 
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
-use wholearm_core::control::{Command, PointTarget, PoseTarget, TipCommand};
+use wholearm_core::control::{Command, PointTarget, PoseTarget, ShapeTarget, TipCommand};
 use wholearm_core::kinematics::BackbonePoint;
 use wholearm_core::robot::Robot;
 use wholearm_core::world::convert::to_isometry;
 
+use crate::arm::{Arm, Clearances};
 use crate::planner::{
     CannotDo, Decision, Observation, Phase, Plan, Planner, Stage, Step, TimedOut, not_negative, positive,
 };
 use crate::task::{ExploreTask, TunnelFrame};
+use insertion::{Insertion, POINT_FRACTIONS, Passage};
 
 /// Settings of the explore planner: when phases end, and how the backbone follows the tip.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -43,15 +53,20 @@ pub struct ExploreConfig {
     pub retract_settle: f64,
     /// Weight of the tip orientation against its position. Default 0.3.
     pub orientation_weight: f64,
-    /// Spacing of the follow-the-leader points behind the tip along the backbone, m. Default 0.05.
-    pub follow_spacing: f64,
-    /// No follow point nearer the base than this arc length, m. Default 0.1.
-    pub follow_base_margin: f64,
-    /// Weight of each follow point. Default 0.5.
+    /// Weight of each planned backbone point (two per section: its middle and its end) while inside. Default 0.5.
     pub follow_weight: f64,
     /// The controller's safe distance ([`wholearm_core::control::CollisionConfig::safe_distance`]), m: a section
     /// whose body must enter the passage needs this much room around it. Default 0.01 (the controller's default).
     pub safe_distance: f64,
+    /// Of every actuator's travel, and of every section's curvature and length range, the fraction the planned
+    /// insertion keeps free at the limits (the controller slows a rate toward a limit inside its influence margin,
+    /// [`wholearm_core::control::config::LimitConfig::influence_fraction`], so a plan at a limit lags). Default
+    /// 0.02 (as the grasp plan's travel margin: 0.05 refused passages the arm reaches on its last few percent of
+    /// length).
+    pub limit_margin: f64,
+    /// The least clearance of the body from the passage's wall a planned insertion may keep where no shape keeps
+    /// the safe distance, m (the tick then holds the body as far out as it can). Default 0.005.
+    pub least_clearance: f64,
 }
 
 impl Default for ExploreConfig {
@@ -67,10 +82,10 @@ impl Default for ExploreConfig {
             dwell: 0.5,
             retract_settle: 0.5,
             orientation_weight: 0.3,
-            follow_spacing: 0.05,
-            follow_base_margin: 0.1,
             follow_weight: 0.5,
             safe_distance: 0.01,
+            limit_margin: 0.02,
+            least_clearance: 0.005,
         }
     }
 }
@@ -95,10 +110,10 @@ pub struct ExplorePlan {
     stage: Stage,
     /// The commanded depth, m.
     depth: f64,
-    /// The arm's longest total length, m.
-    arm_length: f64,
     /// The passage's radial room around the distal section: its radius less the body's, m.
     room: f64,
+    /// The planned shapes, from the align point to the depth.
+    insertion: Insertion,
 }
 
 /// The rotation that turns the tip's z axis onto `dir` by the smallest angle, applied to the tip's orientation:
@@ -116,12 +131,7 @@ impl Planner for ExplorePlanner {
 
     fn plan(&self, task: &ExploreTask, robot: &Robot) -> Result<ExplorePlan, CannotDo> {
         let c = self.config;
-        positive(&[
-            ("max_speed", c.max_speed),
-            ("follow_spacing", c.follow_spacing),
-            ("the insertion speed", task.speed),
-            ("the depth", task.depth),
-        ])?;
+        positive(&[("max_speed", c.max_speed), ("the insertion speed", task.speed), ("the depth", task.depth)])?;
         not_negative("the standoff", task.standoff, " m")?;
         let frame = TunnelFrame::new(&task.tunnel)?;
         if task.depth > frame.deepest() {
@@ -135,20 +145,52 @@ impl Planner for ExplorePlanner {
         let world_to_base = task.base.inverse();
         let room = frame.radius() - robot.sections.last().map_or(0.0, |s| s.body_radius);
         not_negative("safe_distance", c.safe_distance, " m")?;
-        let arm_length = robot.sections.iter().map(|s| s.length.max).sum();
-        reachable_depth(task, &frame, robot, arm_length, c.safe_distance)?;
+        let longest = robot.sections.iter().map(|s| s.length.max).sum();
+        reachable_depth(task, &frame, robot, longest, c.safe_distance)?;
+        let tunnel_to_base = world_to_base * *frame.pose();
+        not_negative("limit_margin", c.limit_margin, "")?;
+        not_negative("least_clearance", c.least_clearance, " m")?;
+        let insertion = plan_insertion(task, &frame, robot, tunnel_to_base, &c)?;
         Ok(ExplorePlan {
             config: c,
-            tunnel_to_base: world_to_base * *frame.pose(),
+            tunnel_to_base,
             frame,
             base_to_world: world_to_base.inverse(),
             task: task.clone(),
             stage: Stage::new(Phase::Align),
             depth: 0.0,
-            arm_length,
             room,
+            insertion,
         })
     }
+}
+
+/// The insertion's shapes from the align point to the depth, or "cannot reach depth d" where the search stopped.
+fn plan_insertion(
+    task: &ExploreTask,
+    frame: &TunnelFrame,
+    robot: &Robot,
+    tunnel_to_base: Isometry3<f64>,
+    c: &ExploreConfig,
+) -> Result<Insertion, CannotDo> {
+    let world_to_base = task.base.inverse();
+    let arm = Arm::new(robot, &world_to_base).with_margin(c.limit_margin.min(0.45));
+    let clearances =
+        |d: f64| Clearances::new(std::slice::from_ref(&task.tunnel), None, &world_to_base, d).map_err(CannotDo::new);
+    let (clear, closest) = (clearances(c.safe_distance)?, clearances(c.least_clearance)?);
+    let passage = Passage { frame, tunnel_to_base, base_to_world: task.base, clear: &clear, closest: &closest };
+    let start: Vec<_> = robot
+        .sections
+        .iter()
+        .map(|s| wholearm_core::kinematics::Shape { s: s.length.mid(), kx: 0.0, ky: 0.0 })
+        .collect();
+    let span = (-task.standoff, task.depth);
+    Insertion::plan(&arm, &passage, span, &start, &insertion::SQP, c.least_clearance).map_err(|b| {
+        CannotDo::new(format!(
+            "cannot reach depth {} m in tunnel \"{}\": at {:.3} m {}",
+            task.depth, task.tunnel.name, b.depth, b.why
+        ))
+    })
 }
 
 /// Refuses a depth the arm cannot reach whatever its shape: its backbone, at its longest, is shorter than the
@@ -214,6 +256,12 @@ impl ExplorePlan {
     /// Its settings.
     pub fn config(&self) -> &ExploreConfig {
         &self.config
+    }
+
+    /// How the insertion's search went: keyframes, their largest tip error and constraint residual, the planned
+    /// body's smallest clearance beyond the safe distance.
+    pub fn insertion(&self) -> InsertionReport {
+        self.insertion.report()
     }
 
     /// Centreline point and tangent at depth δ from the entrance, base frame.
@@ -297,27 +345,31 @@ impl Plan for ExplorePlan {
             }
             _ => {}
         }
+        // In front of the entrance the tip's axis along the centreline; inside, the planned one (the shapes that
+        // keep the body clear need not point the tip exactly along the passage).
         let (p, d) = self.at(self.depth);
-        let target = Isometry3::from_parts(p.into(), aim(&tip.rotation, &d));
+        let axis = if self.stage.phase == Phase::Align { d } else { self.insertion.axis_at(self.depth) };
+        let target = Isometry3::from_parts(p.into(), aim(&tip.rotation, &axis));
         command.tip = TipCommand::Pose(PoseTarget {
             max_speed: c.max_speed,
             orientation_weight: c.orientation_weight,
             ..PoseTarget::new(target)
         });
-        // Follow the leader: backbone points behind the tip onto the centreline behind the tip target.
+        // The whole backbone onto the shape planned for the commanded depth (the tip is the pose task's).
         if matches!(self.stage.phase, Phase::Insert | Phase::Dwell | Phase::Retract) {
-            let length = state.chain().length();
-            let mut behind = c.follow_spacing;
-            while self.depth - behind > 0.0 && length - behind > c.follow_base_margin {
-                if let Some(at_point) = BackbonePoint::at_arc_length(state.shapes(), length - behind) {
-                    let (q, _) = self.at(self.depth - behind);
-                    command.points.push(PointTarget {
-                        weight: c.follow_weight,
-                        max_speed: c.max_speed,
-                        ..PointTarget::new(at_point, q)
-                    });
-                }
-                behind += c.follow_spacing;
+            let per = POINT_FRACTIONS.len();
+            for j in 0..self.insertion.point_count() - 1 {
+                let at = BackbonePoint { section: j / per, fraction: POINT_FRACTIONS[j % per] };
+                command.points.push(PointTarget {
+                    weight: c.follow_weight,
+                    max_speed: c.max_speed,
+                    ..PointTarget::new(at, self.insertion.point_at(self.depth, j))
+                });
+            }
+            // Each section's share of the advance, as planned: the tick, left to itself, extends the distal section
+            // first (the cheapest motion) until its travel ends.
+            for i in 0..self.insertion.sections() {
+                command.shapes.push(ShapeTarget::new(i).length(self.insertion.length_at(self.depth, i)));
             }
         }
         Step { phase: self.stage.phase, objects_are_obstacles: true, timed_out }
@@ -328,15 +380,17 @@ impl Plan for ExplorePlan {
     }
 
     fn reserve(&self, command: &mut Command) {
-        // One follow point per spacing along the arm's longest backbone, at most.
-        let most = (self.arm_length / self.config.follow_spacing).ceil() as usize + 1;
+        let most = self.insertion.point_count();
         command.points.reserve(most.saturating_sub(command.points.len()));
+        let sections = self.insertion.sections();
+        command.shapes.reserve(sections.saturating_sub(command.shapes.len()));
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use wholearm_core::kinematics::ChainState;
     use wholearm_core::robot::ArmState;
     use wholearm_core::world::{Obstacle, ObstacleShape, Tunnel};
 
@@ -408,7 +462,8 @@ mod tests {
         let err = planner.plan(&far, &robot).unwrap_err().to_string();
         assert!(err.contains("cannot reach depth 0.1 m") && err.contains(&format!("{longest:.3} m long")), "{err}");
         assert!(err.contains("reaches at most 0.050 m in"), "{err}");
-        far.depth = 0.045;
+        // Within it (less the 2 % of each range the planned insertion keeps from the limits): planned.
+        far.depth = 0.035;
         assert!(planner.plan(&far, &robot).is_ok());
         let ObstacleShape::Tunnel(t) = &mut far.tunnel.shape else { unreachable!() };
         t.radius = 0.03;
@@ -468,5 +523,81 @@ mod tests {
         let mut command = Command::default();
         let step = plan.update(&Observation { t: 0.0, state: &state, object: None, estimate: None }, &mut command);
         assert_eq!((step.phase, step.timed_out), (Phase::Insert, None));
+    }
+
+    /// The insertion is planned before the arm moves as whole-arm shapes at every keyframe depth: the tip on the
+    /// centreline, every body at least the safe distance from the wall, the advance shared among the sections
+    /// (more than one section lengthens, none runs to its limit); inside, each tick asks for the planned backbone
+    /// (every section's middle and end, the tip by the pose task) and each section's planned length.
+    #[test]
+    fn the_insertion_is_planned_as_whole_arm_shapes_that_share_the_advance() {
+        let robot = octarm();
+        let state = ArmState::new(&robot).unwrap();
+        let hole = hole_beside(&state, 0.0, 0.03);
+        let plan = ExplorePlanner::default().plan(&hole, &robot).unwrap();
+        let report = plan.insertion();
+        let frames = plan.insertion.keyframes();
+        assert_eq!(report.keyframes, frames.len());
+        let expected = ((hole.depth + hole.standoff) / insertion::KEYFRAME_SPACING).ceil() as usize + 1;
+        assert_eq!(frames.len(), expected, "{report:?}");
+        assert_eq!((frames[0].depth, frames[frames.len() - 1].depth), (-hole.standoff, hole.depth));
+        assert!(report.violation <= 0.05 && report.tip_error <= 3f64.sqrt() * insertion::TIP_TOLERANCE, "{report:?}");
+        assert!(report.clearance >= -1e-4, "the wide hole leaves the safe distance everywhere: {report:?}");
+        let (first, last) = (&frames[0].shapes, &frames[frames.len() - 1].shapes);
+        let grown = first.iter().zip(last).filter(|(a, b)| b.s - a.s > 0.005).count();
+        assert!(grown >= 2, "the advance is shared: {first:?} -> {last:?}");
+        for (sh, sec) in last.iter().zip(&robot.sections) {
+            assert!(sh.s <= sec.length.max - 0.01 * (sec.length.max - sec.length.min), "{sh:?} at its limit");
+        }
+        // Each keyframe's tip on the centreline at its depth.
+        for f in frames {
+            let tip = ChainState::new(&f.shapes).tip().translation.vector;
+            let (p, _) = plan.at(f.depth);
+            assert!((tip - p).norm() <= 3f64.sqrt() * insertion::TIP_TOLERANCE + 1e-4, "{} m", f.depth);
+        }
+        // Inside: the planned points and lengths, halfway between two keyframes.
+        let mut plan = plan;
+        let mut command = Command::default();
+        plan.stage = Stage::new(Phase::Insert);
+        let half = insertion::KEYFRAME_SPACING / 2.0;
+        let t = (hole.standoff + frames_depth(&plan, 3) + half) / hole.speed;
+        plan.update(&Observation { t, state: &state, object: None, estimate: None }, &mut command);
+        let n = robot.section_count();
+        assert_eq!((command.points.len(), command.shapes.len()), (2 * n - 1, n));
+        let (a, b) = (&plan.insertion.keyframes()[3], &plan.insertion.keyframes()[4]);
+        for (i, target) in command.shapes.iter().enumerate() {
+            let s = target.length.unwrap();
+            assert!((s - 0.5 * (a.shapes[i].s + b.shapes[i].s)).abs() < 1e-9, "section {i}: {s}");
+        }
+        let last_point = &command.points[2 * n - 2];
+        assert_eq!((last_point.at.section, last_point.at.fraction), (n - 1, 0.5));
+    }
+
+    fn frames_depth(plan: &ExplorePlan, k: usize) -> f64 {
+        plan.insertion.keyframes()[k].depth
+    }
+
+    /// A passage the arm's sections cannot bend through is refused before the arm moves, naming the depth where
+    /// the search stopped; the same passage asked only to its straight start is planned.
+    #[test]
+    fn a_passage_no_shape_fits_is_refused_before_the_arm_moves() {
+        let robot = octarm();
+        let state = ArmState::new(&robot).unwrap();
+        let mut hole = hole_beside(&state, 0.0, 0.03);
+        let bend = wholearm_core::world::Bend {
+            angle: std::f64::consts::FRAC_PI_2,
+            radius: 0.04,
+            direction: 0.0,
+            before: 0.02,
+            after: 0.05,
+        };
+        // 12 mm of room around the distal body, a turn tighter than its curvature limit allows.
+        hole.tunnel.shape = ObstacleShape::Tunnel(Tunnel::bent(Vector3::new(0.2, 0.2, 0.08), 0.044, &bend));
+        hole.depth = 0.1;
+        let err = ExplorePlanner::default().plan(&hole, &robot).unwrap_err().to_string();
+        assert!(err.starts_with("cannot do: cannot reach depth 0.1 m in tunnel \"hole\": at "), "{err}");
+        assert!(err.contains("no shape the search finds"), "{err}");
+        hole.depth = 0.02;
+        assert!(ExplorePlanner::default().plan(&hole, &robot).is_ok());
     }
 }
