@@ -8,6 +8,7 @@ use std::cell::RefCell;
 
 use nalgebra::{Isometry3, Vector3};
 use wholearm_core::actuation::Actuation;
+use wholearm_core::kinematics::backbone::{self, Capsule};
 use wholearm_core::kinematics::{BackbonePoint, ChainState, Shape};
 use wholearm_core::robot::{Payload, Robot};
 use wholearm_core::world::{Obstacle, ObstacleEntry, ProximityQuery};
@@ -222,6 +223,12 @@ pub(crate) struct Clearances {
     obstacles: Vec<(ObstacleEntry, f64)>,
     object: Option<ObstacleEntry>,
     query: RefCell<ProximityQuery>,
+    /// The body's capsules ([`backbone::capsules`], [`PIECES`] per section), reused.
+    capsules: RefCell<Vec<Capsule>>,
+    /// Whether a capsule's radius is the controller's (the body's plus the sagitta of its arc over the chord, so
+    /// that the clearance is the one the tick's rows keep) or the body's alone (a chord of the wrap may then touch
+    /// the object it curves around).
+    as_controller: bool,
 }
 
 impl Clearances {
@@ -239,7 +246,14 @@ impl Clearances {
             obstacles: obstacles.iter().map(|o| entry(o).map(|e| (e, safe))).collect::<Result<_, _>>()?,
             object: object.map(entry).transpose()?,
             query: RefCell::new(ProximityQuery::new()),
+            capsules: RefCell::new(Vec::new()),
+            as_controller: false,
         })
+    }
+
+    /// The same, measuring each capsule as the controller does: the body's radius plus the sagitta of its arc.
+    pub(crate) fn measured_as_controller(self) -> Clearances {
+        Clearances { as_controller: true, ..self }
     }
 
     fn distance(&self, a: &Vector3<f64>, b: &Vector3<f64>, r: f64, e: &ObstacleEntry) -> f64 {
@@ -256,18 +270,15 @@ impl Clearances {
         object_clear: &dyn Fn(usize) -> Option<f64>,
         mut visit: impl FnMut(usize, &ObstacleEntry, bool, Option<f64>),
     ) {
-        for (i, r) in radii.iter().enumerate() {
-            let mut prev = chain.frame(i).translation.vector;
-            for k in 1..=PIECES {
-                let p =
-                    chain.point(BackbonePoint { section: i, fraction: k as f64 / PIECES as f64 }).translation.vector;
-                for (e, safe) in &self.obstacles {
-                    visit(i, e, false, Some(self.distance(&prev, &p, *r, e) - safe));
-                }
-                if let Some(e) = &self.object {
-                    visit(i, e, true, object_clear(i).map(|clear| self.distance(&prev, &p, *r, e) - clear));
-                }
-                prev = p;
+        let mut capsules = self.capsules.borrow_mut();
+        backbone::capsules(chain, radii, PIECES, &mut capsules);
+        for c in capsules.iter() {
+            let (i, r) = (c.section, if self.as_controller { c.radius } else { radii[c.section] });
+            for (e, safe) in &self.obstacles {
+                visit(i, e, false, Some(self.distance(&c.a, &c.b, r, e) - safe));
+            }
+            if let Some(e) = &self.object {
+                visit(i, e, true, object_clear(i).map(|clear| self.distance(&c.a, &c.b, r, e) - clear));
             }
         }
     }

@@ -1,7 +1,8 @@
 //! Explore a tunnel: *align* the tip in front of the entrance with its z axis (the camera axis) along the
-//! centreline; *insert* by moving the tip target along the centreline at the task's speed, with the whole arm's
-//! backbone asked onto the shapes planned for each depth before the arm moved ([`insertion`]: the advance shared
-//! among the sections, every body the safe distance from the wall); *dwell*; *retract* the same way; *done*.
+//! centreline; *insert* by moving the tip target along the centreline at the task's speed; *dwell*; *retract* the
+//! same way; *done*. Throughout (from the align on) the whole arm's backbone is asked onto the shapes planned for
+//! each depth before the arm moved ([`insertion`]: the advance shared among the sections, every body the safe
+//! distance from the wall): the align goes to the first of them, the shape the insertion starts from.
 //!
 //! Before the arm moves the planner refuses a depth it cannot reach: beyond the arm's length, past a section too
 //! thick for the passage, or where the insertion search finds no shape inside the passage ("cannot reach depth d").
@@ -53,7 +54,9 @@ pub struct ExploreConfig {
     pub retract_settle: f64,
     /// Weight of the tip orientation against its position. Default 0.3.
     pub orientation_weight: f64,
-    /// Weight of each planned backbone point (two per section: its middle and its end) while inside. Default 0.5.
+    /// How far the insertion's target may run ahead of the tip's depth, m. Default 0.01.
+    pub leash: f64,
+    /// Weight of each planned backbone point (two per section: its middle and its end). Default 0.5.
     pub follow_weight: f64,
     /// The controller's safe distance ([`wholearm_core::control::CollisionConfig::safe_distance`]), m: a section
     /// whose body must enter the passage needs this much room around it. Default 0.01 (the controller's default).
@@ -82,6 +85,7 @@ impl Default for ExploreConfig {
             dwell: 0.5,
             retract_settle: 0.5,
             orientation_weight: 0.3,
+            leash: 0.01,
             follow_weight: 0.5,
             safe_distance: 0.01,
             limit_margin: 0.02,
@@ -158,7 +162,7 @@ impl Planner for ExplorePlanner {
             base_to_world: world_to_base.inverse(),
             task: task.clone(),
             stage: Stage::new(Phase::Align),
-            depth: 0.0,
+            depth: -task.standoff,
             room,
             insertion,
         })
@@ -175,8 +179,11 @@ fn plan_insertion(
 ) -> Result<Insertion, CannotDo> {
     let world_to_base = task.base.inverse();
     let arm = Arm::new(robot, &world_to_base).with_margin(c.limit_margin.min(0.45));
-    let clearances =
-        |d: f64| Clearances::new(std::slice::from_ref(&task.tunnel), None, &world_to_base, d).map_err(CannotDo::new);
+    let clearances = |d: f64| {
+        Clearances::new(std::slice::from_ref(&task.tunnel), None, &world_to_base, d)
+            .map(Clearances::measured_as_controller)
+            .map_err(CannotDo::new)
+    };
     let (clear, closest) = (clearances(c.safe_distance)?, clearances(c.least_clearance)?);
     let passage = Passage { frame, tunnel_to_base, base_to_world: task.base, clear: &clear, closest: &closest };
     let start: Vec<_> = robot
@@ -320,7 +327,10 @@ impl Plan for ExplorePlan {
                 }
             }
             Phase::Insert => {
-                self.depth = (-standoff + insert_speed * in_phase).min(depth);
+                // The target runs ahead of the tip by at most the leash: an arm slowed near its limits is asked for
+                // the shape of where its tip is, not of where the schedule has got to.
+                let scheduled = -standoff + insert_speed * in_phase;
+                self.depth = scheduled.min(tip_depth + c.leash).max(self.depth).min(depth);
                 if tip_depth >= depth - c.depth_tolerance {
                     self.stage.enter(Phase::Dwell, t);
                 } else if in_phase > (depth + standoff) / insert_speed + c.insert_overtime {
@@ -355,8 +365,9 @@ impl Plan for ExplorePlan {
             orientation_weight: c.orientation_weight,
             ..PoseTarget::new(target)
         });
-        // The whole backbone onto the shape planned for the commanded depth (the tip is the pose task's).
-        if matches!(self.stage.phase, Phase::Insert | Phase::Dwell | Phase::Retract) {
+        // The whole backbone onto the shape planned for the commanded depth (the tip is the pose task's); while
+        // aligning, the first planned shape.
+        if self.stage.phase != Phase::Done {
             let per = POINT_FRACTIONS.len();
             for j in 0..self.insertion.point_count() - 1 {
                 let at = BackbonePoint { section: j / per, fraction: POINT_FRACTIONS[j % per] };
@@ -555,26 +566,27 @@ mod tests {
             let (p, _) = plan.at(f.depth);
             assert!((tip - p).norm() <= 3f64.sqrt() * insertion::TIP_TOLERANCE + 1e-4, "{} m", f.depth);
         }
-        // Inside: the planned points and lengths, halfway between two keyframes.
+        // Inside: the planned points and lengths. The arm at the align point holds the target a leash (half the
+        // keyframe spacing) ahead: halfway between the first two keyframes.
         let mut plan = plan;
         let mut command = Command::default();
-        plan.stage = Stage::new(Phase::Insert);
-        let half = insertion::KEYFRAME_SPACING / 2.0;
-        let t = (hole.standoff + frames_depth(&plan, 3) + half) / hole.speed;
-        plan.update(&Observation { t, state: &state, object: None, estimate: None }, &mut command);
+        for t in [0.0, 2.0] {
+            plan.update(&Observation { t, state: &state, object: None, estimate: None }, &mut command);
+        }
+        assert_eq!(plan.phase(), Phase::Insert);
+        let (a, b) = (&plan.insertion.keyframes()[0], &plan.insertion.keyframes()[1]);
+        assert!((plan.commanded_depth() - 0.5 * (a.depth + b.depth)).abs() < 1e-9, "{}", plan.commanded_depth());
         let n = robot.section_count();
         assert_eq!((command.points.len(), command.shapes.len()), (2 * n - 1, n));
-        let (a, b) = (&plan.insertion.keyframes()[3], &plan.insertion.keyframes()[4]);
         for (i, target) in command.shapes.iter().enumerate() {
             let s = target.length.unwrap();
             assert!((s - 0.5 * (a.shapes[i].s + b.shapes[i].s)).abs() < 1e-9, "section {i}: {s}");
         }
+        for (j, target) in command.points.iter().enumerate() {
+            assert!((target.position - 0.5 * (a.points[j] + b.points[j])).norm() < 1e-9, "point {j}");
+        }
         let last_point = &command.points[2 * n - 2];
         assert_eq!((last_point.at.section, last_point.at.fraction), (n - 1, 0.5));
-    }
-
-    fn frames_depth(plan: &ExplorePlan, k: usize) -> f64 {
-        plan.insertion.keyframes()[k].depth
     }
 
     /// A passage the arm's sections cannot bend through is refused before the arm moves, naming the depth where
@@ -599,5 +611,33 @@ mod tests {
         assert!(err.contains("no shape the search finds"), "{err}");
         hole.depth = 0.02;
         assert!(ExplorePlanner::default().plan(&hole, &robot).is_ok());
+    }
+
+    /// During the insertion the target runs ahead of a tip that does not follow by at most the leash (the arm is
+    /// asked for the shape of where its tip is), and goes on when the tip moves.
+    #[test]
+    fn the_insertion_target_waits_for_a_tip_that_lags() {
+        let robot = octarm();
+        let state = ArmState::new(&robot).unwrap();
+        let hole = hole_beside(&state, 0.0, 0.03);
+        let mut plan = ExplorePlanner::default().plan(&hole, &robot).unwrap();
+        let leash = plan.config().leash;
+        let mut command = Command::default();
+        let mut deepest = f64::NEG_INFINITY;
+        for k in 0..300 {
+            let step = plan
+                .update(&Observation { t: k as f64 * 0.01, state: &state, object: None, estimate: None }, &mut command);
+            assert_eq!(step.phase, Phase::Insert, "the tip starts aligned");
+            deepest = deepest.max(plan.commanded_depth());
+        }
+        // The tip stays at the align point, the standoff in front of the entrance.
+        assert!((deepest - (-hole.standoff + leash)).abs() < 1e-9, "{deepest}");
+        // A tip that advances lets the target advance with it.
+        let mut moved = state.clone();
+        let mut shapes = moved.shapes().to_vec();
+        shapes[0].s += 0.02;
+        moved.set_shapes(&robot, &shapes).unwrap();
+        plan.update(&Observation { t: 3.0, state: &moved, object: None, estimate: None }, &mut command);
+        assert!((plan.commanded_depth() - (-hole.standoff + 0.02 + leash)).abs() < 1e-6, "{}", plan.commanded_depth());
     }
 }
