@@ -263,7 +263,7 @@ impl Clearances {
     /// Visits every body chord's clearance from every obstacle and from the object: section, the entry, whether it
     /// is the object, and the clearance less the required distance (`None`: the object is not checked for this
     /// section, `object_clear(i)` being `None`).
-    fn each(
+    pub(crate) fn each(
         &self,
         chain: &ChainState,
         radii: &[f64],

@@ -39,7 +39,7 @@ const APPROACH_STEPS: usize = 3;
 const APPROACH_SPACING: f64 = 0.02;
 /// Clearance sought beyond the controller's safe distance where the passage leaves it, m (a residual, not a
 /// constraint): the tick's rows bind at the safe distance, so a plan that grazes it leaves the tracking no slack.
-const SPARE: f64 = 0.002;
+pub(crate) const SPARE: f64 = 0.002;
 /// Weight of a body chord's shortfall from that spare clearance, per m.
 const SPARE_WEIGHT: f64 = 100.0;
 /// Fractions of each section whose planned positions the tick is asked for (the tip is the tip task's).
@@ -116,6 +116,9 @@ pub(crate) struct Passage<'a> {
     pub clear: &'a Clearances,
     /// The same with the least clearance a plan may keep where the safe distance cannot be kept.
     pub closest: &'a Clearances,
+    /// Per section, the spare clearance sought beyond the safe distance: [`SPARE`], or half of what the passage
+    /// leaves around the section's body beyond the safe distance if that is less.
+    pub spare: Vec<f64>,
 }
 
 impl Passage<'_> {
@@ -183,12 +186,12 @@ impl ShapeProgram for Program<'_> {
                 s.r.push(CENTRE_WEIGHT * self.passage.off_centre(&p.translation.vector).unwrap_or(0.0));
             }
         }
-        let first = s.c.len();
-        self.clear.write(&chain, &self.arm.radii, &|_| None, &mut s.c);
-        for k in first..s.c.len() {
-            let gap = -s.c[k] * CLEARANCE_SCALE;
-            s.r.push(SPARE_WEIGHT * (SPARE - gap).max(0.0));
-        }
+        // Each chord's clearance is a constraint, and its shortfall from the section's spare clearance a residual.
+        self.clear.each(&chain, &self.arm.radii, &|_| None, |i, _, _, gap| {
+            let gap = gap.unwrap_or(-CLEARANCE_SCALE);
+            s.c.push(-gap / CLEARANCE_SCALE);
+            s.r.push(SPARE_WEIGHT * (self.passage.spare[i] - gap).max(0.0));
+        });
     }
 }
 

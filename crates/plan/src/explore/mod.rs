@@ -185,7 +185,12 @@ fn plan_insertion(
             .map_err(CannotDo::new)
     };
     let (clear, closest) = (clearances(c.safe_distance)?, clearances(c.least_clearance)?);
-    let passage = Passage { frame, tunnel_to_base, base_to_world: task.base, clear: &clear, closest: &closest };
+    let spare = robot
+        .sections
+        .iter()
+        .map(|s| (0.5 * (frame.radius() - s.body_radius - c.safe_distance)).clamp(0.0, insertion::SPARE))
+        .collect();
+    let passage = Passage { frame, tunnel_to_base, base_to_world: task.base, clear: &clear, closest: &closest, spare };
     let start: Vec<_> = robot
         .sections
         .iter()
