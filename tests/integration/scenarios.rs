@@ -216,14 +216,28 @@ fn physics_check_catches_a_moving_obstacle() {
 #[test]
 fn physics_check_catches_a_colliding_plan() {
     let s = run_file("tests/fixtures/collide-blind.toml");
-    let pen = s.criteria.iter().find(|c| c.name == "max_penetration").unwrap();
-    assert!(!pen.pass && s.max_penetration > 0.02, "{s:?}");
-    assert_eq!(s.penetrated.as_deref(), Some("pillar"));
-    assert!(s.unexpected, "an unsafe run is never an expected failure");
+    assert_caught(&s, "pillar", 0.02);
     // The controller saw no obstacle; the physics check's true clearance does, inside the pillar.
     assert_eq!(s.min_clearance, None);
+}
+
+/// A blind run that went more than `depth` into `obstacle`: the penetration criterion failed and names it, the
+/// run is unexpected, and the true clearance is inside it.
+fn assert_caught(s: &Summary, obstacle: &str, depth: f64) {
+    let pen = s.criteria.iter().find(|c| c.name == "max_penetration").unwrap();
+    assert!(!pen.pass && s.max_penetration > depth, "{s:?}");
+    assert_eq!(s.penetrated.as_deref(), Some(obstacle));
+    assert!(s.unexpected, "an unsafe run is never an expected failure");
     assert!(s.min_true_clearance.unwrap() < -0.01, "{:?}", s.min_true_clearance);
-    assert_eq!(s.min_true_clearance_of.as_deref(), Some("pillar"));
+    assert_eq!(s.min_true_clearance_of.as_deref(), Some(obstacle));
+}
+
+/// The same for a passage: blind to a hole's block, the controller sends the tip from inside the hole to a point in
+/// the block beside it, bending the distal section through the wall; the physics check (the tunnel as its exact
+/// shape, `scene/solid.rs`) reports the penetration and names the block.
+#[test]
+fn physics_check_catches_a_plan_through_a_passage_wall() {
+    assert_caught(&run_file("tests/fixtures/collide-blind-tunnel.toml"), "ceiling block", 0.01);
 }
 
 #[test]

@@ -175,6 +175,23 @@ impl Tunnel {
         }
     }
 
+    /// [`Tunnel::signed_distance`] with the rim of a mouth rounded: in front of a mouth (outside the block and
+    /// within R of the centreline) both terms are positive, and where the passage meets its face square on (its
+    /// tangent within 2.6° of the face's normal) the distance to the rim, a circle in the face, is their root sum of
+    /// squares, not their maximum. Elsewhere, and at an oblique mouth, the same as `signed_distance`; never less.
+    /// The physics check's contacts use it (`wholearm-sim`'s exact wall); the controller keeps the conservative one.
+    pub fn signed_distance_rounded(&self, p: &Vector3<f64>) -> (f64, Vector3<f64>) {
+        let (sd_box, g_box) = box_signed_distance(p, &self.block_half_extents);
+        let (c, dist) = self.closest_on_centreline(p);
+        let sd_tube = self.radius - dist;
+        let g_tube = if dist > 0.0 { (c - p) / dist } else { Vector3::zeros() };
+        if sd_box > 0.0 && sd_tube > 0.0 && self.direction_at(p).dot(&g_box).abs() > 0.999 {
+            let d = sd_box.hypot(sd_tube);
+            return (d, (g_box * sd_box + g_tube * sd_tube) / d);
+        }
+        if sd_box >= sd_tube { (sd_box, g_box) } else { (sd_tube, g_tube) }
+    }
+
     /// True if p (tunnel frame) lies inside the passage: within the radius of the centreline and within the block.
     pub fn contains(&self, p: &Vector3<f64>) -> bool {
         let (sd_box, _) = box_signed_distance(p, &self.block_half_extents);
@@ -252,6 +269,28 @@ mod tests {
         // No bend: a straight hole along z.
         let straight = Tunnel::bent(half, 0.06, &Bend { angle: 0.0, ..bend });
         assert!(straight.centreline.iter().all(|p| p.x == 0.0 && p.y == 0.0));
+    }
+
+    #[test]
+    fn in_front_of_a_mouth_the_rounded_distance_is_to_the_rim() {
+        let t = Tunnel::straight(0.15);
+        // Below the entrance face (z = −0.1) and inside the mouth's circle: the rim is the nearest solid.
+        for (x, below) in [(0.001, 0.01), (0.03, 0.004), (0.045, 0.02), (0.049, 0.001)] {
+            let p = Vector3::new(x, 0.0, -0.1 - below);
+            let rim = (0..3600)
+                .map(|k| {
+                    let a = std::f64::consts::TAU * k as f64 / 3600.0;
+                    (p - Vector3::new(0.05 * a.cos(), 0.05 * a.sin(), -0.1)).norm()
+                })
+                .fold(f64::INFINITY, f64::min);
+            let (d, g) = t.signed_distance_rounded(&p);
+            assert!((d - rim).abs() < 1e-6, "at x {x}, {below} below: {d} against the rim's {rim}");
+            assert!(d >= t.signed_distance(&p).0 && (g.norm() - 1.0).abs() < 1e-12);
+        }
+        // Inside the passage and outside the mouth's circle it is the conservative distance.
+        for p in [Vector3::new(0.03, 0.0, 0.0), Vector3::new(0.1, 0.0, -0.12), Vector3::new(0.0, 0.0, -0.5)] {
+            assert_eq!(t.signed_distance_rounded(&p), t.signed_distance(&p));
+        }
     }
 
     #[test]

@@ -150,11 +150,6 @@ pub const SETTLE_DRAG: f64 = 8.0;
 /// Share of a segment's mass on each gimbal and plate link.
 const SMALL_MASS: f64 = 0.01;
 
-/// Collision group of the arm's segments (they collide with everything but each other).
-fn arm_groups() -> InteractionGroups {
-    InteractionGroups::new(Group::GROUP_1, Group::ALL ^ Group::GROUP_1, InteractionTestMode::And)
-}
-
 /// What one section is made of, as the model uses it.
 #[derive(Clone, Debug)]
 pub(super) struct SectionModel {
@@ -553,7 +548,7 @@ impl Scene {
                     .position(Pose::from_translation(Vector::new(0.0, 0.0, 0.5 * l)))
                     .density(0.0)
                     .friction(ARM_FRICTION)
-                    .collision_groups(arm_groups());
+                    .collision_groups(super::groups::arm());
                 let collider = world.colliders.insert_with_parent(collider, body, &mut world.bodies);
                 segments.push(Segment { body, collider, l_rest: l, radius: sec.radius, mass, half_length: 0.5 * l });
                 seg_section.push(i);

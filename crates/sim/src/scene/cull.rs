@@ -1,7 +1,8 @@
 //! Culling of passage-wall pairs before rapier's narrow phase.
 //!
-//! A tunnel's wall is many thin convex pieces (see `mesh::tunnel_parts`), and rapier's broad phase pairs an arm
-//! capsule inside the passage with every piece whose box overlaps the capsule's box: in a tilted or bent passage
+//! A tunnel's mesh (what graspable objects meet, and the arm with `TunnelModel::Mesh`; the arm otherwise meets the
+//! exact shape of `solid.rs`) has its wall as many thin convex pieces (see `mesh::tunnel_parts`), and rapier's broad
+//! phase pairs a body inside the passage with every piece whose box overlaps the body's box: in a tilted or bent passage
 //! that is most of the pieces of the rings around it, on the far side of the passage as much as on the near one.
 //! Each such pair then costs the narrow phase a convex–capsule query every step, and that was most of a tunnel
 //! run's time. This hook (rapier's `filter_contact_pair`, called for every broad-phase pair every step) drops a
@@ -11,7 +12,7 @@
 //! near the wall go through the narrow phase as before, so a plan that scrapes the wall is caught as before. On the
 //! ideal arm the results are the same bit for bit; on the compliant arm the solver meets the remaining contacts in
 //! another order, and over thousands of steps the two bodies drift apart by micrometres
-//! (`examples/wall_cull.rs`, results/scene-speed.md).
+//! (measured with the example `wall_cull` before the exact shape, results/scene-speed.md).
 
 use rapier3d_f64::prelude::*;
 

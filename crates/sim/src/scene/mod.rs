@@ -10,6 +10,9 @@
 //! plus the arc's sagitta, so they contain the body tube; kinematic–fixed contact generation is switched on for them
 //! (rapier skips it by default).
 //!
+//! A tunnel obstacle meets the arm as one exact shape, the block less the tube around its centreline, whose contacts
+//! come from its signed distance ([`solid`]); graspable objects meet it as a mesh ([`TunnelModel`]).
+//!
 //! [`Scene::compliant`] builds the other arm: a pseudo-rigid-body chain of dynamic segments in rapier multibodies,
 //! bent by the body's springs and the actuators' capped forces toward the commanded shape, under gravity, pushed
 //! by what it touches (see [`compliant`]). [`Scene::body`] is the true shape of either arm and
@@ -19,17 +22,20 @@
 
 pub mod compliant;
 mod cull;
+mod solid;
 
 use std::collections::HashMap;
+use std::sync::Arc;
 
 use nalgebra::{Isometry3, Translation3, Vector3};
+use rapier3d_f64::parry::query::QueryDispatcher;
 use rapier3d_f64::prelude::*;
 
 pub use compliant::{CompliantConfig, Multibodies};
 use wholearm_core::kinematics::{Body, Capsule, ChainState, backbone};
 use wholearm_core::world::GraspObject;
 use wholearm_core::world::convert::{pose_from_glam, pose_to_glam, to_glam};
-use wholearm_core::world::{Obstacle, ObstacleShape, mesh};
+use wholearm_core::world::{Obstacle, ObstacleShape, Tunnel, mesh};
 pub use wholearm_outcome::ContactForces;
 
 /// Why a scene could not be built.
@@ -44,6 +50,69 @@ pub struct SceneError {
 
 /// Friction coefficient of the arm's skin against everything (rubber-like).
 pub const ARM_FRICTION: f64 = 1.0;
+
+/// How a tunnel obstacle meets the arm in the physics check.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum TunnelModel {
+    /// One shape with the tunnel's exact geometry ([`solid`]): a few contacts per arm body, from the solid's
+    /// distance along its axis. The default.
+    #[default]
+    Exact,
+    /// A mesh: the block's faces as triangles and the passage's wall as thin convex pieces, 32 around each ring
+    /// and rings every 3 cm ([`mesh::tunnel_parts`]), with rapier's own contacts and the far pairs culled
+    /// ([`cull`]): the tunnel as it was, kept to check and measure the exact one.
+    Mesh,
+}
+
+/// Collision groups: who meets a tunnel as which model.
+///
+/// The arm's bodies (both arms) meet everything but each other, and a tunnel as its [`TunnelModel`]; graspable
+/// objects, which are not capsules or balls only, always meet the tunnel's mesh.
+pub(crate) mod groups {
+    use rapier3d_f64::prelude::{Group, InteractionGroups, InteractionTestMode};
+
+    use super::TunnelModel;
+
+    const ARM: Group = Group::GROUP_1;
+    const OBJECT: Group = Group::GROUP_2;
+    const EXACT_TUNNEL: Group = Group::GROUP_3;
+    const TUNNEL_MESH: Group = Group::GROUP_4;
+
+    fn groups(member: Group, filter: Group) -> InteractionGroups {
+        InteractionGroups::new(member, filter, InteractionTestMode::And)
+    }
+
+    /// The arm's bodies: everything but each other.
+    pub(crate) fn arm() -> InteractionGroups {
+        groups(ARM, Group::ALL ^ ARM)
+    }
+
+    /// Graspable objects: everything but the exact tunnels.
+    pub(crate) fn object() -> InteractionGroups {
+        groups(OBJECT, Group::ALL ^ EXACT_TUNNEL)
+    }
+
+    /// A tunnel's exact solid: the arm, unless the arm meets the mesh.
+    pub(crate) fn exact_tunnel(model: TunnelModel) -> InteractionGroups {
+        groups(EXACT_TUNNEL, if model == TunnelModel::Exact { ARM } else { Group::NONE })
+    }
+
+    /// A tunnel's mesh (faces and wall pieces): objects, and the arm if it meets the mesh.
+    pub(crate) fn tunnel_mesh(model: TunnelModel) -> InteractionGroups {
+        groups(TUNNEL_MESH, if model == TunnelModel::Mesh { Group::ALL } else { Group::ALL ^ ARM })
+    }
+}
+
+/// A tunnel obstacle in the scene: one exact collider, and its mesh's colliders if built.
+struct TunnelColliders {
+    obstacle: usize,
+    name: String,
+    body: RigidBodyHandle,
+    moving: bool,
+    tunnel: Tunnel,
+    exact: ColliderHandle,
+    mesh: Vec<ColliderHandle>,
+}
 
 struct Link {
     body: RigidBodyHandle,
@@ -106,6 +175,10 @@ pub struct Scene {
     body: Body,
     /// The compliant arm (`None`: the ideal kinematic arm of `links`).
     arm: Option<compliant::Arm>,
+    /// The tunnel obstacles.
+    tunnels: Vec<TunnelColliders>,
+    /// How they meet the arm.
+    tunnel_model: TunnelModel,
     /// The tunnels' wall pieces, whose far pairs skip the narrow phase.
     cull: cull::WallCull,
     /// Whether they do (on unless `WHOLEARM_WALL_CULL=off`: what the cull saves is measured with it off).
@@ -144,21 +217,40 @@ fn shape_collider(shape: &ObstacleShape) -> Result<ColliderBuilder, String> {
     })
 }
 
-/// A tunnel's colliders: its block faces as one mesh and its passage wall as thin convex pieces (see
-/// [`mesh::tunnel_parts`]), so that the broad phase pairs each arm capsule only with the wall near it; each wall
-/// piece with its points (in the collider's frame), for the cull of far pairs ([`cull`]).
-#[allow(clippy::type_complexity)]
-fn tunnel_colliders(t: &wholearm_core::world::Tunnel) -> Result<Vec<(ColliderBuilder, Option<Vec<Vector>>)>, String> {
-    let parts = mesh::tunnel_parts(t);
-    let faces = ColliderBuilder::trimesh(parts.faces.vertices.iter().map(to_glam).collect(), parts.faces.triangles)
-        .map_err(|e| format!("{e:?}"))?;
-    let mut out = vec![(faces, None)];
-    for piece in &parts.wall {
+/// A tunnel's block faces as one triangle mesh (with [`wall_pieces`], the tunnel's mesh).
+fn tunnel_faces(t: &Tunnel) -> Result<ColliderBuilder, String> {
+    let faces = mesh::tunnel_parts(t).faces;
+    ColliderBuilder::trimesh(faces.vertices.iter().map(to_glam).collect(), faces.triangles)
+        .map_err(|e| format!("{e:?}"))
+}
+
+/// A tunnel's passage wall as thin convex pieces (see [`mesh::tunnel_parts`]), so that the broad phase pairs a body
+/// only with the wall near it; each with its points (in the collider's frame), for the cull of far pairs ([`cull`]).
+fn wall_pieces(t: &Tunnel) -> Result<Vec<(ColliderBuilder, Vec<Vector>)>, String> {
+    let mut out = Vec::new();
+    for piece in &mesh::tunnel_parts(t).wall {
         let pts: Vec<_> = piece.iter().map(to_glam).collect();
         let collider = ColliderBuilder::convex_hull(&pts).ok_or("degenerate wall piece")?;
-        out.push((collider.active_hooks(ActiveHooks::FILTER_CONTACT_PAIRS), Some(pts)));
+        out.push((collider.active_hooks(ActiveHooks::FILTER_CONTACT_PAIRS), pts));
     }
     Ok(out)
+}
+
+/// Inserts an obstacle's collider on its body: the obstacles' friction, and for a moving obstacle (kinematic like
+/// the arm) kinematic–kinematic contacts switched on for it alone (on the arm's own bodies they would pair the arm
+/// with itself).
+fn insert_obstacle_collider(
+    world: &mut PhysicsWorld,
+    collider: ColliderBuilder,
+    body: RigidBodyHandle,
+    moving: bool,
+) -> ColliderHandle {
+    let collider = if moving {
+        collider.active_collision_types(ActiveCollisionTypes::default() | ActiveCollisionTypes::KINEMATIC_KINEMATIC)
+    } else {
+        collider
+    };
+    world.colliders.insert_with_parent(collider.friction(0.7), body, &mut world.bodies)
 }
 
 /// One rapier step, the far wall pairs culled if `culling`.
@@ -194,6 +286,7 @@ impl Scene {
             let body = RigidBodyBuilder::kinematic_position_based().pose(pose_to_glam(&pose));
             let collider = ColliderBuilder::capsule_z(half, cap.radius)
                 .friction(ARM_FRICTION)
+                .collision_groups(groups::arm())
                 .active_collision_types(ActiveCollisionTypes::default() | ActiveCollisionTypes::KINEMATIC_FIXED);
             let (b, c) = scene.world.insert(body, collider);
             scene.links.push(Link { body: b, collider: c, half_length: half, radius: cap.radius });
@@ -215,37 +308,33 @@ impl Scene {
         world.gravity = Vector::new(0.0, 0.0, -9.81);
         world.integration_parameters.dt = dt;
         world.integration_parameters.contact_recycling = false;
+        // The exact tunnels' contacts first; every other pair as rapier has it.
+        world.narrow_phase = NarrowPhase::with_query_dispatcher(QueryDispatcher::chain(
+            solid::TunnelDispatcher,
+            rapier3d_f64::parry::query::DefaultQueryDispatcher,
+        ));
         let mut statics = HashMap::new();
         let mut obstacle_bodies = Vec::new();
-        let mut cull = cull::WallCull::default();
+        let mut tunnels = Vec::new();
         for (i, o) in obstacles.iter().enumerate() {
             let fail = |reason| SceneError { name: o.name.clone(), reason };
-            let colliders = match &o.shape {
-                ObstacleShape::Tunnel(t) => tunnel_colliders(t).map_err(fail)?,
-                shape => vec![(shape_collider(shape).map_err(fail)?, None)],
+            let collider = match &o.shape {
+                ObstacleShape::Tunnel(t) => {
+                    ColliderBuilder::new(SharedShape(Arc::new(solid::TunnelSolid::new(t.clone()))))
+                        .density(0.0)
+                        .collision_groups(groups::exact_tunnel(TunnelModel::Exact))
+                }
+                shape => shape_collider(shape).map_err(fail)?,
             };
-            let builder = if moving.contains(&i) {
-                RigidBodyBuilder::kinematic_position_based()
-            } else {
-                RigidBodyBuilder::fixed()
-            };
+            let moving = moving.contains(&i);
+            let builder = if moving { RigidBodyBuilder::kinematic_position_based() } else { RigidBodyBuilder::fixed() };
             let body = world.bodies.insert(builder.pose(pose_to_glam(&o.pose)));
             obstacle_bodies.push(body);
-            for (collider, wall) in colliders {
-                // A moving obstacle is kinematic like the arm: switch on kinematic–kinematic contacts for it alone
-                // (on the arm's own capsules they would also pair the arm with itself).
-                let collider = if moving.contains(&i) {
-                    collider.active_collision_types(
-                        ActiveCollisionTypes::default() | ActiveCollisionTypes::KINEMATIC_KINEMATIC,
-                    )
-                } else {
-                    collider
-                };
-                let c = world.colliders.insert_with_parent(collider.friction(0.7), body, &mut world.bodies);
-                statics.insert(c, i);
-                if let Some(points) = wall {
-                    cull.add(c, &points);
-                }
+            let c = insert_obstacle_collider(&mut world, collider, body, moving);
+            statics.insert(c, i);
+            if let ObstacleShape::Tunnel(t) = &o.shape {
+                let (name, tunnel) = (o.name.clone(), t.clone());
+                tunnels.push(TunnelColliders { obstacle: i, name, body, moving, tunnel, exact: c, mesh: Vec::new() });
             }
         }
         let mut objs = Vec::new();
@@ -254,11 +343,12 @@ impl Scene {
             let fail = |reason| SceneError { name: o.body.name.clone(), reason };
             let collider = shape_collider(&o.body.shape).map_err(fail)?;
             let body = RigidBodyBuilder::dynamic().pose(pose_to_glam(&o.body.pose)).can_sleep(false);
-            let (b, c) = world.insert(body, collider.mass(o.mass).friction(o.friction));
+            let (b, c) =
+                world.insert(body, collider.mass(o.mass).friction(o.friction).collision_groups(groups::object()));
             objs.push((b, c));
             object_colliders.insert(c, i);
         }
-        Ok(Scene {
+        let mut scene = Scene {
             world,
             base,
             links: Vec::new(),
@@ -277,9 +367,63 @@ impl Scene {
             sums: ForceSums::default(),
             body: Body::default(),
             arm: None,
-            culling: !cull.is_empty() && std::env::var("WHOLEARM_WALL_CULL").map_or(true, |v| v != "off"),
-            cull,
-        })
+            tunnels,
+            tunnel_model: TunnelModel::Exact,
+            cull: cull::WallCull::default(),
+            culling: false,
+        };
+        // Objects meet the tunnels as meshes.
+        if !objects.is_empty() {
+            scene.build_tunnel_meshes()?;
+        }
+        Ok(scene)
+    }
+
+    /// Builds the mesh of every tunnel that has none yet, meeting the arm as the scene's tunnel model has it.
+    fn build_tunnel_meshes(&mut self) -> Result<(), SceneError> {
+        for w in self.tunnels.iter_mut().filter(|w| w.mesh.is_empty()) {
+            let fail = |reason| SceneError { name: w.name.clone(), reason };
+            let faces = tunnel_faces(&w.tunnel).map_err(fail)?;
+            let pieces = wall_pieces(&w.tunnel).map_err(fail)?;
+            for (collider, points) in
+                std::iter::once((faces, None)).chain(pieces.into_iter().map(|(c, p)| (c, Some(p))))
+            {
+                let collider = collider.collision_groups(groups::tunnel_mesh(self.tunnel_model));
+                let c = insert_obstacle_collider(&mut self.world, collider, w.body, w.moving);
+                self.statics.insert(c, w.obstacle);
+                if let Some(points) = points {
+                    self.cull.add(c, &points);
+                }
+                w.mesh.push(c);
+            }
+        }
+        self.culling = !self.cull.is_empty() && std::env::var("WHOLEARM_WALL_CULL").map_or(true, |v| v != "off");
+        Ok(())
+    }
+
+    /// Sets how tunnel obstacles meet the arm ([`TunnelModel::Exact`] unless set), building their meshes if they
+    /// are asked for and not yet built. Call it before the first step.
+    pub fn set_tunnel_model(&mut self, model: TunnelModel) -> Result<(), SceneError> {
+        self.tunnel_model = model;
+        if model == TunnelModel::Mesh {
+            self.build_tunnel_meshes()?;
+        }
+        for w in &self.tunnels {
+            if let Some(c) = self.world.colliders.get_mut(w.exact) {
+                c.set_collision_groups(groups::exact_tunnel(model));
+            }
+            for &p in &w.mesh {
+                if let Some(c) = self.world.colliders.get_mut(p) {
+                    c.set_collision_groups(groups::tunnel_mesh(model));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// How tunnel obstacles meet the arm.
+    pub fn tunnel_model(&self) -> TunnelModel {
+        self.tunnel_model
     }
 
     /// Advances the physics one step with the arm commanded to `chain` (base frame). The ideal arm's bodies are
@@ -494,17 +638,10 @@ mod tests {
         }
     }
 
-    /// Culling the far pairs of arm and passage wall changes nothing the physics computes: with an arm that
-    /// bends into the wall of a hole, in every direction and by more each step, the ideal and the compliant
-    /// arm's penetration, penetrated obstacle, segment and obstacle forces are the same, step by step, with the
-    /// cull on and off, while the cull skips a quarter and more of the pairs the broad phase found even in this tight hole.
-    #[test]
-    fn culling_far_wall_pairs_changes_nothing_the_physics_computes() {
-        let robot = octarm();
-        let obstacles = [hole()];
-        let base = Isometry3::identity();
-        let mut state = ArmState::new(&robot).unwrap();
-        let bends: Vec<Vec<wholearm_core::kinematics::Shape>> = (0..40)
+    /// The arm of [`hole`]'s tests bending into the wall, in every direction and by more each step.
+    fn bends_into_the_hole(robot: &Robot) -> Vec<Vec<wholearm_core::kinematics::Shape>> {
+        let state = ArmState::new(robot).unwrap();
+        (0..40)
             .map(|k| {
                 let a = 0.4 * k as f64;
                 let kappa = 0.08 * k as f64;
@@ -518,20 +655,79 @@ mod tests {
                     wholearm_core::kinematics::Shape { s: shapes[1].s, kx: kappa * a.sin(), ky: -kappa * a.cos() };
                 shapes
             })
-            .collect();
-        let dt = 0.004;
-        let compliant = crate::scene::compliant::CompliantConfig::default();
+            .collect()
+    }
+
+    /// The ideal (`soft` false) or the compliant arm of octarm at its rest shape in [`hole`], with the wall as `model`.
+    fn hole_scene(soft: bool, model: TunnelModel) -> Scene {
+        let robot = octarm();
+        let (obstacles, base, dt) = ([hole()], Isometry3::identity(), 0.004);
+        let start = ArmState::new(&robot).unwrap();
+        let mut scene = if soft {
+            let compliant = crate::scene::compliant::CompliantConfig::default();
+            Scene::compliant(&obstacles, &[], &[], base, &robot, &start, dt, &compliant).unwrap()
+        } else {
+            Scene::new(&obstacles, &[], &[], base, start.chain(), &robot.body_radii(), 2, dt).unwrap()
+        };
+        scene.set_tunnel_model(model).unwrap();
+        scene
+    }
+
+    /// The exact wall and the wall of convex pieces are the same wall: driven through the same bends into the
+    /// hole's wall, the ideal arm's penetration in the two models agrees step by step to within the pieces'
+    /// looseness (their 32-gon lies inside the circle by R (1 − cos(π/32)) ≈ 0.2 mm; 35 µm measured) up to 4 cm
+    /// deep, deeper than thin pieces can tell, and both name the hole; the exact wall gives at most four contacts
+    /// per arm body where the pieces give several times that.
+    #[test]
+    fn the_exact_wall_and_the_pieces_report_the_same_penetration() {
+        let robot = octarm();
+        let mut state = ArmState::new(&robot).unwrap();
+        let (mut exact, mut pieces) = (hole_scene(false, TunnelModel::Exact), hole_scene(false, TunnelModel::Mesh));
+        assert_eq!((exact.tunnel_model(), pieces.tunnel_model()), (TunnelModel::Exact, TunnelModel::Mesh));
+        let mut touched = 0;
+        let count = |scene: &Scene| -> usize {
+            let links: Vec<_> = scene.links.iter().map(|l| l.collider).collect();
+            links
+                .iter()
+                .flat_map(|&c| scene.world.narrow_phase.contact_pairs_with(c))
+                .flat_map(|pair| pair.manifolds().iter().map(|m| m.points.len()))
+                .sum()
+        };
+        let (mut contacts_exact, mut contacts_pieces) = (0, 0);
+        for (k, shapes) in bends_into_the_hole(&robot).iter().enumerate() {
+            state.set_shapes(&robot, shapes).unwrap();
+            let (a, b) = (exact.step(state.chain()), pieces.step(state.chain()));
+            // A piece is a few millimetres thick: past ~4.5 cm into the wall a body has gone through its pieces,
+            // whose contact then measures less, while the exact wall's is the depth into the passage's solid.
+            if b.penetration < 0.04 {
+                assert!((a.penetration - b.penetration).abs() <= 3e-4, "step {k}: exact {a:?}, pieces {b:?}");
+            } else {
+                assert!(a.penetration >= b.penetration, "step {k}: exact {a:?}, pieces {b:?}");
+            }
+            assert_eq!(a.penetrated.is_some(), b.penetrated.is_some(), "step {k}: exact {a:?}, pieces {b:?}");
+            if a.penetration > 0.0 {
+                touched += 1;
+                assert_eq!(a.penetrated, Some(0));
+            }
+            contacts_exact += count(&exact);
+            contacts_pieces += count(&pieces);
+        }
+        assert!(touched > 10, "the arm goes into the wall ({touched} steps)");
+        assert!(3 * contacts_exact < contacts_pieces, "contacts: exact {contacts_exact}, pieces {contacts_pieces}");
+    }
+
+    /// Culling the far pairs of arm and passage wall pieces changes nothing the physics computes: with the arm of
+    /// [`bends_into_the_hole`], the ideal and the compliant arm's penetration, penetrated obstacle, segment and
+    /// obstacle forces are the same, step by step, with the cull on and off, while the cull skips a quarter and
+    /// more of the pairs the broad phase found even in this tight hole.
+    #[test]
+    fn culling_far_wall_pairs_changes_nothing_the_physics_computes() {
+        let robot = octarm();
+        let mut state = ArmState::new(&robot).unwrap();
+        let bends = bends_into_the_hole(&robot);
         for soft in [false, true] {
-            let make = |state: &ArmState| {
-                if soft {
-                    Scene::compliant(&obstacles, &[], &[], base, &robot, state, dt, &compliant).unwrap()
-                } else {
-                    Scene::new(&obstacles, &[], &[], base, state.chain(), &robot.body_radii(), 2, dt).unwrap()
-                }
-            };
-            let start = ArmState::new(&robot).unwrap();
-            let (mut on, mut off) = (make(&start), make(&start));
-            assert!(on.culling, "a scene with a tunnel culls");
+            let (mut on, mut off) = (hole_scene(soft, TunnelModel::Mesh), hole_scene(soft, TunnelModel::Mesh));
+            assert!(on.culling, "a scene with wall pieces culls");
             off.set_wall_culling(false);
             let mut touched = 0;
             for (k, shapes) in bends.iter().enumerate() {
