@@ -78,7 +78,11 @@ impl TaskSpec {
             }
             TaskSpec::Explore(task) => {
                 let safe_distance = s.controller.collision.safe_distance;
-                let config = ExploreConfig { max_speed, safe_distance, ..ExploreConfig::default() };
+                // A soft arm sags: without sensors the plan commands what sags into its shapes (the controller's
+                // model goes to the command); with them the tasks are measured on the sensed arm, which is to be
+                // at the planned shapes themselves.
+                let sag = matches!(s.plant, PlantKind::Compliant { .. }) && s.sensors.is_empty();
+                let config = ExploreConfig { max_speed, safe_distance, sag, ..ExploreConfig::default() };
                 Box::new(ExplorePlanner { config }.plan(task, &s.robot)?)
             }
             TaskSpec::Grasp(task, _, ring_weight, sag) => {

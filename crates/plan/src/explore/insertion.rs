@@ -20,7 +20,7 @@
 //! depth where it stopped and why, before the arm moves. The plan then asks the tick, at every commanded depth,
 //! for the planned backbone (points of every section, interpolated between the keyframes) as well as the tip pose.
 
-use nalgebra::{Isometry3, Point3, Vector3};
+use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
 use wholearm_core::kinematics::{BackbonePoint, ChainState, Shape};
 
 use crate::arm::{Arm, CLEARANCE_SCALE, Clearances, Layout, PIECES, Scratch, ShapeProgram};
@@ -63,12 +63,16 @@ const VIOLATION_TOLERANCE: f64 = 0.05;
 pub(crate) struct Keyframe {
     /// Depth of the tip target, m from the entrance (negative in front of it).
     pub depth: f64,
-    /// Every section's shape.
+    /// Every section's shape to command: the planned one, or on an arm that sags what sags into it.
     pub shapes: Vec<Shape>,
-    /// The backbone at [`POINT_FRACTIONS`] of every section, base frame (section-major).
+    /// The commanded backbone at [`POINT_FRACTIONS`] of every section, base frame (section-major).
     pub points: Vec<Vector3<f64>>,
-    /// The tip's z axis, base frame.
+    /// The commanded tip's z axis, base frame.
     pub axis: Vector3<f64>,
+    /// Where the commanded tip is from the planned one, base frame (zero on an arm that does not sag).
+    pub sag: Vector3<f64>,
+    /// The turn from the planned tip's axis to the commanded one's (none on an arm that does not sag).
+    pub turn: UnitQuaternion<f64>,
 }
 
 /// How the search went, for the plan's report.
@@ -319,8 +323,14 @@ impl Insertion {
             report.axis_error = report.axis_error.max(best.axis_error);
             report.violation = report.violation.max(best.violation);
             report.keyframes += 1;
-            let axis = chain.tip().rotation * Vector3::z();
-            frames.push(Keyframe { depth, points: points(&chain), axis, shapes: best.shapes });
+            // The tick is asked for what the arm is commanded: on an arm that sags, what sags into the plan.
+            let mut command = Vec::new();
+            arm.fitted_command(&best.shapes, &mut command);
+            let commanded = ChainState::new(&command);
+            let (axis, planned_axis) = (commanded.tip().rotation * Vector3::z(), chain.tip().rotation * Vector3::z());
+            let sag = commanded.tip().translation.vector - chain.tip().translation.vector;
+            let turn = UnitQuaternion::rotation_between(&planned_axis, &axis).unwrap_or_else(UnitQuaternion::identity);
+            frames.push(Keyframe { depth, points: points(&commanded), axis, sag, turn, shapes: command });
             x = best.x;
         }
         report.time = began.elapsed().as_secs_f64();
@@ -374,10 +384,17 @@ impl Insertion {
         self.frames.first().map_or(0, |f| f.shapes.len())
     }
 
-    /// The planned tip axis for the tip target at `depth`, base frame.
+    /// The commanded tip axis for the tip target at `depth`, base frame.
     pub(crate) fn axis_at(&self, depth: f64) -> Vector3<f64> {
         let (a, b, t) = self.around(depth);
         a.axis.lerp(&b.axis, t).try_normalize(1e-9).unwrap_or(a.axis)
+    }
+
+    /// How far the commanded tip is from the planned one for the tip target at `depth`, and the turn from the
+    /// planned axis to the commanded: what the arm's sag asks the model (the controller's) to be off by.
+    pub(crate) fn sag_at(&self, depth: f64) -> (Vector3<f64>, UnitQuaternion<f64>) {
+        let (a, b, t) = self.around(depth);
+        (a.sag.lerp(&b.sag, t), a.turn.slerp(&b.turn, t))
     }
 }
 

@@ -70,6 +70,13 @@ pub struct ExploreConfig {
     /// The least clearance of the body from the passage's wall a planned insertion may keep where no shape keeps
     /// the safe distance, m (the tick then holds the body as far out as it can). Default 0.005.
     pub least_clearance: f64,
+    /// Whether the arm sags under gravity (a soft arm: the compliant plant, a real pneumatic arm) and the tick's
+    /// tasks are measured on the controller's model (no sensors shape its estimate). The insertion's shapes are then
+    /// planned as the body's sagged equilibrium, and the tick is asked for the shapes that sag into them
+    /// (`Robot::sag_fitted`; the limits bind those), as the grasp plan does ([`crate::GraspConfig::sag`]); the
+    /// phases judge the tip by the model less that command's offset. With sensors, leave it off: the tasks are then
+    /// measured on the sensed arm, which is to be at the planned shapes. Default false.
+    pub sag: bool,
 }
 
 impl Default for ExploreConfig {
@@ -90,6 +97,7 @@ impl Default for ExploreConfig {
             safe_distance: 0.01,
             limit_margin: 0.02,
             least_clearance: 0.005,
+            sag: false,
         }
     }
 }
@@ -178,7 +186,7 @@ fn plan_insertion(
     c: &ExploreConfig,
 ) -> Result<Insertion, CannotDo> {
     let world_to_base = task.base.inverse();
-    let arm = Arm::new(robot, &world_to_base).with_margin(c.limit_margin.min(0.45));
+    let arm = Arm::new(robot, &world_to_base).with_margin(c.limit_margin.min(0.45)).sagging(c.sag, None);
     let clearances = |d: f64| {
         Clearances::new(std::slice::from_ref(&task.tunnel), None, &world_to_base, d)
             .map(Clearances::measured_as_controller)
@@ -281,6 +289,14 @@ impl ExplorePlan {
         let (p, d) = self.frame.point_at(delta);
         ((self.tunnel_to_base * Point3::from(p)).coords, self.tunnel_to_base.rotation * d)
     }
+
+    /// Where the model's (the controller's) tip is to be for the tip at depth δ on the centreline, and its axis,
+    /// base frame: the centreline's point and tangent, moved by what the arm's sag asks of the command.
+    fn commanded_at(&self, delta: f64) -> (Vector3<f64>, Vector3<f64>) {
+        let (p, d) = self.at(delta);
+        let (sag, turn) = self.insertion.sag_at(delta);
+        (p + sag, turn * d)
+    }
 }
 
 impl Plan for ExplorePlan {
@@ -291,15 +307,17 @@ impl Plan for ExplorePlan {
         let ExploreTask { depth, speed: insert_speed, standoff, .. } = self.task;
         let tip = to_isometry(state.chain().tip());
         let in_phase = t - self.stage.since;
+        // The model's tip less what the sag asks of it: where the body's tip is, as planned.
         let tip_depth = {
-            let world = (self.base_to_world * Point3::from(tip.translation.vector)).coords;
+            let body_tip = tip.translation.vector - self.insertion.sag_at(self.depth).0;
+            let world = (self.base_to_world * Point3::from(body_tip)).coords;
             self.frame.depth_of(&world)
         };
         let mut timed_out = None;
         match self.stage.phase {
             Phase::Align => {
                 self.depth = -standoff;
-                let (p, d) = self.at(-standoff);
+                let (p, d) = self.commanded_at(-standoff);
                 let off = (tip.translation.vector - p).norm();
                 let angle = (tip.rotation * Vector3::z()).angle(&d);
                 if off < c.align_position_tolerance && angle < c.align_angle_tolerance {
@@ -362,7 +380,7 @@ impl Plan for ExplorePlan {
         }
         // In front of the entrance the tip's axis along the centreline; inside, the planned one (the shapes that
         // keep the body clear need not point the tip exactly along the passage).
-        let (p, d) = self.at(self.depth);
+        let (p, d) = self.commanded_at(self.depth);
         let axis = if self.stage.phase == Phase::Align { d } else { self.insertion.axis_at(self.depth) };
         let target = Isometry3::from_parts(p.into(), aim(&tip.rotation, &axis));
         command.tip = TipCommand::Pose(PoseTarget {
@@ -545,6 +563,43 @@ mod tests {
     /// centreline, every body at least the safe distance from the wall, the advance shared among the sections
     /// (more than one section lengthens, none runs to its limit); inside, each tick asks for the planned backbone
     /// (every section's middle and end, the tip by the pose task) and each section's planned length.
+    /// On an arm that sags, each keyframe is commanded as what sags into the planned shape: the statics' sagged
+    /// arm of the command has its tip on the centreline (to within the fit's residual), the command's own tip is
+    /// off it by the sag the keyframe records, and the tick's tip target is there.
+    #[test]
+    fn on_an_arm_that_sags_the_insertion_commands_what_sags_into_the_plan() {
+        let robot = octarm();
+        let state = ArmState::new(&robot).unwrap();
+        let hole = hole_beside(&state, 0.12, 0.03);
+        let config = ExploreConfig { sag: true, ..ExploreConfig::default() };
+        let mut plan = ExplorePlanner { config }.plan(&hole, &robot).unwrap();
+        let gravity = Vector3::new(0.0, 0.0, -9.81);
+        let mut largest = 0.0_f64;
+        for f in plan.insertion.keyframes() {
+            let (p, _) = plan.at(f.depth);
+            let commanded = ChainState::new(&f.shapes).tip().translation.vector;
+            let mut sagged = Vec::new();
+            robot.sagged_points(&f.shapes, &gravity, None, &mut sagged).unwrap();
+            let body = sagged[sagged.len() - 1];
+            assert!((body - p).norm() < 0.003, "at {} m the sagged tip is {} m off", f.depth, (body - p).norm());
+            assert!(
+                ((commanded - p) - f.sag).norm() < 0.005,
+                "at {} m: {:?} against {:?}",
+                f.depth,
+                commanded - p,
+                f.sag
+            );
+            largest = largest.max(f.sag.norm());
+        }
+        assert!(largest > 0.01, "the bent arm sags by centimetres ({largest} m)");
+        let mut command = Command::default();
+        plan.update(&Observation { t: 0.0, state: &state, object: None, estimate: None }, &mut command);
+        let TipCommand::Pose(target) = &command.tip else { panic!("{:?}", command.tip) };
+        let (p, _) = plan.at(-hole.standoff);
+        let sag = plan.insertion.keyframes()[0].sag;
+        assert!((target.pose.translation.vector - (p + sag)).norm() < 1e-9, "the align goes to the command's tip");
+    }
+
     #[test]
     fn the_insertion_is_planned_as_whole_arm_shapes_that_share_the_advance() {
         let robot = octarm();

@@ -716,6 +716,27 @@ mod tests {
         assert!(3 * contacts_exact < contacts_pieces, "contacts: exact {contacts_exact}, pieces {contacts_pieces}");
     }
 
+    /// The compliant arm commanded into the exact wall, a little more each step and round every way, is pushed back
+    /// by it: contacts come and go on every body (rapier's solver keeps its references to them), the wall bears a
+    /// force, and no body sinks into it by more than a couple of millimetres.
+    #[test]
+    fn the_compliant_arm_is_held_by_the_exact_wall() {
+        let robot = octarm();
+        let mut state = ArmState::new(&robot).unwrap();
+        let mut scene = hole_scene(true, TunnelModel::Exact);
+        let (mut deepest, mut pushed) = (0.0_f64, 0);
+        for shapes in bends_into_the_hole(&robot) {
+            state.set_shapes(&robot, &shapes).unwrap();
+            for _ in 0..25 {
+                let report = scene.step(state.chain());
+                deepest = deepest.max(report.penetration);
+                pushed += usize::from(scene.contact_forces().obstacles[0] > 0.0);
+            }
+        }
+        assert!(pushed > 100, "the wall pushes back ({pushed} steps)");
+        assert!(deepest < 0.003, "deepest penetration {deepest} m");
+    }
+
     /// Culling the far pairs of arm and passage wall pieces changes nothing the physics computes: with the arm of
     /// [`bends_into_the_hole`], the ideal and the compliant arm's penetration, penetrated obstacle, segment and
     /// obstacle forces are the same, step by step, with the cull on and off, while the cull skips a quarter and

@@ -328,7 +328,15 @@ where
         let (a, b) = (from_glam(body_to_wall.transform_point(a)), from_glam(body_to_wall.transform_point(b)));
         let mut touches = [Touch::default(); MAX_CONTACTS];
         let n = wall.capsule_contacts(&a, &b, r, prediction, &mut touches);
-        manifolds.truncate(n);
+        // Always MAX_CONTACTS manifolds, the unused ones empty: rapier's solver graph refers to a pair's manifolds
+        // by their place in the list, and a list that shrank under it would leave it a stale one (a panic in its
+        // manifold store), while an empty manifold just leaves the graph.
+        if manifolds.len() < MAX_CONTACTS {
+            manifolds.resize_with(MAX_CONTACTS, || ContactManifold::with_data(0, 0, M::default()));
+        }
+        for m in &mut manifolds[n..] {
+            m.points.clear();
+        }
         for (k, touch) in touches[..n].iter().enumerate() {
             let normal = to_glam(&touch.normal);
             let on_wall = to_glam(&touch.on_wall);
@@ -339,9 +347,6 @@ where
             } else {
                 (on_body, on_wall, body_normal, -normal)
             };
-            if manifolds.len() <= k {
-                manifolds.push(ContactManifold::with_data(0, 0, M::default()));
-            }
             let m = &mut manifolds[k];
             m.local_n1 = n1;
             m.local_n2 = n2;
