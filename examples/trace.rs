@@ -1,6 +1,7 @@
-//! Prints a scenario run as it goes: every N ticks the phase, the tip, each section's (s, κ, φ), the controller's
-//! status and task errors, the smallest clearance, the rows, the first object's position and the physics scene's
-//! penetration; then the verdict. For looking into a run before the logs of the review tools.
+//! Prints a scenario run as it goes: every N ticks the phase, the model's tip, each section's (s, κ, φ), the
+//! controller's status and task errors, the smallest clearance, the rows, the first object's position, the physics
+//! scene's penetration, the true body's tip and the controller's estimate of it (the model's tip moved by the sensed
+//! offset; the model's own without sensors); then the verdict. For looking into a run before the logs of the review tools.
 //!
 //! `cargo run --release --example trace -- scenarios/grasp-cylinder.toml [every_n_ticks] [instance]` (a family's
 //! instance)
@@ -39,9 +40,13 @@ fn main() {
             let tip = v.state.chain().tip().translation.vector;
             let d = &v.output.diagnostics;
             let object = v.objects.first().map(|p| p.translation.vector);
+            let n = v.state.shapes().len();
+            let body = v.body.point(n - 1, 1.0);
+            let estimate = tip + d.sensing.tip_offset;
             println!(
                 "t {:6.2} {:8} tip ({:.3}, {:.3}, {:.3}) sections {} | {} pos {:.4} point {:.4} curv {:.3} | \
-                 clearance {:.4} rows {} | object {:?} | penetration {:.4}",
+                 clearance {:.4} rows {} | object {:?} | penetration {:.4} | body tip ({:.3}, {:.3}, {:.3}) \
+                 estimate ({:.3}, {:.3}, {:.3})",
                 v.t,
                 v.phase,
                 tip.x,
@@ -55,7 +60,13 @@ fn main() {
                 d.min_clearance,
                 d.collision_rows,
                 object.map(|o| [o.x, o.y, o.z]),
-                v.penetration
+                v.penetration,
+                body.x,
+                body.y,
+                body.z,
+                estimate.x,
+                estimate.y,
+                estimate.z
             );
         }
         k += 1;

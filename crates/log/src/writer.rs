@@ -251,6 +251,12 @@ impl Seek for Watched {
     }
 }
 
+/// Zstandard level of the log's chunks: 1, its fastest standard level. The MCAP writer's default (zstd's 3) cost
+/// ~8 % of a tunnel run's wall time on one core for 3 % smaller files (results/log-overhead.md). Compression runs on
+/// the writer thread itself (`compression_threads(0)`): the MCAP writer's default starts a zstd worker per physical
+/// CPU for every log, so a sweep running one run per core had every run's log competing for all the cores.
+const ZSTD_LEVEL: u32 = 1;
+
 /// The writer thread: the fixed context, then each tick as it comes, then the verdict. It stops at the first I/O
 /// error and reports that one.
 fn write(setup: LogSetup, file: File, rx: Receiver<Event>, dropped: Arc<AtomicU64>) -> Result<LogStats, LogError> {
@@ -263,7 +269,11 @@ fn write(setup: LogSetup, file: File, rx: Receiver<Event>, dropped: Arc<AtomicU6
         None => LogError::Write { path: path.display().to_string(), message: e.to_string() },
     };
     let ctx = Context::new();
-    let options = McapWriteOptions::new().compression(Some(McapCompression::Zstd)).chunk_size(Some(256 * 1024));
+    let options = McapWriteOptions::new()
+        .compression(Some(McapCompression::Zstd))
+        .compression_level(ZSTD_LEVEL)
+        .compression_threads(0)
+        .chunk_size(Some(256 * 1024));
     let watched = Watched { file, first: Arc::clone(&first) };
     let handle =
         McapWriter::with_options(options).context(&ctx).create(BufWriter::new(watched)).map_err(|e| fail(&e))?;

@@ -82,7 +82,10 @@ impl TaskSpec {
                 // model goes to the command); with them the tasks are measured on the sensed arm, which is to be
                 // at the planned shapes themselves.
                 let sag = matches!(s.plant, PlantKind::Compliant { .. }) && s.sensors.is_empty();
-                let config = ExploreConfig { max_speed, safe_distance, sag, ..ExploreConfig::default() };
+                // With sensors in the loop the tick keeps the sensing margin beyond the safe distance too.
+                let sensing_margin = if s.sensors.is_empty() { 0.0 } else { s.controller.sensing.margin };
+                let config =
+                    ExploreConfig { max_speed, safe_distance, sensing_margin, sag, ..ExploreConfig::default() };
                 Box::new(ExplorePlanner { config }.plan(task, &s.robot)?)
             }
             TaskSpec::Grasp(task, _, ring_weight, sag) => {

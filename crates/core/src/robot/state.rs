@@ -94,15 +94,20 @@ impl ArmState {
         if out.ncols() != self.actuators.len() {
             *out = Matrix6xX::zeros(self.actuators.len());
         }
-        // A plain triple loop: nalgebra's dynamic GEMM may allocate packing buffers, and the sizes are tiny.
-        let (js, jf2) = (&self.point_shape_jacobian, &self.jacobians.shape_jacobian);
-        for c in 0..out.ncols() {
-            for r in 0..6 {
-                let mut acc = 0.0;
-                for k in 0..js.ncols() {
-                    acc += js[(r, k)] * jf2[(k, c)];
+        // A plain loop over the columns' slices: nalgebra's dynamic GEMM may allocate packing buffers, and the
+        // sizes are tiny. J_f2 is block lower triangular (a section's shape moves with its own and the distal
+        // sections' actuators), so the zero entries are skipped: the sums are those of the full product.
+        let rows = self.point_shape_jacobian.ncols();
+        let (js, jf2) = (self.point_shape_jacobian.as_slice(), self.jacobians.shape_jacobian.as_slice());
+        let out = out.as_mut_slice();
+        out.fill(0.0);
+        for (column, f2) in out.chunks_exact_mut(6).zip(jf2.chunks_exact(rows)) {
+            for (&f, j) in f2.iter().zip(js.chunks_exact(6)) {
+                if f != 0.0 {
+                    for (o, &j) in column.iter_mut().zip(j) {
+                        *o += j * f;
+                    }
                 }
-                out[(r, c)] = acc;
             }
         }
         pose

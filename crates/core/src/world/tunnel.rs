@@ -151,12 +151,20 @@ impl Tunnel {
 
     /// Closest point of the centreline to p and the distance to it.
     pub fn closest_on_centreline(&self, p: &Vector3<f64>) -> (Vector3<f64>, f64) {
-        let mut best = (self.centreline[0], f64::INFINITY);
-        for w in self.centreline.windows(2) {
-            let (c, _) = closest_on_segment(p, &w[0], &w[1]);
-            let d = (p - c).norm();
-            if d < best.1 {
-                best = (c, d);
+        let (_, c, _, d2) = self.nearest_segment(p);
+        (c, d2.sqrt())
+    }
+
+    /// The centreline's segment nearest p: its index, the closest point on it and that point's parameter, and the
+    /// squared distance (∞ if the centreline has no segment). Squared distances are compared, one root taken by
+    /// the caller: every signed distance of a tunnel runs through here, many times a tick.
+    fn nearest_segment(&self, p: &Vector3<f64>) -> (usize, Vector3<f64>, f64, f64) {
+        let mut best = (0, self.centreline[0], 0.0, f64::INFINITY);
+        for (i, w) in self.centreline.windows(2).enumerate() {
+            let (c, t) = closest_on_segment(p, &w[0], &w[1]);
+            let d2 = (p - c).norm_squared();
+            if d2 < best.3 {
+                best = (i, c, t, d2);
             }
         }
         best
@@ -200,31 +208,19 @@ impl Tunnel {
 
     /// Depth of p along the passage: arc length along the centreline from its first point to p's closest point.
     pub fn depth_along(&self, p: &Vector3<f64>) -> f64 {
-        let (mut best, mut best_d, mut walked) = (0.0, f64::INFINITY, 0.0);
-        for w in self.centreline.windows(2) {
-            let (c, t) = closest_on_segment(p, &w[0], &w[1]);
-            let d = (p - c).norm();
-            let len = (w[1] - w[0]).norm();
-            if d < best_d {
-                best_d = d;
-                best = walked + t * len;
-            }
-            walked += len;
+        let (i, _, t, d2) = self.nearest_segment(p);
+        if !d2.is_finite() {
+            return 0.0;
         }
-        best
+        let length = |w: &[Vector3<f64>]| (w[1] - w[0]).norm();
+        let walked: f64 = self.centreline.windows(2).take(i).map(length).sum();
+        walked + t * length(&self.centreline[i..i + 2])
     }
 
     /// Unit direction of the centreline at the point closest to p.
     pub fn direction_at(&self, p: &Vector3<f64>) -> Vector3<f64> {
-        let mut best = (Vector3::z(), f64::INFINITY);
-        for w in self.centreline.windows(2) {
-            let (c, _) = closest_on_segment(p, &w[0], &w[1]);
-            let d = (p - c).norm();
-            if d < best.1 {
-                best = ((w[1] - w[0]).normalize(), d);
-            }
-        }
-        best.0
+        let (i, _, _, d2) = self.nearest_segment(p);
+        if d2.is_finite() { (self.centreline[i + 1] - self.centreline[i]).normalize() } else { Vector3::z() }
     }
 }
 

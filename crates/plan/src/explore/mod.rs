@@ -61,6 +61,11 @@ pub struct ExploreConfig {
     /// The controller's safe distance ([`wholearm_core::control::CollisionConfig::safe_distance`]), m: a section
     /// whose body must enter the passage needs this much room around it. Default 0.01 (the controller's default).
     pub safe_distance: f64,
+    /// What the controller adds to its safe distance while sensors shape its estimate
+    /// ([`wholearm_core::control::sensing::SensingConfig::margin`]), m; 0 without sensors. A section that must
+    /// enter the passage needs the safe distance and this margin around it, and the insertion is planned to keep
+    /// both (the tick's collision rows do). Default 0.
+    pub sensing_margin: f64,
     /// Of every actuator's travel, and of every section's curvature and length range, the fraction the planned
     /// insertion keeps free at the limits (the controller slows a rate toward a limit inside its influence margin,
     /// [`wholearm_core::control::config::LimitConfig::influence_fraction`], so a plan at a limit lags). Default
@@ -95,9 +100,32 @@ impl Default for ExploreConfig {
             leash: 0.01,
             follow_weight: 0.5,
             safe_distance: 0.01,
+            sensing_margin: 0.0,
             limit_margin: 0.02,
             least_clearance: 0.005,
             sag: false,
+        }
+    }
+}
+
+impl ExploreConfig {
+    /// The clearance the tick keeps from the wall: the safe distance plus the sensing margin, m.
+    pub fn kept_distance(&self) -> f64 {
+        self.safe_distance + self.sensing_margin
+    }
+
+    /// [`ExploreConfig::kept_distance`] in words, for a refusal.
+    fn describe_kept_distance(&self) -> String {
+        if self.sensing_margin > 0.0 {
+            format!(
+                "the {:.1} mm the controller keeps with sensors in the loop (the safe distance {:.1} mm and the \
+                 sensing margin {:.1} mm)",
+                self.kept_distance() * 1e3,
+                self.safe_distance * 1e3,
+                self.sensing_margin * 1e3
+            )
+        } else {
+            format!("the safe distance {:.1} mm", self.safe_distance * 1e3)
         }
     }
 }
@@ -157,8 +185,9 @@ impl Planner for ExplorePlanner {
         let world_to_base = task.base.inverse();
         let room = frame.radius() - robot.sections.last().map_or(0.0, |s| s.body_radius);
         not_negative("safe_distance", c.safe_distance, " m")?;
+        not_negative("sensing_margin", c.sensing_margin, " m")?;
         let longest = robot.sections.iter().map(|s| s.length.max).sum();
-        reachable_depth(task, &frame, robot, longest, c.safe_distance)?;
+        reachable_depth(task, &frame, robot, longest, &c)?;
         let tunnel_to_base = world_to_base * *frame.pose();
         not_negative("limit_margin", c.limit_margin, "")?;
         not_negative("least_clearance", c.least_clearance, " m")?;
@@ -192,11 +221,11 @@ fn plan_insertion(
             .map(Clearances::measured_as_controller)
             .map_err(CannotDo::new)
     };
-    let (clear, closest) = (clearances(c.safe_distance)?, clearances(c.least_clearance)?);
+    let (clear, closest) = (clearances(c.kept_distance())?, clearances(c.least_clearance)?);
     let spare = robot
         .sections
         .iter()
-        .map(|s| (0.5 * (frame.radius() - s.body_radius - c.safe_distance)).clamp(0.0, insertion::SPARE))
+        .map(|s| (0.5 * (frame.radius() - s.body_radius - c.kept_distance())).clamp(0.0, insertion::SPARE))
         .collect();
     let passage = Passage { frame, tunnel_to_base, base_to_world: task.base, clear: &clear, closest: &closest, spare };
     let start: Vec<_> = robot
@@ -223,8 +252,9 @@ fn reachable_depth(
     frame: &TunnelFrame,
     robot: &Robot,
     longest: f64,
-    safe: f64,
+    c: &ExploreConfig,
 ) -> Result<(), CannotDo> {
+    let safe = c.kept_distance();
     let (entrance, _) = frame.point_at(0.0);
     let entrance = frame.pose() * Point3::from(entrance);
     let to_entrance = (entrance.coords - task.base.translation.vector).norm();
@@ -245,13 +275,13 @@ fn reachable_depth(
         if room < safe {
             return Err(CannotDo::new(format!(
                 "cannot reach depth {} m in tunnel \"{}\": section {i}'s body (radius {} m) must enter its passage \
-                 (radius {} m), which leaves it {:.1} mm of room, less than the safe distance {:.1} mm",
+                 (radius {} m), which leaves it {:.1} mm of room, less than {}",
                 task.depth,
                 task.tunnel.name,
                 s.body_radius,
                 frame.radius(),
                 room * 1e3,
-                safe * 1e3
+                c.describe_kept_distance()
             )));
         }
         inside += s.length.max;
@@ -510,6 +540,16 @@ mod tests {
         assert!(err.contains("3.0 mm of room, less than the safe distance 10.0 mm"), "{err}");
         let lax = ExplorePlanner { config: ExploreConfig { safe_distance: 0.002, ..ExploreConfig::default() } };
         assert!(lax.plan(&far, &robot).is_ok(), "a smaller safe distance lets it in");
+        // With sensors in the loop the tick keeps their margin too: 3 mm of room against 2 + 2 mm.
+        let sensed = ExploreConfig { safe_distance: 0.002, sensing_margin: 0.002, ..ExploreConfig::default() };
+        let err = ExplorePlanner { config: sensed }.plan(&far, &robot).unwrap_err().to_string();
+        assert!(
+            err.contains(
+                "3.0 mm of room, less than the 4.0 mm the controller keeps with sensors in the loop (the safe \
+                          distance 2.0 mm and the sensing margin 2.0 mm)"
+            ),
+            "{err}"
+        );
     }
 
     /// An align that runs out of time is reported with its shortfall; it goes on to insert when the tip is well
