@@ -600,6 +600,20 @@ typedef struct WaExploreTask {
    * Largest tip speed commanded, m/s (e.g. 0.05).
    */
   double max_speed;
+  /**
+   * 1: the arm sags under gravity (a soft arm, e.g. pneumatic): every planned shape of the insertion is the
+   * body's sagged equilibrium, from the robot file's `[sections.mechanics]`, and the controller is asked for the
+   * shapes that sag into it; the phases judge the tip by the model less that command's offset
+   * (`wholearm_plan::ExploreConfig::sag`); 0: the arm is its model (another value is `WA_ERR_INVALID`).
+   */
+  uint32_t sag;
+  /**
+   * 1: sensors shape the controller's estimate (`wa_tick` is given readings): the controller then keeps its
+   * safe distance plus the sensing margin (`WaConfig`'s `sensing_margin`) from the wall, and the insertion is
+   * planned, or refused, for that (`wholearm_plan::ExploreConfig::sensing_margin`); 0: no sensors (another value
+   * is `WA_ERR_INVALID`).
+   */
+  uint32_t sensed;
 } WaExploreTask;
 
 /**
@@ -1000,7 +1014,11 @@ int32_t wa_planner_reach(struct WaController *controller,
 
 /**
  * Creates an exploration planner (as [`wa_planner_reach`]). `WA_ERR_CANNOT_DO`: the centreline does not make a
- * tunnel, or the depth is beyond its end. The controller is not given the tunnel as an obstacle by this call.
+ * tunnel, the depth is beyond its end or beyond the arm's reach, a section that must enter has less room than the
+ * controller keeps (its safe distance, plus the sensing margin with `sensed` 1), or no sequence of shapes inside
+ * the passage reaches the depth. `WA_ERR_INVALID`: `sag` or `sensed` not 0 or 1, or numbers not finite. The
+ * controller is not given the tunnel as an obstacle by this call. The struct grew under `WA_ABI_VERSION` 2: a
+ * caller built against its first layout (up to `max_speed`) is still accepted, `sag` and `sensed` 0.
  */
 int32_t wa_planner_explore(struct WaController *controller,
                            const struct WaExploreTask *task,

@@ -455,6 +455,7 @@ fn the_c_abi_planner_update_does_not_allocate() {
         speed: 0.02,
         standoff: 0.03,
         max_speed: 0.06,
+        ..WaExploreTask::default()
     };
     let can = WaObstacle {
         size: std::mem::size_of::<WaObstacle>() as u32,

@@ -310,6 +310,7 @@ fn impossible_tasks_are_refused_with_cannot_do_and_the_reason() {
         speed: 0.02,
         standoff: 0.03,
         max_speed: 0.05,
+        ..WaExploreTask::default()
     };
     assert_eq!(unsafe { wa_planner_explore(c, &deep, &mut p) }, WA_ERR_CANNOT_DO);
     assert!(creation_error().contains("beyond the end of tunnel"), "{}", creation_error());
@@ -363,6 +364,7 @@ fn bad_arguments_are_codes_with_text() {
         speed: 0.02,
         standoff: 0.03,
         max_speed: 0.05,
+        ..WaExploreTask::default()
     };
     assert_eq!(unsafe { wa_planner_explore(c, &short, &mut p) }, WA_ERR_INVALID);
     assert!(creation_error().contains("2 or more"), "{}", creation_error());
@@ -534,16 +536,12 @@ fn the_grasp_report_is_refused_for_other_planners_and_bad_pointers() {
     unsafe { wa_controller_free(c) };
 }
 
-/// An exploration of a straight tunnel through the ABI (the ideal plant, the tunnel not given to the controller)
-/// goes align → insert → dwell → retract → done.
-#[test]
-fn an_exploration_through_the_c_abi_goes_through_its_phases_to_the_end() {
-    let s = Scenario::from_file("scenarios/hole-straight.toml").unwrap();
-    let TaskSpec::Explore(task) = TaskSpec::of(&s) else { panic!("not an exploration") };
+/// The C task of scenario `s`'s exploration, and the centreline values it points into (keep them alive).
+fn explore_task(s: &Scenario) -> (WaExploreTask, Vec<f64>) {
+    let TaskSpec::Explore(task) = TaskSpec::of(s) else { panic!("not an exploration") };
     let ObstacleShape::Tunnel(tunnel) = &task.tunnel.shape else { unreachable!() };
     let centreline: Vec<f64> = tunnel.centreline.iter().flat_map(|p| [p.x, p.y, p.z]).collect();
     let explore = WaExploreTask {
-        size: std::mem::size_of::<WaExploreTask>() as u32,
         base: wa_pose(&task.base),
         tunnel_pose: wa_pose(&task.tunnel.pose),
         centreline: centreline.as_ptr(),
@@ -554,7 +552,17 @@ fn an_exploration_through_the_c_abi_goes_through_its_phases_to_the_end() {
         speed: task.speed,
         standoff: task.standoff,
         max_speed: s.max_speed,
+        ..WaExploreTask::default()
     };
+    (explore, centreline)
+}
+
+/// An exploration of a straight tunnel through the ABI (the ideal plant, the tunnel not given to the controller)
+/// goes align → insert → dwell → retract → done.
+#[test]
+fn an_exploration_through_the_c_abi_goes_through_its_phases_to_the_end() {
+    let s = Scenario::from_file("scenarios/hole-straight.toml").unwrap();
+    let (explore, _centreline) = explore_task(&s);
     let c = controller(&s.robot_path);
     let mut p = null_mut();
     assert_eq!(unsafe { wa_planner_explore(c, &explore, &mut p) }, WA_OK, "{}", creation_error());
@@ -598,6 +606,36 @@ fn an_exploration_through_the_c_abi_goes_through_its_phases_to_the_end() {
     assert_eq!((last.phase, last.decision), (WA_PHASE_ALIGN, WA_DECISION_ABORT), "{last:?}");
     assert!(last.after >= 8.0 && last.t >= 8.0 && last.value > 0.05 && last.tolerance == 0.003, "{last:?}");
     assert_eq!(unsafe { wa_planner_timeouts(null(), &mut last) }, WA_ERR_NULL);
+    unsafe { wa_planner_free(p) };
+    unsafe { wa_controller_free(c) };
+}
+
+/// With sensors in the loop (`sensed` 1) the explore plan keeps, and checks, the safe distance plus the sensing
+/// margin, as the controller does: a passage with room between the two is planned without sensors and refused with
+/// them. A flag other than 0 or 1 is invalid, and a caller of the first layout (up to `max_speed`) is accepted.
+#[test]
+fn a_sensed_exploration_through_the_c_abi_keeps_the_sensing_margin() {
+    let s = Scenario::from_file("scenarios/hole-straight.toml").unwrap();
+    let (explore, _centreline) = explore_task(&s);
+    // 13 mm around the distal section: more than the safe distance (10 mm), less than it and the margin (15 mm).
+    let explore = WaExploreTask { radius: s.robot.sections.last().unwrap().body_radius + 0.013, ..explore };
+    let c = controller(&s.robot_path);
+    let mut p = null_mut();
+    assert_eq!(unsafe { wa_planner_explore(c, &explore, &mut p) }, WA_OK, "{}", creation_error());
+    unsafe { wa_planner_free(p) };
+    let mut p = null_mut();
+    let sensed = WaExploreTask { sensed: 1, ..explore };
+    assert_eq!(unsafe { wa_planner_explore(c, &sensed, &mut p) }, WA_ERR_CANNOT_DO);
+    let e = creation_error();
+    assert!(e.contains("13.0 mm of room") && e.contains("the sensing margin 5.0 mm"), "{e}");
+    assert!(p.is_null());
+    for bad in [WaExploreTask { sensed: 2, ..explore }, WaExploreTask { sag: 7, ..explore }] {
+        assert_eq!(unsafe { wa_planner_explore(c, &bad, &mut p) }, WA_ERR_INVALID);
+        assert!(creation_error().contains("must be 0 or 1"), "{}", creation_error());
+    }
+    // The first layout: the same bytes, `size` its length; the flags read as 0.
+    let first = WaExploreTask { size: std::mem::offset_of!(WaExploreTask, sag) as u32, ..sensed };
+    assert_eq!(unsafe { wa_planner_explore(c, &first, &mut p) }, WA_OK, "{}", creation_error());
     unsafe { wa_planner_free(p) };
     unsafe { wa_controller_free(c) };
 }

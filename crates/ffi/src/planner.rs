@@ -100,6 +100,16 @@ pub struct WaExploreTask {
     pub standoff: f64,
     /// Largest tip speed commanded, m/s (e.g. 0.05).
     pub max_speed: f64,
+    /// 1: the arm sags under gravity (a soft arm, e.g. pneumatic): every planned shape of the insertion is the
+    /// body's sagged equilibrium, from the robot file's `[sections.mechanics]`, and the controller is asked for the
+    /// shapes that sag into it; the phases judge the tip by the model less that command's offset
+    /// (`wholearm_plan::ExploreConfig::sag`); 0: the arm is its model (another value is `WA_ERR_INVALID`).
+    pub sag: u32,
+    /// 1: sensors shape the controller's estimate (`wa_tick` is given readings): the controller then keeps its
+    /// safe distance plus the sensing margin (`WaConfig`'s `sensing_margin`) from the wall, and the insertion is
+    /// planned, or refused, for that (`wholearm_plan::ExploreConfig::sensing_margin`); 0: no sensors (another value
+    /// is `WA_ERR_INVALID`).
+    pub sensed: u32,
 }
 
 /// A grasp: wrap the distal sections around an object, lift it, hold it and, if `use_place` is 1, set it down at
@@ -157,10 +167,10 @@ pub struct WaGraspTask {
 // pointer the caller owns, for which any bit pattern read over a null default is what the caller wrote. The grasp
 // task's first layout ended at `max_speed`; `mass`, an f64, begins right after it, so its offset is that layout's
 // size, a prefix of this one. Its second ended at `start_count` (a usize, so the layout's size is its end), where
-// `sag` begins.
+// `sag` begins. The explore task's first layout ended at `max_speed` (an f64), where `sag` begins.
 sized_structs!(
     WaReachTask,
-    WaExploreTask,
+    WaExploreTask[std::mem::offset_of!(WaExploreTask, sag)],
     WaGraspTask[std::mem::offset_of!(WaGraspTask, mass), std::mem::offset_of!(WaGraspTask, sag)],
     WaGraspReport
 );
@@ -182,7 +192,8 @@ impl Default for WaReachTask {
 }
 
 impl Default for WaExploreTask {
-    /// Identity poses and no centreline (a caller must give one); `size` = `sizeof(WaExploreTask)`.
+    /// Identity poses and no centreline (a caller must give one), no sag, no sensors; `size` =
+    /// `sizeof(WaExploreTask)`. The fields an older layout lacks take these values.
     fn default() -> Self {
         WaExploreTask {
             size: size_of::<WaExploreTask>() as u32,
@@ -196,6 +207,8 @@ impl Default for WaExploreTask {
             speed: 0.0,
             standoff: 0.0,
             max_speed: 0.05,
+            sag: 0,
+            sensed: 0,
         }
     }
 }
@@ -458,7 +471,11 @@ pub unsafe extern "C" fn wa_planner_reach(
 }
 
 /// Creates an exploration planner (as [`wa_planner_reach`]). `WA_ERR_CANNOT_DO`: the centreline does not make a
-/// tunnel, or the depth is beyond its end. The controller is not given the tunnel as an obstacle by this call.
+/// tunnel, the depth is beyond its end or beyond the arm's reach, a section that must enter has less room than the
+/// controller keeps (its safe distance, plus the sensing margin with `sensed` 1), or no sequence of shapes inside
+/// the passage reaches the depth. `WA_ERR_INVALID`: `sag` or `sensed` not 0 or 1, or numbers not finite. The
+/// controller is not given the tunnel as an obstacle by this call. The struct grew under `WA_ABI_VERSION` 2: a
+/// caller built against its first layout (up to `max_speed`) is still accepted, `sag` and `sensed` 0.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn wa_planner_explore(
     controller: *mut WaController,
@@ -486,8 +503,17 @@ pub unsafe extern "C" fn wa_planner_explore(
             speed: t.speed,
             standoff: t.standoff,
         };
-        let safe_distance = c.controller.config().collision.safe_distance;
-        let config = ExploreConfig { max_speed: t.max_speed, safe_distance, ..ExploreConfig::default() };
+        let flag = |v: u32, name: &str| match v {
+            0 => Ok(false),
+            1 => Ok(true),
+            other => Err(format!("WaExploreTask.{name} = {other}: must be 0 or 1")),
+        };
+        let (sag, sensed) = (flag(t.sag, "sag")?, flag(t.sensed, "sensed")?);
+        let config = c.controller.config();
+        let safe_distance = config.collision.safe_distance;
+        let sensing_margin = if sensed { config.sensing.margin } else { 0.0 };
+        let config =
+            ExploreConfig { max_speed: t.max_speed, safe_distance, sensing_margin, sag, ..ExploreConfig::default() };
         Ok(Planned::of(ExplorePlanner { config }.plan(&task, c.controller.robot())?))
     })
 }
