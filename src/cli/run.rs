@@ -51,6 +51,14 @@ pub fn summary_text(s: &Summary) -> String {
     if let Some(note) = s.plan_note {
         line!("  plan note                 {note}");
     }
+    if let Some(p) = &s.plan_search {
+        line!(
+            "  planner                   {:.3} s before the arm moved, {} SQP iterations, largest constraint residual {:.1e}",
+            p.time,
+            p.iterations,
+            p.violation
+        );
+    }
     let clearance = s.min_clearance.map_or("none within influence".to_string(), |c| format!("{:.4} m", c));
     line!("  smallest clearance        {clearance} (the controller's, on its model)");
     let truth = match (s.min_true_clearance, &s.min_true_clearance_of, s.min_true_clearance_at) {

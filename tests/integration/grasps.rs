@@ -111,8 +111,12 @@ fn on_octarm4_the_planned_lift_keeps_the_ring_level_without_the_orientation_row(
 #[test]
 fn on_octarm_the_lift_tilts_the_ring_as_documented() {
     let summary = |path: &str| run_with(&Scenario::from_file(path).unwrap(), &Cancel::new(), |_| {}).unwrap();
-    let note = summary("scenarios/grasp-cylinder.toml").plan_note;
+    let cylinder = summary("scenarios/grasp-cylinder.toml");
+    let note = cylinder.plan_note;
     assert!(note.is_some_and(|n| n.contains("tilts the wrapped ring")), "the summary says so: {note:?}");
+    // The summary carries the planner's search too: its residual is the plan's (results/grasp-plan.md: 0 to 1e-6).
+    let search = cylinder.plan_search.expect("a grasp is planned by a search");
+    assert!(search.iterations > 0 && search.time > 0.0 && search.violation < 1e-3, "{search:?}");
     assert_eq!(summary(OCTARM4_GRASPS[0]).plan_note, None, "octarm4 holds the ring: nothing to say");
     let (tilt, rise) = ring_tilt_and_rise("scenarios/grasp-cylinder.toml", None);
     assert!((5f64.to_radians()..20f64.to_radians()).contains(&tilt), "the ring tilts {:.2}°", tilt.to_degrees());

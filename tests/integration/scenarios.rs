@@ -145,12 +145,17 @@ fn a_tight_bent_tunnel_is_explored_to_its_depth() {
     assert!(depth.pass && depth.value >= 0.155, "{depth:?}");
     assert!(summary.timeouts.is_empty(), "{:?}", summary.timeouts);
     assert!(!summary.unexpected && summary.max_penetration == 0.0, "{}", summary.verdict);
+    // The planner's search is in the summary: its iterations, its time, and a residual within the keyframes'
+    // tolerance (0.05: half a millimetre).
+    let search = summary.plan_search.expect("an insertion is planned by a search");
+    assert!(search.iterations > 0 && search.time > 0.0 && search.violation <= 0.05, "{search:?}");
 }
 
 #[test]
 fn reach_pillar() {
     let s = check("scenarios/reach-pillar.toml");
     assert!(s.final_tip_error.unwrap() < 0.005);
+    assert_eq!(s.plan_search, None, "a reach is planned without a search");
     // The pillar constrained the motion: the arm came within the influence distance of it.
     assert!(s.min_clearance.unwrap() < 0.02);
     // On the ideal plant the true body is the model's: the physics check's clearance is the controller's, which

@@ -195,6 +195,17 @@ pub struct SensorsSummary {
     pub holding_ticks: usize,
 }
 
+/// How a planner's nonlinear search went (a grasp's shapes, an insertion's keyframes), as the run's summary has it.
+#[derive(Clone, Copy, Debug, Default, Serialize, PartialEq)]
+pub struct PlanSearch {
+    /// SQP iterations over every start and shape.
+    pub iterations: usize,
+    /// Largest constraint residual of a shape the plan uses (max(0, max c); 0.1 per mm of clearance).
+    pub violation: f64,
+    /// The planner's time, s (in the run's wall time, one core).
+    pub time: f64,
+}
+
 /// Everything a run measured, and its verdict.
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct Summary {
@@ -220,6 +231,8 @@ pub struct Summary {
     pub criteria: Vec<Criterion>,
     /// What the plan said, before the arm moved, it would not do that the task may expect (`Plan::note`).
     pub plan_note: Option<&'static str>,
+    /// How the planner's search went, before the arm moved (`Plan::search`; null for a plan made without one).
+    pub plan_search: Option<PlanSearch>,
     /// Smallest clearance between the arm's capsules and any obstacle the controller saw, m (None: never within
     /// its influence distance).
     pub min_clearance: Option<f64>,

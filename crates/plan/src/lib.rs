@@ -47,7 +47,7 @@ pub mod task;
 
 pub use explore::{ExploreConfig, ExplorePlan, ExplorePlanner};
 pub use grasp::{GraspConfig, GraspPlan, GraspPlanner, GraspReport};
-pub use planner::{CannotDo, Decision, Observation, Phase, Plan, Planner, Step, TimedOut};
+pub use planner::{CannotDo, Decision, Observation, Phase, Plan, Planner, SearchReport, Step, TimedOut};
 pub use reach::{OutOfReach, ReachConfig, ReachPlan, ReachPlanner};
 pub use task::{ExploreTask, GraspTask, ReachTask, TargetMotion, TunnelFrame};
 

@@ -197,6 +197,24 @@ pub trait Plan: Send {
     fn wrapping(&self) -> Option<std::ops::Range<usize>> {
         None
     }
+
+    /// How the planner's search went, for a plan found by one (the grasp's shapes, the insertion's keyframes);
+    /// `None` for a plan made without a search (a reach).
+    fn search(&self) -> Option<SearchReport> {
+        None
+    }
+}
+
+/// How a planner's nonlinear search went (sequential QP with Clarabel subproblems): what every plan found by one
+/// reports, whatever its task.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SearchReport {
+    /// SQP iterations over every start and shape.
+    pub iterations: usize,
+    /// Largest constraint residual of a shape the plan uses (max(0, max c); 0.1 per mm of clearance).
+    pub violation: f64,
+    /// The planner's time, s (one core).
+    pub time: f64,
 }
 
 /// Turns a task description into a [`Plan`], checking before the arm moves that the robot can do it.

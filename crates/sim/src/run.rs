@@ -13,7 +13,7 @@ use wholearm_core::kinematics::Body;
 use wholearm_core::robot::ArmState;
 use wholearm_core::world::{Obstacle, ObstacleError, ObstacleId, ObstacleSet};
 use wholearm_log::{Backpressure, LogSetup};
-use wholearm_outcome::{Criterion, Latency, OBJECT_SLIPPED, PhaseSpan, PhaseTimeout, Summary, TickView};
+use wholearm_outcome::{Criterion, Latency, OBJECT_SLIPPED, PhaseSpan, PhaseTimeout, PlanSearch, Summary, TickView};
 use wholearm_plan::{CannotDo, Observation, Plan, Step};
 
 use crate::plan::TaskSpec;
@@ -507,6 +507,11 @@ impl<'s> Harness<'s> {
             unexpected,
             criteria,
             plan_note: self.plan.note(),
+            plan_search: self.plan.search().map(|r| PlanSearch {
+                iterations: r.iterations,
+                violation: r.violation,
+                time: r.time,
+            }),
             min_clearance: safety.min_clearance.is_finite().then_some(safety.min_clearance),
             min_true_clearance: true_clearance.is_finite().then_some(true_clearance),
             min_true_clearance_at: true_clearance.is_finite().then_some(true_clearance_at),

@@ -19,7 +19,7 @@ use wholearm_core::world::convert::to_isometry;
 
 use crate::arm::{Arm, Clearances};
 use crate::planner::{
-    CannotDo, Decision, Observation, Phase, Plan, Planner, Stage, Step, TimedOut, not_negative, positive,
+    CannotDo, Decision, Observation, Phase, Plan, Planner, SearchReport, Stage, Step, TimedOut, not_negative, positive,
 };
 use crate::task::{ExploreTask, TunnelFrame};
 use insertion::{Insertion, POINT_FRACTIONS, Passage};
@@ -330,6 +330,11 @@ impl ExplorePlan {
 }
 
 impl Plan for ExplorePlan {
+    fn search(&self) -> Option<SearchReport> {
+        let r = self.insertion.report();
+        Some(SearchReport { iterations: r.iterations, violation: r.violation, time: r.time })
+    }
+
     fn update(&mut self, o: &Observation, command: &mut Command) -> Step {
         crate::clear(command);
         let c = self.config;

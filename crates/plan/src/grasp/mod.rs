@@ -37,7 +37,7 @@ use wholearm_core::kinematics::{BackbonePoint, ChainState, Shape};
 use wholearm_core::robot::{Payload, Robot};
 
 use crate::planner::{
-    CannotDo, Decision, Observation, Phase, Plan, Planner, Stage, Step, TimedOut, not_negative, positive,
+    CannotDo, Decision, Observation, Phase, Plan, Planner, SearchReport, Stage, Step, TimedOut, not_negative, positive,
 };
 use crate::sqp::SqpConfig;
 use crate::task::GraspTask;
@@ -925,6 +925,11 @@ fn ease(t: f64) -> f64 {
 }
 
 impl Plan for GraspPlan {
+    fn search(&self) -> Option<SearchReport> {
+        let r = &self.report;
+        Some(SearchReport { iterations: r.iterations, violation: r.violation.max(r.keyframe_violation), time: r.time })
+    }
+
     /// With one section below the wrap, the lift tilts the ring.
     fn note(&self) -> Option<&'static str> {
         (self.first < 2).then_some(
