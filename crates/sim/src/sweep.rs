@@ -403,8 +403,8 @@ fn finish(
             FamilyLine { family, instances, runs, passed, success_rate: rate, min_success: min, unexpected: rate < min }
         })
         .collect();
-    let unexpected = runs.iter().filter(|r| r.family.is_none() && r.unexpected).count()
-        + families.iter().filter(|f| f.unexpected).count();
+    let (lone, below) = unexpected_parts(&runs, &families);
+    let unexpected = lone + below;
     let run_time = runs.iter().map(|r| r.wall_time).sum();
     let Parts { inputs, jobs, interrupted, not_run } = parts;
     Report { shard, slice, inputs, jobs, runs, interrupted, not_run, families, unexpected, run_time }
@@ -485,6 +485,32 @@ pub fn merge(reports: Vec<(String, Report)>) -> Result<Report, SweepError> {
     Ok(finish("merged".into(), (1, 1), parts, runs, &min_success))
 }
 
+/// The two parts of a sweep's `unexpected` count: stand-alone runs with an unexpected verdict, and families below
+/// their expected success rate.
+fn unexpected_parts(runs: &[RunLine], families: &[FamilyLine]) -> (usize, usize) {
+    (
+        runs.iter().filter(|r| r.family.is_none() && r.unexpected).count(),
+        families.iter().filter(|f| f.unexpected).count(),
+    )
+}
+
+/// What the sweep's `unexpected` count is made of, in words: stand-alone runs with an unexpected verdict and
+/// families below their expected success rate (a family's runs are judged by its rate, not one by one).
+fn unexpected_words(r: &Report) -> String {
+    let (runs, families) = unexpected_parts(&r.runs, &r.families);
+    let plural = |n: usize, one: &str, many: &str| format!("{n} {}", if n == 1 { one } else { many });
+    match (runs, families) {
+        (0, 0) => "none unexpected".into(),
+        (r, 0) => plural(r, "run unexpected", "runs unexpected"),
+        (0, f) => plural(f, "family below its expected rate", "families below their expected rate"),
+        (r, f) => format!(
+            "{} and {}",
+            plural(r, "run unexpected", "runs unexpected"),
+            plural(f, "family below its expected rate", "families below their expected rate")
+        ),
+    }
+}
+
 /// The report as a Markdown page.
 pub fn markdown(r: &Report, header: &str) -> String {
     use std::fmt::Write;
@@ -538,8 +564,7 @@ pub fn markdown(r: &Report, header: &str) -> String {
             );
         }
     }
-    let _ =
-        writeln!(o, "\n{} runs, {} unexpected; {:.1} s of run time in all.", r.runs.len(), r.unexpected, r.run_time);
+    let _ = writeln!(o, "\n{} runs, {}; {:.1} s of run time in all.", r.runs.len(), unexpected_words(r), r.run_time);
     if r.interrupted {
         let stopped = r.runs.iter().filter(|l| l.verdict == "interrupted").count();
         let _ = writeln!(
@@ -599,6 +624,30 @@ mod tests {
             Err(SweepError::Merge(m)) => m,
             other => panic!("merged: {other:?}"),
         }
+    }
+
+    /// The report's last line says what its unexpected count is made of: stand-alone runs, and families below
+    /// their rate (whose runs are not counted one by one).
+    #[test]
+    fn the_unexpected_count_is_told_as_runs_and_families() {
+        let (_, mut report) = shard(1, 1, 3);
+        assert!(markdown(&report, "# t").contains("3 runs, none unexpected;"));
+        report.runs[0].unexpected = true;
+        report.runs[1].family = Some("f".into());
+        report.runs[1].unexpected = true;
+        report.families.push(FamilyLine {
+            family: "f".into(),
+            instances: 1,
+            runs: 1,
+            passed: 0,
+            success_rate: 0.0,
+            min_success: 0.95,
+            unexpected: true,
+        });
+        let md = markdown(&report, "# t");
+        assert!(md.contains("3 runs, 1 run unexpected and 1 family below its expected rate;"), "{md}");
+        report.runs[0].unexpected = false;
+        assert!(markdown(&report, "# t").contains("3 runs, 1 family below its expected rate;"));
     }
 
     /// A grasp's push and place error go into the report's headline cell after the rise, each only when measured;
