@@ -1,4 +1,4 @@
-//! What the exact passage wall (`scene/wall.rs`) saves a tunnel run's physics step against the wall as convex
+//! What the exact passage wall (`scene/solid.rs`) saves a tunnel run's physics step against the wall as convex
 //! pieces (with the cull of far pairs, `scene/cull.rs`): runs each scenario once, records the arm's commanded shape
 //! at every physics step, then replays that sequence through two copies of the run's scene, one with each wall
 //! model, stepping them alternately (which goes first alternates too), so both see the same machine load. Prints

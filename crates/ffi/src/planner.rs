@@ -503,17 +503,9 @@ pub unsafe extern "C" fn wa_planner_explore(
             speed: t.speed,
             standoff: t.standoff,
         };
-        let flag = |v: u32, name: &str| match v {
-            0 => Ok(false),
-            1 => Ok(true),
-            other => Err(format!("WaExploreTask.{name} = {other}: must be 0 or 1")),
-        };
-        let (sag, sensed) = (flag(t.sag, "sag")?, flag(t.sensed, "sensed")?);
-        let config = c.controller.config();
-        let safe_distance = config.collision.safe_distance;
-        let sensing_margin = if sensed { config.sensing.margin } else { 0.0 };
-        let config =
-            ExploreConfig { max_speed: t.max_speed, safe_distance, sensing_margin, sag, ..ExploreConfig::default() };
+        let (sag, sensed) = (flag(t.sag, "WaExploreTask.sag")?, flag(t.sensed, "WaExploreTask.sensed")?);
+        let config = ExploreConfig { max_speed: t.max_speed, sag, ..ExploreConfig::default() }
+            .keeping(c.controller.config(), sensed);
         Ok(Planned::of(ExplorePlanner { config }.plan(&task, c.controller.robot())?))
     })
 }
@@ -541,16 +533,21 @@ pub unsafe extern "C" fn wa_planner_grasp(
     create(controller, task, out, |t, c| {
         let robot = c.controller.robot();
         let task = grasp_task(t, robot, &c.obstacles)?;
-        let sag = match t.sag {
-            0 => false,
-            1 => true,
-            other => return Err(format!("WaGraspTask.sag = {other}: must be 0 or 1").into()),
-        };
+        let sag = flag(t.sag, "WaGraspTask.sag")?;
         let config = GraspConfig { max_speed: t.max_speed, sag, ..GraspConfig::default() };
         let plan = GraspPlanner { config }.plan(&task, robot)?;
         let report = Some(grasp_report(plan.report()));
         Ok(Planned { plan: Box::new(plan), report })
     })
+}
+
+/// A task struct's 0-or-1 field `field` (`Struct.field`) as a flag; another value is refused, naming it.
+fn flag(v: u32, field: &str) -> Result<bool, Refused> {
+    match v {
+        0 => Ok(false),
+        1 => Ok(true),
+        other => Err(format!("{field} = {other}: must be 0 or 1").into()),
+    }
 }
 
 /// The Rust task of a caller's grasp task on `robot`, with the controller's `obstacles` (base frame) in the world
@@ -567,11 +564,10 @@ fn grasp_task(t: &WaGraspTask, robot: &Robot, obstacles: &ObstacleSet) -> Result
             return Err(format!("WaGraspTask.{name} = {v}: must be 0 or more and finite").into());
         }
     }
-    let place = match t.use_place {
-        0 => None,
-        1 if t.place.iter().all(|v| v.is_finite()) => Some(Vector3::from(t.place)),
-        1 => return Err(format!("WaGraspTask.place = {:?}: must be finite", t.place).into()),
-        other => return Err(format!("WaGraspTask.use_place = {other}: must be 0 or 1").into()),
+    let place = match flag(t.use_place, "WaGraspTask.use_place")? {
+        false => None,
+        true if t.place.iter().all(|v| v.is_finite()) => Some(Vector3::from(t.place)),
+        true => return Err(format!("WaGraspTask.place = {:?}: must be finite", t.place).into()),
     };
     let start = match (t.start.is_null(), t.start_count) {
         (true, 0) => None,

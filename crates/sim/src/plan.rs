@@ -77,15 +77,13 @@ impl TaskSpec {
                 Box::new(ReachPlanner { config }.plan(task, &s.robot)?)
             }
             TaskSpec::Explore(task) => {
-                let safe_distance = s.controller.collision.safe_distance;
+                let sensed = !s.sensors.is_empty();
                 // A soft arm sags: without sensors the plan commands what sags into its shapes (the controller's
                 // model goes to the command); with them the tasks are measured on the sensed arm, which is to be
                 // at the planned shapes themselves.
-                let sag = matches!(s.plant, PlantKind::Compliant { .. }) && s.sensors.is_empty();
-                // With sensors in the loop the tick keeps the sensing margin beyond the safe distance too.
-                let sensing_margin = if s.sensors.is_empty() { 0.0 } else { s.controller.sensing.margin };
+                let sag = matches!(s.plant, PlantKind::Compliant { .. }) && !sensed;
                 let config =
-                    ExploreConfig { max_speed, safe_distance, sensing_margin, sag, ..ExploreConfig::default() };
+                    ExploreConfig { max_speed, sag, ..ExploreConfig::default() }.keeping(&s.controller, sensed);
                 Box::new(ExplorePlanner { config }.plan(task, &s.robot)?)
             }
             TaskSpec::Grasp(task, _, ring_weight, sag) => {

@@ -499,16 +499,14 @@ fn unexpected_parts(runs: &[RunLine], families: &[FamilyLine]) -> (usize, usize)
 fn unexpected_words(r: &Report) -> String {
     let (runs, families) = unexpected_parts(&r.runs, &r.families);
     let plural = |n: usize, one: &str, many: &str| format!("{n} {}", if n == 1 { one } else { many });
-    match (runs, families) {
-        (0, 0) => "none unexpected".into(),
-        (r, 0) => plural(r, "run unexpected", "runs unexpected"),
-        (0, f) => plural(f, "family below its expected rate", "families below their expected rate"),
-        (r, f) => format!(
-            "{} and {}",
-            plural(r, "run unexpected", "runs unexpected"),
-            plural(f, "family below its expected rate", "families below their expected rate")
-        ),
+    let mut parts = Vec::new();
+    if runs > 0 {
+        parts.push(plural(runs, "run unexpected", "runs unexpected"));
     }
+    if families > 0 {
+        parts.push(plural(families, "family below its expected rate", "families below their expected rate"));
+    }
+    if parts.is_empty() { "none unexpected".into() } else { parts.join(" and ") }
 }
 
 /// The report as a Markdown page.

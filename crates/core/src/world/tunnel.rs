@@ -26,6 +26,9 @@ pub struct Tunnel {
     pub radius: f64,
 }
 
+/// A signed distance and the direction it grows in.
+type Term = (f64, Vector3<f64>);
+
 /// Closest point on segment [a, b] to p, and its parameter in [0, 1].
 pub fn closest_on_segment(p: &Vector3<f64>, a: &Vector3<f64>, b: &Vector3<f64>) -> (Vector3<f64>, f64) {
     let ab = b - a;
@@ -170,17 +173,20 @@ impl Tunnel {
         best
     }
 
+    /// The solid's two terms at p, each a signed distance and the direction it grows in: the block's, and the
+    /// tube's (R less the distance to the centreline, toward the centreline); and the nearest segment's index.
+    fn terms(&self, p: &Vector3<f64>) -> (Term, Term, usize) {
+        let block = box_signed_distance(p, &self.block_half_extents);
+        let (i, c, _, d2) = self.nearest_segment(p);
+        let dist = d2.sqrt();
+        let g = if dist > 0.0 { (c - p) / dist } else { Vector3::zeros() };
+        (block, (self.radius - dist, g), i)
+    }
+
     /// Signed distance from p (tunnel frame) to the solid and the direction in which it grows.
     pub fn signed_distance(&self, p: &Vector3<f64>) -> (f64, Vector3<f64>) {
-        let (sd_box, g_box) = box_signed_distance(p, &self.block_half_extents);
-        let (c, dist) = self.closest_on_centreline(p);
-        let sd_tube = self.radius - dist;
-        if sd_box >= sd_tube {
-            (sd_box, g_box)
-        } else {
-            let g = if dist > 0.0 { (c - p) / dist } else { Vector3::zeros() };
-            (sd_tube, g)
-        }
+        let (block, tube, _) = self.terms(p);
+        if block.0 >= tube.0 { block } else { tube }
     }
 
     /// [`Tunnel::signed_distance`] with the rim of a mouth rounded: in front of a mouth (outside the block and
@@ -189,11 +195,8 @@ impl Tunnel {
     /// squares, not their maximum. Elsewhere, and at an oblique mouth, the same as `signed_distance`; never less.
     /// The physics check's contacts use it (`wholearm-sim`'s exact wall); the controller keeps the conservative one.
     pub fn signed_distance_rounded(&self, p: &Vector3<f64>) -> (f64, Vector3<f64>) {
-        let (sd_box, g_box) = box_signed_distance(p, &self.block_half_extents);
-        let (c, dist) = self.closest_on_centreline(p);
-        let sd_tube = self.radius - dist;
-        let g_tube = if dist > 0.0 { (c - p) / dist } else { Vector3::zeros() };
-        if sd_box > 0.0 && sd_tube > 0.0 && self.direction_at(p).dot(&g_box).abs() > 0.999 {
+        let ((sd_box, g_box), (sd_tube, g_tube), i) = self.terms(p);
+        if sd_box > 0.0 && sd_tube > 0.0 && self.segment_direction(i).dot(&g_box).abs() > 0.999 {
             let d = sd_box.hypot(sd_tube);
             return (d, (g_box * sd_box + g_tube * sd_tube) / d);
         }
@@ -220,7 +223,12 @@ impl Tunnel {
     /// Unit direction of the centreline at the point closest to p.
     pub fn direction_at(&self, p: &Vector3<f64>) -> Vector3<f64> {
         let (i, _, _, d2) = self.nearest_segment(p);
-        if d2.is_finite() { (self.centreline[i + 1] - self.centreline[i]).normalize() } else { Vector3::z() }
+        if d2.is_finite() { self.segment_direction(i) } else { Vector3::z() }
+    }
+
+    /// Unit direction of the centreline's segment `i`.
+    fn segment_direction(&self, i: usize) -> Vector3<f64> {
+        (self.centreline[i + 1] - self.centreline[i]).normalize()
     }
 }
 

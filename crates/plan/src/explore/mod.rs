@@ -12,7 +12,7 @@ mod insertion;
 pub use insertion::InsertionReport;
 
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
-use wholearm_core::control::{Command, PointTarget, PoseTarget, ShapeTarget, TipCommand};
+use wholearm_core::control::{Command, ControllerConfig, PointTarget, PoseTarget, ShapeTarget, TipCommand};
 use wholearm_core::kinematics::BackbonePoint;
 use wholearm_core::robot::Robot;
 use wholearm_core::world::convert::to_isometry;
@@ -109,6 +109,13 @@ impl Default for ExploreConfig {
 }
 
 impl ExploreConfig {
+    /// This configuration with the clearance `controller` keeps from the wall: its safe distance, and with sensors
+    /// in the loop (`sensed`) its sensing margin too.
+    pub fn keeping(self, controller: &ControllerConfig, sensed: bool) -> Self {
+        let sensing_margin = if sensed { controller.sensing.margin } else { 0.0 };
+        ExploreConfig { safe_distance: controller.collision.safe_distance, sensing_margin, ..self }
+    }
+
     /// The clearance the tick keeps from the wall: the safe distance plus the sensing margin, m.
     pub fn kept_distance(&self) -> f64 {
         self.safe_distance + self.sensing_margin
@@ -604,10 +611,6 @@ mod tests {
         assert_eq!((step.phase, step.timed_out), (Phase::Insert, None));
     }
 
-    /// The insertion is planned before the arm moves as whole-arm shapes at every keyframe depth: the tip on the
-    /// centreline, every body at least the safe distance from the wall, the advance shared among the sections
-    /// (more than one section lengthens, none runs to its limit); inside, each tick asks for the planned backbone
-    /// (every section's middle and end, the tip by the pose task) and each section's planned length.
     /// On an arm that sags, each keyframe is commanded as what sags into the planned shape: the statics' sagged
     /// arm of the command has its tip on the centreline (to within the fit's residual), the command's own tip is
     /// off it by the sag the keyframe records, and the tick's tip target is there.
@@ -645,6 +648,10 @@ mod tests {
         assert!((target.pose.translation.vector - (p + sag)).norm() < 1e-9, "the align goes to the command's tip");
     }
 
+    /// The insertion is planned before the arm moves as whole-arm shapes at every keyframe depth: the tip on the
+    /// centreline, every body at least the safe distance from the wall, the advance shared among the sections
+    /// (more than one section lengthens, none runs to its limit); inside, each tick asks for the planned backbone
+    /// (every section's middle and end, the tip by the pose task) and each section's planned length.
     #[test]
     fn the_insertion_is_planned_as_whole_arm_shapes_that_share_the_advance() {
         let robot = octarm();
