@@ -261,6 +261,7 @@ fn queueing_a_log_record_does_not_allocate() {
     let recorder = Recorder::start(LogSetup {
         queue: 64,
         backpressure: Backpressure::Drop,
+        provenance: None,
         ..wholearm::run::log_setup(&s, &path)
     })
     .unwrap();

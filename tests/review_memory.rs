@@ -79,6 +79,7 @@ fn synthetic_log(dir: &Path, ticks: u64) -> PathBuf {
         scene_every: 10,
         queue: 64,
         backpressure: Backpressure::Wait,
+        provenance: None,
     })
     .unwrap();
     let home = robot.home_shapes();

@@ -20,7 +20,8 @@ macro_rules! exit_codes {
   0    success: every verdict as expected (an expected failure included); soak: no tick broke the guarantee
   1    bad input or a failed computation (one line on stderr naming the file, field or flag, and the value)
   2    usage error (unknown flag, missing argument)
-  3    run, sweep or merge with an unexpected verdict; soak in which a tick broke the guarantee
+  3    run, sweep or merge with an unexpected verdict; soak in which a tick broke the guarantee; compare --same
+       of reports that differ
   130  run or sweep stopped by a signal: SIGINT (Ctrl-C), SIGTERM (Slurm's time limit, scancel) or SIGHUP. Runs
        stop at their next tick, their logs are finished and their summaries written with the verdict
        \"interrupted\"; a sweep writes its report, listing the runs interrupted and the jobs that did not run.
@@ -43,6 +44,12 @@ const SWEEP_HELP: &str = concat!(
 const MERGE_HELP: &str = concat!(
     "Refuses (exit 1) reports that are not exactly the N shards of one sweep: a shard missing or given twice, \
      shards of different splits, of different scenario files or file contents, or an interrupted shard.\n\n",
+    exit_codes!()
+);
+const COMPARE_HELP: &str = concat!(
+    "Per family: each report's success rate with its Wilson 95 % interval, the change, and whether the intervals \
+     are disjoint; per run (matched by scenario name): the runs that changed verdict and those whose measurements \
+     changed (timings aside). With --same, exit 3 unless none did.\n\n",
     exit_codes!()
 );
 const ROBOTS_HELP: &str = concat!(
@@ -80,6 +87,8 @@ enum Command {
     Sweep(sweep::SweepArgs),
     /// Merge shard reports of a sweep into one (exit code 3 on an unexpected verdict).
     Merge(sweep::MergeArgs),
+    /// Compare two sweep reports per family and per run (with --same, exit code 3 unless they agree).
+    Compare(sweep::CompareArgs),
     /// Summarise a run's log (log.mcap); export CSV, render plots.
     Review(review::ReviewArgs),
     /// Tick the controller millions of times on random robots, starts, obstacles, commands and faults, checking
@@ -207,6 +216,7 @@ pub fn run() -> anyhow::Result<Outcome> {
             sweep::sweep(&args, &cancel).map(|fine| verdict(cancel.is_cancelled(), fine))
         }
         Command::Merge(args) => sweep::merge(&args).map(|fine| verdict(false, fine)),
+        Command::Compare(args) => sweep::compare(&args).map(|fine| verdict(false, fine)),
         Command::Review(args) => ok(review::review(&args)),
         Command::Soak(args) => soak::soak_command(&args).map(|fine| verdict(false, fine)),
     }

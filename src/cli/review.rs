@@ -30,6 +30,18 @@ pub fn review(args: &ReviewArgs) -> anyhow::Result<()> {
         }
     })?;
     super::emit(review::text(&reviewer.finish(&end)).trim_end())?;
+    // What produced the run, if the log recorded it (logs of the real-time plug-in and older logs do not).
+    if let Ok(p) = wholearm::log::provenance::read(&args.log) {
+        let instance =
+            p.instance.map_or(String::new(), |k| format!(", instance {k} of {}", p.family.as_deref().unwrap_or("?")));
+        super::emit(&format!(
+            "  recorded by              wholearm {} at commit {}: {}{instance} (rerun: wholearm run --from {})",
+            p.version,
+            p.commit,
+            p.scenario_file,
+            args.log.display()
+        ))?;
+    }
     if let Some(dir) = &args.csv {
         for f in review::write_csv(&args.log, dir)? {
             super::emit(&format!("  wrote {}", f.display()))?;

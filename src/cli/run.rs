@@ -15,12 +15,18 @@ use wholearm::scenario::Scenario;
 #[command(after_help = super::RUN_HELP)]
 pub struct RunArgs {
     /// Scenario file (TOML), e.g. scenarios/grasp-cylinder.toml.
-    pub scenario: PathBuf,
+    #[arg(required_unless_present = "from")]
+    pub scenario: Option<PathBuf>,
     /// For a family file ([family]): the instance to run, 0 ≤ K < family.count (required for a family; `sweep`
     /// runs them all).
     #[arg(long, value_name = "K")]
     pub instance: Option<usize>,
-    /// Output directory (default: results/runs/<scenario name>, `#` as `_` for an instance).
+    /// Run again exactly what the log LOG recorded: its scenario and robot files' text and its family instance,
+    /// from the log alone (no scenario or robot file is read).
+    #[arg(long, value_name = "LOG", conflicts_with_all = ["scenario", "instance"])]
+    pub from: Option<PathBuf>,
+    /// Output directory (default: results/runs/<scenario name>, `#` as `_` for an instance; with --from, rerun/
+    /// beside the log).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Do not write log.mcap.
@@ -167,10 +173,22 @@ fn contact_text(s: &Summary) -> String {
 
 /// Runs the scenario until its end or `cancel`.
 pub fn run_command(args: &RunArgs, cancel: &Cancel) -> anyhow::Result<bool> {
-    let scenario = load(&args.scenario, args.instance)?;
-    let out = args.out.clone().unwrap_or_else(|| wholearm::sweep::run_dir(Path::new("results/runs"), &scenario.name));
+    let (scenario, origin, default_out) = match (&args.from, &args.scenario) {
+        (Some(log), _) => {
+            let s = from_log(log)?;
+            let dir = log.parent().unwrap_or(Path::new(".")).join("rerun");
+            (s, log.display().to_string(), dir)
+        }
+        (None, Some(path)) => {
+            let s = load(path, args.instance)?;
+            let dir = wholearm::sweep::run_dir(Path::new("results/runs"), &s.name);
+            (s, path.display().to_string(), dir)
+        }
+        (None, None) => anyhow::bail!("give a scenario file, or --from LOG"),
+    };
+    let out = args.out.clone().unwrap_or(default_out);
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-    let context = || format!("running {}", args.scenario.display());
+    let context = || format!("running {origin}");
     let (summary, log) = if args.no_log {
         (run(&scenario, cancel).with_context(context)?, None)
     } else {
@@ -182,7 +200,7 @@ pub fn run_command(args: &RunArgs, cancel: &Cancel) -> anyhow::Result<bool> {
         super::emit(&format!(
             "instance {k} of family {} ({}): {}",
             scenario.family_name.as_deref().unwrap_or("?"),
-            args.scenario.display(),
+            scenario.path.display(),
             values.join(", ")
         ))?;
     }
@@ -201,6 +219,30 @@ pub fn run_command(args: &RunArgs, cancel: &Cancel) -> anyhow::Result<bool> {
         .with_context(|| format!("writing {}", path.display()))?;
     super::emit(&format!("  summary                   {}", path.display()))?;
     Ok(!summary.unexpected)
+}
+
+/// The scenario a log recorded ([`wholearm::log::provenance`]), and a note on stdout of what recorded it, with a
+/// warning when this binary is another version or commit (the rerun may then differ).
+fn from_log(log: &Path) -> anyhow::Result<Scenario> {
+    let p = wholearm::log::provenance::read(log)?;
+    let scenario =
+        scenario::from_provenance(&p).with_context(|| format!("{}: the scenario it recorded", log.display()))?;
+    let (version, commit) = (wholearm::outcome::VERSION, wholearm::outcome::BUILD_COMMIT);
+    super::emit(&format!(
+        "rerun of {} ({}{}), recorded by wholearm {} at commit {}",
+        log.display(),
+        p.scenario_file,
+        p.instance.map_or(String::new(), |k| format!(" instance {k}")),
+        p.version,
+        p.commit
+    ))?;
+    if p.version != version || p.commit != commit || commit.ends_with("-dirty") {
+        eprintln!(
+            "warning: this is wholearm {version} at commit {commit}, the log's was {} at {}: the rerun may differ",
+            p.version, p.commit
+        );
+    }
+    Ok(scenario)
 }
 
 /// The scenario `path` describes: the file itself, or instance `instance` of the family it declares. A family

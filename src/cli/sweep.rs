@@ -26,6 +26,51 @@ pub struct SweepArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Which runs keep their MCAP log: none (fastest; a log is about a third of a run's CPU and ~3 MB), failed
+    /// (every run writes one, kept if the run did not pass), or all.
+    #[arg(long, value_enum, default_value = "all")]
+    pub logs: LogsArg,
+    /// Overview plot of each run with a log (runs/.../overview.png; read back from its log, so about as long as
+    /// the log took to write): all, or none.
+    #[arg(long, value_enum, default_value = "all")]
+    pub overviews: Overviews,
+}
+
+/// `--logs`.
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum LogsArg {
+    /// No run writes a log.
+    None,
+    /// Logs of runs that did not pass.
+    Failed,
+    /// Every run's log.
+    All,
+}
+
+/// `--overviews`.
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Overviews {
+    /// None.
+    None,
+    /// One per run with a log.
+    All,
+}
+
+/// Arguments of `wholearm compare`.
+#[derive(clap::Args)]
+#[command(after_help = super::COMPARE_HELP)]
+pub struct CompareArgs {
+    /// The first sweep report (.json), e.g. of the older version.
+    pub a: PathBuf,
+    /// The second.
+    pub b: PathBuf,
+    /// Also write the comparison as PATH.md and PATH.json.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Exit 3 unless every run of both reports has the same verdict and the same measurements (timings aside):
+    /// for checking that a sharded or a rerun sweep reproduces another.
+    #[arg(long)]
+    pub same: bool,
 }
 
 /// Arguments of `wholearm merge`.
@@ -62,7 +107,9 @@ fn write(report: &Report, out: &Path, md: &str) -> anyhow::Result<()> {
         .with_context(|| format!("writing {}", json.display()))?;
     let md_path = out.with_extension("md");
     std::fs::write(&md_path, md).with_context(|| format!("writing {}", md_path.display()))?;
-    super::emit(&format!("wrote {} and {}", md_path.display(), json.display()))
+    let csv = out.with_extension("csv");
+    std::fs::write(&csv, sweep::index_csv(report)).with_context(|| format!("writing {}", csv.display()))?;
+    super::emit(&format!("wrote {}, {} and the index {}", md_path.display(), json.display(), csv.display()))
 }
 
 fn header(what: &str) -> String {
@@ -76,7 +123,7 @@ fn header(what: &str) -> String {
 
 /// Runs the sweep until its end or `cancel`. On `cancel` (a signal) the running runs end at their next tick with
 /// their logs finished and their summaries written ("interrupted"), the jobs not started are listed in the report,
-/// and the overview plots are skipped so that the process ends quickly.
+/// and the plots are skipped so that the process ends quickly.
 pub fn sweep(args: &SweepArgs, cancel: &wholearm::run::Cancel) -> anyhow::Result<bool> {
     let mut plan = sweep::Sweep::of(&args.paths)?;
     if let Some(s) = &args.shard {
@@ -90,7 +137,6 @@ pub fn sweep(args: &SweepArgs, cancel: &wholearm::run::Cancel) -> anyhow::Result
         (None, false) => "results/sweep".into(),
     };
     let root = out.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new(".")).to_path_buf();
-    let runs = root.join("runs");
     if let Some(t) = args.threads {
         rayon::ThreadPoolBuilder::new().num_threads(t.max(1)).build_global().context("setting up the thread pool")?;
     }
@@ -99,15 +145,19 @@ pub fn sweep(args: &SweepArgs, cancel: &wholearm::run::Cancel) -> anyhow::Result
         ProgressStyle::with_template("{bar:40} {pos}/{len} scenarios {elapsed_precise}").expect("valid template"),
     );
     for job in &plan.jobs {
-        let dir = sweep::run_dir(&runs, &job.scenario.name);
+        let dir = root.join(job.dir());
         std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     }
-    let log = |job: &sweep::Job| sweep::run_dir(&runs, &job.scenario.name).join("log.mcap");
+    let logs = match args.logs {
+        LogsArg::None => sweep::Logs::None,
+        LogsArg::Failed => sweep::Logs::Failed,
+        LogsArg::All => sweep::Logs::All,
+    };
     // Each summary is written as soon as its run ends, so that a sweep killed later still has it.
     let write_errors = std::sync::Mutex::new(Vec::new());
-    let done = |job: &sweep::Job, r: &Result<wholearm::outcome::Summary, wholearm::run::RunError>| {
+    let done = |job: &sweep::Job, r: &Result<wholearm::outcome::Summary, sweep::SweepError>| {
         if let Ok(s) = r {
-            let path = sweep::run_dir(&runs, &job.scenario.name).join("summary.json");
+            let path = root.join(job.dir()).join("summary.json");
             let written = serde_json::to_string_pretty(s)
                 .map_err(anyhow::Error::from)
                 .and_then(|text| Ok(std::fs::write(&path, text)?))
@@ -118,13 +168,13 @@ pub fn sweep(args: &SweepArgs, cancel: &wholearm::run::Cancel) -> anyhow::Result
         }
         bar.inc(1);
     };
-    let results = sweep::run_all(&plan.jobs, log, cancel, done);
+    let lines = sweep::run_all(&plan.jobs, &root, logs, cancel, done);
     bar.finish_and_clear();
     if let Some(e) = write_errors.into_inner().unwrap_or_else(|p| p.into_inner()).into_iter().next() {
         return Err(e);
     }
     let label = format!("{k}/{n}");
-    let report = sweep::report(&plan, &results);
+    let report = sweep::report(&plan, lines);
     let command = std::env::args().collect::<Vec<_>>().join(" ");
     let md = sweep::markdown(&report, &header(&format!("`{command}` (shard {label})")));
     super::emit(md.trim_end())?;
@@ -132,39 +182,90 @@ pub fn sweep(args: &SweepArgs, cancel: &wholearm::run::Cancel) -> anyhow::Result
     if cancel.is_cancelled() {
         return Ok(false);
     }
-    // One overview plot per scenario: beside its log, and for stand-alone scenarios also in plots/.
     let plots = root.join("plots");
-    for (job, r) in plan.jobs.iter().zip(&results) {
-        if cancel.is_cancelled() {
-            break;
-        }
-        if !matches!(r, Some(Ok(_))) {
-            continue;
-        }
-        let dir = sweep::run_dir(&runs, &job.scenario.name);
-        let overview = dir.join("overview.png");
-        wholearm::review::overview(&dir.join("log.mcap"), &overview)?;
-        if job.scenario.family_name.is_none() {
-            std::fs::create_dir_all(&plots).with_context(|| format!("creating {}", plots.display()))?;
-            let copy = plots.join(format!("{}.png", job.scenario.name));
-            std::fs::copy(&overview, &copy).with_context(|| format!("writing {}", copy.display()))?;
-        }
+    family_plots(&report, &plots, cancel)?;
+    if args.overviews == Overviews::All {
+        overviews(&report, &root, &plots, cancel)?;
     }
     Ok(report.unexpected == 0)
+}
+
+/// Bins per drawn field in a family's rate plots: about five runs a bin, between 2 and 10 bins (a pair's grid
+/// uses the square root of that many runs a side, at most 6).
+fn bins_for(runs: usize) -> (usize, usize) {
+    let single = (runs / 5).clamp(2, 10);
+    let pair = ((runs as f64 / 5.0).sqrt().floor() as usize).clamp(2, 6);
+    (single, pair)
+}
+
+/// Per family with drawn fields: its success rate against each field (`plots/<family>/rate-<field>.png`) and
+/// against each pair of fields (`plots/<family>/rate-<a>-<b>.png`), so the boundary of what the arm can do shows.
+fn family_plots(report: &sweep::Report, plots: &Path, cancel: &wholearm::run::Cancel) -> anyhow::Result<()> {
+    // "task.position[0]" → "task-position-0".
+    let file = |f: &str| {
+        let dashed = f.replace(|c: char| !c.is_ascii_alphanumeric() && c != '_', "-");
+        dashed.split('-').filter(|p| !p.is_empty()).collect::<Vec<_>>().join("-")
+    };
+    for fam in &report.families {
+        let fields = sweep::drawn_fields(report, &fam.family);
+        if fields.is_empty() || cancel.is_cancelled() {
+            continue;
+        }
+        let dir = plots.join(sweep::run_dir(Path::new(""), &fam.family));
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        let (single, pair) = bins_for(fam.runs);
+        for field in &fields {
+            let bins = sweep::rate_by_field(report, &fam.family, field, single);
+            let title = format!("{}: success against {field}", fam.family);
+            wholearm::review::rate_plot(&dir.join(format!("rate-{}.png", file(field))), &title, field, &bins)?;
+        }
+        for (i, a) in fields.iter().enumerate() {
+            for b in &fields[i + 1..] {
+                let Some(grid) = sweep::rate_by_pair(report, &fam.family, (a, b), pair) else { continue };
+                let path = dir.join(format!("rate-{}-{}.png", file(a), file(b)));
+                let title = format!("{}: success over {a} × {b}", fam.family);
+                wholearm::review::rate_grid_plot(&path, &title, (a, grid.a), (b, grid.b), &grid.cells)?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// One overview plot per run with a log, beside it (in parallel); for stand-alone scenarios also in plots/.
+fn overviews(report: &sweep::Report, root: &Path, plots: &Path, cancel: &wholearm::run::Cancel) -> anyhow::Result<()> {
+    use rayon::prelude::*;
+    report.runs.par_iter().filter(|l| l.log && !l.dir.is_empty()).try_for_each(|l| -> anyhow::Result<()> {
+        if cancel.is_cancelled() {
+            return Ok(());
+        }
+        let dir = root.join(&l.dir);
+        let overview = dir.join("overview.png");
+        wholearm::review::overview(&dir.join("log.mcap"), &overview)?;
+        if l.family.is_none() {
+            std::fs::create_dir_all(plots).with_context(|| format!("creating {}", plots.display()))?;
+            let copy = plots.join(format!("{}.png", l.scenario));
+            std::fs::copy(&overview, &copy).with_context(|| format!("writing {}", copy.display()))?;
+        }
+        Ok(())
+    })
 }
 
 /// Most bytes of one report `merge` reads: a sweep's report is some hundreds of bytes a run, so this holds
 /// hundreds of thousands of runs and refuses an endless file.
 const MAX_REPORT_BYTES: u64 = 256 * 1024 * 1024;
 
+/// Reads a sweep report (.json), within [`MAX_REPORT_BYTES`].
+fn read_report(path: &Path) -> anyhow::Result<Report> {
+    let text = wholearm::file::read_limited(path, MAX_REPORT_BYTES)?;
+    serde_json::from_str(&text).with_context(|| {
+        format!("{}: not a sweep report of this version of wholearm (run the sweep again)", path.display())
+    })
+}
+
 pub fn merge(args: &MergeArgs) -> anyhow::Result<bool> {
     let mut reports = Vec::new();
     for path in &args.reports {
-        let text = wholearm::file::read_limited(path, MAX_REPORT_BYTES)?;
-        let r: Report = serde_json::from_str(&text).with_context(|| {
-            format!("{}: not a sweep report of this version of wholearm (run the sweep again)", path.display())
-        })?;
-        reports.push((path.display().to_string(), r));
+        reports.push((path.display().to_string(), read_report(path)?));
     }
     let merged = sweep::merge(reports)?;
     let names: Vec<String> = args.reports.iter().map(|p| p.display().to_string()).collect();
@@ -172,4 +273,24 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<bool> {
     super::emit(md.trim_end())?;
     write(&merged, &args.out, &md)?;
     Ok(merged.unexpected == 0)
+}
+
+/// Compares two sweep reports side by side; with `--same`, whether every run agrees (false: exit 3).
+pub fn compare(args: &CompareArgs) -> anyhow::Result<bool> {
+    let (a, b) = (read_report(&args.a)?, read_report(&args.b)?);
+    let c = sweep::compare(&a, &b);
+    let names = (args.a.display().to_string(), args.b.display().to_string());
+    let md = sweep::comparison_markdown(&c, (&names.0, &names.1));
+    super::emit(md.trim_end())?;
+    if let Some(out) = &args.out {
+        if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        }
+        let json = out.with_extension("json");
+        std::fs::write(&json, serde_json::to_string_pretty(&c)?)
+            .with_context(|| format!("writing {}", json.display()))?;
+        let md_path = out.with_extension("md");
+        std::fs::write(&md_path, &md).with_context(|| format!("writing {}", md_path.display()))?;
+    }
+    Ok(!args.same || c.same())
 }

@@ -369,6 +369,7 @@ fn synthetic_setup(path: &std::path::Path, scenario: &str) -> wholearm::log::Log
         scene_every: 10,
         queue: 64,
         backpressure: wholearm::log::Backpressure::Wait,
+        provenance: None,
     }
 }
 

@@ -14,6 +14,7 @@ mod grasps;
 mod jacobians;
 mod logs;
 mod poses;
+mod provenance;
 mod robot_files;
 mod scenarios;
 mod sensing;

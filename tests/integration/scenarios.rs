@@ -339,11 +339,11 @@ fn bad_family_links_name_file_field_and_value() {
 #[test]
 fn shards_partition_the_sweep() {
     let whole = || sweep::Sweep::of(&[Path::new("scenarios")]).unwrap();
-    let all: Vec<String> = whole().jobs.into_iter().map(|j| j.scenario.name).collect();
+    let all: Vec<String> = whole().jobs.into_iter().map(|j| j.name).collect();
     let mut seen = Vec::new();
     for k in 1..=3 {
         let part = whole().shard(k, 3);
-        seen.extend(part.jobs.into_iter().map(|j| j.scenario.name));
+        seen.extend(part.jobs.into_iter().map(|j| j.name));
     }
     seen.sort();
     let mut expected = all.clone();

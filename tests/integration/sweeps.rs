@@ -43,13 +43,13 @@ fn two_files_with_one_name_are_refused_before_anything_runs() {
     // Nothing ran: no run directory, no report, here or in the working directory.
     assert!(!t.path("o").exists() && !t.path("cwd/results").exists());
 
-    // A family instance's directory counts too: "fam#0" writes fam_0, as a stand-alone scenario "fam_0" would.
+    // A family's directory counts too: family "fam" writes runs/fam/, as a stand-alone scenario "fam" would.
     std::fs::remove_dir_all(t.path("in")).unwrap();
     reach(&t, "in/a.toml", "fam", Some(2));
-    reach(&t, "in/b.toml", "fam_1", None);
+    reach(&t, "in/b.toml", "FAM", None);
     let (code, _, err) = wholearm_in(&t.path("cwd"), &["sweep", &t.str("in"), "--out", &t.str("o/sweep")]);
     assert_eq!(code, 1, "{err}");
-    assert!(err.contains("\"fam#1\"") && err.contains("\"fam_1\""), "{err}");
+    assert!(err.contains("a.toml") && err.contains("b.toml") && err.contains("\"FAM\""), "{err}");
 }
 
 #[test]
@@ -102,7 +102,7 @@ fn a_sweep_takes_files_and_writes_its_runs_beside_its_report() {
     assert_eq!(r["jobs"], 3);
     assert_eq!(r["inputs"].as_array().unwrap().len(), 2);
     assert_eq!(r["families"][0]["instances"], 2);
-    for run in ["fam_0", "fam_1", "single"] {
+    for run in ["fam/0000-0099/0", "fam/0000-0099/1", "single"] {
         let summary = report(&t.path(&format!("o/runs/{run}/summary.json")));
         assert_eq!(summary["verdict"], "expected failure", "{run}");
         assert!(t.path(&format!("o/runs/{run}/log.mcap")).is_file());
@@ -162,4 +162,111 @@ fn merge_refuses_missing_duplicated_and_mismatched_shards() {
     std::fs::write(t.path("in/a.toml"), text.replace("duration = 0.2", "duration = 0.3")).unwrap();
     let changed = sweep("2/2", "s/2-of-2-changed");
     refused(&[&s12, &changed], &["different sweeps", "a.toml", &changed]);
+}
+
+/// A family of 0.2 s reaches that pass when their drawn tolerance is loose (about a third of them) and fail
+/// otherwise, at `dir/file`.
+fn tolerance_family(dir: &TempDir, file: &str, count: usize) {
+    let path = dir.path(file);
+    scenario_copy(
+        "reach-pillar.toml",
+        &path,
+        &[("name = \"reach-pillar\"", "name = \"tol\""), ("duration = 16.0", "duration = 0.2")],
+    );
+    let mut text = std::fs::read_to_string(&path).unwrap();
+    text.push_str(&format!(
+        "\n[family]\ncount = {count}\nseed = 3\nmin_success = 0.0\n\n[family.vary]\n\"criteria.position_tolerance\" = \
+         [0.001, 1.0]\n\"task.position[0]\" = [0.42, 0.44]\n"
+    ));
+    std::fs::write(&path, text).unwrap();
+}
+
+/// The index's rows as maps of its header's columns.
+fn index(path: &std::path::Path) -> Vec<std::collections::BTreeMap<String, String>> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    lines.map(|l| header.iter().map(|h| h.to_string()).zip(l.split(',').map(String::from)).collect()).collect()
+}
+
+#[test]
+fn logs_are_kept_as_asked_and_the_index_lists_every_run() {
+    let t = TempDir::new("sweep-logs");
+    tolerance_family(&t, "in/tol.toml", 12);
+    let cwd = t.path("");
+    let (code, out, err) = wholearm_in(&cwd, &["sweep", &t.str("in"), "--logs", "failed", "--out", &t.str("f/sweep")]);
+    assert_eq!(code, 0, "{out}{err}");
+    let rows = index(&t.path("f/sweep.csv"));
+    assert_eq!(rows.len(), 12);
+    let passed = rows.iter().filter(|r| r["passed"] == "true").count();
+    assert!(passed > 0 && passed < 12, "the family mixes passes and failures: {passed} of 12");
+    for (k, r) in rows.iter().enumerate() {
+        assert_eq!(r["dir"], format!("runs/tol/0000-0099/{k}"));
+        let dir = t.path(&format!("f/{}", r["dir"]));
+        assert!(dir.join("summary.json").is_file(), "{r:?}");
+        let failed = r["passed"] == "false";
+        assert_eq!(r["log"], failed.to_string(), "{r:?}");
+        assert_eq!(dir.join("log.mcap").is_file(), failed, "{r:?}");
+        assert_eq!(dir.join("overview.png").is_file(), failed, "{r:?}");
+        assert_eq!(r["failed"].is_empty(), !failed, "{r:?}");
+        assert!(r["drawn"].starts_with("criteria.position_tolerance="), "{r:?}");
+    }
+    // The family's rate against each drawn field and the pair, and its interval and failures in the report.
+    for plot in [
+        "rate-criteria-position_tolerance.png",
+        "rate-task-position-0.png",
+        "rate-criteria-position_tolerance-task-position-0.png",
+    ] {
+        assert!(t.path(&format!("f/plots/tol/{plot}")).is_file(), "{plot}");
+    }
+    let r = report(&t.path("f/sweep.json"));
+    let fam = &r["families"][0];
+    let (lo, hi) = (fam["interval"][0].as_f64().unwrap(), fam["interval"][1].as_f64().unwrap());
+    let rate = fam["success_rate"].as_f64().unwrap();
+    assert!(lo < rate && rate < hi, "{fam}");
+    assert_eq!(fam["failures"][0][0], "final_position_error", "{fam}");
+    assert_eq!(fam["failures"][0][1].as_u64(), Some(12 - passed as u64));
+    assert!(r["build"].as_str().unwrap().contains(wholearm::outcome::BUILD_COMMIT), "{}", r["build"]);
+
+    let (code, out, err) = wholearm_in(&cwd, &["sweep", &t.str("in"), "--logs", "none", "--out", &t.str("n/sweep")]);
+    assert_eq!(code, 0, "{out}{err}");
+    assert!(index(&t.path("n/sweep.csv")).iter().all(|r| r["log"] == "false"));
+    let logs: Vec<_> = walk(&t.path("n"))
+        .into_iter()
+        .filter(|p| p.extension().is_some_and(|e| e == "mcap" || e == "png") && !p.starts_with(t.path("n/plots")))
+        .collect();
+    assert!(logs.is_empty(), "{logs:?}");
+
+    // The two sweeps agree run for run (logs or not), and a changed run is named.
+    let (code, out, err) = wholearm_in(&cwd, &["compare", &t.str("f/sweep.json"), &t.str("n/sweep.json"), "--same"]);
+    assert_eq!(code, 0, "{out}{err}");
+    assert!(out.contains("12 runs in both; 0 changed verdict, 0 changed measurements only."), "{out}");
+    let mut edited = report(&t.path("n/sweep.json"));
+    let flipped = edited["runs"][3]["passed"].as_bool().unwrap();
+    edited["runs"][3]["passed"] = Value::Bool(!flipped);
+    edited["runs"][3]["verdict"] = Value::String("edited".into());
+    edited["runs"][5]["max_penetration"] = Value::from(0.5);
+    std::fs::write(t.path("e.json"), edited.to_string()).unwrap();
+    let (code, out, err) = wholearm_in(
+        &cwd,
+        &[
+            "compare",
+            &t.str("f/sweep.json"),
+            &t.path("e.json").display().to_string(),
+            "--same",
+            "--out",
+            &t.str("c/cmp"),
+        ],
+    );
+    assert_eq!(code, 3, "{out}{err}");
+    assert!(
+        out.contains("| tol#3 |")
+            && out.contains("| edited |")
+            && out.contains("| tol#5 |")
+            && out.contains("max_penetration"),
+        "{out}"
+    );
+    assert!(t.path("c/cmp.md").is_file() && t.path("c/cmp.json").is_file());
+    let (code, _, _) = wholearm_in(&cwd, &["compare", &t.str("f/sweep.json"), &t.path("e.json").display().to_string()]);
+    assert_eq!(code, 0, "without --same a comparison is a report, not a check");
 }

@@ -32,6 +32,7 @@
 #![deny(missing_docs)]
 
 pub mod messages;
+pub mod provenance;
 pub mod read;
 pub mod record;
 pub mod review;

@@ -15,7 +15,7 @@ use plotters::prelude::*;
 use serde::Serialize;
 
 use prost_reflect::ReflectMessage;
-use wholearm_core::stats::percentiles;
+use wholearm_core::stats::{RateBin, percentiles};
 
 use wholearm_core::control::telemetry::{
     CONTACT_FORCE, MIN_CLEARANCE, NEAR_PAIRS, POINT_ERROR, POSITION_ERROR, SENSING_HOLD, SHAPE_MODEL_ERROR,
@@ -1117,6 +1117,109 @@ fn draw(
     root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
     f(&root).map_err(err)?;
     root.present().map_err(|e| err(e.to_string()))
+}
+
+/// A success rate over a varied field: one bar per bin (its rate, green), its Wilson 95 % interval as a black
+/// error bar, and its run count above it; an empty bin has no bar. For a sweep's family (`wholearm sweep` draws
+/// one per drawn field).
+pub fn rate_plot(path: &Path, title: &str, field: &str, bins: &[RateBin]) -> Result<(), ReviewError> {
+    draw(path, (800, 450), |area| {
+        let text = font();
+        let (lo, hi) = match (bins.first(), bins.last()) {
+            (Some(a), Some(b)) => (a.range.0, b.range.1),
+            _ => (0.0, 1.0),
+        };
+        let mut builder = ChartBuilder::on(area);
+        builder.margin(12).x_label_area_size(if text { 40 } else { 5 }).y_label_area_size(if text { 55 } else { 5 });
+        if text {
+            builder.caption(title, ("sans-serif", 18));
+        }
+        let mut chart = builder.build_cartesian_2d(lo..hi, 0.0..1.12).map_err(|e| e.to_string())?;
+        let mut mesh = chart.configure_mesh();
+        mesh.light_line_style(TRANSPARENT);
+        if text {
+            mesh.x_desc(field).y_desc("success rate");
+        } else {
+            mesh.disable_x_axis().disable_y_axis();
+        }
+        mesh.draw().map_err(|e| e.to_string())?;
+        let filled = bins.iter().filter(|b| b.runs > 0);
+        chart
+            .draw_series(filled.clone().map(|b| {
+                let pad = (b.range.1 - b.range.0) * 0.08;
+                Rectangle::new([(b.range.0 + pad, 0.0), (b.range.1 - pad, b.rate())], GREEN.mix(0.55).filled())
+            }))
+            .map_err(|e| e.to_string())?;
+        chart
+            .draw_series(filled.clone().map(|b| {
+                let x = 0.5 * (b.range.0 + b.range.1);
+                PathElement::new(vec![(x, b.interval.0), (x, b.interval.1)], BLACK.stroke_width(2))
+            }))
+            .map_err(|e| e.to_string())?;
+        if text {
+            chart
+                .draw_series(filled.map(|b| {
+                    let x = 0.5 * (b.range.0 + b.range.1);
+                    Text::new(format!("{}/{}", b.passed, b.runs), (x, 1.06), ("sans-serif", 12).into_font())
+                }))
+                .map_err(|e| e.to_string())?;
+        }
+        Ok(())
+    })
+}
+
+/// A success rate over a pair of varied fields: a grid of cells coloured from red (0) to green (1) by their rate,
+/// grey when empty, each labelled passed/runs. `grid[i][j]` = (runs, passed) of the i-th bin of `a` (x) and the j-th
+/// of `b` (y); `ra`, `rb` their ranges.
+pub fn rate_grid_plot(
+    path: &Path,
+    title: &str,
+    (a, ra): (&str, (f64, f64)),
+    (b, rb): (&str, (f64, f64)),
+    grid: &[Vec<(usize, usize)>],
+) -> Result<(), ReviewError> {
+    draw(path, (700, 600), |area| {
+        let text = font();
+        let n = grid.len().max(1);
+        let mut builder = ChartBuilder::on(area);
+        builder.margin(12).x_label_area_size(if text { 40 } else { 5 }).y_label_area_size(if text { 60 } else { 5 });
+        if text {
+            builder.caption(title, ("sans-serif", 18));
+        }
+        let mut chart = builder.build_cartesian_2d(ra.0..ra.1, rb.0..rb.1).map_err(|e| e.to_string())?;
+        let mut mesh = chart.configure_mesh();
+        mesh.disable_mesh();
+        if text {
+            mesh.x_desc(a).y_desc(b);
+        } else {
+            mesh.disable_x_axis().disable_y_axis();
+        }
+        mesh.draw().map_err(|e| e.to_string())?;
+        let (wa, wb) = ((ra.1 - ra.0) / n as f64, (rb.1 - rb.0) / n as f64);
+        let cells = grid.iter().enumerate().flat_map(|(i, row)| row.iter().enumerate().map(move |(j, c)| (i, j, *c)));
+        chart
+            .draw_series(cells.clone().map(|(i, j, (runs, passed))| {
+                let colour = if runs == 0 {
+                    RGBColor(225, 225, 225)
+                } else {
+                    let r = passed as f64 / runs as f64;
+                    RGBColor((230.0 * (1.0 - r)) as u8 + 20, (190.0 * r) as u8 + 30, 60)
+                };
+                let x0 = ra.0 + i as f64 * wa;
+                let y0 = rb.0 + j as f64 * wb;
+                Rectangle::new([(x0, y0), (x0 + wa, y0 + wb)], colour.filled())
+            }))
+            .map_err(|e| e.to_string())?;
+        if text {
+            chart
+                .draw_series(cells.filter(|c| c.2.0 > 0).map(|(i, j, (runs, passed))| {
+                    let at = (ra.0 + (i as f64 + 0.3) * wa, rb.0 + (j as f64 + 0.6) * wb);
+                    Text::new(format!("{passed}/{runs}"), at, ("sans-serif", 12).into_font())
+                }))
+                .map_err(|e| e.to_string())?;
+        }
+        Ok(())
+    })
 }
 
 /// Renders `tip_error.png`, `clearance.png`, `actuators.png`, `tick_latency.png`, when the log has contact

@@ -35,7 +35,7 @@ use wholearm_core::kinematics::ChainState;
 use wholearm_core::kinematics::backbone::{self, Capsule};
 use wholearm_core::robot::Robot;
 use wholearm_core::world::{GraspObject, Obstacle};
-use wholearm_outcome::Summary;
+use wholearm_outcome::{Provenance, Summary};
 
 use super::messages::{
     ActuatorLimits, CommandState, ContactForces, ControllerState, RunResult, SensorShape, SensorTip, topic,
@@ -108,6 +108,9 @@ pub struct LogSetup {
     pub queue: usize,
     /// Full-queue policy.
     pub backpressure: Backpressure,
+    /// What produced the run, written first ([`crate::provenance`]); `None` for a log of a loop that is not a
+    /// scenario run (the real-time plug-in's, a test's).
+    pub provenance: Option<Provenance>,
 }
 
 /// Sizes of a finished log.
@@ -278,6 +281,9 @@ fn write(setup: LogSetup, file: File, rx: Receiver<Event>, dropped: Arc<AtomicU6
     let handle =
         McapWriter::with_options(options).context(&ctx).create(BufWriter::new(watched)).map_err(|e| fail(&e))?;
     let mut w = Writer::new(&setup, Channels::open(&ctx));
+    if let Some(p) = &setup.provenance {
+        crate::provenance::write(&handle, p, w.at(0.0)).map_err(|e| fail(&e))?;
+    }
     w.static_scene();
     let mut summary = None;
     let (mut last_flush, mut unflushed) = (Instant::now(), false);
@@ -972,6 +978,7 @@ mod tests {
             scene_every: 10,
             queue,
             backpressure: Backpressure::Wait,
+            provenance: None,
         }
     }
 
@@ -1478,6 +1485,44 @@ mod tests {
         }
         assert_eq!(states, 20, "the ticks never reached the file before the run ended");
         recorder.finish(None).unwrap();
+        std::fs::remove_dir_all(file.parent().unwrap()).ok();
+    }
+
+    /// A run's provenance goes into its log as one metadata record and the files as attachments, read back equal,
+    /// also from a log cut short (they come first); a log without it says so by name.
+    #[test]
+    fn provenance_round_trips_and_its_absence_is_named() {
+        let file = temp("provenance");
+        let p = Provenance {
+            version: "9.9.9".into(),
+            commit: "abc123-dirty".into(),
+            scenario_file: "scenarios/x.toml".into(),
+            scenario_text: "name = \"x\"\n# ünïcode\n".into(),
+            robot_file: "robots/r.toml".into(),
+            robot_text: "name = \"r\"\n".into(),
+            family: Some("x".into()),
+            instance: Some(7),
+            drawn: vec![("task.position[0]".into(), 0.25), ("objects[0].radius".into(), -1e-9)],
+            seeds: [("family.seed".to_string(), 5u64), ("faults.seed".into(), u64::MAX)].into(),
+            instance_toml: Some("name = \"x\"\n".into()),
+            controller: "ControllerConfig { .. }".into(),
+        };
+        let robot = setup(&file, 64).robot;
+        let recorder = Recorder::start(LogSetup { provenance: Some(p.clone()), ..setup(&file, 64) }).unwrap();
+        for k in 0..5 {
+            recorder.record(&tick(k, &robot));
+        }
+        recorder.finish(None).unwrap();
+        assert_eq!(crate::provenance::read(&file).unwrap(), p);
+        // Cut short: the attachments and the metadata are still at the front.
+        let bytes = std::fs::read(&file).unwrap();
+        std::fs::write(&file, &bytes[..bytes.len() * 2 / 3]).unwrap();
+        assert_eq!(crate::provenance::read(&file).unwrap(), p);
+
+        let recorder = Recorder::start(setup(&file, 64)).unwrap();
+        recorder.finish(None).unwrap();
+        let e = crate::provenance::read(&file).unwrap_err().to_string();
+        assert!(e.contains(&file.display().to_string()) && e.contains("records no 'wholearm' metadata"), "{e}");
         std::fs::remove_dir_all(file.parent().unwrap()).ok();
     }
 }

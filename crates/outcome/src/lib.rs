@@ -5,7 +5,7 @@
 use std::collections::BTreeMap;
 
 use nalgebra::Isometry3;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use wholearm_core::control::{Command, Output, Sensors};
 use wholearm_core::kinematics::Body;
 use wholearm_core::robot::ArmState;
@@ -206,6 +206,45 @@ pub struct PlanSearch {
     pub time: f64,
 }
 
+/// The wholearm version that built this crate (the workspace's version).
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");
+
+/// The commit this crate was built from (`git describe --always --dirty`: `-dirty` when the sources differed from
+/// it), or "unknown" when built outside a git checkout (`build.rs`).
+pub const BUILD_COMMIT: &str = env!("WHOLEARM_BUILD_COMMIT");
+
+/// What produced a run, enough to run it again exactly: the build, the scenario and robot files' text, the family
+/// instance and what it drew, the seeds and the resolved configuration. Every summary carries it and every log
+/// records it (an MCAP metadata record `wholearm` and the two files as attachments); `wholearm run --from LOG`
+/// reruns from it.
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct Provenance {
+    /// The wholearm version that ran ([`VERSION`]).
+    pub version: String,
+    /// The commit it was built from ([`BUILD_COMMIT`]).
+    pub commit: String,
+    /// The scenario file, as the run was given it.
+    pub scenario_file: String,
+    /// The scenario file's text, as read (a family's file: the whole family, `[family]` included).
+    pub scenario_text: String,
+    /// The scenario's `robot` field, as written (relative to the scenario file).
+    pub robot_file: String,
+    /// The robot file's text, as read.
+    pub robot_text: String,
+    /// For a family instance: the family's name.
+    pub family: Option<String>,
+    /// For a family instance: its index (`wholearm run FILE --instance K`).
+    pub instance: Option<usize>,
+    /// For a family instance: the value drawn for each varied field, then each linked field's, in file order.
+    pub drawn: Vec<(String, f64)>,
+    /// Every seed of the run by where it comes from (`family.seed`, `faults.seed`, `sensors.tracker.seed`, …).
+    pub seeds: BTreeMap<String, u64>,
+    /// For a family instance: the scenario as it ran, TOML with the drawn values in place and no `[family]`.
+    pub instance_toml: Option<String>,
+    /// The controller's resolved configuration, every default filled in (Rust debug notation).
+    pub controller: String,
+}
+
 /// Everything a run measured, and its verdict.
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct Summary {
@@ -326,6 +365,8 @@ pub struct Summary {
     pub max_predicted_contact_force: Option<f64>,
     /// The sensors' record (JSON `sensors`; null for an arm without sensors).
     pub sensors: Option<SensorsSummary>,
+    /// What produced the run.
+    pub provenance: Provenance,
 }
 
 /// The largest of a series of forces, N, where (an index) and when (s); a force that is not a number counts as

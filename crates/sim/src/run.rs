@@ -131,6 +131,7 @@ pub fn log_setup(s: &Scenario, path: &std::path::Path) -> LogSetup {
         scene_every: (s.rate / 50.0).round().max(1.0) as usize,
         queue: (s.rate / 4.0).ceil().max(16.0) as usize,
         backpressure: Backpressure::Wait,
+        provenance: Some(s.provenance()),
     }
 }
 
@@ -550,6 +551,7 @@ impl<'s> Harness<'s> {
             contact_force_bound: bounded.as_ref().map(|b| b.bound),
             max_predicted_contact_force: bounded.as_ref().map(|_| safety.predicted_contact_force),
             sensors: self.sensors.summary(),
+            provenance: s.provenance(),
         }
     }
 }

@@ -12,7 +12,9 @@ pub mod sensors;
 
 pub use family::MAX_COUNT as MAX_FAMILY_COUNT;
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
@@ -24,6 +26,7 @@ use wholearm_core::kinematics::Shape;
 use wholearm_core::robot::Robot;
 use wholearm_core::world::obstacle::{MAX_OBSTACLES, check_size};
 use wholearm_core::world::{Bend, ContactBound, GraspObject, Obstacle, ObstacleSet, ObstacleShape, Tunnel};
+use wholearm_outcome::Provenance;
 
 /// Whether a scenario is meant to succeed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -271,6 +274,21 @@ pub struct Scenario {
     /// For a family instance: its index and the value drawn for each varied field (field path, value), in the
     /// order of `[family.vary]`, then the value each linked field took, in the order of `[family.link]`.
     pub instance: Option<(usize, Vec<(String, f64)>)>,
+    /// The texts it was made from: what a run's provenance records and `wholearm run --from LOG` reruns.
+    pub source: Source,
+}
+
+/// The texts a scenario was made from.
+#[derive(Clone, Debug)]
+pub struct Source {
+    /// The scenario file's text, as read (a family's whole file).
+    pub text: Arc<str>,
+    /// The scenario's `robot` field, as written.
+    pub robot_file: String,
+    /// The robot file's text, as read.
+    pub robot_text: Arc<str>,
+    /// For a family instance: the family's seed and the instance as TOML (drawn values in place, no `[family]`).
+    pub instance: Option<(u64, String)>,
 }
 
 impl Scenario {
@@ -285,7 +303,54 @@ impl Scenario {
     pub fn from_toml(text: &str, path: impl AsRef<Path>) -> Result<Scenario, FileError> {
         let path = path.as_ref();
         let raw: RawScenario = file::parse(text, &path.display().to_string())?;
-        Validator { path, text, origin: path.display().to_string() }.scenario(raw)
+        Validator { path, text, origin: path.display().to_string(), robot_text: None }.scenario(raw)
+    }
+
+    /// Loads a scenario from its text and its robot file's text (as a run's provenance records them), reading no
+    /// file; `path` names it in errors.
+    pub fn from_texts(text: &str, path: impl AsRef<Path>, robot_text: &str) -> Result<Scenario, FileError> {
+        let path = path.as_ref();
+        let raw: RawScenario = file::parse(text, &path.display().to_string())?;
+        Validator { path, text, origin: path.display().to_string(), robot_text: Some(robot_text) }.scenario(raw)
+    }
+
+    /// Every seed of the scenario by where it is written: `family.seed` (an instance's), `faults.seed` (used only
+    /// by what `[faults]` injects), `sensors.tracker.seed`, `sensors.shape.seed`.
+    pub fn seeds(&self) -> BTreeMap<String, u64> {
+        let mut seeds = BTreeMap::new();
+        if let Some((seed, _)) = &self.source.instance {
+            seeds.insert("family.seed".to_string(), *seed);
+        }
+        seeds.insert("faults.seed".to_string(), self.faults.seed);
+        if let Some(t) = &self.sensors.tracker {
+            seeds.insert("sensors.tracker.seed".to_string(), t.timing.seed);
+        }
+        if let Some(s) = &self.sensors.shape {
+            seeds.insert("sensors.shape.seed".to_string(), s.timing.seed);
+        }
+        seeds
+    }
+
+    /// What a run of this scenario records of where it came from ([`Provenance`]).
+    pub fn provenance(&self) -> Provenance {
+        let (family, instance, drawn) = match &self.instance {
+            Some((k, drawn)) => (self.family_name.clone(), Some(*k), drawn.clone()),
+            None => (None, None, Vec::new()),
+        };
+        Provenance {
+            version: wholearm_outcome::VERSION.to_string(),
+            commit: wholearm_outcome::BUILD_COMMIT.to_string(),
+            scenario_file: self.path.display().to_string(),
+            scenario_text: self.source.text.to_string(),
+            robot_file: self.source.robot_file.clone(),
+            robot_text: self.source.robot_text.to_string(),
+            family,
+            instance,
+            drawn,
+            seeds: self.seeds(),
+            instance_toml: self.source.instance.as_ref().map(|(_, t)| t.clone()),
+            controller: format!("{:?}", self.controller),
+        }
     }
 
     /// The static obstacles (and, if `with_objects`, the objects at their initial poses) in the base frame, for the
@@ -323,7 +388,7 @@ pub fn instances(path: impl AsRef<Path>) -> Result<Vec<Scenario>, FileError> {
 /// [`instances`] of the scenario `base` already loaded from `path`.
 pub fn instances_of(base: Scenario, path: &Path) -> Result<Vec<Scenario>, FileError> {
     let Some(fam) = base.family.clone() else { return Ok(vec![base]) };
-    let source = FamilySource::read(path)?;
+    let source = FamilyFile::read(path)?;
     (0..fam.count).map(|k| source.instance(&fam, k)).collect()
 }
 
@@ -331,60 +396,95 @@ pub fn instances_of(base: Scenario, path: &Path) -> Result<Vec<Scenario>, FileEr
 /// declares none, or if `k` is not below its `family.count`.
 pub fn instance(path: impl AsRef<Path>, k: usize) -> Result<Scenario, FileError> {
     let path = path.as_ref();
-    let base = Scenario::from_file(path)?;
-    let origin = path.display().to_string();
-    let Some(fam) = base.family else {
-        return Err(FileError::Invalid {
-            path: origin,
-            line: None,
-            field: "family".into(),
-            value: None,
-            reason: format!("instance {k} was asked for, but this scenario declares no [family]"),
-        });
-    };
-    if k >= fam.count {
-        let text = file::read(path)?;
-        return Err(file::invalid(
-            &origin,
-            &text,
-            "family.count",
-            fam.count,
-            format!("instance {k} was asked for; the instances are 0 to {}", fam.count - 1),
-        ));
-    }
-    FamilySource::read(path)?.instance(&fam, k)
+    FamilyFile::read(path)?.checked_instance(&Scenario::from_file(path)?, k)
 }
 
-/// A family's file, read and parsed once, from which instances are drawn.
-struct FamilySource<'p> {
-    path: &'p Path,
+/// The scenario a run's provenance records, rebuilt from the texts it holds (no file is read): the recorded
+/// scenario, or the recorded instance of the recorded family. Errors name the recorded scenario file.
+pub fn from_provenance(p: &Provenance) -> Result<Scenario, FileError> {
+    let path = Path::new(&p.scenario_file);
+    let base = Scenario::from_texts(&p.scenario_text, path, &p.robot_text)?;
+    match p.instance {
+        Some(k) => FamilyFile::from_texts(&p.scenario_text, path, &p.robot_text)?.checked_instance(&base, k),
+        None => Ok(base),
+    }
+}
+
+/// A family's file, read and parsed once, from which instances are drawn (one at a time: a sweep of 10 000
+/// instances holds this and not 10 000 scenarios).
+pub struct FamilyFile {
+    path: PathBuf,
     text: String,
     origin: String,
     parsed: toml::Table,
+    /// The robot file's text, if the family came with it ([`FamilyFile::from_texts`]).
+    robot_text: Option<String>,
 }
 
-impl<'p> FamilySource<'p> {
-    fn read(path: &'p Path) -> Result<FamilySource<'p>, FileError> {
+impl FamilyFile {
+    /// Reads and parses the family file at `path` (its robot file is read with each instance).
+    pub fn read(path: &Path) -> Result<FamilyFile, FileError> {
         let text = file::read(path)?;
         let origin = path.display().to_string();
         let parsed: toml::Table = file::parse(&text, &origin)?;
-        Ok(FamilySource { path, text, origin, parsed })
+        Ok(FamilyFile { path: path.to_path_buf(), text, origin, parsed, robot_text: None })
+    }
+
+    /// The family of `text`, with its robot file's text (as a run's provenance records them), reading no file;
+    /// `path` names it in errors.
+    pub fn from_texts(text: &str, path: &Path, robot_text: &str) -> Result<FamilyFile, FileError> {
+        let origin = path.display().to_string();
+        let parsed: toml::Table = file::parse(text, &origin)?;
+        let robot_text = Some(robot_text.to_string());
+        Ok(FamilyFile { path: path.to_path_buf(), text: text.to_string(), origin, parsed, robot_text })
+    }
+
+    /// Instance `k` of `base` (this file's scenario, with its `[family]`), or an error naming the file if `base`
+    /// declares no family or `k` is not below its `family.count`.
+    pub fn checked_instance(&self, base: &Scenario, k: usize) -> Result<Scenario, FileError> {
+        let Some(fam) = &base.family else {
+            return Err(FileError::Invalid {
+                path: self.origin.clone(),
+                line: None,
+                field: "family".into(),
+                value: None,
+                reason: format!("instance {k} was asked for, but this scenario declares no [family]"),
+            });
+        };
+        if k >= fam.count {
+            return Err(file::invalid(
+                &self.origin,
+                &self.text,
+                "family.count",
+                fam.count,
+                format!("instance {k} was asked for; the instances are 0 to {}", fam.count - 1),
+            ));
+        }
+        self.instance(fam, k)
     }
 
     /// Instance `k` of `fam`: named `name#k`, with its family's name and the values it drew.
-    fn instance(&self, fam: &Family, k: usize) -> Result<Scenario, FileError> {
+    pub fn instance(&self, fam: &Family, k: usize) -> Result<Scenario, FileError> {
         let (table, drawn) = family::instance(&self.parsed, &self.text, fam, k, &self.origin)?;
+        let as_run = toml::to_string(&table).unwrap_or_default();
         let raw: RawScenario = table.try_into().map_err(|e: toml::de::Error| FileError::Syntax {
             path: self.origin.clone(),
             line: 1,
             column: 1,
             message: e.message().trim().to_string(),
         })?;
-        let mut s = Validator { path: self.path, text: &self.text, origin: self.origin.clone() }.scenario(raw)?;
+        let validator = Validator {
+            path: &self.path,
+            text: &self.text,
+            origin: self.origin.clone(),
+            robot_text: self.robot_text.as_deref(),
+        };
+        let mut s = validator.scenario(raw)?;
         s.family_name = Some(s.name.clone());
         s.name = format!("{}#{k}", s.name);
         s.family = None;
         s.instance = Some((k, drawn));
+        s.source.instance = Some((fam.seed, as_run));
         Ok(s)
     }
 }
@@ -428,6 +528,8 @@ struct Validator<'a> {
     path: &'a Path,
     text: &'a str,
     origin: String,
+    /// The robot file's text, if given (else it is read from the `robot` path).
+    robot_text: Option<&'a str>,
 }
 
 fn vec3(a: [f64; 3]) -> Vector3<f64> {
@@ -658,7 +760,12 @@ impl Validator<'_> {
         check_name(&raw.name).map_err(|reason| self.invalid("name", &raw.name, reason))?;
         let dir = self.path.parent().unwrap_or(Path::new("."));
         let robot_path = dir.join(&raw.robot);
-        let robot = Robot::from_file(&robot_path).map_err(|e| self.invalid("robot", &raw.robot, e.to_string()))?;
+        let robot_text: Arc<str> = match self.robot_text {
+            Some(text) => text.into(),
+            None => file::read(&robot_path).map_err(|e| self.invalid("robot", &raw.robot, e.to_string()))?.into(),
+        };
+        let robot = Robot::from_toml(&robot_text, &robot_path.display().to_string())
+            .map_err(|e| self.invalid("robot", &raw.robot, e.to_string()))?;
         let duration = self.positive("duration", raw.duration, 3600.0)?;
         let rate = self.positive("rate", raw.rate, 10_000.0)?;
         if rate < 10.0 {
@@ -799,6 +906,7 @@ impl Validator<'_> {
             family,
             family_name: None,
             instance: None,
+            source: Source { text: self.text.into(), robot_file: raw.robot.clone(), robot_text, instance: None },
         })
     }
 
