@@ -36,9 +36,11 @@ const RUN_HELP: &str = concat!(
     exit_codes!()
 );
 const SWEEP_HELP: &str = concat!(
-    "Writes the report (PATH.md, PATH.json), and beside it runs/<scenario>/ (log.mcap, summary.json, \
-     overview.png) and plots/. Two scenarios with the same name (the same run directory) are refused before \
-     anything runs.\n\n",
+    "Writes the report (PATH.md, PATH.json) and its index PATH.csv (one row per run: directory, verdict, failed \
+     criteria, drawn values), and beside it runs/<scenario>/ or, for instance k of a family, \
+     runs/<family>/<bucket of 100>/<k>/ (summary.json; log.mcap and overview.png as --logs says), and plots/ \
+     (per family: success against each drawn field and each pair). Two scenario files with the same name (the same \
+     run directory) are refused before anything runs.\n\n",
     exit_codes!()
 );
 const MERGE_HELP: &str = concat!(
