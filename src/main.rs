@@ -1,7 +1,7 @@
 //! The `wholearm` command-line tool. Exit codes: 0 success, 1 an error in the inputs or the run (printed as one
 //! line on stderr), 2 a usage error (unknown flag, missing argument; printed by clap), 3 a run or sweep whose
 //! verdict was unexpected (a failure of a scenario expected to pass, or the reverse), 130 a run or sweep stopped by
-//! SIGINT (Ctrl-C), SIGTERM or SIGHUP (runs stop at their next tick; logs, summaries and the sweep's report are
+//! SIGINT (Ctrl-C), SIGTERM, SIGHUP, SIGUSR1, SIGUSR2 or SIGXCPU (`cli::STOP_SIGNALS`; runs stop at their next tick; logs, summaries and the sweep's report are
 //! still written). The same list ends every command's `--help` (`cli::exit_codes!`).
 
 mod cli;

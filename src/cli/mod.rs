@@ -22,8 +22,9 @@ macro_rules! exit_codes {
   2    usage error (unknown flag, missing argument)
   3    run, sweep or merge with an unexpected verdict; soak in which a tick broke the guarantee; compare --same
        of reports that differ
-  130  run or sweep stopped by a signal: SIGINT (Ctrl-C), SIGTERM (Slurm's time limit, scancel) or SIGHUP. Runs
-       stop at their next tick, their logs are finished and their summaries written with the verdict
+  130  run or sweep stopped by a signal: SIGINT (Ctrl-C), SIGTERM (Slurm's time limit, scancel), SIGHUP, SIGUSR1
+       or SIGUSR2 (a scheduler's warning, sbatch --signal) or SIGXCPU (a CPU-time limit). Runs stop at their next
+       tick, their logs are finished and their summaries written with the verdict
        \"interrupted\"; a sweep writes its report, listing the runs interrupted and the jobs that did not run.
        Other commands end at once on a signal (the shell then reports 128 + its number: 130, 143, 129)."
     };
@@ -178,17 +179,27 @@ pub fn robots_dir(arg: Option<&Path>) -> anyhow::Result<PathBuf> {
     })
 }
 
-/// A stop token for `run` and `sweep`: SIGINT, SIGTERM and SIGHUP (ctrlc's `termination` feature) set it, and the
-/// runs end at their next tick with their logs and summaries written. Other commands keep the signals' default
-/// action (they end at once), so a signal never goes unheard.
+/// The signals that stop `run` and `sweep` gracefully: Ctrl-C, what Slurm sends at a time limit or on `scancel`
+/// (SIGTERM), a closed terminal (SIGHUP), the warnings a scheduler sends ahead of a limit when asked
+/// (`sbatch --signal=USR1@60`: SIGUSR1, SIGUSR2), and a CPU-time limit (SIGXCPU).
+pub const STOP_SIGNALS: &[(i32, &str)] = &[
+    (signal_hook::consts::SIGINT, "SIGINT"),
+    (signal_hook::consts::SIGTERM, "SIGTERM"),
+    (signal_hook::consts::SIGHUP, "SIGHUP"),
+    (signal_hook::consts::SIGUSR1, "SIGUSR1"),
+    (signal_hook::consts::SIGUSR2, "SIGUSR2"),
+    (signal_hook::consts::SIGXCPU, "SIGXCPU"),
+];
+
+/// A stop token for `run` and `sweep`: each of [`STOP_SIGNALS`] sets it (the handler only stores to the token's
+/// atomic flag), and the runs end at their next tick with their logs and summaries written. Other commands keep
+/// the signals' default action (they end at once), so a signal never goes unheard.
 fn stop_on_signals() -> wholearm::run::Cancel {
     let cancel = wholearm::run::Cancel::new();
-    let handler = {
-        let cancel = cancel.clone();
-        move || cancel.cancel()
-    };
-    if let Err(e) = ctrlc::set_handler(handler) {
-        eprintln!("warning: no signal handler ({e}): a signal will end the process without finishing its logs");
+    for (signal, name) in STOP_SIGNALS {
+        if let Err(e) = signal_hook::flag::register(*signal, cancel.flag()) {
+            eprintln!("warning: no handler for {name} ({e}): it will end the process without finishing its logs");
+        }
     }
     cancel
 }

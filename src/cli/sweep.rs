@@ -121,6 +121,46 @@ fn header(what: &str) -> String {
     )
 }
 
+/// Progress lines on stderr when it is not a terminal (a cluster job's output file, where the bar does not show):
+/// after every twentieth of the runs, one line with the count, the runs that did not pass and the time so far.
+struct Progress {
+    total: usize,
+    every: usize,
+    done: std::sync::atomic::AtomicUsize,
+    not_passed: std::sync::atomic::AtomicUsize,
+    start: std::time::Instant,
+    quiet: bool,
+}
+
+impl Progress {
+    fn new(total: usize) -> Progress {
+        use std::io::IsTerminal;
+        let quiet = std::io::stderr().is_terminal();
+        Progress {
+            total,
+            every: total.div_ceil(20).max(1),
+            done: 0.into(),
+            not_passed: 0.into(),
+            start: std::time::Instant::now(),
+            quiet,
+        }
+    }
+
+    /// One run ended (`passed`: every criterion held).
+    fn one(&self, passed: bool) {
+        use std::sync::atomic::Ordering::Relaxed;
+        let failed = if passed { self.not_passed.load(Relaxed) } else { self.not_passed.fetch_add(1, Relaxed) + 1 };
+        let done = self.done.fetch_add(1, Relaxed) + 1;
+        if !self.quiet && (done.is_multiple_of(self.every) || done == self.total) {
+            eprintln!(
+                "sweep: {done}/{} runs done, {failed} not passed, {:.0} s",
+                self.total,
+                self.start.elapsed().as_secs_f64()
+            );
+        }
+    }
+}
+
 /// Runs the sweep until its end or `cancel`. On `cancel` (a signal) the running runs end at their next tick with
 /// their logs finished and their summaries written ("interrupted"), the jobs not started are listed in the report,
 /// and the plots are skipped so that the process ends quickly.
@@ -155,7 +195,9 @@ pub fn sweep(args: &SweepArgs, cancel: &wholearm::run::Cancel) -> anyhow::Result
     };
     // Each summary is written as soon as its run ends, so that a sweep killed later still has it.
     let write_errors = std::sync::Mutex::new(Vec::new());
+    let progress = Progress::new(plan.jobs.len());
     let done = |job: &sweep::Job, r: &Result<wholearm::outcome::Summary, sweep::SweepError>| {
+        progress.one(r.as_ref().is_ok_and(|s| s.outcome == "pass"));
         if let Ok(s) = r {
             let path = root.join(job.dir()).join("summary.json");
             let written = serde_json::to_string_pretty(s)

@@ -1,5 +1,5 @@
 //! Claims about signals (the binary, run in a temp directory): SIGTERM (what Slurm sends at a time limit or on
-//! `scancel`) and SIGHUP stop a run like Ctrl-C: exit code 130, the log finished (a strict reader accepts it) and
+//! `scancel`), SIGHUP, SIGUSR1 and SIGUSR2 (a scheduler's warning before a limit) and SIGXCPU stop a run like Ctrl-C: exit code 130, the log finished (a strict reader accepts it) and
 //! `summary.json` written with the verdict "interrupted"; a sweep so stopped writes its report, marked
 //! interrupted, listing the run it interrupted and the jobs that did not run.
 
@@ -80,11 +80,13 @@ fn json(path: &Path) -> Value {
 }
 
 #[test]
-fn sigterm_and_sighup_end_a_run_with_its_log_finished_and_its_summary_interrupted() {
+fn the_stop_signals_end_a_run_with_its_log_finished_and_its_summary_interrupted() {
     let t = TempDir::new("signal-run");
     long_reach(&t, "in/long.toml", "long");
     std::fs::create_dir_all(t.path("cwd")).unwrap();
-    for sig in ["TERM", "HUP"] {
+    // SIGTERM (scancel, a time limit), SIGHUP, a scheduler's early warning (sbatch --signal=USR1@60) and a CPU-time
+    // limit (SIGXCPU): each is a stop, not a kill.
+    for sig in ["TERM", "HUP", "USR1", "USR2", "XCPU"] {
         let out = t.path(&format!("out-{sig}"));
         let mut child = spawn(&t.path("cwd"), &["run", &t.str("in/long.toml"), "--out", out.to_str().unwrap()]);
         wait_for_ticking(&mut child, &[out.join("log.mcap")]);

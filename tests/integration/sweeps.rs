@@ -200,6 +200,10 @@ fn logs_are_kept_as_asked_and_the_index_lists_every_run() {
     assert_eq!(rows.len(), 12);
     let passed = rows.iter().filter(|r| r["passed"] == "true").count();
     assert!(passed > 0 && passed < 12, "the family mixes passes and failures: {passed} of 12");
+    // Not on a terminal (a cluster job's output file), the sweep says how far it is, every twentieth of its runs.
+    let lines: Vec<&str> = err.lines().filter(|l| l.starts_with("sweep: ")).collect();
+    assert_eq!(lines.len(), 12, "{err}");
+    assert!(lines[11].starts_with(&format!("sweep: 12/12 runs done, {} not passed, ", 12 - passed)), "{err}");
     for (k, r) in rows.iter().enumerate() {
         assert_eq!(r["dir"], format!("runs/tol/0000-0099/{k}"));
         let dir = t.path(&format!("f/{}", r["dir"]));

@@ -79,6 +79,12 @@ impl Cancel {
     pub fn is_cancelled(&self) -> bool {
         self.0.load(Ordering::Relaxed)
     }
+
+    /// The shared flag itself, for a signal handler that may only store to an atomic (`signal_hook::flag`):
+    /// setting it is [`Cancel::cancel`].
+    pub fn flag(&self) -> Arc<AtomicBool> {
+        Arc::clone(&self.0)
+    }
 }
 
 /// Runs a scenario to its end (or until `cancel`).

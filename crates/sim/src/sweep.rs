@@ -955,7 +955,10 @@ fn differing(a: &RunLine, b: &RunLine) -> Vec<&'static str> {
 /// Compares two sweep reports: per family the rate before and after with their intervals, and per run (matched by
 /// scenario name) the verdicts that changed and the measurements that changed.
 pub fn compare(a: &Report, b: &Report) -> Comparison {
-    let stat = |r: &Report, f: &str| r.families.iter().find(|l| l.family == f).map(|l| (l.passed, l.runs, l.interval));
+    // The interval from the counts, not the stored one: a report written before intervals were stored has none.
+    let stat = |r: &Report, f: &str| {
+        r.families.iter().find(|l| l.family == f).map(|l| (l.passed, l.runs, wilson(l.passed, l.runs, Z95)))
+    };
     let names: BTreeSet<&str> = a.families.iter().chain(&b.families).map(|f| f.family.as_str()).collect();
     let families =
         names.into_iter().map(|f| FamilyChange { family: f.into(), before: stat(a, f), after: stat(b, f) }).collect();
