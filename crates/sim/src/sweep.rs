@@ -125,7 +125,8 @@ pub struct RunLine {
     /// Family instance index (absent from reports written before it was recorded).
     #[serde(default)]
     pub instance: Option<usize>,
-    /// Family instance: the value drawn for each varied field, then each linked field's (field path, value).
+    /// Family instance: the value drawn for each varied field (field path, value), in `[family.vary]` order (the
+    /// linked fields' values, which follow from these, are in the run's summary).
     #[serde(default)]
     pub drawn: Vec<(String, f64)>,
     /// The run's directory, relative to the report's directory (empty in reports written before it was recorded).
@@ -195,7 +196,7 @@ impl RunLine {
             wall_time: s.wall_time,
             speedup: s.speedup,
             log,
-            drawn: s.provenance.drawn.clone(),
+            drawn: s.provenance.drawn.iter().take(job.varied).cloned().collect(),
             ..RunLine::of(job)
         }
     }
@@ -301,6 +302,8 @@ pub struct Job {
     pub task: &'static str,
     /// Robot name.
     pub robot: String,
+    /// How many fields its family varies (0 for a stand-alone scenario): the first of its drawn values.
+    pub varied: usize,
     origin: Origin,
 }
 
@@ -410,6 +413,7 @@ impl Sweep {
                 min_success,
                 task: base.task.kind(),
                 robot: base.robot.name.clone(),
+                varied: base.family.as_ref().map_or(0, |f| f.vary.len()),
                 origin,
             };
             match &base.family {
