@@ -934,8 +934,9 @@ impl Comparison {
 }
 
 /// The fields of two lines of one run that differ, timings (tick times, wall time, × real time) and where the
-/// run was written aside.
-fn differing(a: &RunLine, b: &RunLine) -> Vec<&'static str> {
+/// run was written aside. With `recorded` false (a report written before runs recorded their failed criteria and
+/// drawn values: it has no `build`), those two fields are not compared.
+fn differing(a: &RunLine, b: &RunLine, recorded: bool) -> Vec<&'static str> {
     let mut d = Vec::new();
     let mut check = |name: &'static str, same: bool| {
         if !same {
@@ -945,8 +946,8 @@ fn differing(a: &RunLine, b: &RunLine) -> Vec<&'static str> {
     check("verdict", a.verdict == b.verdict);
     check("unexpected", a.unexpected == b.unexpected);
     check("passed", a.passed == b.passed);
-    check("failed", a.failed == b.failed);
-    check("drawn", a.drawn == b.drawn);
+    check("failed", !recorded || a.failed == b.failed);
+    check("drawn", !recorded || a.drawn == b.drawn);
     check("min_clearance", a.min_clearance == b.min_clearance);
     check("min_true_clearance", a.min_true_clearance == b.min_true_clearance);
     check("max_penetration", a.max_penetration == b.max_penetration);
@@ -982,7 +983,7 @@ pub fn compare(a: &Report, b: &Report) -> Comparison {
         match (x, y) {
             (Some(x), Some(y)) => {
                 common += 1;
-                let fields = differing(x, y);
+                let fields = differing(x, y, !a.build.is_empty() && !b.build.is_empty());
                 if fields.is_empty() {
                     continue;
                 }
@@ -1272,6 +1273,16 @@ mod tests {
         assert_eq!(c.changed_measurements[0].fields, ["min_clearance"]);
         let md = comparison_markdown(&c, ("a.json", "b.json"));
         assert!(md.contains("| s0 | pass | UNEXPECTED FAILURE | verdict, passed |"), "{md}");
+        // A report written before runs recorded their drawn values and failed criteria (no build) is compared on the
+        // rest only.
+        let mut older = a.clone();
+        older.build.clear();
+        for l in &mut older.runs {
+            (l.drawn, l.failed) = (Vec::new(), Vec::new());
+        }
+        assert!(compare(&older, &a).same() && compare(&a, &older).same());
+        older.runs[2].max_penetration = 0.1;
+        assert_eq!(compare(&older, &a).changed_measurements[0].fields, ["max_penetration"]);
         // Every run of the second failing: the intervals no longer overlap.
         let mut worse = a.clone();
         for l in &mut worse.runs {
