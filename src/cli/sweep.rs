@@ -99,17 +99,24 @@ fn parse_shard(text: &str) -> anyhow::Result<(usize, usize)> {
 
 /// Writes the report as JSON and its rendered markdown `md` beside it.
 fn write(report: &Report, out: &Path, md: &str) -> anyhow::Result<()> {
+    let (json, md_path) = write_pair(report, out, md)?;
+    let csv = out.with_extension("csv");
+    std::fs::write(&csv, sweep::index_csv(report)).with_context(|| format!("writing {}", csv.display()))?;
+    super::emit(&format!("wrote {}, {} and the index {}", md_path.display(), json.display(), csv.display()))
+}
+
+/// Writes `value` as `out.json` and the Markdown `md` as `out.md` (creating `out`'s directory); returns the two
+/// paths.
+fn write_pair(value: &impl serde::Serialize, out: &Path, md: &str) -> anyhow::Result<(PathBuf, PathBuf)> {
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
     let json = out.with_extension("json");
-    std::fs::write(&json, serde_json::to_string_pretty(report)?)
+    std::fs::write(&json, serde_json::to_string_pretty(value)?)
         .with_context(|| format!("writing {}", json.display()))?;
     let md_path = out.with_extension("md");
     std::fs::write(&md_path, md).with_context(|| format!("writing {}", md_path.display()))?;
-    let csv = out.with_extension("csv");
-    std::fs::write(&csv, sweep::index_csv(report)).with_context(|| format!("writing {}", csv.display()))?;
-    super::emit(&format!("wrote {}, {} and the index {}", md_path.display(), json.display(), csv.display()))
+    Ok((json, md_path))
 }
 
 fn header(what: &str) -> String {
@@ -325,14 +332,7 @@ pub fn compare(args: &CompareArgs) -> anyhow::Result<bool> {
     let md = sweep::comparison_markdown(&c, (&names.0, &names.1));
     super::emit(md.trim_end())?;
     if let Some(out) = &args.out {
-        if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        }
-        let json = out.with_extension("json");
-        std::fs::write(&json, serde_json::to_string_pretty(&c)?)
-            .with_context(|| format!("writing {}", json.display()))?;
-        let md_path = out.with_extension("md");
-        std::fs::write(&md_path, &md).with_context(|| format!("writing {}", md_path.display()))?;
+        write_pair(&c, out, &md)?;
     }
     Ok(!args.same || c.same())
 }

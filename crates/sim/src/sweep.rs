@@ -800,12 +800,17 @@ pub fn drawn_fields(r: &Report, family: &str) -> Vec<String> {
         .unwrap_or_default()
 }
 
+/// The value a run drew for `field`, if it drew it.
+fn drawn_value(l: &RunLine, field: &str) -> Option<f64> {
+    l.drawn.iter().find(|(f, _)| f == field).map(|(_, v)| *v)
+}
+
 /// A family's runs as (drawn value of `field`, passed), runs that did not draw it left out.
 fn samples<'r>(r: &'r Report, family: &'r str, field: &'r str) -> impl Iterator<Item = (f64, &'r RunLine)> + 'r {
     r.runs
         .iter()
         .filter(move |l| l.family.as_deref() == Some(family))
-        .filter_map(move |l| l.drawn.iter().find(|(f, _)| f == field).map(|(_, v)| (*v, l)))
+        .filter_map(move |l| drawn_value(l, field).map(|v| (v, l)))
 }
 
 /// The span of a field's drawn values: (min, max), widened to a unit span around a single value.
@@ -861,10 +866,7 @@ pub fn rate_by_pair(r: &Report, family: &str, (a, b): (&str, &str), bins: usize)
         .runs
         .iter()
         .filter(|l| l.family.as_deref() == Some(family))
-        .filter_map(|l| {
-            let get = |f: &str| l.drawn.iter().find(|(g, _)| g == f).map(|(_, v)| *v);
-            Some((get(a)?, get(b)?, l.passed))
-        })
+        .filter_map(|l| Some((drawn_value(l, a)?, drawn_value(l, b)?, l.passed)))
         .collect();
     let ra = span(pairs.iter().map(|p| p.0))?;
     let rb = span(pairs.iter().map(|p| p.1))?;

@@ -301,17 +301,19 @@ impl Scenario {
     /// Loads a scenario from TOML text; `path` names it in errors and locates its robot file (relative to its
     /// directory).
     pub fn from_toml(text: &str, path: impl AsRef<Path>) -> Result<Scenario, FileError> {
-        let path = path.as_ref();
-        let raw: RawScenario = file::parse(text, &path.display().to_string())?;
-        Validator { path, text, origin: path.display().to_string(), robot_text: None }.scenario(raw)
+        Scenario::parse(text, path.as_ref(), None)
     }
 
     /// Loads a scenario from its text and its robot file's text (as a run's provenance records them), reading no
     /// file; `path` names it in errors.
     pub fn from_texts(text: &str, path: impl AsRef<Path>, robot_text: &str) -> Result<Scenario, FileError> {
-        let path = path.as_ref();
+        Scenario::parse(text, path.as_ref(), Some(robot_text))
+    }
+
+    /// The scenario of `text`, its robot from `robot_text` if given, else from the file its `robot` names.
+    fn parse(text: &str, path: &Path, robot_text: Option<&str>) -> Result<Scenario, FileError> {
         let raw: RawScenario = file::parse(text, &path.display().to_string())?;
-        Validator { path, text, origin: path.display().to_string(), robot_text: Some(robot_text) }.scenario(raw)
+        Validator { path, text, origin: path.display().to_string(), robot_text }.scenario(raw)
     }
 
     /// Every seed of the scenario by where it is written: `family.seed` (an instance's), `faults.seed` (used only
