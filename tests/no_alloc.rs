@@ -247,6 +247,89 @@ fn tick_does_not_allocate_with_many_obstacles_overlapping_the_arm() {
     }
 }
 
+/// Clutter at sensor scale: 20 000 obstacles (the broad phase) of which some move every tick (refits, and a
+/// rebuild of the tree in place), 5 000 tiny balls packed beside the tip, and a point cloud whose next frame is prepared and swapped in every tick, and a voxel grid: no
+/// move, frame, swap or tick allocates.
+#[test]
+fn clutter_moves_frames_and_swaps_do_not_allocate() {
+    use wholearm::world::{CloudSettings, ObstacleId, PointCloud, VoxelGrid};
+    let robot = Robot::from_file("scenarios/robots/octarm.toml").unwrap();
+    let home = ArmState::new(&robot).unwrap();
+    let mut q = home.actuators().to_vec();
+    let tip = home.chain().tip().translation.vector;
+    let far = (0..20_000).map(|i| {
+        let a = i as f64 * 0.618;
+        let p = Vector3::new(3.0 * a.cos(), 3.0 * a.sin(), (i % 100) as f64 * 0.05);
+        Obstacle { name: format!("far {i}"), shape: ObstacleShape::Sphere { radius: 0.01 }, pose: at(p.x, p.y, p.z) }
+    });
+    // 5000 tiny balls in a cube around the tip: more than the candidate list holds when the arm is among them.
+    let near = (0..5000).map(|i| {
+        let p = tip
+            + 0.004 * Vector3::new((i % 17) as f64 - 8.0, ((i / 17) % 17) as f64 - 8.0, (i / 289) as f64 - 8.0)
+            + Vector3::new(0.12, 0.0, 0.0);
+        Obstacle { name: format!("near {i}"), shape: ObstacleShape::Sphere { radius: 0.001 }, pose: at(p.x, p.y, p.z) }
+    });
+    let mut obstacles = ObstacleSet::from_obstacles(far.chain(near)).unwrap();
+    let frame_points = |k: usize| -> Vec<Vector3<f64>> {
+        (0..3000)
+            .map(|i| tip + Vector3::new(-0.1 - 0.0001 * k as f64, 0.0002 * i as f64 - 0.3, 0.0001 * (i % 50) as f64))
+            .collect()
+    };
+    let frames: Vec<Vec<Vector3<f64>>> = (0..4).map(frame_points).collect();
+    let settings = CloudSettings::default();
+    let mut held = PointCloud::with_capacity("depth", 4000, settings).unwrap();
+    held.set_points(&frames[0]).unwrap();
+    let cloud = obstacles.add_cloud(held).unwrap();
+    let mut next = PointCloud::with_capacity("depth", 4000, settings).unwrap();
+    let occupied = vec![1u8; 8 * 8 * 8];
+    let grid_origin = tip + Vector3::new(0.0, 0.12, -0.05);
+    let mut map = PointCloud::with_capacity("map", 1000, settings).unwrap();
+    map.set_voxels(&VoxelGrid { origin: grid_origin, size: 0.01, dims: [8, 8, 8], occupied: &occupied }).unwrap();
+    let map_id = obstacles.add_cloud(map).unwrap();
+    let mut next_map = PointCloud::with_capacity("map", 1000, settings).unwrap();
+    let command = Command {
+        tip: TipCommand::Position(PositionTarget::new(tip + Vector3::new(0.15, 0.0, -0.05))),
+        ..Command::default()
+    };
+    let config = ControllerConfig {
+        solver: SolverConfig { time_limit: f64::INFINITY, ..SolverConfig::default() },
+        ..ControllerConfig::default()
+    };
+    let mut controller = Controller::new(robot.clone(), config).unwrap();
+    let mut out = controller.output();
+    let mut most_near = 0;
+    for k in 0..200 {
+        ALLOCATIONS.store(0, Ordering::Relaxed);
+        COUNTING.with(|c| c.set(true));
+        for j in (k % 7..20_000).step_by(97) {
+            let a = j as f64 * 0.618 + 0.001 * k as f64;
+            obstacles.set_pose(ObstacleId(j), at(3.0 * a.cos(), 3.0 * a.sin(), (j % 100) as f64 * 0.05)).unwrap();
+        }
+        if k == 100 {
+            obstacles.reindex();
+        }
+        next.set_points(&frames[k % frames.len()]).unwrap();
+        obstacles.swap_cloud(cloud, &mut next).unwrap();
+        let grid = VoxelGrid {
+            origin: grid_origin + Vector3::new(0.0, 0.0001 * k as f64, 0.0),
+            size: 0.01,
+            dims: [8, 8, 8],
+            occupied: &occupied,
+        };
+        next_map.set_voxels(&grid).unwrap();
+        obstacles.swap_cloud(map_id, &mut next_map).unwrap();
+        let status = controller.tick(&Input::new(&q, 0.002, &command, &obstacles), &mut out);
+        COUNTING.with(|c| c.set(false));
+        let n = ALLOCATIONS.load(Ordering::Relaxed);
+        assert_eq!(n, 0, "tick {k} ({status:?}) allocated {n} times");
+        most_near = most_near.max(out.diagnostics.near_pairs);
+        for (qi, r) in q.iter_mut().zip(&out.rates) {
+            *qi += r * 0.002;
+        }
+    }
+    assert!(most_near > 20, "at most {most_near} near pairs");
+}
+
 /// Queueing a tick's record for the log (the real-time policy: drop when full) allocates nothing either.
 #[test]
 fn queueing_a_log_record_does_not_allocate() {

@@ -416,3 +416,70 @@ fn the_c_diagnostics_carry_every_telemetry_field() {
     }
     assert_eq!(carried.len(), 2 + FIELDS.len(), "WaDiagnostics has fields the telemetry table does not: {carried:?}");
 }
+
+/// The C ABI's depth-sensor path: two clouds, one given to the controller; a frame filled into the other and
+/// swapped in changes what the tick sees (a point in the arm's way becomes a near pair), and the caller's handle
+/// then holds the old frame; the same from a voxel grid; a frame over the capacity, a null buffer, an unknown
+/// index and a ninth cloud are refused with their codes and texts; `wa_set_obstacles` keeps the clouds.
+#[test]
+fn clouds_are_filled_by_the_caller_and_swapped_in() {
+    let c = new("scenarios/robots/octarm.toml");
+    let q = home(c);
+    let m = q.len();
+    let mut tip = WaPose::default();
+    assert_eq!(unsafe { wa_tip_pose(c, q.as_ptr(), m, &mut tip) }, WA_OK);
+    let name = CString::new("depth").unwrap();
+    let (mut held, mut frame) = (null_mut(), null_mut());
+    for h in [&mut held, &mut frame] {
+        assert_eq!(unsafe { wa_cloud_new(name.as_ptr(), 100, 0.0, 0.0, 0, 0.0, h) }, WA_OK);
+    }
+    let mut index = 99;
+    assert_eq!(unsafe { wa_add_cloud(c, &mut held, &mut index) }, WA_OK);
+    assert!(held.is_null() && index == 0);
+    let (mut rates, mut d) = (vec![0.0; m], WaDiagnostics::default());
+    assert_eq!(tick(c, &q, 0.002, 0.002, &mut rates, &mut d), WA_OK);
+    assert_eq!(d.near_pairs, 0);
+    let p = tip.position;
+    let xyz = [p[0] + 0.09, p[1], p[2] - 0.02, f64::NAN, 0.0, 0.0];
+    assert_eq!(unsafe { wa_cloud_set_points(frame, xyz.as_ptr(), 2) }, WA_OK);
+    assert_eq!((unsafe { wa_cloud_len(frame) }, unsafe { wa_cloud_skipped(frame) }), (1, 1));
+    assert_eq!(unsafe { wa_swap_cloud(c, 0, frame) }, WA_OK);
+    assert_eq!(unsafe { wa_cloud_len(frame) }, 0, "the caller holds the old, empty frame");
+    assert_eq!(tick(c, &q, 0.002, 0.002, &mut rates, &mut d), WA_OK);
+    assert!(d.near_pairs > 0, "the swapped-in point is not seen");
+    // A voxel grid beside the tip.
+    let occupied = [1u8; 27];
+    let (origin, dims) = ([p[0] + 0.08, p[1] - 0.015, p[2] - 0.05], [3usize, 3, 3]);
+    assert_eq!(unsafe { wa_cloud_set_voxels(frame, origin.as_ptr(), 0.01, dims.as_ptr(), occupied.as_ptr()) }, WA_OK);
+    assert_eq!(unsafe { wa_cloud_len(frame) }, 26, "the centre voxel is inside");
+    assert_eq!(unsafe { wa_swap_cloud(c, 0, frame) }, WA_OK);
+    assert_eq!(tick(c, &q, 0.002, 0.002, &mut rates, &mut d), WA_OK);
+    assert!(d.near_pairs > 0);
+    // Refusals.
+    let big = vec![0.5; 3 * 101];
+    assert_eq!(unsafe { wa_cloud_set_points(frame, big.as_ptr(), 101) }, WA_ERR_SIZE);
+    let mut buf = [0 as c_char; 256];
+    unsafe { wa_cloud_last_error(frame, buf.as_mut_ptr(), buf.len()) };
+    let text = unsafe { CStr::from_ptr(buf.as_ptr()) }.to_str().unwrap().to_string();
+    assert_eq!(text, "point cloud \"depth\": a frame of 101 points exceeds the cloud's capacity of 100");
+    assert_eq!(unsafe { wa_cloud_len(frame) }, 1, "the last frame stays");
+    assert_eq!(unsafe { wa_cloud_set_points(frame, null(), 3) }, WA_ERR_NULL);
+    assert_eq!(unsafe { wa_swap_cloud(c, 3, frame) }, WA_ERR_SIZE);
+    let mut bad = null_mut();
+    assert_eq!(unsafe { wa_cloud_new(name.as_ptr(), 0, 0.0, 0.0, 0, 0.0, &mut bad) }, WA_ERR_INVALID);
+    assert!(last_error(null()).contains("capacity = 0"), "{}", last_error(null()));
+    for k in 1..=8 {
+        let mut more = null_mut();
+        assert_eq!(unsafe { wa_cloud_new(name.as_ptr(), 1, 0.0, 0.0, 0, 0.0, &mut more) }, WA_OK);
+        let code = unsafe { wa_add_cloud(c, &mut more, &mut index) };
+        assert_eq!(code, if k < 8 { WA_OK } else { WA_ERR_SIZE }, "cloud {k}");
+        unsafe { wa_cloud_free(more) };
+    }
+    assert!(last_error(c).contains("at most WA_MAX_CLOUDS = 8"), "{}", last_error(c));
+    // Replacing the shape obstacles keeps the clouds.
+    assert_eq!(unsafe { wa_set_obstacles(c, null(), 0) }, WA_OK);
+    assert_eq!(tick(c, &q, 0.002, 0.002, &mut rates, &mut d), WA_OK);
+    assert!(d.near_pairs > 0, "wa_set_obstacles dropped the clouds");
+    unsafe { wa_cloud_free(frame) };
+    unsafe { wa_controller_free(c) };
+}

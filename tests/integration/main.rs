@@ -3,6 +3,7 @@
 mod actuation;
 mod bounds;
 mod cli;
+mod clutter;
 mod common;
 mod compliant;
 mod contact_bound;

@@ -97,9 +97,9 @@ pub struct WaPose {
 }
 
 /// Most obstacles [`wa_set_obstacles`] takes (a larger `count` is `WA_ERR_SIZE`, and the obstacles are left as they
-/// were). Every tick tests each obstacle against each arm capsule (about 0.1–0.15 µs per obstacle, near or not),
-/// so more than about 10 000 obstacles do not fit a 2 ms period.
-pub const WA_MAX_OBSTACLES: u32 = 100_000;
+/// were). A broad phase (a bounding-volume hierarchy, refitted by [`wa_set_obstacle_pose`]) makes each tick cost
+/// the obstacles near the arm, not all of them. A sensor's points are a cloud ([`wa_cloud_new`]).
+pub const WA_MAX_OBSTACLES: u32 = 1_000_000;
 
 const _: () = assert!(WA_MAX_OBSTACLES as usize == wholearm_core::world::obstacle::MAX_OBSTACLES);
 
@@ -774,22 +774,22 @@ pub unsafe extern "C" fn wa_tip_pose(
 /// With a null `controller`, the text is that of this thread's last failed creation or `wa_config_default`.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn wa_last_error(controller: *const WaController, buf: *mut c_char, len: usize) -> i32 {
-    guard(|| {
-        let write = |bytes: &[u8]| {
-            if !buf.is_null() && len > 0 {
-                let n = bytes.len().min(len - 1);
-                unsafe {
-                    std::ptr::copy_nonoverlapping(bytes.as_ptr(), buf as *mut u8, n);
-                    *buf.add(n) = 0;
-                }
-            }
-            bytes.len() as i32
-        };
-        match unsafe { controller.as_ref() } {
-            Some(c) => write(&c.error[..c.error_len]),
-            None => CREATE_ERROR.with(|e| write(e.borrow().as_bytes())),
-        }
+    guard(|| match unsafe { controller.as_ref() } {
+        Some(c) => copy_text(&c.error[..c.error_len], buf, len),
+        None => CREATE_ERROR.with(|e| copy_text(e.borrow().as_bytes(), buf, len)),
     })
+}
+
+/// Copies `bytes` into the caller's `buf` of `len` bytes, NUL-terminated and cut to fit; returns their full length.
+pub(crate) fn copy_text(bytes: &[u8], buf: *mut c_char, len: usize) -> i32 {
+    if !buf.is_null() && len > 0 {
+        let n = bytes.len().min(len - 1);
+        unsafe {
+            std::ptr::copy_nonoverlapping(bytes.as_ptr(), buf as *mut u8, n);
+            *buf.add(n) = 0;
+        }
+    }
+    bytes.len() as i32
 }
 
 fn pose(p: &WaPose) -> Option<Isometry3<f64>> {
@@ -858,7 +858,7 @@ pub unsafe extern "C" fn wa_set_obstacles(
                 }
             }
         };
-        let mut set = ObstacleSet::new();
+        let mut list = Vec::with_capacity(count);
         for i in 0..count {
             // SAFETY: the caller's array holds `count` elements of `stride` bytes (a known size: a multiple of the
             // struct's alignment).
@@ -881,10 +881,18 @@ pub unsafe extern "C" fn wa_set_obstacles(
                     return WA_ERR_INVALID;
                 }
             };
-            if let Err(e) = set.add(obstacle) {
+            list.push(obstacle);
+        }
+        // One build of the broad phase; the clouds stay.
+        let mut set = match ObstacleSet::from_obstacles(list) {
+            Ok(set) => set,
+            Err(e) => {
                 c.set_error(format_args!("{e}"));
                 return WA_ERR_INVALID;
             }
+        };
+        for cloud in c.obstacles.take_clouds() {
+            let _ = set.add_cloud(cloud);
         }
         c.obstacles = set;
         WA_OK
@@ -1318,5 +1326,7 @@ const _: () = {
     assert!(FaultSet::ALL.len() == 10, "a fault without a WA_FAULT_* bit");
 };
 
+mod cloud;
 mod planner;
+pub use cloud::*;
 pub use planner::*;

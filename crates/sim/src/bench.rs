@@ -20,9 +20,10 @@ use wholearm_core::control::{
     ShapeReading, TipCommand, TipReading,
 };
 use wholearm_core::kinematics::BackbonePoint;
+use wholearm_core::rng::SplitMix64;
 use wholearm_core::robot::{ArmState, Robot};
 use wholearm_core::world::obstacle::at;
-use wholearm_core::world::{Obstacle, ObstacleSet, ObstacleShape};
+use wholearm_core::world::{CloudSettings, Obstacle, ObstacleSet, ObstacleShape, PointCloud};
 
 /// Control period of every workload, s (500 Hz, the reference robots' loop).
 pub const DT: f64 = 0.002;
@@ -53,6 +54,7 @@ impl SensorLoad {
 }
 
 /// One benchmark configuration: a robot, its obstacles and the QP size to use.
+#[derive(Clone)]
 pub struct Workload {
     /// Short name, e.g. `octarm/8`.
     pub name: String,
@@ -60,10 +62,14 @@ pub struct Workload {
     pub robot: Robot,
     /// Obstacles (walls either side of the base section, or none).
     pub obstacles: ObstacleSet,
-    /// Inequality rows the QP is given (the solver of at least this many rows is used).
-    pub rows: usize,
+    /// Inequality rows the QP is given (the solver of at least this many rows is used); `None`: the controller's
+    /// own choice, the smallest solver of its ladder that holds every row that can bind.
+    pub rows: Option<usize>,
     /// The sensor readings of every tick.
     pub sensors: SensorLoad,
+    /// The workload with only this one's near obstacles, whose ticks this one's are compared with (clutter
+    /// workloads).
+    pub baseline: Option<String>,
 }
 
 /// The robots and row counts of the benchmark table: the shipped robots × {0, 8, 32} rows, and `octarm/8` with a
@@ -85,13 +91,135 @@ pub fn workloads(robots_dir: &Path) -> Result<Vec<Workload>, wholearm_core::robo
                     name: format!("{name}{}", sensors.suffix()),
                     robot: robot.clone(),
                     obstacles: obstacles.clone(),
-                    rows,
+                    rows: Some(rows),
                     sensors,
+                    baseline: None,
                 });
             }
         }
     }
     Ok(out)
+}
+
+/// Obstacle counts of the far-clutter workloads.
+pub const FAR_COUNTS: [usize; 4] = [1_000, 10_000, 100_000, 1_000_000];
+
+/// Far points added to the cloud workloads.
+pub const FAR_POINTS: [usize; 2] = [100_000, 1_000_000];
+
+/// Points of the sleeve workload, all within the influence distance of the base section.
+pub const SLEEVE_POINTS: usize = 10_000;
+
+/// The clutter workloads (issue 17), on octarm with the controller's own choice of solver (the smallest of its
+/// ladder that holds every row that can bind):
+/// - `octarm/walls+farN`: N obstacles, the two walls of `octarm/8` and N − 2 small balls 2–20 m from the base,
+///   beyond the arm's reach (compared with `octarm/walls`, the walls alone);
+/// - `octarm/wallcloud+farN`: the walls' faces sampled as a point cloud (1 cm apart) plus N far points (compared
+///   with `octarm/wallcloud`);
+/// - `octarm/sleeve10000`: 10 000 points on a tube 3.5 cm outside the base section's body, all within the
+///   influence distance (culling cannot help; compared with `octarm/walls`).
+///
+/// Each workload builds its obstacles when called (10⁶ obstacles take a few hundred MB): `only` filters by name
+/// first.
+pub fn clutter_workloads(robots_dir: &Path, only: &dyn Fn(&str) -> bool) -> Result<Vec<Workload>, String> {
+    let robot = Robot::from_file(robots_dir.join("octarm.toml")).map_err(|e| e.to_string())?;
+    let rows = None;
+    let mut out = Vec::new();
+    let mut push = |name: String, obstacles: &dyn Fn() -> Result<ObstacleSet, String>, baseline: Option<&str>| {
+        if only(&name) {
+            out.push(Workload {
+                name,
+                robot: robot.clone(),
+                obstacles: obstacles()?,
+                rows,
+                sensors: SensorLoad::None,
+                baseline: baseline.map(str::to_string),
+            });
+        }
+        Ok::<_, String>(())
+    };
+    push("octarm/walls".into(), &|| Ok(wall_beside(&robot)), None)?;
+    for n in FAR_COUNTS {
+        push(format!("octarm/walls+far{n}"), &|| far_obstacles(&robot, n), Some("octarm/walls"))?;
+    }
+    push("octarm/wallcloud".into(), &|| wall_cloud(&robot, 0), None)?;
+    for n in FAR_POINTS {
+        push(format!("octarm/wallcloud+far{n}"), &|| wall_cloud(&robot, n), Some("octarm/wallcloud"))?;
+    }
+    push(format!("octarm/sleeve{SLEEVE_POINTS}"), &|| sleeve(&robot, SLEEVE_POINTS), Some("octarm/walls"))?;
+    Ok(out)
+}
+
+/// A point 2–20 m from the base in a direction uniform on the sphere.
+fn far_point(rng: &mut SplitMix64) -> Vector3<f64> {
+    let z: f64 = rng.between(-1.0, 1.0);
+    let phi = rng.between(0.0, std::f64::consts::TAU);
+    let r = rng.between(2.0, 20.0);
+    let s = (1.0 - z * z).sqrt();
+    r * Vector3::new(s * phi.cos(), s * phi.sin(), z)
+}
+
+/// The walls of `octarm/8` and balls of 2 cm radius far beyond the arm's reach: `n` obstacles in all.
+fn far_obstacles(robot: &Robot, n: usize) -> Result<ObstacleSet, String> {
+    let mut rng = SplitMix64::new(17, n);
+    let walls = wall_beside(robot);
+    let balls = (walls.len()..n).map(|i| {
+        let p = far_point(&mut rng);
+        Obstacle { name: format!("far {i}"), shape: ObstacleShape::Sphere { radius: 0.02 }, pose: at(p.x, p.y, p.z) }
+    });
+    ObstacleSet::from_obstacles(walls.entries().iter().map(|e| e.obstacle().clone()).chain(balls))
+        .map_err(|e| e.to_string())
+}
+
+/// A cloud of `points` with capacity for them, named `name`.
+fn cloud_of(name: &str, points: &[Vector3<f64>]) -> Result<ObstacleSet, String> {
+    let mut cloud =
+        PointCloud::with_capacity(name, points.len().max(1), CloudSettings::default()).map_err(|e| e.to_string())?;
+    cloud.set_points(points).map_err(|e| e.to_string())?;
+    let mut set = ObstacleSet::new();
+    set.add_cloud(cloud).map_err(|e| e.to_string())?;
+    Ok(set)
+}
+
+/// The faces of `octarm/8`'s walls that face the arm, sampled 1 cm apart, and `far` points beyond its reach.
+pub fn wall_cloud_points(robot: &Robot, far: usize) -> Vec<Vector3<f64>> {
+    let walls = wall_beside(robot);
+    let mut points = Vec::new();
+    for e in walls.entries() {
+        let (lo, hi) = e.aabb();
+        let x = if lo.x > 0.0 { lo.x } else { hi.x };
+        let (ny, nz) = (((hi.y - lo.y) / 0.01) as usize, ((hi.z - lo.z) / 0.01) as usize);
+        for j in 0..=ny {
+            for k in 0..=nz {
+                points.push(Vector3::new(x, lo.y + j as f64 * 0.01, lo.z + k as f64 * 0.01));
+            }
+        }
+    }
+    let mut rng = SplitMix64::new(23, far);
+    points.extend((0..far).map(|_| far_point(&mut rng)));
+    points
+}
+
+fn wall_cloud(robot: &Robot, far: usize) -> Result<ObstacleSet, String> {
+    cloud_of("walls", &wall_cloud_points(robot, far))
+}
+
+/// `n` points on a tube around the base section, 3.5 cm outside its body, from 2 cm above the base to 6 cm
+/// below its end (uniform, seeded).
+pub fn sleeve_points(robot: &Robot, n: usize) -> Vec<Vector3<f64>> {
+    let s = &robot.sections[0];
+    let (radius, top) = (s.body_radius + 0.035, s.length.mid() - 0.06);
+    let mut rng = SplitMix64::new(29, n);
+    (0..n)
+        .map(|_| {
+            let phi = rng.between(0.0, std::f64::consts::TAU);
+            Vector3::new(radius * phi.cos(), radius * phi.sin(), rng.between(0.02, top))
+        })
+        .collect()
+}
+
+fn sleeve(robot: &Robot, n: usize) -> Result<ObstacleSet, String> {
+    cloud_of("sleeve", &sleeve_points(robot, n))
 }
 
 /// Two thin walls 3 cm either side of the straight base section, their top edge 6 cm below its end (so that the
@@ -140,7 +268,7 @@ impl Run {
         let home = ArmState::new(&w.robot)?;
         let centre = home.chain().tip().translation.vector - Vector3::new(0.0, 0.0, 0.05);
         let mut controller = Controller::new(w.robot.clone(), config)?;
-        controller.force_rows(Some(w.rows));
+        controller.force_rows(w.rows);
         let out = controller.output();
         let points = match w.sensors {
             SensorLoad::TrackerShape(n) => n,

@@ -205,7 +205,7 @@ impl<'s> World<'s> {
     fn new(s: &'s Scenario, grasped: Option<usize>) -> Result<World<'s>, RunError> {
         let (mut with_objects, mut without_objects) = (s.obstacle_set(true)?, s.obstacle_set(false)?);
         let mut touchable_object = None;
-        if !s.ignore_obstacles {
+        if s.controller_sees_shapes() {
             for (i, bound) in s.obstacle_contact.iter().enumerate().filter(|(_, b)| b.is_some()) {
                 with_objects.set_contact(ObstacleId(i), *bound)?;
                 without_objects.set_contact(ObstacleId(i), *bound)?;
@@ -241,7 +241,7 @@ impl<'s> World<'s> {
             let (local, v) = (self.base_inv * self.moving[j], self.base_inv.rotation * velocity);
             let id = ObstacleId(f.obstacle);
             self.truth.set_pose(id, local)?;
-            if !s.ignore_obstacles {
+            if s.controller_sees_shapes() {
                 self.with_objects.set_motion(id, local, v)?;
                 self.without_objects.set_motion(id, local, v)?;
             }
@@ -256,7 +256,7 @@ impl<'s> World<'s> {
 
     /// The controller's obstacles for this tick's plan step, with the objects where they are now.
     fn obstacles(&mut self, step: &Step) -> &ObstacleSet {
-        if !self.s.ignore_obstacles {
+        if self.s.controller_sees_shapes() {
             for (j, pose) in self.objects.iter().enumerate() {
                 let _ = self.with_objects.set_pose(ObstacleId(self.s.obstacles.len() + j), self.base_inv * pose);
             }

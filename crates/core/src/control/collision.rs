@@ -24,9 +24,11 @@
 //! point, [`crate::robot::Robot::lateral_stiffness`], else `contact_stiffness`), and bounded by the same damper
 //! with d_safe = −F_max / k: the commanded penetration stays at most F_max / k.
 //!
-//! The obstacles are read through [`ObstacleSource`] (an [`crate::world::ObstacleSet`] prunes them by bounding boxes,
-//! a broad phase or a point cloud may do better) before the exact query; if more pairs are near than the solver
-//! picked has rows left, the closest are kept ([`RowCapacity::Budgeted`]).
+//! The obstacles are read through [`ObstacleSource`] (an [`crate::world::ObstacleSet`] finds them through its broad
+//! phase) before the exact query; a point cloud gives each capsule its few nearest points, spread apart
+//! ([`crate::world::PointCloud::nearest`]), each a pair like an obstacle's (index: the set's obstacles, then its
+//! clouds). If more pairs are near than the solver picked has rows left, the closest are kept
+//! ([`RowCapacity::Budgeted`]).
 
 use nalgebra::{Matrix6xX, Vector3};
 
@@ -36,7 +38,13 @@ use super::ingredient::{Clearance, Constraint, ConstraintKind, RowCapacity, Rows
 use super::sensing::Estimate;
 use crate::kinematics::{BackbonePoint, Capsule, backbone};
 use crate::robot::{ArmState, Robot};
-use crate::world::{Aabb3, ContactBound, ObstacleEntry, ObstacleSet, ObstacleSource, ProximityQuery};
+use crate::world::obstacle::aabb_gap;
+use crate::world::{
+    Aabb3, ContactBound, ObstacleEntry, ObstacleSet, ObstacleSource, PointCloud, Proximity, ProximityQuery,
+};
+
+/// Most obstacles of a set one walk of its broad phase lists for the whole arm; beyond, each capsule walks it.
+pub const CANDIDATES: usize = 4096;
 
 /// One nearby pair.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -60,6 +68,23 @@ pub struct NearPair {
     pub keep: f64,
 }
 
+impl NearPair {
+    /// The pair of capsule `cap` and obstacle `obstacle` at proximity `p` (its least distance set later).
+    fn new(cap: &Capsule, p: &Proximity, obstacle: usize, approach: f64, contact: Option<ContactBound>) -> Self {
+        let fraction = cap.start.fraction + p.t * (cap.end.fraction - cap.start.fraction);
+        NearPair {
+            distance: p.distance,
+            at: BackbonePoint { section: cap.section, fraction },
+            point: p.arm_point,
+            normal: p.normal,
+            obstacle,
+            approach,
+            contact,
+            keep: 0.0,
+        }
+    }
+}
+
 /// The collision constraint ingredient: buffers and scratch for the collision stage, allocated once.
 pub struct Collisions {
     radii: Vec<f64>,
@@ -72,6 +97,8 @@ pub struct Collisions {
     lengths: Vec<f64>,
     pairs: Vec<NearPair>,
     capacity: usize,
+    /// The obstacles of a set found near the whole arm this tick (at most [`CANDIDATES`]).
+    candidates: Vec<u32>,
     query: ProximityQuery,
     jacobian: Matrix6xX<f64>,
     /// Smallest signed clearance among the pairs queried this tick (∞ if none within the influence distance).
@@ -99,6 +126,7 @@ impl Collisions {
             lengths: vec![0.0; sections],
             pairs: Vec::with_capacity(capacity),
             capacity,
+            candidates: Vec::with_capacity(CANDIDATES),
             query: ProximityQuery::new(),
             jacobian: Matrix6xX::zeros(3 * sections),
             min_clearance: f64::INFINITY,
@@ -144,13 +172,56 @@ impl Collisions {
         self.near = 0;
         self.queries = 0;
         self.max_approach = 0.0;
-        if obstacles.is_empty() {
+        if obstacles.is_empty() && obstacles.clouds().iter().all(PointCloud::is_empty) {
             return;
         }
-        // An obstacle set's bounding-box test runs inline; any other source is asked through its trait object.
+        // An obstacle set is walked once for the whole arm, and each capsule tests only what that walk found (a
+        // dozen walks of the tree cost more than one when the set is large); if more are found than the list
+        // holds, each capsule walks the tree itself. Any other source is asked through its trait object.
         match obstacles.as_set() {
-            Some(set) => self.query_candidates(set, cfg),
+            Some(set) => {
+                let arm = self.capsules.iter().chain(if self.shifted { &self.model_capsules[..] } else { &[] }).fold(
+                    (Vector3::repeat(f64::INFINITY), Vector3::repeat(f64::NEG_INFINITY)),
+                    |(lo, hi), c| {
+                        (lo.inf(&c.a.inf(&c.b).add_scalar(-c.radius)), hi.sup(&c.a.sup(&c.b).add_scalar(c.radius)))
+                    },
+                );
+                let mut listed = std::mem::take(&mut self.candidates);
+                listed.clear();
+                let mut overflow = false;
+                set.each_near(&arm, cfg.influence_distance, |i, _| {
+                    if listed.len() < listed.capacity() {
+                        listed.push(i as u32);
+                    } else {
+                        overflow = true;
+                    }
+                });
+                if overflow {
+                    self.query_candidates(set, cfg);
+                } else {
+                    self.query_candidates(&Listed { set, listed: &listed }, cfg);
+                }
+                self.candidates = listed;
+            }
             None => self.query_candidates(obstacles, cfg),
+        }
+        self.query_clouds(obstacles.clouds(), obstacles.len(), cfg);
+    }
+
+    /// The nearest points of each cloud to each (estimated) capsule; cloud `c`'s pairs have obstacle index
+    /// `first + c`.
+    fn query_clouds(&mut self, clouds: &[PointCloud], first: usize, cfg: &CollisionConfig) {
+        let Collisions { capsules, pairs, capacity, min_clearance, near, queries, .. } = self;
+        for (c, cloud) in clouds.iter().enumerate() {
+            for cap in capsules.iter() {
+                *queries += 1;
+                cloud.nearest(&cap.a, &cap.b, cap.radius, cfg.influence_distance, |_, p| {
+                    *near += 1;
+                    *min_clearance = min_clearance.min(p.distance);
+                    let pair = NearPair::new(cap, &p, first + c, 0.0, None);
+                    keep_closest(pairs, *capacity, pair);
+                });
+            }
         }
     }
 
@@ -177,26 +248,9 @@ impl Collisions {
                 if contact.is_none() {
                     *min_clearance = min_clearance.min(p.distance);
                 }
-                let fraction = cap.start.fraction + p.t * (cap.end.fraction - cap.start.fraction);
-                let pair = NearPair {
-                    distance: p.distance,
-                    at: BackbonePoint { section: cap.section, fraction },
-                    point: p.arm_point,
-                    normal: p.normal,
-                    obstacle: index,
-                    approach: p.normal.dot(&entry.velocity),
-                    contact,
-                    keep: 0.0,
-                };
+                let pair = NearPair::new(cap, &p, index, p.normal.dot(&entry.velocity), contact);
                 *max_approach = max_approach.max(pair.approach);
-                if pairs.len() < *capacity {
-                    pairs.push(pair);
-                } else if let Some((worst, far)) =
-                    pairs.iter().enumerate().max_by(|a, b| a.1.distance.total_cmp(&b.1.distance))
-                    && pair.distance < far.distance
-                {
-                    pairs[worst] = pair;
-                }
+                keep_closest(pairs, *capacity, pair);
             });
         }
     }
@@ -275,6 +329,17 @@ impl Collisions {
     }
 }
 
+/// Adds a pair, or if `pairs` holds `capacity` already, puts it in place of the farthest if it is nearer.
+fn keep_closest(pairs: &mut Vec<NearPair>, capacity: usize, pair: NearPair) {
+    if pairs.len() < capacity {
+        pairs.push(pair);
+    } else if let Some((worst, far)) = pairs.iter().enumerate().max_by(|a, b| a.1.distance.total_cmp(&b.1.distance))
+        && pair.distance < far.distance
+    {
+        pairs[worst] = pair;
+    }
+}
+
 /// How the collision stage asks for candidates: statically for an [`ObstacleSet`], through the trait object for
 /// any other source.
 trait Candidates {
@@ -285,6 +350,27 @@ impl Candidates for ObstacleSet {
     #[inline]
     fn each(&self, aabb: &Aabb3, margin: f64, visit: impl FnMut(usize, &ObstacleEntry)) {
         self.each_near(aabb, margin, visit);
+    }
+}
+
+/// The obstacles of a set that one walk of its broad phase found near the whole arm.
+struct Listed<'a> {
+    set: &'a ObstacleSet,
+    listed: &'a [u32],
+}
+
+impl Candidates for Listed<'_> {
+    #[inline]
+    fn each(&self, aabb: &Aabb3, margin: f64, mut visit: impl FnMut(usize, &ObstacleEntry)) {
+        let entries = self.set.entries();
+        for &i in self.listed {
+            let entry = &entries[i as usize];
+            // As the set's own test: a NaN gap is visited.
+            #[allow(clippy::neg_cmp_op_on_partial_ord)]
+            if !(aabb_gap(aabb, &entry.aabb()) > margin) {
+                visit(i as usize, entry);
+            }
+        }
     }
 }
 

@@ -2,15 +2,18 @@
 //! proximity queries use ([`ObstacleEntry`]), kept in an [`ObstacleSet`] with typed handles so that poses can change
 //! every tick without rebuilding anything.
 //!
-//! The controller reads obstacles through [`ObstacleSource`]: which entries may be near a box. [`ObstacleSet`]
-//! answers by testing every entry's bounding box; a broad phase (a BVH or grid over many entries) or a point cloud
-//! (entries made of its points or voxels) can implement it too, and the collision rows do not change.
+//! The controller reads obstacles through [`ObstacleSource`]: which entries may be near a box, and which point
+//! clouds there are. [`ObstacleSet`] answers through its broad phase ([`super::broad`]: a bounding-volume hierarchy
+//! over its entries, refitted as they move), so a tick costs the obstacles near the arm, not the whole set; its
+//! point clouds and voxel grids ([`super::cloud`]) are swapped in whole, frame by frame.
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use parry3d_f64::bounding_volume::Aabb;
 use parry3d_f64::math::Pose;
 use parry3d_f64::shape::{ConvexPolyhedron, Cuboid, Cylinder, Shape, TriMesh};
 
+use super::broad::Bvh;
+use super::cloud::{CloudError, CloudId, PointCloud};
 use super::convert::{from_glam, pose_to_glam, to_glam};
 use super::tunnel::Tunnel;
 
@@ -114,9 +117,10 @@ pub(crate) enum Geometry {
     Cuboid(Cuboid),
     /// Parry's cylinder has its axis along local y; its pose is rotated accordingly.
     Cylinder(Cylinder),
-    Convex(ConvexPolyhedron),
-    Mesh(TriMesh),
-    Tunnel(Tunnel),
+    // Boxed: an entry of a primitive stays small (a set may hold a million).
+    Convex(Box<ConvexPolyhedron>),
+    Mesh(Box<TriMesh>),
+    Tunnel(Box<Tunnel>),
 }
 
 /// Handle of an obstacle in an [`ObstacleSet`].
@@ -291,7 +295,7 @@ impl ObstacleEntry {
                 let pts: Vec<_> = points.iter().map(to_glam).collect();
                 let hull = ConvexPolyhedron::from_convex_hull(&pts)
                     .ok_or_else(|| fail(format!("the {} points do not span a 3-D convex hull", points.len())))?;
-                Geometry::Convex(hull)
+                Geometry::Convex(Box::new(hull))
             }
             ObstacleShape::TriMesh { vertices, triangles } => {
                 check_points(vertices, "vertices").map_err(fail)?;
@@ -300,7 +304,7 @@ impl ObstacleEntry {
                 }
                 let mesh = TriMesh::new(vertices.iter().map(to_glam).collect(), triangles.clone())
                     .map_err(|e| fail(format!("invalid mesh: {e:?}")))?;
-                Geometry::Mesh(mesh)
+                Geometry::Mesh(Box::new(mesh))
             }
             ObstacleShape::Tunnel(t) => {
                 check_positive(t.radius, "radius").map_err(fail)?;
@@ -314,7 +318,7 @@ impl ObstacleEntry {
                 if let Some(i) = t.centreline.windows(2).position(|w| (w[1] - w[0]).norm() == 0.0) {
                     return Err(fail(format!("centreline points {i} and {} coincide", i + 1)));
                 }
-                Geometry::Tunnel(t.clone())
+                Geometry::Tunnel(Box::new(t.clone()))
             }
         };
         let mut entry = ObstacleEntry {
@@ -376,16 +380,30 @@ impl ObstacleEntry {
 }
 
 /// Most obstacles one [`ObstacleSet`] holds (and a C caller's `count`, `WA_MAX_OBSTACLES`): a bound against a
-/// garbage count, at the scale of a sensor's obstacle set. Every tick tests each obstacle against each arm capsule
-/// (about 0.1–0.15 µs per obstacle, near or not), so a set this large costs 10–15 ms a tick: past a 2 ms period
-/// beyond about 10 000 obstacles. A broad phase over more is an [`ObstacleSource`] of its own.
-pub const MAX_OBSTACLES: usize = 100_000;
+/// garbage count. The broad phase makes the tick's cost grow with the obstacles near the arm only (the tree's depth,
+/// ⌈log₂(n/4)⌉ + 1, is ≤ 20 here); memory is the limit, a few hundred bytes per shape obstacle. Sensor data in the
+/// millions of points is a point cloud ([`super::cloud`]), not a million obstacles.
+pub const MAX_OBSTACLES: usize = 1_000_000;
+
+/// Most point clouds and voxel grids one [`ObstacleSet`] holds (`WA_MAX_CLOUDS`): one per sensor.
+pub const MAX_CLOUDS: usize = 8;
+
+/// Entries added since the last build of the broad phase are tested one by one until there are more than this
+/// plus an eighth of the indexed ones; then the tree is rebuilt (so n additions one at a time cost O(n log n)).
+const UNINDEXED_SLACK: usize = 16;
 
 /// The obstacles the controller avoids, built once (validation and geometry construction allocate) and then
-/// moved without allocation through [`ObstacleSet::set_pose`].
+/// moved without allocation through [`ObstacleSet::set_pose`]; plus the point clouds and voxel grids of its
+/// sensors, each replaced whole by a new frame ([`ObstacleSet::swap_cloud`]).
 #[derive(Clone, Default)]
 pub struct ObstacleSet {
     entries: Vec<ObstacleEntry>,
+    /// Each entry's bounding box (the tree's view of the entries).
+    boxes: Vec<Aabb3>,
+    /// The broad phase over `entries[..indexed]`; the rest are tested one by one.
+    bvh: Bvh,
+    indexed: usize,
+    clouds: Vec<PointCloud>,
 }
 
 impl std::fmt::Debug for ObstacleSet {
@@ -400,8 +418,26 @@ impl ObstacleSet {
         ObstacleSet::default()
     }
 
-    /// Validates and adds an obstacle; the set holds at most [`MAX_OBSTACLES`].
+    /// Validates and adds an obstacle; the set holds at most [`MAX_OBSTACLES`]. The broad phase takes it in at
+    /// once or at its next rebuild (until then it is tested on its own); adding many, prefer
+    /// [`ObstacleSet::from_obstacles`], which builds the tree once.
     pub fn add(&mut self, obstacle: Obstacle) -> Result<ObstacleId, ObstacleError> {
+        let id = self.push(obstacle)?;
+        if self.entries.len() - self.indexed > UNINDEXED_SLACK + self.indexed / 8 {
+            self.reindex();
+        }
+        Ok(id)
+    }
+
+    /// Rebuilds the broad phase over every entry (after obstacles have moved far, the refitted tree's boxes
+    /// overlap more than a new tree's would). No allocation if no entry was added since the last build.
+    pub fn reindex(&mut self) {
+        self.bvh.rebuild(&self.boxes);
+        self.indexed = self.entries.len();
+    }
+
+    /// Validates and appends an obstacle, without indexing it.
+    fn push(&mut self, obstacle: Obstacle) -> Result<ObstacleId, ObstacleError> {
         if self.entries.len() >= MAX_OBSTACLES {
             return Err(ObstacleError {
                 field: None,
@@ -410,22 +446,63 @@ impl ObstacleSet {
                 reason: format!("a set holds at most {MAX_OBSTACLES} obstacles"),
             });
         }
-        self.entries.push(ObstacleEntry::new(obstacle)?);
+        let entry = ObstacleEntry::new(obstacle)?;
+        self.boxes.push(entry.aabb);
+        self.entries.push(entry);
         Ok(ObstacleId(self.entries.len() - 1))
     }
 
-    /// Builds a set from a list of obstacles.
+    /// Builds a set from a list of obstacles (and its broad phase, once).
     pub fn from_obstacles(obstacles: impl IntoIterator<Item = Obstacle>) -> Result<Self, ObstacleError> {
         let mut set = ObstacleSet::new();
         for o in obstacles {
-            set.add(o)?;
+            set.push(o)?;
         }
+        set.reindex();
         Ok(set)
     }
 
-    /// Moves an obstacle. Unknown handles and non-finite poses are errors.
+    /// Moves an obstacle (its box in the broad phase too; no allocation). Unknown handles and non-finite poses are
+    /// errors.
     pub fn set_pose(&mut self, id: ObstacleId, pose: Isometry3<f64>) -> Result<(), ObstacleError> {
-        self.entry_mut(id)?.set_pose(pose)
+        self.entry_mut(id)?.set_pose(pose)?;
+        self.boxes[id.0] = self.entries[id.0].aabb;
+        if id.0 < self.indexed {
+            self.bvh.refit(&self.boxes, id.0);
+        }
+        Ok(())
+    }
+
+    /// Adds a point cloud or voxel grid (a sensor's obstacles); the set holds at most [`MAX_CLOUDS`]. Its frames
+    /// are replaced with [`ObstacleSet::swap_cloud`].
+    pub fn add_cloud(&mut self, cloud: PointCloud) -> Result<CloudId, CloudError> {
+        if self.clouds.len() >= MAX_CLOUDS {
+            return Err(CloudError::new(cloud.name(), format!("a set holds at most {MAX_CLOUDS} point clouds")));
+        }
+        self.clouds.push(cloud);
+        Ok(CloudId(self.clouds.len() - 1))
+    }
+
+    /// Swaps a cloud of the set with `frame` (a new frame the caller prepared on its own thread): O(1), no
+    /// allocation, no copy. Afterwards `frame` holds the old frame, whose buffers the caller fills next.
+    pub fn swap_cloud(&mut self, id: CloudId, frame: &mut PointCloud) -> Result<(), CloudError> {
+        let n = self.clouds.len();
+        let slot = self
+            .clouds
+            .get_mut(id.0)
+            .ok_or_else(|| CloudError::new(frame.name(), format!("no cloud #{} (the set has {n})", id.0)))?;
+        std::mem::swap(slot, frame);
+        Ok(())
+    }
+
+    /// The point clouds and voxel grids.
+    pub fn clouds(&self) -> &[PointCloud] {
+        &self.clouds
+    }
+
+    /// Removes every point cloud (the shapes stay).
+    pub fn take_clouds(&mut self) -> Vec<PointCloud> {
+        std::mem::take(&mut self.clouds)
     }
 
     /// The entry of a handle; an unknown handle is an error.
@@ -475,14 +552,14 @@ impl ObstacleSet {
         Ok(())
     }
 
-    /// Number of obstacles.
+    /// Number of shape obstacles (point clouds aside).
     pub fn len(&self) -> usize {
         self.entries.len()
     }
 
-    /// True if there are none.
+    /// True if there are no shape obstacles and no cloud has a point.
     pub fn is_empty(&self) -> bool {
-        self.entries.is_empty()
+        self.entries.is_empty() && self.clouds.iter().all(PointCloud::is_empty)
     }
 
     /// The obstacles with their query data.
@@ -510,8 +587,8 @@ pub fn aabb_gap(a: &Aabb3, b: &Aabb3) -> f64 {
 }
 
 /// Where the controller's collision stage finds obstacles: the entries that may lie within a distance of a box
-/// (a capsule of the arm's body, inflated). [`ObstacleSet`] tests every entry's bounding box; a broad phase or a
-/// point cloud implements the same question faster or from other data. The exact distance is then the
+/// (a capsule of the arm's body, inflated), and the point clouds. [`ObstacleSet`] answers through its broad phase;
+/// another source (obstacles from a user's own map) implements the same question. The exact distance is then the
 /// collision stage's ([`crate::world::ProximityQuery`]), so a source may report more entries than are near, but
 /// must not miss one.
 ///
@@ -529,6 +606,11 @@ pub trait ObstacleSource {
     /// Calls `visit(index, entry)` for every entry whose bounding box may come within `margin` of `aabb`.
     fn near(&self, aabb: &Aabb3, margin: f64, visit: &mut dyn FnMut(usize, &ObstacleEntry));
 
+    /// The point clouds and voxel grids (their nearest points become rows, [`PointCloud::nearest`]). Default none.
+    fn clouds(&self) -> &[PointCloud] {
+        &[]
+    }
+
     /// The source as an [`ObstacleSet`], if it is one: the collision stage then runs the set's bounding-box test
     /// inline rather than through `near` (a call per candidate saved on the real-time path). Default `None`.
     fn as_set(&self) -> Option<&ObstacleSet> {
@@ -537,11 +619,13 @@ pub trait ObstacleSource {
 }
 
 impl ObstacleSet {
-    /// Calls `visit(index, entry)` for every entry whose bounding box is within `margin` of `aabb`, in index
-    /// order: [`ObstacleSource::near`] of a set, statically dispatched.
+    /// Calls `visit(index, entry)` for every entry whose bounding box is within `margin` of `aabb` (in the broad
+    /// phase's order, the same for the same set and query): [`ObstacleSource::near`] of a set, statically
+    /// dispatched. No allocation.
     #[inline]
     pub fn each_near(&self, aabb: &Aabb3, margin: f64, mut visit: impl FnMut(usize, &ObstacleEntry)) {
-        for (index, entry) in self.entries.iter().enumerate() {
+        self.bvh.each_near(&self.boxes, aabb, margin, |i| visit(i, &self.entries[i]));
+        for (index, entry) in self.entries.iter().enumerate().skip(self.indexed) {
             // Not `<=`: a NaN gap is visited (must not miss one), the exact query decides.
             #[allow(clippy::neg_cmp_op_on_partial_ord)]
             if !(aabb_gap(aabb, &entry.aabb) > margin) {
@@ -556,9 +640,13 @@ impl ObstacleSource for ObstacleSet {
         self.entries.len()
     }
 
-    /// Every entry whose bounding box is within `margin` of `aabb`, in index order.
+    /// Every entry whose bounding box is within `margin` of `aabb`.
     fn near(&self, aabb: &Aabb3, margin: f64, visit: &mut dyn FnMut(usize, &ObstacleEntry)) {
         self.each_near(aabb, margin, visit);
+    }
+
+    fn clouds(&self) -> &[PointCloud] {
+        &self.clouds
     }
 
     fn as_set(&self) -> Option<&ObstacleSet> {
@@ -602,7 +690,7 @@ mod tests {
         };
         let mut set = ObstacleSet::from_obstacles((0..MAX_OBSTACLES).map(ball)).unwrap();
         let e = set.add(ball(MAX_OBSTACLES)).unwrap_err().to_string();
-        assert_eq!(e, "obstacle \"b100000\" (sphere): a set holds at most 100000 obstacles");
+        assert_eq!(e, "obstacle \"b1000000\" (sphere): a set holds at most 1000000 obstacles");
         assert_eq!(set.len(), MAX_OBSTACLES);
     }
 

@@ -167,7 +167,7 @@ impl ProximityQuery {
             }
             Geometry::Cuboid(s) => self.convex(a, b, r, s, pose, max_dist, &param),
             Geometry::Cylinder(s) => self.convex(a, b, r, s, pose, max_dist, &param),
-            Geometry::Convex(s) => self.convex(a, b, r, s, pose, max_dist, &param),
+            Geometry::Convex(s) => self.convex(a, b, r, s.as_ref(), pose, max_dist, &param),
             Geometry::Mesh(mesh) => {
                 // Work in the mesh's frame: the segment moves there, triangles stay put.
                 let la = pose.inverse_transform_point(to_glam(a));

@@ -5,6 +5,7 @@
 //! A scenario may declare a family (`[family]`: parameter ranges, fields linked to others, a seed and a count);
 //! [`instances`] expands it into seeded, reproducible scenarios named `name#k`.
 
+pub mod depth;
 mod family;
 pub mod faults;
 mod raw;
@@ -267,6 +268,8 @@ pub struct Scenario {
     pub plant: PlantKind,
     /// The sensors on the arm (`[sensors]`), read by the controller as `[controller.sensing]` says.
     pub sensors: sensors::SensorSpecs,
+    /// A depth sensor's cloud (`[sensors.depth]`): the controller sees it instead of the obstacles and objects.
+    pub depth: Option<depth::DepthCloud>,
     /// The family this scenario expands to, if any.
     pub family: Option<Family>,
     /// For a family instance: the family's name.
@@ -327,6 +330,9 @@ impl Scenario {
         if let Some(t) = &self.sensors.tracker {
             seeds.insert("sensors.tracker.seed".to_string(), t.timing.seed);
         }
+        if let Some(seed) = self.depth.as_ref().and_then(|d| d.seed) {
+            seeds.insert("sensors.depth.seed".to_string(), seed);
+        }
         if let Some(s) = &self.sensors.shape {
             seeds.insert("sensors.shape.seed".to_string(), s.timing.seed);
         }
@@ -357,11 +363,35 @@ impl Scenario {
 
     /// The static obstacles (and, if `with_objects`, the objects at their initial poses) in the base frame, for the
     /// controller.
+    ///
+    /// With a depth sensor (`[sensors.depth]`) the controller's world is the sensor's cloud alone, in the base frame.
     pub fn obstacle_set(&self, with_objects: bool) -> Result<ObstacleSet, wholearm_core::world::ObstacleError> {
+        if let Some(d) = &self.depth {
+            let mut set = ObstacleSet::new();
+            let inv = self.base.inverse();
+            let points: Vec<_> = d.points.iter().map(|p| (inv * nalgebra::Point3::from(*p)).coords).collect();
+            let reason = |e: wholearm_core::world::CloudError| wholearm_core::world::ObstacleError {
+                name: "depth".into(),
+                kind: "point_cloud",
+                reason: e.reason,
+                field: Some("sensors.depth".into()),
+            };
+            let mut cloud =
+                wholearm_core::world::PointCloud::with_capacity("depth", points.len(), d.settings).map_err(reason)?;
+            cloud.set_points(&points).map_err(reason)?;
+            set.add_cloud(cloud).map_err(reason)?;
+            return Ok(set);
+        }
         if self.ignore_obstacles {
             return Ok(ObstacleSet::new());
         }
         self.world_set(with_objects)
+    }
+
+    /// True if the controller is given the obstacles as shapes (not when it ignores them, nor when a depth sensor
+    /// shows them as points).
+    pub fn controller_sees_shapes(&self) -> bool {
+        !self.ignore_obstacles && self.depth.is_none()
     }
 
     /// The static obstacles (and, if `with_objects`, the objects at their initial poses) in the base frame, whether
@@ -876,6 +906,15 @@ impl Validator<'_> {
         let ignore_obstacles = raw.controller.as_ref().and_then(|c| c.ignore_obstacles).unwrap_or(false);
         let faults = faults::validate(self, raw.faults.as_ref(), &robot, duration, &obstacles, &objects)?;
         let sensors = sensors::validate(self, raw.sensors.as_ref(), &controller.sensing, duration)?;
+        let depth_raw = raw.sensors.as_ref().and_then(|s| s.depth.as_ref());
+        let depth = depth::validate(self, depth_raw, dir, &obstacles, &objects)?;
+        if depth.is_some() && (!faults.moving.is_empty() || obstacle_contact.iter().any(Option::is_some)) {
+            return Err(self.invalid(
+                "sensors.depth",
+                "set",
+                "a depth sensor's scenario cannot also move obstacles or let the arm touch them (the controller sees points, not obstacles)",
+            ));
+        }
         let family = match &raw.family {
             Some(f) => Some(family::validate(self, f)?),
             None => None,
@@ -905,6 +944,7 @@ impl Validator<'_> {
             faults,
             plant,
             sensors,
+            depth,
             family,
             family_name: None,
             instance: None,

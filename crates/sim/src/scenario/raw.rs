@@ -34,6 +34,20 @@ pub struct RawScenario {
 pub struct RawSensors {
     pub tracker: Option<RawTracker>,
     pub shape: Option<RawShapeSensor>,
+    pub depth: Option<RawDepth>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawDepth {
+    pub file: Option<String>,
+    pub sample_spacing: Option<f64>,
+    pub noise: Option<f64>,
+    pub seed: Option<u64>,
+    pub point_radius: Option<f64>,
+    pub cell_size: Option<f64>,
+    pub per_capsule: Option<usize>,
+    pub row_spacing: Option<f64>,
 }
 
 #[derive(Deserialize)]
