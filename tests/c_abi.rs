@@ -2,7 +2,8 @@
 //! library cargo built next to this test, and run for a thousand ticks at 500 Hz, must bring its simulated arm's
 //! true tip (the model's, sagged) to the goal through the tip tracker it feeds wa_tick, with no error code from
 //! any call; examples/planner_loop.c, where wholearm also plans an exploration, must go through its phases to
-//! the end and reach the depth.
+//! the end and reach the depth; examples/depth_loop.c must swap in a sensor thread's point-cloud frames and stop
+//! the arm at the wall they show.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -35,19 +36,23 @@ fn compile(name: &str) -> PathBuf {
     exe
 }
 
+/// Compiles examples/`name`.c and runs it from the repository root with `args`: (the compiled program, its
+/// exit status, stdout, stderr).
+fn run_example(name: &str, args: &[&str]) -> (PathBuf, std::process::ExitStatus, String, String) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let exe = compile(name);
+    let run =
+        Command::new(&exe).current_dir(root).args(args).output().unwrap_or_else(|e| panic!("running {name}: {e}"));
+    let (stdout, stderr) =
+        (String::from_utf8_lossy(&run.stdout).into_owned(), String::from_utf8_lossy(&run.stderr).into_owned());
+    (exe, run.status, stdout, stderr)
+}
+
 #[test]
 fn the_c_example_loop_links_runs_and_converges() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let exe = compile("rt_loop");
-
-    let run = Command::new(&exe)
-        .current_dir(root)
-        .args(["scenarios/robots/octarm.toml", "1000", "500"])
-        .output()
-        .expect("running rt_loop");
-    let stdout = String::from_utf8_lossy(&run.stdout);
-    let stderr = String::from_utf8_lossy(&run.stderr);
-    assert!(run.status.success(), "rt_loop failed ({:?}):\n{stdout}\n{stderr}", run.status.code());
+    let (exe, status, stdout, stderr) = run_example("rt_loop", &["scenarios/robots/octarm.toml", "1000", "500"]);
+    assert!(status.success(), "rt_loop failed ({:?}):\n{stdout}\n{stderr}", status.code());
     assert!(stdout.contains("errors 0"), "{stdout}");
     let figure = |prefix: &str| -> f64 {
         stdout
@@ -73,15 +78,21 @@ fn the_c_example_loop_links_runs_and_converges() {
 
 #[test]
 fn the_c_planner_loop_explores_the_hole_to_the_end() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let exe = compile("planner_loop");
-    let run = Command::new(&exe).current_dir(root).output().expect("running planner_loop");
-    let stdout = String::from_utf8_lossy(&run.stdout);
-    let stderr = String::from_utf8_lossy(&run.stderr);
-    assert!(run.status.success(), "planner_loop failed ({:?}):\n{stdout}\n{stderr}", run.status.code());
+    let (_, status, stdout, stderr) = run_example("planner_loop", &[]);
+    assert!(status.success(), "planner_loop failed ({:?}):\n{stdout}\n{stderr}", status.code());
     assert!(stdout.contains("reach 3 m away: cannot do: the target is 3.0000 m from the base"), "{stdout}");
     for phase in ["align", "insert", "dwell", "retract", "done"] {
         assert!(stdout.lines().any(|l| l.ends_with(&format!("  {phase}"))), "no {phase} in:\n{stdout}");
     }
     assert!(stdout.contains("errors 0") && stdout.lines().last() == Some("explored"), "{stdout}");
+}
+
+/// examples/depth_loop.c: a sensor thread fills point-cloud frames that the control loop swaps in between ticks
+/// (never waiting for the sensor); the arm sent to a target behind the seen wall stops at it, keeping the safe
+/// distance from the points, with no error code from any call.
+#[test]
+fn the_c_depth_loop_swaps_frames_from_a_sensor_thread_and_stops_at_the_wall() {
+    let (_, status, stdout, stderr) = run_example("depth_loop", &["scenarios/robots/octarm.toml", "2500"]);
+    assert!(status.success(), "depth_loop failed ({:?}):\n{stdout}\n{stderr}", status.code());
+    assert!(stdout.contains("errors 0"), "{stdout}");
 }

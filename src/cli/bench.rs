@@ -100,6 +100,50 @@ struct Report {
     active_set_reference: bool,
     rows: Vec<Row>,
     prepare: Vec<Prepare>,
+    before_after: Vec<BeforeAfter>,
+}
+
+/// One far-clutter workload ticked through the broad phase and through [`bench::EveryEntry`] (every obstacle
+/// tested: how the set was read before it), alternating tick by tick in one process.
+#[derive(Serialize)]
+struct BeforeAfter {
+    workload: String,
+    ticks: usize,
+    broad_phase_us: Latency,
+    every_entry_us: Latency,
+    /// Every-entry p50 over broad-phase p50.
+    speedup_p50: f64,
+}
+
+/// [`BeforeAfter`] of `octarm/walls+far10000` and `+far100000`: 300 ticks each way after 100 warm-up ticks.
+fn before_after(robots: &std::path::Path) -> anyhow::Result<Vec<BeforeAfter>> {
+    let mut out = Vec::new();
+    for n in [10_000usize, 100_000] {
+        let name = format!("octarm/walls+far{n}");
+        let w = clutter_workloads(robots, &|w: &str| w == name).map_err(anyhow::Error::msg)?;
+        let w = w.first().context("the far-clutter workload")?;
+        let (mut tree, mut every) =
+            (Run::new(w, ControllerConfig::default())?, Run::new(w, ControllerConfig::default())?);
+        let (mut t_tree, mut t_every) = (Vec::new(), Vec::new());
+        for k in 0..400 {
+            let (_, a) = bench::time(|| tree.tick().rates.len());
+            let (_, b) = bench::time(|| every.tick_via(|s| Box::new(bench::EveryEntry(s))).rates.len());
+            if k >= 100 {
+                t_tree.push(a);
+                t_every.push(b);
+            }
+            anyhow::ensure!(tree.q == every.q, "{name} tick {k}: the two ways commanded different rates");
+        }
+        let (a, b) = (Latency::of(&mut t_tree).context("ticks")?, Latency::of(&mut t_every).context("ticks")?);
+        out.push(BeforeAfter {
+            workload: name,
+            ticks: 300,
+            speedup_p50: b.p50 / a.p50,
+            broad_phase_us: a,
+            every_entry_us: b,
+        });
+    }
+    Ok(out)
 }
 
 /// Median and largest of `samples` timings of `f`, µs.
@@ -244,6 +288,12 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
     } else {
         Vec::new()
     };
+    let before_after = if wanted("before-after") {
+        eprintln!("bench: before-after (the broad phase against testing every obstacle)");
+        before_after(&robots)?
+    } else {
+        Vec::new()
+    };
     let report = Report {
         command: std::env::args().collect::<Vec<_>>().join(" "),
         ticks_per_workload: args.ticks,
@@ -251,6 +301,7 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
         active_set_reference: HAS_ACTIVE_SET_REFERENCE,
         rows,
         prepare,
+        before_after,
     };
     super::emit(&serde_json::to_string_pretty(&report)?)?;
     Ok(())

@@ -197,7 +197,7 @@ fn scenario_obstacle_count_is_bounded() {
         format!("[[obstacles]]\nname = \"b{i}\"\nshape = \"sphere\"\nradius = 0.01\nposition = [{i}.0, 5.0, 0.0]\n")
     };
     // The shipped file's own obstacle plus MAX_OBSTACLES more.
-    let max = wholearm::world::obstacle::MAX_OBSTACLES;
+    let max = wholearm::world::set::MAX_OBSTACLES;
     let many: String = (0..max).map(ball).collect();
     let path = reach_pillar(&dir, "many.toml", "[[obstacles]]", &format!("{many}\n[[obstacles]]"));
     let e = Scenario::from_file(&path).unwrap_err().to_string();

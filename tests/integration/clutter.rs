@@ -6,29 +6,14 @@ use nalgebra::Vector3;
 use wholearm::control::*;
 use wholearm::rng::SplitMix64;
 use wholearm::robot::{ArmState, Robot};
-use wholearm::world::obstacle::{Aabb3, aabb_gap, at};
+use wholearm::world::obstacle::at;
 use wholearm::world::{
-    CloudSettings, Obstacle, ObstacleEntry, ObstacleId, ObstacleSet, ObstacleShape, ObstacleSource, PointCloud,
-    VoxelGrid,
+    CloudSettings, Obstacle, ObstacleId, ObstacleSet, ObstacleShape, ObstacleSource, PointCloud, VoxelGrid,
 };
 
 use super::common::robot;
 
-/// The obstacle source of before the broad phase: every entry's box tested, in index order.
-struct EveryEntry<'a>(&'a ObstacleSet);
-
-impl ObstacleSource for EveryEntry<'_> {
-    fn len(&self) -> usize {
-        self.0.len()
-    }
-    fn near(&self, aabb: &Aabb3, margin: f64, visit: &mut dyn FnMut(usize, &ObstacleEntry)) {
-        for (i, e) in self.0.entries().iter().enumerate() {
-            if aabb_gap(aabb, &e.aabb()).is_nan() || aabb_gap(aabb, &e.aabb()) <= margin {
-                visit(i, e);
-            }
-        }
-    }
-}
+use wholearm::bench::EveryEntry;
 
 fn config() -> ControllerConfig {
     ControllerConfig {

@@ -12,7 +12,7 @@ use std::io::Write;
 
 use nalgebra::Vector3;
 use wholearm_core::world::cloud::MAX_CLOUD_POINTS;
-use wholearm_core::world::obstacle::MAX_CLOUDS;
+use wholearm_core::world::set::MAX_CLOUDS;
 use wholearm_core::world::{CloudError, CloudId, CloudSettings, PointCloud, VoxelGrid};
 
 use crate::{WA_ERR_INVALID, WA_ERR_NULL, WA_ERR_SIZE, WA_OK, WaController, creation_failed, guard, text, with};
@@ -43,7 +43,7 @@ impl WaCloud {
 }
 
 /// Makes a cloud named `name` (UTF-8, for errors and logs; may be null) that holds frames of up to `capacity`
-/// points (1 to `WA_MAX_CLOUD_POINTS`; about 36 bytes a point, all allocated now). `point_radius` (m): the ball each
+/// points (1 to `WA_MAX_CLOUD_POINTS`; about 48 bytes a point, all allocated now). `point_radius` (m): the ball each
 /// point stands for; `cell_size` (m): the grid's cell; `per_capsule`: most points kept per arm capsule, each a row
 /// (1–8); `spacing` (m): least distance between two points kept for a capsule. A 0 (or NaN) argument takes its
 /// default (0.005 m, 0.1 m, 3, 0.03 m). On success `*out` is the handle (free it with [`wa_cloud_free`]); on

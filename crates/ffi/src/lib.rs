@@ -101,7 +101,7 @@ pub struct WaPose {
 /// the obstacles near the arm, not all of them. A sensor's points are a cloud ([`wa_cloud_new`]).
 pub const WA_MAX_OBSTACLES: u32 = 1_000_000;
 
-const _: () = assert!(WA_MAX_OBSTACLES as usize == wholearm_core::world::obstacle::MAX_OBSTACLES);
+const _: () = assert!(WA_MAX_OBSTACLES as usize == wholearm_core::world::set::MAX_OBSTACLES);
 
 /// Obstacle kinds for [`WaObstacle`].
 pub const WA_SPHERE: u32 = 0;

@@ -23,7 +23,10 @@ use wholearm_core::kinematics::BackbonePoint;
 use wholearm_core::rng::SplitMix64;
 use wholearm_core::robot::{ArmState, Robot};
 use wholearm_core::world::obstacle::at;
-use wholearm_core::world::{CloudSettings, Obstacle, ObstacleSet, ObstacleShape, PointCloud};
+use wholearm_core::world::obstacle::{Aabb3, aabb_gap};
+use wholearm_core::world::{
+    CloudSettings, Obstacle, ObstacleEntry, ObstacleSet, ObstacleShape, ObstacleSource, PointCloud,
+};
 
 /// Control period of every workload, s (500 Hz, the reference robots' loop).
 pub const DT: f64 = 0.002;
@@ -99,6 +102,30 @@ pub fn workloads(robots_dir: &Path) -> Result<Vec<Workload>, wholearm_core::robo
         }
     }
     Ok(out)
+}
+
+/// An obstacle set read as before the broad phase: every entry's box tested against every capsule, in index order
+/// (the "before" of `wholearm bench`'s before/after rows; tests/integration/clutter.rs checks the two command the
+/// same).
+pub struct EveryEntry<'a>(pub &'a ObstacleSet);
+
+impl ObstacleSource for EveryEntry<'_> {
+    fn len(&self) -> usize {
+        self.0.len()
+    }
+
+    fn near(&self, aabb: &Aabb3, margin: f64, visit: &mut dyn FnMut(usize, &ObstacleEntry)) {
+        for (i, e) in self.0.entries().iter().enumerate() {
+            #[allow(clippy::neg_cmp_op_on_partial_ord)]
+            if !(aabb_gap(aabb, &e.aabb()) > margin) {
+                visit(i, e);
+            }
+        }
+    }
+
+    fn clouds(&self) -> &[PointCloud] {
+        self.0.clouds()
+    }
 }
 
 /// Obstacle counts of the far-clutter workloads.
@@ -329,12 +356,31 @@ impl Run {
 
     /// Advances one tick; returns the output.
     pub fn tick(&mut self) -> &Output {
+        let obstacles = std::mem::take(&mut self.obstacles);
+        self.tick_through(&obstacles);
+        self.obstacles = obstacles;
+        &self.out
+    }
+
+    /// Advances one tick with the workload's obstacles read through `wrap` (e.g. [`EveryEntry`], the set without
+    /// its broad phase); returns the output.
+    pub fn tick_via(&mut self, wrap: impl for<'a> Fn(&'a ObstacleSet) -> Box<dyn ObstacleSource + 'a>) -> &Output {
+        let obstacles = std::mem::take(&mut self.obstacles);
+        {
+            let source = wrap(&obstacles);
+            self.tick_through(source.as_ref());
+        }
+        self.obstacles = obstacles;
+        &self.out
+    }
+
+    fn tick_through(&mut self, obstacles: &dyn ObstacleSource) {
         let target = self.target();
         if let TipCommand::Position(p) = &mut self.command.tip {
             p.position = target;
         }
         let shape = (!self.shape.is_empty()).then_some(ShapeReading { points: &self.shape, time: self.shape_time });
-        let input = Input::new(&self.q, DT, &self.command, &self.obstacles)
+        let input = Input::new(&self.q, DT, &self.command, obstacles)
             .at(self.k as f64 * DT)
             .sensors(Sensors { tip: self.tip, shape });
         self.controller.tick(&input, &mut self.out);
@@ -342,7 +388,6 @@ impl Run {
             *q += r * DT;
         }
         self.k += 1;
-        &self.out
     }
 
     /// The current tip target (what the paper pipeline tracks too).

@@ -47,6 +47,8 @@ pub struct Bvh {
     order: Vec<u32>,
     /// Entry → the leaf that holds it.
     leaf_of: Vec<u32>,
+    /// Each entry's box centre (scratch of a build, kept for the next).
+    centres: Vec<Vector3<f64>>,
 }
 
 fn centre(b: &Aabb3) -> Vector3<f64> {
@@ -96,6 +98,8 @@ impl Bvh {
         self.order.extend(0..n as u32);
         self.leaf_of.clear();
         self.leaf_of.resize(n, NONE);
+        self.centres.clear();
+        self.centres.extend(boxes.iter().map(centre));
         if n == 0 {
             return;
         }
@@ -124,11 +128,12 @@ impl Bvh {
             }
             return;
         }
+        let centres = &self.centres;
         let (clo, chi) =
             self.order[start..end].iter().fold((Vector3::repeat(f64::INFINITY), -Vector3::repeat(f64::INFINITY)), {
                 |(lo, hi), &i| {
-                    let c = centre(&boxes[i as usize]);
-                    (lo.inf(&c), hi.sup(&c))
+                    let c = &centres[i as usize];
+                    (lo.inf(c), hi.sup(c))
                 }
             });
         let spread = chi - clo;
@@ -143,7 +148,7 @@ impl Bvh {
         let mid = start + (end - start) / 2;
         // Ties by index, so the tree is the same for the same boxes.
         self.order[start..end].select_nth_unstable_by(mid - start, |&a, &b| {
-            centre(&boxes[a as usize])[axis].total_cmp(&centre(&boxes[b as usize])[axis]).then(a.cmp(&b))
+            centres[a as usize][axis].total_cmp(&centres[b as usize][axis]).then(a.cmp(&b))
         });
         let left = self.nodes.len();
         for _ in 0..2 {

@@ -26,7 +26,7 @@ use super::obstacle::{Aabb3, MAX_SIZE, check_size};
 use super::proximity::{Proximity, perpendicular};
 use super::tunnel::closest_on_segment;
 
-/// Most points one cloud holds (`WA_MAX_CLOUD_POINTS`): about 36 bytes a point of memory in all.
+/// Most points one cloud holds (`WA_MAX_CLOUD_POINTS`): about 48 bytes a point of memory in all.
 pub const MAX_CLOUD_POINTS: usize = 16_000_000;
 
 /// Most points per capsule [`CloudSettings::per_capsule`] may ask for.
@@ -165,6 +165,13 @@ pub struct PointCloud {
     xs: Vec<f64>,
     ys: Vec<f64>,
     zs: Vec<f64>,
+    /// The same points in f32, relative to `origin`: the query's prefilter reads these, four to a vector.
+    fx: Vec<f32>,
+    fy: Vec<f32>,
+    fz: Vec<f32>,
+    /// Centre of the frame's bounding box, and its largest edge, m.
+    origin: Vector3<f64>,
+    extent: f64,
     len: usize,
     starts: Vec<u32>,
     /// Each input point's bucket (scratch of the counting sort).
@@ -174,6 +181,19 @@ pub struct PointCloud {
     skipped: usize,
 }
 
+/// ⌊v⌋ as an integer, without the libm call `f64::floor` is on a baseline x86-64 (no SSE4.1).
+#[inline]
+fn floor_i64(v: f64) -> i64 {
+    let i = v as i64;
+    i - i64::from((i as f64) > v)
+}
+
+/// The grid cell of `p` with cells of edge 1 / `inv`.
+#[inline]
+fn cell_of(p: &Vector3<f64>, inv: f64) -> [i64; 3] {
+    [floor_i64(p.x * inv), floor_i64(p.y * inv), floor_i64(p.z * inv)]
+}
+
 fn hash(cell: [i64; 3], mask: usize) -> usize {
     let h =
         (cell[0].wrapping_mul(73_856_093)) ^ (cell[1].wrapping_mul(19_349_663)) ^ (cell[2].wrapping_mul(83_492_791));
@@ -181,7 +201,7 @@ fn hash(cell: [i64; 3], mask: usize) -> usize {
 }
 
 impl PointCloud {
-    /// An empty cloud that can hold frames of up to `capacity` points (this allocates them all: about 36 bytes a
+    /// An empty cloud that can hold frames of up to `capacity` points (this allocates them all: about 48 bytes a
     /// point; frames then never allocate). Errors name the field.
     pub fn with_capacity(name: &str, capacity: usize, settings: CloudSettings) -> Result<Self, CloudError> {
         settings.validate().map_err(|r| CloudError::new(name, r))?;
@@ -199,6 +219,11 @@ impl PointCloud {
             xs: vec![0.0; capacity],
             ys: vec![0.0; capacity],
             zs: vec![0.0; capacity],
+            fx: vec![0.0; capacity],
+            fy: vec![0.0; capacity],
+            fz: vec![0.0; capacity],
+            origin: Vector3::zeros(),
+            extent: 0.0,
             len: 0,
             starts: vec![0; buckets + 1],
             bucket_of: vec![0; capacity],
@@ -254,8 +279,7 @@ impl PointCloud {
     }
 
     fn cell(&self, p: &Vector3<f64>) -> [i64; 3] {
-        let c = self.settings.cell_size;
-        [(p.x / c).floor() as i64, (p.y / c).floor() as i64, (p.z / c).floor() as i64]
+        cell_of(p, 1.0 / self.settings.cell_size)
     }
 
     /// A new frame from points, base frame, m (no allocation). Non-finite points and points beyond ±[`MAX_SIZE`]
@@ -288,13 +312,23 @@ impl PointCloud {
     /// points, so the iterator is cloned.
     fn fill<I: Iterator<Item = Vector3<f64>> + Clone>(&mut self, points: I) -> Result<(), CloudError> {
         let usable = |p: &Vector3<f64>| p.iter().all(|v| v.is_finite() && v.abs() <= MAX_SIZE);
+        // Pass 1 over the input: each usable point's bucket into the scratch (the frame the queries read is not
+        // touched until the count is known to fit), the count, the bounds.
         let (mut n, mut skipped) = (0usize, 0usize);
+        let mut lo = Vector3::repeat(f64::INFINITY);
+        let mut hi = Vector3::repeat(f64::NEG_INFINITY);
+        let inv = 1.0 / self.settings.cell_size;
         for p in points.clone() {
-            if usable(&p) {
-                n += 1;
-            } else {
+            if !usable(&p) {
                 skipped += 1;
+                continue;
             }
+            if n < self.capacity {
+                self.bucket_of[n] = hash(cell_of(&p, inv), self.mask) as u32;
+                lo = lo.inf(&p);
+                hi = hi.sup(&p);
+            }
+            n += 1;
         }
         if n > self.capacity {
             return Err(CloudError::new(
@@ -303,23 +337,21 @@ impl PointCloud {
             ));
         }
         self.starts.fill(0);
-        let mut lo = Vector3::repeat(f64::INFINITY);
-        let mut hi = Vector3::repeat(f64::NEG_INFINITY);
-        for (k, p) in points.clone().filter(usable).enumerate() {
-            let b = hash(self.cell(&p), self.mask);
-            self.bucket_of[k] = b as u32;
-            self.starts[b + 1] += 1;
-            lo = lo.inf(&p);
-            hi = hi.sup(&p);
+        for &b in &self.bucket_of[..n] {
+            self.starts[b as usize + 1] += 1;
         }
         for b in 1..self.starts.len() {
             self.starts[b] += self.starts[b - 1];
         }
-        // Scatter, each bucket filled from its start; `starts[b]` ends at bucket b + 1's start and is shifted back.
+        // Pass 2 over the input: scatter, each bucket filled from its start; `starts[b]` ends at bucket b + 1's
+        // start and is shifted back. The f32 copy is relative to the frame's centre (the query's prefilter).
+        let origin = 0.5 * (lo + hi);
         for (k, p) in points.filter(usable).enumerate() {
             let b = self.bucket_of[k] as usize;
             let at = self.starts[b] as usize;
             (self.xs[at], self.ys[at], self.zs[at]) = (p.x, p.y, p.z);
+            let r = p - origin;
+            (self.fx[at], self.fy[at], self.fz[at]) = (r.x as f32, r.y as f32, r.z as f32);
             self.starts[b] += 1;
         }
         for b in (1..self.starts.len()).rev() {
@@ -329,6 +361,8 @@ impl PointCloud {
         self.len = n;
         self.skipped = skipped;
         self.aabb = (lo, hi);
+        self.origin = origin;
+        self.extent = if n > 0 { (hi - lo).amax() } else { 0.0 };
         Ok(())
     }
 
@@ -429,41 +463,65 @@ impl Search {
         }
     }
 
-    /// Tests the points `range` of `cloud`: distances in blocks of [`BLOCK`] without a branch (so the compiler
-    /// vectorises them), then the rare point that beats the bound.
+    /// Tests the points `range` of `cloud`: a prefilter in f32 on blocks of [`BLOCK`] points without a branch
+    /// (the compiler vectorises it, four points to an SSE register), then the exact f64 distance of the rare point
+    /// the prefilter passes. The prefilter's bound is widened by its worst rounding (f32 relative to the frame's
+    /// centre), so it never drops a point the exact test would keep.
     #[inline]
     fn run(&mut self, cloud: &PointCloud, range: std::ops::Range<usize>) {
-        let (xs, ys, zs) = (&cloud.xs[range.clone()], &cloud.ys[range.clone()], &cloud.zs[range.clone()]);
-        let (a, ab, inv) = (self.a, self.ab, self.inv_len2);
-        let distance2 = |x: f64, y: f64, z: f64| {
-            let (px, py, pz) = (x - a.x, y - a.y, z - a.z);
-            let t = ((px * ab.x + py * ab.y + pz * ab.z) * inv).clamp(0.0, 1.0);
-            let (ex, ey, ez) = (px - t * ab.x, py - t * ab.y, pz - t * ab.z);
-            (ex * ex + ey * ey + ez * ez, t)
+        let r = range.clone();
+        let (fx, fy, fz) = (&cloud.fx[r.clone()], &cloud.fy[r.clone()], &cloud.fz[r]);
+        let rel = self.a - cloud.origin;
+        let (ax, ay, az) = (rel.x as f32, rel.y as f32, rel.z as f32);
+        let (bx, by, bz) = (self.ab.x as f32, self.ab.y as f32, self.ab.z as f32);
+        let inv = self.inv_len2 as f32;
+        // Rounding of coordinates up to `scale` in f32, a few ulps at each of the dozen operations.
+        let scale = cloud.extent + rel.norm() + self.ab.norm() + 1e-3;
+        let slack = 64.0 * f64::from(f32::EPSILON) * scale;
+        let widened = |bound2: f64| ((bound2.sqrt() + slack).powi(2)) as f32;
+        let mut bound = widened(self.bound2);
+        let distance2 = |x: f32, y: f32, z: f32| {
+            let (px, py, pz) = (x - ax, y - ay, z - az);
+            let t = ((px * bx + py * by + pz * bz) * inv).clamp(0.0, 1.0);
+            let (ex, ey, ez) = (px - t * bx, py - t * by, pz - t * bz);
+            ex * ex + ey * ey + ez * ez
         };
-        let blocks = xs.len() / BLOCK;
-        for blk in 0..blocks {
+        let blocks = fx.len() / BLOCK;
+        for blk in 0..=blocks {
             let o = blk * BLOCK;
-            let (bx, by, bz) = (&xs[o..o + BLOCK], &ys[o..o + BLOCK], &zs[o..o + BLOCK]);
-            let mut d2 = [0.0; BLOCK];
-            for k in 0..BLOCK {
-                d2[k] = distance2(bx[k], by[k], bz[k]).0;
-            }
-            let least = d2.iter().fold(f64::INFINITY, |m, &v| m.min(v));
-            if least < self.bound2 {
+            let end = (o + BLOCK).min(fx.len());
+            let mut d2 = [f32::INFINITY; BLOCK];
+            if end - o == BLOCK {
+                let (x, y, z) = (&fx[o..end], &fy[o..end], &fz[o..end]);
                 for k in 0..BLOCK {
-                    if d2[k] < self.bound2 {
-                        let t = distance2(bx[k], by[k], bz[k]).1;
-                        self.consider(range.start + o + k, Vector3::new(bx[k], by[k], bz[k]), d2[k], t);
+                    d2[k] = distance2(x[k], y[k], z[k]);
+                }
+            } else {
+                for k in 0..end - o {
+                    d2[k] = distance2(fx[o + k], fy[o + k], fz[o + k]);
+                }
+            }
+            // Any lane below the bound (a compare and an or per lane, no NaN-aware minimum: vectorises).
+            let any = d2.iter().fold(false, |any, &v| any | (v < bound));
+            if any {
+                for (k, &d) in d2.iter().enumerate().take(end - o) {
+                    if d < bound {
+                        self.exact(cloud, range.start + o + k);
+                        bound = widened(self.bound2);
                     }
                 }
             }
         }
-        for i in blocks * BLOCK..xs.len() {
-            let (d2, t) = distance2(xs[i], ys[i], zs[i]);
-            if d2 < self.bound2 {
-                self.consider(range.start + i, Vector3::new(xs[i], ys[i], zs[i]), d2, t);
-            }
+    }
+
+    /// The exact test of point `i`: its f64 distance to the axis, and if it beats the bound, [`Search::consider`].
+    fn exact(&mut self, cloud: &PointCloud, i: usize) {
+        let p = Vector3::new(cloud.xs[i], cloud.ys[i], cloud.zs[i]);
+        let d = p - self.a;
+        let t = (d.dot(&self.ab) * self.inv_len2).clamp(0.0, 1.0);
+        let d2 = (d - t * self.ab).norm_squared();
+        if d2 < self.bound2 {
+            self.consider(i, p, d2, t);
         }
     }
 

@@ -15,12 +15,12 @@ pub mod obstacle;
 pub mod points_file;
 pub mod proximity;
 pub mod sample;
+pub mod set;
 pub mod tunnel;
 
 pub use cloud::{CloudError, CloudId, CloudSettings, PointCloud, VoxelGrid};
 pub use object::GraspObject;
-pub use obstacle::{
-    Aabb3, ContactBound, Obstacle, ObstacleEntry, ObstacleError, ObstacleId, ObstacleSet, ObstacleShape, ObstacleSource,
-};
+pub use obstacle::{Aabb3, ContactBound, Obstacle, ObstacleEntry, ObstacleError, ObstacleId, ObstacleShape};
 pub use proximity::{Proximity, ProximityQuery};
+pub use set::{ObstacleSet, ObstacleSource};
 pub use tunnel::{Bend, Tunnel};

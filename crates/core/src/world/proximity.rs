@@ -234,7 +234,8 @@ impl ProximityQuery {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::world::obstacle::{Obstacle, ObstacleSet, ObstacleShape, at};
+    use crate::world::ObstacleSet;
+    use crate::world::obstacle::{Obstacle, ObstacleShape, at};
     use crate::world::tunnel::Tunnel;
 
     fn set(shape: ObstacleShape) -> ObstacleSet {

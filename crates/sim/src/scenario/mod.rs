@@ -25,7 +25,8 @@ use wholearm_core::control::{ControllerConfig, SolverConfig};
 use wholearm_core::file::{self, FileError};
 use wholearm_core::kinematics::Shape;
 use wholearm_core::robot::Robot;
-use wholearm_core::world::obstacle::{MAX_OBSTACLES, check_size};
+use wholearm_core::world::obstacle::check_size;
+use wholearm_core::world::set::MAX_OBSTACLES;
 use wholearm_core::world::{Bend, ContactBound, GraspObject, Obstacle, ObstacleSet, ObstacleShape, Tunnel};
 use wholearm_outcome::Provenance;
 
