@@ -1025,7 +1025,7 @@ const char *wa_version(void);
 
 /**
  * Makes a cloud named `name` (UTF-8, for errors and logs; may be null) that holds frames of up to `capacity`
- * points (1 to `WA_MAX_CLOUD_POINTS`; about 36 bytes a point, all allocated now). `point_radius` (m): the ball each
+ * points (1 to `WA_MAX_CLOUD_POINTS`; about 48 bytes a point, all allocated now). `point_radius` (m): the ball each
  * point stands for; `cell_size` (m): the grid's cell; `per_capsule`: most points kept per arm capsule, each a row
  * (1–8); `spacing` (m): least distance between two points kept for a capsule. A 0 (or NaN) argument takes its
  * default (0.005 m, 0.1 m, 3, 0.03 m). On success `*out` is the handle (free it with [`wa_cloud_free`]); on
