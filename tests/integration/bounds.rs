@@ -107,12 +107,19 @@ fn controller(config: Option<&WaConfig>) -> Result<*mut WaController, (i32, Stri
 #[test]
 fn the_c_abi_obstacle_count_is_bounded() {
     let c = controller(None).unwrap();
-    let many: Vec<WaObstacle> = (0..=WA_MAX_OBSTACLES).map(|i| sphere(i as f64 * 0.1)).collect();
+    // Spheres on a 1000 × 1000 grid 10 cm apart (within the ±10 km every position must be in).
+    let many: Vec<WaObstacle> = (0..=WA_MAX_OBSTACLES as usize)
+        .map(|i| {
+            let mut s = sphere((i % 1000) as f64 * 0.1);
+            s.pose.position[1] = 1.0 + (i / 1000) as f64 * 0.1;
+            s
+        })
+        .collect();
     let max = WA_MAX_OBSTACLES as usize;
     assert_eq!(unsafe { wa_set_obstacles(c, many.as_ptr(), max) }, WA_OK);
     assert_eq!(unsafe { wa_set_obstacles(c, many.as_ptr(), max + 1) }, WA_ERR_SIZE);
-    assert_eq!(handle_error(c), "obstacles: count = 100001, at most WA_MAX_OBSTACLES = 100000");
-    // The set of 256 is still there: the last one can be moved, one more cannot.
+    assert_eq!(handle_error(c), "obstacles: count = 1000001, at most WA_MAX_OBSTACLES = 1000000");
+    // The set of a million is still there: the last one can be moved, one more cannot.
     let pose = many[0].pose;
     assert_eq!(unsafe { wa_set_obstacle_pose(c, max - 1, &pose, null()) }, WA_OK);
     assert_eq!(unsafe { wa_set_obstacle_pose(c, max, &pose, null()) }, WA_ERR_SIZE);
@@ -197,7 +204,7 @@ fn scenario_obstacle_count_is_bounded() {
         format!("[[obstacles]]\nname = \"b{i}\"\nshape = \"sphere\"\nradius = 0.01\nposition = [{i}.0, 5.0, 0.0]\n")
     };
     // The shipped file's own obstacle plus MAX_OBSTACLES more.
-    let max = wholearm::world::set::MAX_OBSTACLES;
+    let max = wholearm::scenario::MAX_SCENARIO_BODIES;
     let many: String = (0..max).map(ball).collect();
     let path = reach_pillar(&dir, "many.toml", "[[obstacles]]", &format!("{many}\n[[obstacles]]"));
     let e = Scenario::from_file(&path).unwrap_err().to_string();

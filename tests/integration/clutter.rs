@@ -311,6 +311,14 @@ fn bad_depth_sensors_name_the_field() {
         let e = Scenario::from_file(&file).unwrap_err().to_string();
         assert!(e.contains(&file.display().to_string()) && e.contains(expect), "case {i}: {e}");
     }
+    // A grasp or an exploration plans against shapes: a depth sensor is refused there.
+    let file = dir.path("grasp-depth.toml");
+    let mut text = std::fs::read_to_string("scenarios/grasp-cylinder.toml").unwrap();
+    text = text.replace("\"robots/", &format!("\"{}/scenarios/robots/", std::env::current_dir().unwrap().display()));
+    text.push_str("\n[sensors.depth]\nsample_spacing = 0.01\n");
+    std::fs::write(&file, text).unwrap();
+    let e = Scenario::from_file(&file).unwrap_err().to_string();
+    assert!(e.contains("sensors.depth") && e.contains("for reach tasks"), "{e}");
     std::fs::write(dir.path("bad.xyz"), "0 0 0\n1 nan? 2\n").unwrap();
     let file = dir.path("badpoints.toml");
     super::common::scenario_copy("reach-pipes-depth.toml", &file, &[(DEPTH, "file = \"bad.xyz\"\n")]);

@@ -26,7 +26,6 @@ use wholearm_core::file::{self, FileError};
 use wholearm_core::kinematics::Shape;
 use wholearm_core::robot::Robot;
 use wholearm_core::world::obstacle::check_size;
-use wholearm_core::world::set::MAX_OBSTACLES;
 use wholearm_core::world::{Bend, ContactBound, GraspObject, Obstacle, ObstacleSet, ObstacleShape, Tunnel};
 use wholearm_outcome::Provenance;
 
@@ -411,6 +410,10 @@ impl Scenario {
         Ok(set)
     }
 }
+
+/// Most obstacles and objects one scenario file lists (a file of more would pass the input-file size limit
+/// anyway; the controller's set takes up to [`wholearm_core::world::set::MAX_OBSTACLES`] through the API).
+pub const MAX_SCENARIO_BODIES: usize = 100_000;
 
 /// All scenarios a file describes: itself, or its family's instances.
 pub fn instances(path: impl AsRef<Path>) -> Result<Vec<Scenario>, FileError> {
@@ -851,11 +854,14 @@ impl Validator<'_> {
         let mut obstacles = Vec::new();
         let mut obstacle_contact = Vec::new();
         let bodies = raw.obstacles.len() + raw.objects.len();
-        if bodies > MAX_OBSTACLES {
+        if bodies > MAX_SCENARIO_BODIES {
             return Err(self.invalid(
                 "obstacles",
                 bodies,
-                format!("obstacles and objects together: at most {MAX_OBSTACLES} (the controller's obstacle set)"),
+                format!(
+                    "obstacles and objects together: at most {MAX_SCENARIO_BODIES} in a scenario file (a larger world \
+                     comes as a depth sensor's point file, [sensors.depth] file)"
+                ),
             ));
         }
         for (i, r) in raw.obstacles.iter().enumerate() {
@@ -909,6 +915,13 @@ impl Validator<'_> {
         let sensors = sensors::validate(self, raw.sensors.as_ref(), &controller.sensing, duration)?;
         let depth_raw = raw.sensors.as_ref().and_then(|s| s.depth.as_ref());
         let depth = depth::validate(self, depth_raw, dir, &obstacles, &objects)?;
+        if depth.is_some() && !matches!(task, Task::Reach { .. }) {
+            return Err(self.invalid(
+                "sensors.depth",
+                "set",
+                "a depth sensor's cloud is for reach tasks (the grasp and exploration planners plan against shapes)",
+            ));
+        }
         if depth.is_some() && (!faults.moving.is_empty() || obstacle_contact.iter().any(Option::is_some)) {
             return Err(self.invalid(
                 "sensors.depth",
