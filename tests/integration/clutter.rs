@@ -252,12 +252,14 @@ fn frames_swap_whole_and_capacities_are_refused_with_their_numbers() {
 const DEPTH: &str = "sample_spacing = 0.008                           # m between samples on the pipes' surfaces
 noise = 0.002                                    # m, σ per axis
 seed = 3
+rate = 10                                        # frames per second (a spinning lidar's), each a new sample of the pipes
 ";
 
-/// The shipped reach among pipes the controller sees only as a depth sensor's noisy points: it passes, the rows
-/// came from the points (the controller's clearance is to them), and the physics check, which holds the true
-/// pipes, finds the true body kept clear of them by about the safe distance. The same points written to a PLY
-/// file and read back give the same run.
+/// The shipped reach among pipes the controller sees only as a depth sensor's noisy points, 10 new frames a
+/// second: it passes, the rows came from the points (the controller's clearance is to them), and the physics
+/// check, which holds the true pipes, finds the true body kept clear of them by about the safe distance. The same
+/// run with the first frame alone passes too, and differs (the frames changed what the controller saw). The first
+/// frame written to a PLY file and read back gives that single-frame run again.
 #[test]
 fn a_reach_among_pipes_seen_as_points_keeps_clear_of_the_true_pipes() {
     use wholearm::run::{Cancel, run};
@@ -273,6 +275,12 @@ fn a_reach_among_pipes_seen_as_points_keeps_clear_of_the_true_pipes() {
     assert!(model < 0.02, "the points never constrained the arm ({model} m)");
     assert!(truth > 0.007, "the true body came within {truth} m of the true pipes");
 
+    let single =
+        Scenario { depth: Some(wholearm::scenario::depth::DepthCloud { rate: None, ..depth.clone() }), ..s.clone() };
+    let once = run(&single, &Cancel::new()).unwrap();
+    assert_eq!(once.verdict, "pass");
+    assert_ne!(once.min_clearance, summary.min_clearance, "the frames did not change what the controller saw");
+
     let dir = super::common::TempDir::new("depth-ply");
     let mut ply = format!("ply\nformat binary_little_endian 1.0\nelement vertex {}\nproperty double x\nproperty double y\nproperty double z\nend_header\n", depth.points.len()).into_bytes();
     for p in &depth.points {
@@ -286,7 +294,7 @@ fn a_reach_among_pipes_seen_as_points_keeps_clear_of_the_true_pipes() {
     let from_file = Scenario::from_file(&file).unwrap();
     assert_eq!(from_file.depth.as_ref().unwrap().points, depth.points);
     let again = run(&from_file, &Cancel::new()).unwrap();
-    assert_eq!((again.verdict, again.min_true_clearance), ("pass", summary.min_true_clearance));
+    assert_eq!((again.verdict, again.min_true_clearance), ("pass", once.min_true_clearance));
 }
 
 /// Bad `[sensors.depth]` sections are refused naming the file, the field and the value.
@@ -298,11 +306,12 @@ fn bad_depth_sensors_name_the_field() {
         (
             DEPTH,
             "sample_spacing = 0.008\nfile = \"scan.ply\"\n",
-            "sensors.depth.file = \"scan.ply\": either a file or sample_spacing/noise/seed, not both",
+            "sensors.depth.file = \"scan.ply\": either a file (one frame) or sample_spacing/noise/seed/rate, not both",
         ),
         (DEPTH, "file = \"missing.xyz\"\n", "sensors.depth.file = \"missing.xyz\""),
         (DEPTH, "per_capsule = 0\n", "per_capsule = 0 must be between 1 and 8"),
         ("noise = 0.002  ", "noise = -0.5  ", "sensors.depth.noise = -0.5: must be between 0 and 0.1 m"),
+        ("rate = 10", "rate = 500.5", "sensors.depth.rate = 500.5: must be between 1 and 100 Hz"),
         ("point_radius = 0.006", "point_radius = 0.006\nfov = 60", "fov"),
     ];
     for (i, (from, to, expect)) in cases.iter().enumerate() {

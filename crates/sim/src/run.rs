@@ -7,11 +7,11 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use nalgebra::Isometry3;
+use nalgebra::{Isometry3, Vector3};
 use wholearm_core::control::{Command, Controller, ControllerError, Input, Output};
 use wholearm_core::kinematics::Body;
 use wholearm_core::robot::ArmState;
-use wholearm_core::world::{Obstacle, ObstacleError, ObstacleId, ObstacleSet};
+use wholearm_core::world::{CloudId, Obstacle, ObstacleError, ObstacleId, ObstacleSet, PointCloud};
 use wholearm_log::{Backpressure, LogSetup};
 use wholearm_outcome::{Criterion, Latency, OBJECT_SLIPPED, PhaseSpan, PhaseTimeout, PlanSearch, Summary, TickView};
 use wholearm_plan::{CannotDo, Observation, Plan, Step};
@@ -50,6 +50,9 @@ pub enum RunError {
     /// The log could not be written.
     #[error(transparent)]
     Log(#[from] wholearm_log::LogError),
+    /// A depth sensor's cloud could not be made.
+    #[error(transparent)]
+    Cloud(#[from] wholearm_core::world::CloudError),
 }
 
 impl From<wholearm_core::actuation::ActuationError> for RunError {
@@ -165,6 +168,19 @@ struct World<'s> {
     /// World poses of the moving obstacles (in `faults.moving` order) and of the objects.
     moving: Vec<Isometry3<f64>>,
     objects: Vec<Isometry3<f64>>,
+    /// A depth sensor that samples again (`[sensors.depth] rate`): its next frame's cloud, the points' buffer,
+    /// the frames made, and when the next is due, s.
+    depth: Option<DepthFrames>,
+}
+
+/// The frames of a refreshing depth sensor: each samples the true world where it is, prepared into `spare` and
+/// swapped into the controller's set (O(1)), as a real sensor's driver would.
+struct DepthFrames {
+    spare: PointCloud,
+    points: Vec<Vector3<f64>>,
+    frames: usize,
+    next: f64,
+    period: f64,
 }
 
 /// Rigid pieces per section of the body the probes measure on the ideal plant: the chain sampled at tenths.
@@ -226,7 +242,32 @@ impl<'s> World<'s> {
             base_inv: s.base.inverse(),
             moving: s.faults.moving.iter().map(|f| s.obstacles[f.obstacle].pose).collect(),
             objects: s.objects.iter().map(|o| o.body.pose).collect(),
+            depth: match &s.depth {
+                Some(d) if d.rate.is_some() => Some(DepthFrames {
+                    spare: PointCloud::with_capacity("depth", d.capacity(), d.settings)?,
+                    points: Vec::with_capacity(d.capacity()),
+                    frames: 1,
+                    next: 1.0 / d.rate.unwrap_or(1.0),
+                    period: 1.0 / d.rate.unwrap_or(1.0),
+                }),
+                _ => None,
+            },
         })
+    }
+
+    /// A refreshing depth sensor's frame, when one is due at `t`: the true world sampled again (new noise), and
+    /// swapped into the controller's set. A frame with more points than the cloud holds keeps the last one.
+    fn depth_frame(&mut self, t: f64) {
+        let (Some(f), Some(d)) = (self.depth.as_mut(), self.s.depth.as_ref()) else { return };
+        if t + 1e-9 < f.next {
+            return;
+        }
+        d.resample(&self.truth, f.frames, &mut f.points);
+        f.frames += 1;
+        f.next += f.period;
+        if f.spare.set_points(&f.points).is_ok() {
+            let _ = self.with_objects.swap_cloud(CloudId(0), &mut f.spare);
+        }
     }
 
     /// The world's faults at `t`: moving obstacles (the controller is told pose and velocity, as a tracker would)
@@ -254,8 +295,12 @@ impl<'s> World<'s> {
         Ok(())
     }
 
-    /// The controller's obstacles for this tick's plan step, with the objects where they are now.
+    /// The controller's obstacles for this tick's plan step, with the objects where they are now (a depth
+    /// sensor's cloud shows everything, the objects too).
     fn obstacles(&mut self, step: &Step) -> &ObstacleSet {
+        if self.s.depth.is_some() {
+            return &self.with_objects;
+        }
         if self.s.controller_sees_shapes() {
             for (j, pose) in self.objects.iter().enumerate() {
                 let _ = self.with_objects.set_pose(ObstacleId(self.s.obstacles.len() + j), self.base_inv * pose);
@@ -385,6 +430,7 @@ impl<'s> Harness<'s> {
         self.ticks_run = k + 1;
         let t = k as f64 * dt;
         self.world.faults(self.plant.inner_mut().scene_mut(), t, dt)?;
+        self.world.depth_frame(t);
         let object = self.grasped.map(|o| self.world.objects[o]);
         let step = self.plan.update(
             &Observation { t, state: &self.state, object, estimate: Some(self.controller.estimate()) },

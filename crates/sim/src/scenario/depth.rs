@@ -25,6 +25,32 @@ pub struct DepthCloud {
     pub source: String,
     /// The sampling's seed (`sensors.depth.seed`), when sampled.
     pub seed: Option<u64>,
+    /// Frames per second (`sensors.depth.rate`): each frame samples the obstacles and objects again where they
+    /// are, with a new draw of the noise (`None`: the one frame for the whole run; a file is one frame).
+    pub rate: Option<f64>,
+    /// The sampling's spacing and noise, m (a sampled sensor's; zero for a file).
+    pub sample_spacing: f64,
+    /// σ of the noise per axis, m.
+    pub noise: f64,
+}
+
+impl DepthCloud {
+    /// The capacity of the controller's cloud: the first frame's points, and for a sensor that samples again
+    /// (each frame draws its own count, about the same) a quarter more.
+    pub fn capacity(&self) -> usize {
+        let n = self.points.len();
+        if self.rate.is_some() { n + n / 4 + 64 } else { n }
+    }
+
+    /// Frame `k` (k ≥ 1) of a sampled sensor: points on the surfaces of `world`'s entries where they are now
+    /// (base frame), into `out` (cleared first), with frame `k`'s own noise.
+    pub fn resample(&self, world: &ObstacleSet, k: usize, out: &mut Vec<Vector3<f64>>) {
+        out.clear();
+        let mut rng = SplitMix64::new(self.seed.unwrap_or(1), k);
+        for e in world.entries() {
+            sample::surface_points(e, self.sample_spacing, self.noise, &mut rng, out);
+        }
+    }
 }
 
 /// `[sensors.depth]` of a scenario whose obstacles and objects (world frame) are given.
@@ -48,18 +74,23 @@ pub(super) fn validate(
         let field = if field == "spacing" { "row_spacing" } else { field };
         v.invalid(&format!("sensors.depth.{field}"), "", reason)
     })?;
-    let (points, source, seed) = match &r.file {
+    let rate = match r.rate {
+        None => None,
+        Some(rate) if rate.is_finite() && (1.0..=100.0).contains(&rate) => Some(rate),
+        Some(rate) => return Err(v.invalid("sensors.depth.rate", rate, "must be between 1 and 100 Hz")),
+    };
+    let (points, source, seed, sample_spacing, noise) = match &r.file {
         Some(file) => {
-            if r.sample_spacing.is_some() || r.noise.is_some() || r.seed.is_some() {
+            if r.sample_spacing.is_some() || r.noise.is_some() || r.seed.is_some() || r.rate.is_some() {
                 return Err(v.invalid(
                     "sensors.depth.file",
                     file,
-                    "either a file or sample_spacing/noise/seed, not both",
+                    "either a file (one frame) or sample_spacing/noise/seed/rate, not both",
                 ));
             }
             let points = points_file::read_points(&dir.join(file))
                 .map_err(|e| v.invalid("sensors.depth.file", file, e.to_string()))?;
-            (points, file.clone(), None)
+            (points, file.clone(), None, 0.0, 0.0)
         }
         None => {
             let spacing = v.positive("sensors.depth.sample_spacing", r.sample_spacing.unwrap_or(0.01), 1.0)?;
@@ -86,11 +117,11 @@ pub(super) fn validate(
                     ));
                 }
             }
-            (points, "sampled".to_string(), Some(seed))
+            (points, "sampled".to_string(), Some(seed), spacing, noise)
         }
     };
     if points.is_empty() {
         return Err(v.invalid("sensors.depth", &source, "gives no point"));
     }
-    Ok(Some(DepthCloud { points, settings, source, seed }))
+    Ok(Some(DepthCloud { points, settings, source, seed, rate, sample_spacing, noise }))
 }

@@ -377,7 +377,7 @@ impl Scenario {
                 field: Some("sensors.depth".into()),
             };
             let mut cloud =
-                wholearm_core::world::PointCloud::with_capacity("depth", points.len(), d.settings).map_err(reason)?;
+                wholearm_core::world::PointCloud::with_capacity("depth", d.capacity(), d.settings).map_err(reason)?;
             cloud.set_points(&points).map_err(reason)?;
             set.add_cloud(cloud).map_err(reason)?;
             return Ok(set);

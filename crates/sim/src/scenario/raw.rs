@@ -48,6 +48,7 @@ pub struct RawDepth {
     pub cell_size: Option<f64>,
     pub per_capsule: Option<usize>,
     pub row_spacing: Option<f64>,
+    pub rate: Option<f64>,
 }
 
 #[derive(Deserialize)]
