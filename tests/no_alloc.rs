@@ -47,6 +47,15 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
+/// The default configuration without the solver's wall-clock limit: an unoptimised test build under load would
+/// otherwise fall back on time.
+fn unlimited() -> ControllerConfig {
+    ControllerConfig {
+        solver: SolverConfig { time_limit: f64::INFINITY, ..SolverConfig::default() },
+        ..ControllerConfig::default()
+    }
+}
+
 fn obstacles_around(tip: Vector3<f64>) -> ObstacleSet {
     let o = |name: &str, shape, pose| Obstacle { name: name.into(), shape, pose };
     ObstacleSet::from_obstacles([
@@ -109,11 +118,7 @@ fn tick_does_not_allocate() {
             posture: None,
             pointing: Some(PointingTarget::point(tip + Vector3::new(0.2, 0.1, 0.3))),
         };
-        // No wall-clock limit: an unoptimised test build under load would otherwise fall back on time.
-        let config = ControllerConfig {
-            solver: SolverConfig { time_limit: f64::INFINITY, ..SolverConfig::default() },
-            ..ControllerConfig::default()
-        };
+        let config = unlimited();
         let mut controller = Controller::new(robot.clone(), config).unwrap();
         let mut out = controller.output();
         let mut statuses = std::collections::BTreeSet::new();
@@ -212,10 +217,7 @@ fn tick_does_not_allocate_with_many_obstacles_overlapping_the_arm() {
             tip: TipCommand::Position(PositionTarget::new(home.chain().tip().translation.vector + Vector3::x() * 0.1)),
             ..Command::default()
         };
-        let config = ControllerConfig {
-            solver: SolverConfig { time_limit: f64::INFINITY, ..SolverConfig::default() },
-            ..ControllerConfig::default()
-        };
+        let config = unlimited();
         let mut controller = Controller::new(robot.clone(), config).unwrap();
         let mut out = controller.output();
         let (mut penetrating_ticks, mut most_near) = (0, 0);
@@ -291,10 +293,7 @@ fn clutter_moves_frames_and_swaps_do_not_allocate() {
         tip: TipCommand::Position(PositionTarget::new(tip + Vector3::new(0.15, 0.0, -0.05))),
         ..Command::default()
     };
-    let config = ControllerConfig {
-        solver: SolverConfig { time_limit: f64::INFINITY, ..SolverConfig::default() },
-        ..ControllerConfig::default()
-    };
+    let config = unlimited();
     let mut controller = Controller::new(robot.clone(), config).unwrap();
     let mut out = controller.output();
     let mut most_near = 0;

@@ -23,7 +23,7 @@ use wholearm_core::kinematics::BackbonePoint;
 use wholearm_core::rng::SplitMix64;
 use wholearm_core::robot::{ArmState, Robot};
 use wholearm_core::world::obstacle::at;
-use wholearm_core::world::obstacle::{Aabb3, aabb_gap};
+use wholearm_core::world::obstacle::{Aabb3, may_be_near};
 use wholearm_core::world::{
     CloudSettings, Obstacle, ObstacleEntry, ObstacleSet, ObstacleShape, ObstacleSource, PointCloud,
 };
@@ -116,8 +116,7 @@ impl ObstacleSource for EveryEntry<'_> {
 
     fn near(&self, aabb: &Aabb3, margin: f64, visit: &mut dyn FnMut(usize, &ObstacleEntry)) {
         for (i, e) in self.0.entries().iter().enumerate() {
-            #[allow(clippy::neg_cmp_op_on_partial_ord)]
-            if !(aabb_gap(aabb, &e.aabb()) > margin) {
+            if may_be_near(aabb, &e.aabb(), margin) {
                 visit(i, e);
             }
         }
@@ -356,38 +355,31 @@ impl Run {
 
     /// Advances one tick; returns the output.
     pub fn tick(&mut self) -> &Output {
-        let obstacles = std::mem::take(&mut self.obstacles);
-        self.tick_through(&obstacles);
-        self.obstacles = obstacles;
-        &self.out
+        self.step(None)
     }
 
     /// Advances one tick with the workload's obstacles read through `wrap` (e.g. [`EveryEntry`], the set without
     /// its broad phase); returns the output.
-    pub fn tick_via(&mut self, wrap: impl for<'a> Fn(&'a ObstacleSet) -> Box<dyn ObstacleSource + 'a>) -> &Output {
-        let obstacles = std::mem::take(&mut self.obstacles);
-        {
-            let source = wrap(&obstacles);
-            self.tick_through(source.as_ref());
-        }
-        self.obstacles = obstacles;
-        &self.out
+    pub fn tick_via(&mut self, wrap: impl Fn(&ObstacleSet) -> Box<dyn ObstacleSource + '_>) -> &Output {
+        self.step(Some(&wrap))
     }
 
-    fn tick_through(&mut self, obstacles: &dyn ObstacleSource) {
+    fn step(&mut self, wrap: Option<&Wrap<'_>>) -> &Output {
         let target = self.target();
-        if let TipCommand::Position(p) = &mut self.command.tip {
+        let Run { controller, q, command, obstacles, out, k, tip, shape, shape_time, .. } = self;
+        if let TipCommand::Position(p) = &mut command.tip {
             p.position = target;
         }
-        let shape = (!self.shape.is_empty()).then_some(ShapeReading { points: &self.shape, time: self.shape_time });
-        let input = Input::new(&self.q, DT, &self.command, obstacles)
-            .at(self.k as f64 * DT)
-            .sensors(Sensors { tip: self.tip, shape });
-        self.controller.tick(&input, &mut self.out);
-        for (q, r) in self.q.iter_mut().zip(&self.out.rates) {
+        let wrapped = wrap.map(|w| w(obstacles));
+        let source: &dyn ObstacleSource = wrapped.as_deref().unwrap_or(obstacles);
+        let shape = (!shape.is_empty()).then_some(ShapeReading { points: shape, time: *shape_time });
+        let input = Input::new(q, DT, command, source).at(*k as f64 * DT).sensors(Sensors { tip: *tip, shape });
+        controller.tick(&input, out);
+        for (q, r) in q.iter_mut().zip(&out.rates) {
             *q += r * DT;
         }
-        self.k += 1;
+        *k += 1;
+        &self.out
     }
 
     /// The current tip target (what the paper pipeline tracks too).
@@ -395,6 +387,9 @@ impl Run {
         self.target()
     }
 }
+
+/// A view of a workload's obstacle set through another source ([`Run::tick_via`]).
+type Wrap<'w> = dyn Fn(&ObstacleSet) -> Box<dyn ObstacleSource + '_> + 'w;
 
 /// The paper's pipeline at a state: forward actuation, the tip's linear-velocity Jacobian in actuator coordinates
 /// (3 × m) and its pseudo-inverse by SVD, u = J⁺ K (p* − p), no limits and no obstacles. Returns the rates.

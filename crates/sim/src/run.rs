@@ -169,7 +169,7 @@ struct World<'s> {
     moving: Vec<Isometry3<f64>>,
     objects: Vec<Isometry3<f64>>,
     /// A depth sensor that samples again (`[sensors.depth] rate`): its next frame's cloud, the points' buffer,
-    /// the frames made, and when the next is due, s.
+    /// the frames made.
     depth: Option<DepthFrames>,
 }
 
@@ -178,8 +178,8 @@ struct World<'s> {
 struct DepthFrames {
     spare: PointCloud,
     points: Vec<Vector3<f64>>,
+    /// Frames made (the first is the scenario's); frame k is due at k · period.
     frames: usize,
-    next: f64,
     period: f64,
 }
 
@@ -219,7 +219,9 @@ pub fn scene_for(s: &Scenario, state: &ArmState) -> Result<Scene, SceneError> {
 impl<'s> World<'s> {
     /// The world of `s`, whose task grasps the object `grasped`, if any.
     fn new(s: &'s Scenario, grasped: Option<usize>) -> Result<World<'s>, RunError> {
-        let (mut with_objects, mut without_objects) = (s.obstacle_set(true)?, s.obstacle_set(false)?);
+        // A depth sensor's cloud shows the objects too: one set ([`World::obstacles`]).
+        let mut with_objects = s.obstacle_set(true)?;
+        let mut without_objects = if s.depth.is_some() { ObstacleSet::new() } else { s.obstacle_set(false)? };
         let mut touchable_object = None;
         if s.controller_sees_shapes() {
             for (i, bound) in s.obstacle_contact.iter().enumerate().filter(|(_, b)| b.is_some()) {
@@ -242,15 +244,14 @@ impl<'s> World<'s> {
             base_inv: s.base.inverse(),
             moving: s.faults.moving.iter().map(|f| s.obstacles[f.obstacle].pose).collect(),
             objects: s.objects.iter().map(|o| o.body.pose).collect(),
-            depth: match &s.depth {
-                Some(d) if d.rate.is_some() => Some(DepthFrames {
+            depth: match s.depth.as_ref().and_then(|d| Some((d, d.rate?))) {
+                Some((d, rate)) => Some(DepthFrames {
                     spare: PointCloud::with_capacity("depth", d.capacity(), d.settings)?,
                     points: Vec::with_capacity(d.capacity()),
                     frames: 1,
-                    next: 1.0 / d.rate.unwrap_or(1.0),
-                    period: 1.0 / d.rate.unwrap_or(1.0),
+                    period: 1.0 / rate,
                 }),
-                _ => None,
+                None => None,
             },
         })
     }
@@ -259,12 +260,11 @@ impl<'s> World<'s> {
     /// swapped into the controller's set. A frame with more points than the cloud holds keeps the last one.
     fn depth_frame(&mut self, t: f64) {
         let (Some(f), Some(d)) = (self.depth.as_mut(), self.s.depth.as_ref()) else { return };
-        if t + 1e-9 < f.next {
+        if t + 1e-9 < f.frames as f64 * f.period {
             return;
         }
         d.resample(&self.truth, f.frames, &mut f.points);
         f.frames += 1;
-        f.next += f.period;
         if f.spare.set_points(&f.points).is_ok() {
             let _ = self.with_objects.swap_cloud(CloudId(0), &mut f.spare);
         }

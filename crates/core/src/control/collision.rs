@@ -38,7 +38,7 @@ use super::ingredient::{Clearance, Constraint, ConstraintKind, RowCapacity, Rows
 use super::sensing::Estimate;
 use crate::kinematics::{BackbonePoint, Capsule, backbone};
 use crate::robot::{ArmState, Robot};
-use crate::world::obstacle::aabb_gap;
+use crate::world::obstacle::may_be_near;
 use crate::world::{
     Aabb3, ContactBound, ObstacleEntry, ObstacleSet, ObstacleSource, PointCloud, Proximity, ProximityQuery,
 };
@@ -172,7 +172,7 @@ impl Collisions {
         self.near = 0;
         self.queries = 0;
         self.max_approach = 0.0;
-        if obstacles.is_empty() && obstacles.clouds().iter().all(PointCloud::is_empty) {
+        if obstacles.is_empty() {
             return;
         }
         // An obstacle set is walked once for the whole arm, and each capsule tests only what that walk found (a
@@ -365,9 +365,7 @@ impl Candidates for Listed<'_> {
         let entries = self.set.entries();
         for &i in self.listed {
             let entry = &entries[i as usize];
-            // As the set's own test: a NaN gap is visited.
-            #[allow(clippy::neg_cmp_op_on_partial_ord)]
-            if !(aabb_gap(aabb, &entry.aabb()) > margin) {
+            if may_be_near(aabb, &entry.aabb(), margin) {
                 visit(i as usize, entry);
             }
         }

@@ -16,7 +16,7 @@
 
 use nalgebra::Vector3;
 
-use super::obstacle::{Aabb3, aabb_gap};
+use super::obstacle::{Aabb3, may_be_near};
 
 /// Most entries in a leaf.
 pub const LEAF_SIZE: usize = 4;
@@ -209,14 +209,12 @@ impl Bvh {
         while top > 0 {
             top -= 1;
             let node = &self.nodes[stack[top] as usize];
-            #[allow(clippy::neg_cmp_op_on_partial_ord)]
-            if aabb_gap(query, &(node.lo, node.hi)) > margin {
+            if !may_be_near(query, &(node.lo, node.hi), margin) {
                 continue;
             }
             if node.count > 0 {
                 for &i in &self.order[node.first as usize..(node.first + node.count) as usize] {
-                    #[allow(clippy::neg_cmp_op_on_partial_ord)]
-                    if !(aabb_gap(query, &boxes[i as usize]) > margin) {
+                    if may_be_near(query, &boxes[i as usize], margin) {
                         visit(i as usize);
                     }
                 }
@@ -234,6 +232,7 @@ impl Bvh {
 mod tests {
     use super::*;
     use crate::rng::SplitMix64 as Rng;
+    use crate::world::obstacle::aabb_gap;
 
     fn random_boxes(rng: &mut Rng, n: usize, spread: f64) -> Vec<Aabb3> {
         (0..n)

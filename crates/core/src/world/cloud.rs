@@ -434,6 +434,8 @@ const BLOCK: usize = 8;
 /// One capsule's search: the segment, the points kept so far, and the squared distance a point must beat.
 struct Search {
     a: Vector3<f64>,
+    b: Vector3<f64>,
+    /// b − a and 1 / |b − a|² (0 for a point), for the f32 prefilter.
     ab: Vector3<f64>,
     inv_len2: f64,
     reach2: f64,
@@ -452,6 +454,7 @@ impl Search {
         let empty = Kept { axis_distance: f64::INFINITY, point: Vector3::zeros(), arm_point: *a, t: 0.0, index: 0 };
         Search {
             a: *a,
+            b: *b,
             ab,
             inv_len2: if len2 > 0.0 { 1.0 / len2 } else { 0.0 },
             reach2: reach * reach,
@@ -517,18 +520,17 @@ impl Search {
     /// The exact test of point `i`: its f64 distance to the axis, and if it beats the bound, [`Search::consider`].
     fn exact(&mut self, cloud: &PointCloud, i: usize) {
         let p = Vector3::new(cloud.xs[i], cloud.ys[i], cloud.zs[i]);
-        let d = p - self.a;
-        let t = (d.dot(&self.ab) * self.inv_len2).clamp(0.0, 1.0);
-        let d2 = (d - t * self.ab).norm_squared();
+        let (q, t) = closest_on_segment(&p, &self.a, &self.b);
+        let d2 = (q - p).norm_squared();
         if d2 < self.bound2 {
-            self.consider(i, p, d2, t);
+            self.consider(i, p, q, d2, t);
         }
     }
 
     /// A point nearer than the bound: kept, in place of those it crowds or of the farthest, or dropped.
-    fn consider(&mut self, index: usize, p: Vector3<f64>, d2: f64, t: f64) {
+    fn consider(&mut self, index: usize, p: Vector3<f64>, arm_point: Vector3<f64>, d2: f64, t: f64) {
         let d = d2.sqrt();
-        let candidate = Kept { axis_distance: d, point: p, arm_point: self.a + t * self.ab, t, index: index as u32 };
+        let candidate = Kept { axis_distance: d, point: p, arm_point, t, index: index as u32 };
         let (kept, count, spacing2) = (&mut self.kept, &mut self.count, self.spacing2);
         // The kept points this one crowds: if it is nearer than all of them, it takes their place, else it is
         // dropped. So no two kept points are ever within the spacing, and the nearest point is always kept.

@@ -377,6 +377,14 @@ impl ObstacleEntry {
 /// An axis-aligned box: min corner, max corner, base frame, m.
 pub type Aabb3 = (Vector3<f64>, Vector3<f64>);
 
+/// True unless box `b` is certainly farther than `margin` from box `a`: the one broad-phase test. A NaN gap counts
+/// as near (a broad phase must not miss an entry; the exact query decides).
+#[inline]
+pub fn may_be_near(a: &Aabb3, b: &Aabb3, margin: f64) -> bool {
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
+    !(aabb_gap(a, b) > margin)
+}
+
 /// Euclidean distance between two axis-aligned boxes (0 if they overlap).
 pub fn aabb_gap(a: &Aabb3, b: &Aabb3) -> f64 {
     let mut gap2 = 0.0;

@@ -6,7 +6,7 @@ use nalgebra::{Isometry3, Vector3};
 
 use super::broad::Bvh;
 use super::cloud::{CloudError, CloudId, PointCloud};
-use super::obstacle::{Aabb3, ContactBound, Obstacle, ObstacleEntry, ObstacleError, ObstacleId, aabb_gap};
+use super::obstacle::{Aabb3, ContactBound, Obstacle, ObstacleEntry, ObstacleError, ObstacleId, may_be_near};
 
 /// Most obstacles one [`ObstacleSet`] holds (and a C caller's `count`, `WA_MAX_OBSTACLES`): a bound against a
 /// garbage count. The broad phase makes the tick's cost grow with the obstacles near the arm only (the tree's depth,
@@ -186,9 +186,9 @@ impl ObstacleSet {
         self.entries.len()
     }
 
-    /// True if there are no shape obstacles and no cloud has a point.
+    /// True if there are no shape obstacles and no cloud has a point ([`ObstacleSource::is_empty`]).
     pub fn is_empty(&self) -> bool {
-        self.entries.is_empty() && self.clouds.iter().all(PointCloud::is_empty)
+        ObstacleSource::is_empty(self)
     }
 
     /// The obstacles with their query data.
@@ -214,9 +214,9 @@ pub trait ObstacleSource {
     /// How many entries there are (the indices `near` reports are below it).
     fn len(&self) -> usize;
 
-    /// True if there are none.
+    /// True if there are no entries and no cloud has a point: nothing for the collision stage to query.
     fn is_empty(&self) -> bool {
-        self.len() == 0
+        self.len() == 0 && self.clouds().iter().all(PointCloud::is_empty)
     }
 
     /// Calls `visit(index, entry)` for every entry whose bounding box may come within `margin` of `aabb`.
@@ -242,9 +242,7 @@ impl ObstacleSet {
     pub fn each_near(&self, aabb: &Aabb3, margin: f64, mut visit: impl FnMut(usize, &ObstacleEntry)) {
         self.bvh.each_near(&self.boxes, aabb, margin, |i| visit(i, &self.entries[i]));
         for (index, entry) in self.entries.iter().enumerate().skip(self.indexed) {
-            // Not `<=`: a NaN gap is visited (must not miss one), the exact query decides.
-            #[allow(clippy::neg_cmp_op_on_partial_ord)]
-            if !(aabb_gap(aabb, &entry.aabb) > margin) {
+            if may_be_near(aabb, &entry.aabb, margin) {
                 visit(index, entry);
             }
         }
