@@ -682,3 +682,43 @@ fn sensor_readings_are_logged_once_and_reviewed() {
     assert_eq!(names, ["tip_error.png", "clearance.png", "actuators.png", "tick_latency.png", "contact.png"]);
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A topic read as columns has, for every message in file order, each numeric field's value as the message
+/// itself decodes it (flags as 0 or 1), each repeated field whole, and each string; the topic list counts every
+/// message once.
+#[test]
+fn a_topic_reads_as_columns_of_every_message() {
+    use wholearm::log::read::{columns, topics};
+    let dir = temp("columns");
+    let path = dir.join("log.mcap");
+    let mut scenario = Scenario::from_file("scenarios/reach-pillar.toml").unwrap();
+    scenario.duration = 1.0;
+    let (summary, _) = run_logged(&scenario, &path, &Cancel::new()).unwrap();
+    let log = read(&path).unwrap();
+    let c = columns(&path, topic::STATE).unwrap();
+    let messages: Vec<_> = log.topic(topic::STATE).collect();
+    assert_eq!((c.log_time.len(), messages.len()), (summary.ticks, summary.ticks));
+    assert!(c.ending.finished && c.ending.truncated.is_none());
+    assert!(c.numbers.contains_key(MIN_CLEARANCE.log_name) && !c.lists.is_empty());
+    for (i, m) in messages.iter().enumerate() {
+        assert_eq!(c.log_time[i], m.log_time);
+        for (name, values) in &c.numbers {
+            let expected = m.f64(name).unwrap();
+            assert!(values[i] == expected || (values[i].is_nan() && expected.is_nan()), "{name} at {i}");
+        }
+        for (name, rows) in &c.lists {
+            assert_eq!(rows[i], m.f64s(name), "{name} at {i}");
+        }
+        for (name, texts) in &c.strings {
+            if let Some(s) = m.str(name) {
+                assert_eq!(texts[i], s, "{name} at {i}");
+            }
+        }
+    }
+    let (counts, ending) = topics(&path).unwrap();
+    assert!(ending.finished);
+    assert_eq!(counts.values().map(|(_, n)| n).sum::<usize>(), log.messages.len());
+    assert_eq!(counts[topic::STATE], ("controllerstate.ControllerState".to_string(), summary.ticks));
+    assert!(columns(&path, "/no/such/topic").unwrap().log_time.is_empty());
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -2,7 +2,7 @@
 //! message is decoded with the schema embedded in the file (protobuf file descriptor sets, decoded by
 //! `prost-reflect`), never with wholearm's own types.
 
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 
 use prost_reflect::{DescriptorPool, DynamicMessage, MessageDescriptor, ReflectMessage, Value};
@@ -120,6 +120,77 @@ impl Log {
     pub fn topic<'a>(&'a self, topic: &'a str) -> impl Iterator<Item = &'a Decoded> + 'a {
         self.messages.iter().filter(move |m| m.topic == topic)
     }
+}
+
+/// One topic of a log as columns: a value per message for every numeric and string field (nested messages
+/// flattened into dotted names, `timestamp.sec`), and the repeated numeric fields as one list per message. What
+/// a reader in another language wants (the Python package turns each column into a numpy array).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Columns {
+    /// The topic.
+    pub topic: String,
+    /// Log time of each message, ns.
+    pub log_time: Vec<u64>,
+    /// Numeric fields (flags as 0 or 1), one value per message.
+    pub numbers: BTreeMap<String, Vec<f64>>,
+    /// Repeated numeric fields, one list per message.
+    pub lists: BTreeMap<String, Vec<Vec<f64>>>,
+    /// String and enum fields (enums by their value's name), one per message.
+    pub strings: BTreeMap<String, Vec<String>>,
+    /// How reading ended (a truncated file yields the messages before the cut).
+    pub ending: Ending,
+}
+
+/// The columns of `topic` in the log at `path` (streamed: memory holds the columns, not the file).
+pub fn columns(path: &Path, topic: &str) -> Result<Columns, ReadError> {
+    let mut out = Columns { topic: topic.to_string(), ..Columns::default() };
+    out.ending = stream(path, |m| {
+        if m.topic == topic {
+            out.log_time.push(m.log_time);
+            flatten("", &m.message, &mut out);
+        }
+    })?;
+    Ok(out)
+}
+
+fn flatten(prefix: &str, message: &DynamicMessage, out: &mut Columns) {
+    for field in message.descriptor().fields() {
+        let name = if prefix.is_empty() { field.name().to_string() } else { format!("{prefix}.{}", field.name()) };
+        let value = message.get_field(&field);
+        match &*value {
+            Value::Message(inner) => flatten(&name, inner, out),
+            Value::List(items) => {
+                let numbers: Vec<f64> = items.iter().filter_map(number).collect();
+                if numbers.len() == items.len() {
+                    out.lists.entry(name).or_default().push(numbers);
+                }
+            }
+            Value::String(s) => out.strings.entry(name).or_default().push(s.clone()),
+            Value::EnumNumber(k) => {
+                let text = field
+                    .kind()
+                    .as_enum()
+                    .and_then(|e| e.get_value(*k))
+                    .map_or_else(|| k.to_string(), |v| v.name().to_string());
+                out.strings.entry(name).or_default().push(text);
+            }
+            v => {
+                if let Some(x) = number(v) {
+                    out.numbers.entry(name).or_default().push(x);
+                }
+            }
+        }
+    }
+}
+
+/// Per topic of a log: its schema's name and its number of messages.
+pub type Topics = BTreeMap<String, (String, usize)>;
+
+/// The topics of the log at `path`, and how reading it ended.
+pub fn topics(path: &Path) -> Result<(Topics, Ending), ReadError> {
+    let mut out = Topics::new();
+    let ending = stream(path, |m| out.entry(m.topic).or_insert_with(|| (m.schema, 0)).1 += 1)?;
+    Ok((out, ending))
 }
 
 /// Reads and decodes a whole log into memory (see [`stream`], which this collects).

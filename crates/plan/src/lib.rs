@@ -40,6 +40,7 @@
 mod arm;
 pub mod explore;
 pub mod grasp;
+pub mod ik;
 pub mod planner;
 pub mod reach;
 mod sqp;

@@ -54,6 +54,22 @@ impl BackbonePoint {
     }
 }
 
+/// Pose of the frame at a backbone point for `shapes`, in the arm's base frame, composing only the sections up to
+/// it: what [`ChainState::point`] returns, without the velocity parts a [`ChainState`] keeps for Jacobians (for
+/// batched forward kinematics over many states). Out-of-range points are clamped to the arm; identity for no
+/// sections.
+pub fn point_pose(shapes: &[Shape], at: BackbonePoint) -> IsometryMatrix3<f64> {
+    let Some(last) = shapes.len().checked_sub(1) else {
+        return IsometryMatrix3::identity();
+    };
+    let i = at.section.min(last);
+    let mut pose = IsometryMatrix3::identity();
+    for sh in &shapes[..i] {
+        pose *= section::pose(sh, 1.0);
+    }
+    pose * section::pose(&shapes[i], at.fraction.clamp(0.0, 1.0))
+}
+
 /// Kinematics of a chain of sections evaluated at one configuration, with buffers reused by [`ChainState::update`].
 #[derive(Clone, Debug)]
 pub struct ChainState {
@@ -187,6 +203,21 @@ mod tests {
         assert_eq!(BackbonePoint::at_arc_length(&shapes, 9.0).unwrap(), BackbonePoint::tip(2));
         assert_eq!(BackbonePoint::at_arc_length(&shapes, -1.0).unwrap().fraction, 0.0);
         assert!(BackbonePoint::at_arc_length(&shapes, f64::NAN).is_none());
+    }
+
+    /// The lean pose of a point is the chain's, at every section and fraction, straight sections included.
+    #[test]
+    fn point_pose_is_the_chains() {
+        let shapes = [Shape::from_polar(0.3, 2.0, 0.4), Shape::straight(0.2), Shape::from_polar(0.25, 5.0, -2.0)];
+        let state = ChainState::new(&shapes);
+        for section in 0..3 {
+            for fraction in [0.0, 0.3, 1.0] {
+                let at = BackbonePoint { section, fraction };
+                let (a, b) = (point_pose(&shapes, at), state.point(at));
+                assert!((a.to_homogeneous() - b.to_homogeneous()).norm() < 1e-14, "{at:?}");
+            }
+        }
+        assert_eq!(point_pose(&[], BackbonePoint::tip(0)), IsometryMatrix3::identity());
     }
 
     #[test]

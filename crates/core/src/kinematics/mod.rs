@@ -13,5 +13,5 @@ pub mod section;
 
 pub use backbone::Capsule;
 pub use body::Body;
-pub use chain::{BackbonePoint, ChainState};
+pub use chain::{BackbonePoint, ChainState, point_pose};
 pub use section::{PolarShape, SectionPartials, Shape};

@@ -1,0 +1,143 @@
+"""The controller from Python: a closed loop on the ideal plant reaches its target around an obstacle; every
+tick's rates are finite and within the limits whatever comes in; the allocation-free tick allocates nothing in
+Python; configuration errors name the key and the value."""
+
+import sys
+
+import numpy as np
+import pytest
+
+import wholearm as wa
+
+
+@pytest.fixture
+def octarm(robots):
+    return wa.Robot.from_file(robots / "octarm.toml")
+
+
+def within_limits(robot, q, rates, dt):
+    lo, hi = robot.travel_limits.T
+    nxt = q + dt * rates
+    return (np.abs(rates) <= robot.rate_limits * (1 + 1e-9)).all() and (
+        ((nxt >= lo - 1e-9) & (nxt <= hi + 1e-9)) | (np.abs(rates) == 0)
+    ).all()
+
+
+def test_a_loop_reaches_its_target_and_keeps_clear_of_a_ball(octarm):
+    ctl = wa.Controller(octarm, {"collision": {"safe_distance": 0.01}})
+    obstacles = wa.Obstacles()
+    obstacles.add_sphere(0.04, [0.10, 0.0, 0.75], name="ball")
+    target = np.array([0.25, 0.0, 0.85])
+    command = wa.Command.position(target)
+    q = octarm.home_actuators()
+    dt = 0.002
+    clearance = []
+    for _ in range(3000):
+        rates, status, diag = ctl.tick(q, dt, command, obstacles)
+        assert within_limits(octarm, q, rates, dt), status
+        assert status in wa.STATUS_NAMES
+        d = wa.diagnostics_dict(diag)
+        if np.isfinite(d["min_clearance"]):
+            clearance.append(d["min_clearance"])
+        q = q + dt * rates
+    assert np.linalg.norm(octarm.position(q) - target) < 0.01
+    # The body passes the ball: the collision rows were active, and it kept its safe distance (less the
+    # linearisation's small overshoot).
+    assert clearance and min(clearance) > 0.0095, min(clearance)
+    assert len(obstacles) == 1 and obstacles.names == ["ball"]
+
+
+def test_bad_inputs_are_a_status_with_finite_holding_rates(octarm):
+    ctl = wa.Controller(octarm)
+    q = octarm.home_actuators()
+    command = wa.Command.position([0.2, 0.0, 0.9])
+    for bad_q, dt in [(np.full_like(q, np.nan), 0.002), (q, -1.0), (q, np.inf), (q * 1e6, 0.002)]:
+        rates, status, _ = ctl.tick(bad_q, dt, command)
+        assert status == "invalid_input", (bad_q[:1], dt, status)
+        assert np.isfinite(rates).all() and (np.abs(rates) <= octarm.rate_limits).all()
+    with pytest.raises(ValueError, match="measured"):
+        ctl.tick(q[:4], 0.002, command)
+
+
+def test_random_commands_and_states_never_leave_the_limits(octarm):
+    rng = np.random.default_rng(7)
+    ctl = wa.Controller(octarm)
+    lo, hi = octarm.travel_limits.T
+    out = np.zeros(octarm.n_actuators)
+    diag = np.zeros(len(wa.TELEMETRY_FIELDS))
+    obstacles = wa.Obstacles()
+    obstacles.add_box([0.05, 0.05, 0.05], [0.2, 0.1, 0.6])
+    for k in range(300):
+        q = lo + rng.random(octarm.n_actuators) * (hi - lo)
+        kind = k % 3
+        if kind == 0:
+            cmd = wa.Command.position(rng.uniform(-1, 1, 3))
+        elif kind == 1:
+            cmd = wa.Command.twist(rng.normal(size=3), rng.normal(size=3))
+        else:
+            cmd = wa.Command().with_shape(int(rng.integers(0, 3)), kappa=float(rng.uniform(0, 3)), phi=1.0)
+        status = ctl.tick_into(q, 0.002, out, diag, cmd, obstacles)
+        assert status in wa.STATUS_NAMES
+        assert within_limits(octarm, q, out, 0.002), (k, status)
+        assert np.isfinite(diag[[wa.TELEMETRY_FIELDS.index("tick_time")]]).all()
+
+
+def test_tick_into_allocates_nothing_in_python(octarm):
+    ctl = wa.Controller(octarm)
+    q = octarm.home_actuators()
+    out = np.zeros(octarm.n_actuators)
+    diag = np.zeros(len(wa.TELEMETRY_FIELDS))
+    command = wa.Command.position([0.2, 0.0, 0.9])
+    for _ in range(50):  # warm up: the interned status strings, numpy's borrow tracking
+        ctl.tick_into(q, 0.002, out, diag, command)
+        q += 0.002 * out
+    before = sys.getallocatedblocks()
+    for _ in range(2000):
+        ctl.tick_into(q, 0.002, out, diag, command)
+        q += 0.002 * out
+    after = sys.getallocatedblocks()
+    # `q += ...` reuses q's buffer; a tick that allocated a Python object would leave 2000 more blocks.
+    assert after - before < 20, after - before
+    with pytest.raises(ValueError, match="out: 3 values, needs 9"):
+        ctl.tick_into(q, 0.002, np.zeros(3), diag, command)
+
+
+def test_the_tick_writes_into_given_arrays(octarm):
+    ctl = wa.Controller(octarm)
+    q = octarm.home_actuators()
+    out = np.full(octarm.n_actuators, 7.0)
+    diag = np.zeros(len(wa.TELEMETRY_FIELDS))
+    rates, status, d = ctl.tick(q, 0.002, wa.Command.position([0.2, 0.0, 0.9]), out=out, diagnostics=diag)
+    assert rates is out and d is diag and np.abs(out).max() > 0 and not (out == 7.0).any()
+    assert ctl.diagnostics()["iterations"] == diag[wa.TELEMETRY_FIELDS.index("iterations")] > 0
+
+
+def test_a_pose_command_turns_the_tip(robots):
+    robot = wa.Robot.from_file(robots / "air-octor.toml")
+    ik = robot.inverse_kinematics([0.15, 0.1, 0.6], starts=4)
+    assert ik.reached, ik.reason
+    goal = robot.pose(ik.actuators)
+    ctl = wa.Controller(robot)
+    command = wa.Command.pose(goal[:3, 3], goal[:3, :3])
+    assert command.kind == "pose"
+    q = robot.home_actuators()
+    for _ in range(4000):
+        rates, _, _ = ctl.tick(q, 0.002, command)
+        q = q + 0.002 * rates
+    T = robot.pose(q)
+    assert np.linalg.norm(T[:3, 3] - goal[:3, 3]) < 0.005
+    angle = np.arccos(np.clip((np.trace(T[:3, :3].T @ goal[:3, :3]) - 1) / 2, -1, 1))
+    assert angle < 0.05, angle
+
+
+def test_config_errors_name_the_key_and_value(octarm):
+    with pytest.raises(ValueError, match=r'unknown key "collision.safe_dist"'):
+        wa.Controller(octarm, {"collision": {"safe_dist": 0.01}})
+    with pytest.raises(ValueError, match=r"collision.influence_distance = 0.001 must be finite and greater"):
+        wa.Controller(octarm, {"collision.influence_distance": 0.001})
+    with pytest.raises(ValueError, match="fallback"):
+        wa.Controller(octarm, {"fallback": "panic"})
+    with pytest.raises(ValueError, match="must be a number"):
+        wa.Controller(octarm, {"deadline": "soon"})
+    assert "sensing.margin" in wa.Controller.CONFIG_KEYS
+    wa.Controller(octarm, {"fallback": "hold", "sensing": {"on_silent": "model"}, "deadline": 0.004})
