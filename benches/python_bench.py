@@ -27,19 +27,6 @@ import wholearm as wa
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
-def in_limit_states(robot, count, seed=0):
-    rng = np.random.default_rng(seed)
-    out = []
-    while sum(len(o) for o in out) < count:
-        lengths = robot.length_limits
-        s = lengths[:, 0] + rng.random((count, robot.n_sections)) * (lengths[:, 1] - lengths[:, 0])
-        kappa = 0.8 * rng.random((count, robot.n_sections)) * robot.max_curvature
-        phi = rng.uniform(-np.pi, np.pi, (count, robot.n_sections))
-        q = robot.actuators(np.stack([s, kappa * np.cos(phi), kappa * np.sin(phi)], -1), on_invalid="nan")
-        out.append(q[~np.isnan(q).any(axis=1)])
-    return np.concatenate(out)[:count]
-
-
 def rate(f, count, repeats=5):
     times = []
     for _ in range(repeats):
@@ -95,7 +82,7 @@ def main():
     }
     for name in ["air-octor", "octarm", "octarm4"]:
         robot = wa.Robot.from_file(ROOT / "scenarios" / "robots" / f"{name}.toml")
-        q = in_limit_states(robot, args.states)
+        _, q = robot.sample(args.states, curvature=0.8)
         jq = q[: args.states // 10]
         row = {
             "position_states_per_s": rate(lambda: robot.position(q), len(q)),

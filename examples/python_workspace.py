@@ -3,8 +3,9 @@
 
     python examples/python_workspace.py [--states N] [--out DIR]
 
-1. Loads a robot file, draws N random section shapes inside its limits (curvature and length), maps them to
-   actuator values and tip positions in one batched call each, and reports the reachable workspace's extent.
+1. Loads a robot file, draws N random states it can take (`Robot.sample`: shapes within the curvature and length
+   limits whose actuator values are inside their travel), places their tips in one batched call, and reports the
+   reachable workspace's extent.
 2. Runs a shipped scenario with its log, reads the controller's channel back and reports the tip error.
 3. With matplotlib installed, plots both (DIR/workspace.png, DIR/tip-error.png); without it, prints only.
 """
@@ -21,17 +22,10 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
 def workspace(robot: wa.Robot, count: int, seed: int = 0):
-    """Tip positions of `count` random in-limit shapes the drive can take (the rest are dropped)."""
-    rng = np.random.default_rng(seed)
-    lengths = robot.length_limits
-    s = lengths[:, 0] + rng.random((count, robot.n_sections)) * (lengths[:, 1] - lengths[:, 0])
-    kappa = rng.random((count, robot.n_sections)) * robot.max_curvature
-    phi = rng.uniform(-np.pi, np.pi, (count, robot.n_sections))
-    shapes = np.stack([s, kappa * np.cos(phi), kappa * np.sin(phi)], axis=-1)
-    q = robot.actuators(shapes, on_invalid="nan")
-    lo, hi = robot.travel_limits.T
-    ok = ~np.isnan(q).any(axis=1) & ((q >= lo) & (q <= hi)).all(axis=1)
-    return robot.position(q[ok]), ok.mean()
+    """Tip positions of `count` random states the robot can take (shapes uniform within the shape limits, kept
+    where the actuators reach them)."""
+    shapes, q = robot.sample(count, seed=seed)
+    return robot.position(q)
 
 
 def main() -> None:
@@ -46,10 +40,9 @@ def main() -> None:
 
     robot = wa.Robot.from_file(args.robot)
     start = time.perf_counter()
-    tips, feasible = workspace(robot, args.states)
+    tips = workspace(robot, args.states)
     took = time.perf_counter() - start
-    print(f"{robot}: {len(tips)} of {args.states} random shapes within the actuator limits ({feasible:.0%}), "
-          f"mapped and placed in {took:.2f} s")
+    print(f"{robot}: {len(tips)} random states within the actuator limits, drawn and placed in {took:.2f} s")
     print(f"  workspace: x [{tips[:, 0].min():.3f}, {tips[:, 0].max():.3f}] m, "
           f"z [{tips[:, 2].min():.3f}, {tips[:, 2].max():.3f}] m, farthest {np.linalg.norm(tips, axis=1).max():.3f} m")
 

@@ -18,6 +18,7 @@ const CRATES: &[(&str, &[&str])] = &[
     ("wholearm-outcome", &["wholearm-core"]),
     ("wholearm-log", &["wholearm-core", "wholearm-outcome"]),
     ("wholearm-sim", &["wholearm-core", "wholearm-plan", "wholearm-outcome", "wholearm-log"]),
+    ("wholearm-python", &["wholearm-core", "wholearm-plan", "wholearm-outcome", "wholearm-log", "wholearm-sim"]),
 ];
 
 /// The only external crates the core may use: a real-time user links nothing else.
@@ -26,9 +27,10 @@ const CORE_EXTERNAL: &[&str] = &["clarabel", "nalgebra", "parry3d-f64", "serde",
 /// Top-level modules of each crate's source directory, bottom to top: a module may use only those before it.
 const MODULES: &[(&str, &[&str])] = &[
     ("crates/core/src", &["file", "rng", "stats", "kinematics", "actuation", "robot", "world", "control"]),
-    ("crates/plan/src", &["planner", "task", "sqp", "arm", "reach", "explore", "grasp"]),
+    ("crates/plan/src", &["planner", "task", "sqp", "arm", "ik", "reach", "explore", "grasp"]),
     ("crates/log/src", &["messages", "scene", "record", "read", "provenance", "writer", "review"]),
     ("crates/sim/src", &["bench", "scenario", "plan", "scene", "sensors", "plant", "probe", "run", "sweep", "soak"]),
+    ("python/src", &["errors", "arrays", "robot", "control", "sim", "log"]),
 ];
 
 fn manifest(dir: &Path) -> toml::Table {
@@ -42,8 +44,8 @@ fn dependencies(t: &toml::Table) -> BTreeSet<String> {
 
 fn crate_dirs() -> BTreeMap<String, PathBuf> {
     let mut out = BTreeMap::new();
-    for entry in std::fs::read_dir(root().join("crates")).unwrap() {
-        let dir = entry.unwrap().path();
+    let crates = std::fs::read_dir(root().join("crates")).unwrap().map(|e| e.unwrap().path());
+    for dir in crates.chain([root().join("python")]) {
         if dir.join("Cargo.toml").exists() {
             let name = manifest(&dir)["package"]["name"].as_str().unwrap().to_string();
             out.insert(name, dir);
@@ -267,4 +269,21 @@ fn the_scanner_sees_imports_and_ignores_comments_and_strings() {
         refs,
         vec![vec!["a".to_string(), "b".to_string()], vec!["m".to_string(), "q".to_string(), "r".to_string()]]
     );
+}
+
+/// The Python bindings are a workspace member (one lock file, one target directory) but not a default member:
+/// `cargo test` at the top must not build them (pyo3's extension-module feature leaves libpython unlinked).
+#[test]
+fn the_python_crate_is_a_member_but_not_a_default_member() {
+    let top = manifest(&root());
+    let workspace = top["workspace"].as_table().unwrap();
+    let list = |key: &str| -> Vec<String> {
+        workspace[key].as_array().unwrap().iter().map(|v| v.as_str().unwrap().to_string()).collect()
+    };
+    assert!(list("members").contains(&"python".to_string()));
+    assert!(!list("default-members").iter().any(|m| m.starts_with("python")), "{:?}", list("default-members"));
+    let python = manifest(&root().join("python"));
+    let features = python["features"]["extension-module"].as_array().unwrap();
+    assert_eq!(features[0].as_str(), Some("pyo3/extension-module"), "the feature maturin turns on");
+    assert!(python.get("features").and_then(|f| f.get("default")).is_none(), "extension-module must not be default");
 }

@@ -13,7 +13,7 @@ use pyo3::types::{PyDict, PyDictMethods, PyString};
 use wholearm_core::control::telemetry::{FIELDS, Telemetry};
 use wholearm_core::control::{
     Command as CoreCommand, Controller as CoreController, ControllerConfig, FallbackPolicy, Input, Output, PoseTarget,
-    PositionTarget, ShapeTarget, SilentPolicy, Status, TipCommand, TwistCommand,
+    PositionTarget, Sensors, ShapeTarget, SilentPolicy, Status, TipCommand, TipReading, TwistCommand,
 };
 use wholearm_core::world::{Obstacle, ObstacleId, ObstacleSet, ObstacleShape};
 
@@ -364,14 +364,14 @@ impl Controller {
         &mut self,
         measured: &[f64],
         dt: f64,
-        time: f64,
-        elapsed: f64,
+        stamp: Stamp,
         command: Option<&CoreCommand>,
         obstacles: Option<&ObstacleSet>,
     ) -> Status {
         let command = command.unwrap_or(&self.command);
         let obstacles = obstacles.unwrap_or(&self.empty);
-        let input = Input::new(measured, dt, command, obstacles).at(time).elapsed(elapsed);
+        let sensors = Sensors { tip: stamp.tip, shape: None };
+        let input = Input::new(measured, dt, command, obstacles).at(stamp.time).elapsed(stamp.elapsed).sensors(sensors);
         self.controller.tick(&input, &mut self.output)
     }
 
@@ -382,6 +382,22 @@ impl Controller {
         }
         Ok(())
     }
+}
+
+/// When a tick's measurement was taken, and the tip tracker's latest reading.
+struct Stamp {
+    time: f64,
+    elapsed: f64,
+    tip: Option<TipReading>,
+}
+
+/// A tip tracker's reading `(time, pose)`: its measurement time on the caller's clock (s) and the tip pose it saw
+/// (4 × 4, base frame).
+fn tip_reading(reading: Option<(f64, ArrayIn<'_>)>) -> PyResult<Option<TipReading>> {
+    let Some((time, pose)) = reading else { return Ok(None) };
+    let m = crate::arrays::pose4(&pose, "tip_reading pose")?;
+    let q = UnitQuaternion::from_rotation_matrix(&m.rotation);
+    Ok(Some(TipReading { pose: Isometry3::from_parts(m.translation, q), time }))
 }
 
 fn write_telemetry(output: &Output, out: &mut [f64]) {
@@ -436,7 +452,9 @@ impl Controller {
     /// previous tick (0: unknown). Returns `(rates, status, diagnostics)`: the rates (m,) (written into `out` if
     /// given), the status name (`wholearm.STATUS_NAMES`) and the telemetry (`wholearm.TELEMETRY_FIELDS` order;
     /// into `diagnostics` if given). A bad input value is status "invalid_input" with holding rates, as in Rust.
-    #[pyo3(signature = (measured, dt, command = None, obstacles = None, *, time = 0.0, elapsed = 0.0, out = None, diagnostics = None))]
+    /// `tip_reading` = (time, pose 4 × 4): the latest reading of a tip tracker, stamped on the clock of `time`
+    /// (pass the latest every tick; the controller compares it with its model at the reading's time).
+    #[pyo3(signature = (measured, dt, command = None, obstacles = None, *, time = 0.0, elapsed = 0.0, out = None, diagnostics = None, tip_reading = None))]
     #[allow(clippy::too_many_arguments)]
     fn tick<'py>(
         &mut self,
@@ -449,7 +467,9 @@ impl Controller {
         elapsed: f64,
         out: Option<Bound<'py, PyArray1<f64>>>,
         diagnostics: Option<Bound<'py, PyArray1<f64>>>,
+        tip_reading: Option<(f64, ArrayIn<'py>)>,
     ) -> PyResult<(Bound<'py, PyAny>, Py<PyString>, Bound<'py, PyAny>)> {
+        let tip = self::tip_reading(tip_reading)?;
         let q = crate::arrays::rows(&measured, &[self.n_actuators()], "measured")?;
         if !q.lead.is_empty() {
             return Err(value(format!("measured: shape {:?} must be ({},)", measured.shape(), self.n_actuators())));
@@ -458,8 +478,7 @@ impl Controller {
             Ok(self.step(
                 q.row(0),
                 dt,
-                time,
-                elapsed,
+                Stamp { time, elapsed, tip },
                 command.as_ref().map(|c| &c.command),
                 obstacles.as_ref().map(|o| &o.set),
             ))
@@ -489,8 +508,8 @@ impl Controller {
 
     /// The allocation-free tick: `measured` (float64, (m,)), the rates written into `out` (float64, (m,)) and the
     /// telemetry into `diagnostics` (float64, (len(TELEMETRY_FIELDS),)); returns the status name (an interned
-    /// string). Nothing is allocated in Python or Rust.
-    #[pyo3(signature = (measured, dt, out, diagnostics, command = None, obstacles = None, *, time = 0.0, elapsed = 0.0))]
+    /// string). Nothing is allocated in Python or Rust. `tip_reading` as for `tick`.
+    #[pyo3(signature = (measured, dt, out, diagnostics, command = None, obstacles = None, *, time = 0.0, elapsed = 0.0, tip_reading = None))]
     #[allow(clippy::too_many_arguments)]
     fn tick_into(
         &mut self,
@@ -503,15 +522,16 @@ impl Controller {
         obstacles: Option<PyRef<'_, Obstacles>>,
         time: f64,
         elapsed: f64,
+        tip_reading: Option<(f64, ArrayIn<'_>)>,
     ) -> PyResult<Py<PyString>> {
+        let tip = self::tip_reading(tip_reading)?;
         let q = measured.as_slice().map_err(|_| value("measured must be a contiguous float64 array"))?;
         self.check_measured(q.len())?;
         let status = guard("Controller.tick_into", || {
             Ok(self.step(
                 q,
                 dt,
-                time,
-                elapsed,
+                Stamp { time, elapsed, tip },
                 command.as_ref().map(|c| &c.command),
                 obstacles.as_ref().map(|o| &o.set),
             ))

@@ -22,6 +22,9 @@ pub struct Robot {
     pub(crate) robot: CoreRobot,
 }
 
+/// A float64 array returned to Python.
+type Array<'py> = Bound<'py, PyArrayDyn<f64>>;
+
 /// What a batched kinematic function is given: actuator values or section shapes.
 enum States<'a> {
     Actuators(Rows<'a>),
@@ -219,6 +222,56 @@ impl Robot {
     fn home_actuators<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
         let state = ArmState::new(&self.robot).map_err(|e| value(e.to_string()))?;
         array_of(py, state.actuators().to_vec(), vec![self.m()])
+    }
+
+    /// `count` random states the robot can take: section shapes drawn uniformly (each section's length over its
+    /// range, curvature over [0, `curvature` × its maximum], direction over the circle) and kept when the drive
+    /// maps them to actuator values inside their travel. Returns `(shapes (count, n, 3), actuators (count, m))`;
+    /// seeded (the core's generator), so the same seed gives the same states. For workspace studies.
+    #[pyo3(signature = (count, *, seed = 0, curvature = 1.0))]
+    fn sample<'py>(
+        &self,
+        py: Python<'py>,
+        count: usize,
+        seed: u64,
+        curvature: f64,
+    ) -> PyResult<(Array<'py>, Array<'py>)> {
+        if !(curvature.is_finite() && (0.0..=1.0).contains(&curvature)) {
+            return Err(value(format!(
+                "curvature = {curvature} must be in [0, 1] (a fraction of each section's maximum)"
+            )));
+        }
+        let (n, m, robot) = (self.n(), self.m(), &self.robot);
+        let draws = count.saturating_mul(1000).saturating_add(1000);
+        let found = py.detach(|| {
+            let mut rng = wholearm_core::rng::SplitMix64::new(seed, 0);
+            let (mut shapes, mut actuators) = (Vec::with_capacity(count * 3 * n), Vec::with_capacity(count * m));
+            let (mut sh, mut q) = (vec![Shape::default(); n], vec![0.0; m]);
+            let mut kept = 0;
+            for _ in 0..draws {
+                if kept == count {
+                    break;
+                }
+                for (s, sec) in sh.iter_mut().zip(&robot.sections) {
+                    let kappa = rng.between(0.0, curvature * sec.max_curvature);
+                    let phi = rng.between(-std::f64::consts::PI, std::f64::consts::PI);
+                    *s = Shape::from_polar(rng.between(sec.length.min, sec.length.max), kappa, phi);
+                }
+                if robot.drive.actuators(&sh, &mut q).is_ok() && !robot.limits.outside_travel(&q) {
+                    shapes.extend(sh.iter().flat_map(|s| [s.s, s.kx, s.ky]));
+                    actuators.extend_from_slice(&q);
+                    kept += 1;
+                }
+            }
+            (shapes, actuators, kept)
+        });
+        let (shapes, actuators, kept) = found;
+        if kept < count {
+            return Err(value(format!(
+                "sample: only {kept} of {draws} drawn shapes are states the robot can take (asked for {count})"
+            )));
+        }
+        Ok((array_of(py, shapes, vec![count, n, 3])?, array_of(py, actuators, vec![count, m])?))
     }
 
     /// Section shapes of actuator values (the drive's forward map f2): (..., m) → (..., n, 3) as [s, κx, κy].

@@ -141,3 +141,21 @@ def test_config_errors_name_the_key_and_value(octarm):
         wa.Controller(octarm, {"deadline": "soon"})
     assert "sensing.margin" in wa.Controller.CONFIG_KEYS
     wa.Controller(octarm, {"fallback": "hold", "sensing": {"on_silent": "model"}, "deadline": 0.004})
+
+
+def test_a_tip_tracker_reading_corrects_the_model(octarm):
+    """A tracker that sees the tip 1 cm off the model: the controller reports the model error, and a position task
+    then measures its error on the sensed tip (so the arm moves by the offset)."""
+    ctl = wa.Controller(octarm)
+    q = octarm.home_actuators()
+    seen = octarm.pose(q)
+    seen[0, 3] += 0.01
+    target = octarm.position(q)
+    command = wa.Command.position(target)
+    for k in range(300):
+        rates, status, diag = ctl.tick(q, 0.002, command, time=k * 0.002, tip_reading=(k * 0.002, seen))
+    d = wa.diagnostics_dict(diag)
+    assert abs(d["tip_model_error"] - 0.01) < 1e-6 and d["tip_sensor_age"] == 0.0
+    assert np.abs(rates).max() > 0, "the sensed tip is 1 cm off the target: the arm moves"
+    with pytest.raises(ValueError, match="tip_reading pose"):
+        ctl.tick(q, 0.002, command, tip_reading=(0.0, np.eye(3)))

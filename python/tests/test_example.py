@@ -13,6 +13,6 @@ def test_the_workspace_example_runs(root, tmp_path):
         timeout=300,
     )
     assert done.returncode == 0, done.stderr
-    assert "random shapes within the actuator limits" in done.stdout
+    assert "20000 random states within the actuator limits" in done.stdout
     assert "reach-pillar: pass" in done.stdout
     assert (tmp_path / "run.mcap").stat().st_size > 0

@@ -14,7 +14,8 @@ def load(robots, name):
 
 
 def random_shapes(robot, count, rng, curvature=0.8):
-    """Shapes inside the robot's limits: lengths across their range, curvature up to `curvature` of the max."""
+    """Shapes inside the shape limits (lengths across their range, curvature up to `curvature` of the max); the
+    drive need not be able to take them all."""
     lengths = robot.length_limits
     s = lengths[:, 0] + rng.random((count, robot.n_sections)) * (lengths[:, 1] - lengths[:, 0])
     kappa = curvature * rng.random((count, robot.n_sections)) * robot.max_curvature
@@ -23,12 +24,24 @@ def random_shapes(robot, count, rng, curvature=0.8):
 
 
 def feasible(robot, count, rng, curvature=0.8):
-    """`count` in-limit shapes the drive can take, and their actuator values."""
-    shapes = random_shapes(robot, 20 * count, rng, curvature)
-    q = robot.actuators(shapes, on_invalid="nan")
-    ok = ~np.isnan(q).any(axis=1)
-    assert ok.sum() >= count, f"only {ok.sum()} of {len(q)} random shapes are feasible"
-    return shapes[ok][:count], q[ok][:count]
+    """`count` states the robot can take: (shapes, actuator values)."""
+    return robot.sample(count, seed=int(rng.integers(1 << 32)), curvature=curvature)
+
+
+def test_samples_are_states_the_robot_can_take_and_repeat_by_seed(robots):
+    robot = load(robots, "octarm")
+    shapes, q = robot.sample(300, seed=9)
+    assert shapes.shape == (300, 3, 3) and q.shape == (300, 9)
+    lo, hi = robot.travel_limits.T
+    assert ((q >= lo) & (q <= hi)).all()
+    np.testing.assert_allclose(robot.actuators(shapes), q, atol=1e-6)
+    kappa = np.hypot(shapes[..., 1], shapes[..., 2])
+    assert (kappa <= robot.max_curvature + 1e-12).all() and kappa.max() > 0.5 * robot.max_curvature.max()
+    again, _ = robot.sample(300, seed=9)
+    np.testing.assert_array_equal(again, shapes)
+    assert not np.array_equal(robot.sample(300, seed=10)[0], shapes)
+    with pytest.raises(ValueError, match="curvature = 2"):
+        robot.sample(5, curvature=2.0)
 
 
 @pytest.mark.parametrize("name", ROBOTS)

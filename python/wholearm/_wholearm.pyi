@@ -66,6 +66,8 @@ class Robot:
         """(n, 3): straight, mid length."""
     def home_actuators(self) -> Array:
         """(m,)."""
+    def sample(self, count: int, *, seed: int = 0, curvature: float = 1.0) -> Tuple[Array, Array]:
+        """count random states the robot can take: (shapes (count, n, 3), actuators (count, m)), seeded."""
     def shapes(self, q: ArrayLike, *, on_invalid: str = "raise") -> Array:
         """Actuator values (..., m) -> section shapes (..., n, 3) (the drive's f2). on_invalid: "raise" or
         "nan"."""
@@ -224,6 +226,7 @@ class Controller:
         elapsed: float = 0.0,
         out: Optional[Array] = None,
         diagnostics: Optional[Array] = None,
+        tip_reading: Optional[Tuple[float, ArrayLike]] = None,
     ) -> Tuple[Array, str, Array]:
         """(rates (m,), status in STATUS_NAMES, telemetry in TELEMETRY_FIELDS order)."""
     def tick_into(
@@ -237,6 +240,7 @@ class Controller:
         *,
         time: float = 0.0,
         elapsed: float = 0.0,
+        tip_reading: Optional[Tuple[float, ArrayLike]] = None,
     ) -> str:
         """The allocation-free tick: rates into out, telemetry into diagnostics; returns the status."""
     def diagnostics(self) -> Dict[str, float]: ...
