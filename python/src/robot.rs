@@ -22,6 +22,10 @@ pub struct Robot {
     pub(crate) robot: CoreRobot,
 }
 
+/// Most states `Robot.sample` draws in one call (10⁸: 7.2 GB of shapes for a 3-section arm); more is an error,
+/// not an allocation that fails and aborts the interpreter.
+pub const MAX_SAMPLES: usize = 100_000_000;
+
 /// A float64 array returned to Python.
 type Array<'py> = Bound<'py, PyArrayDyn<f64>>;
 
@@ -236,6 +240,9 @@ impl Robot {
         seed: u64,
         curvature: f64,
     ) -> PyResult<(Array<'py>, Array<'py>)> {
+        if count > MAX_SAMPLES {
+            return Err(value(format!("sample: count = {count} is more than {MAX_SAMPLES} states at once")));
+        }
         if !(curvature.is_finite() && (0.0..=1.0).contains(&curvature)) {
             return Err(value(format!(
                 "curvature = {curvature} must be in [0, 1] (a fraction of each section's maximum)"

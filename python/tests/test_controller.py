@@ -159,3 +159,25 @@ def test_a_tip_tracker_reading_corrects_the_model(octarm):
     assert np.abs(rates).max() > 0, "the sensed tip is 1 cm off the target: the arm moves"
     with pytest.raises(ValueError, match="tip_reading pose"):
         ctl.tick(q, 0.002, command, tip_reading=(0.0, np.eye(3)))
+
+
+def test_hostile_arguments_are_errors_naming_them(octarm):
+    obstacles = wa.Obstacles()
+    with pytest.raises(ValueError, match="radius"):
+        obstacles.add_sphere(-1.0, [0, 0, 0])
+    with pytest.raises(ValueError, match="position"):
+        obstacles.add_sphere(0.1, [np.nan, 0, 0])
+    with pytest.raises(ValueError, match="rotation"):
+        obstacles.add_box([0.1, 0.1, 0.1], [0, 0, 0], np.ones((3, 3)))
+    with pytest.raises(ValueError, match="index = 3"):
+        obstacles.set_pose(3, [0, 0, 0])
+    with pytest.raises(ValueError, match="more than 100000000"):
+        octarm.sample(10**12)
+    with pytest.raises(ValueError, match="per_section"):
+        octarm.backbone(octarm.home_actuators(), per_section=10**9)
+    with pytest.raises(ValueError, match="starts = 0"):
+        octarm.inverse_kinematics([0.1, 0.0, 0.8], starts=0)
+    with pytest.raises(ValueError, match="non-negative integer"):
+        wa.Controller(octarm, {"collision.capsules_per_section": 10**30})
+    with pytest.raises(OverflowError):
+        wa.Command().with_shape(-1)
