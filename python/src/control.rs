@@ -12,9 +12,11 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyDictMethods, PyString};
 use wholearm_core::control::telemetry::{FIELDS, Telemetry};
 use wholearm_core::control::{
-    Command as CoreCommand, Controller as CoreController, ControllerConfig, FallbackPolicy, Input, Output, PoseTarget,
-    PositionTarget, Sensors, ShapeTarget, SilentPolicy, Status, TipCommand, TipReading, TwistCommand,
+    Command as CoreCommand, Controller as CoreController, ControllerConfig, FallbackPolicy, Input, MAX_SHAPE_POINTS,
+    Output, PoseTarget, PositionTarget, SensedPoint, Sensors, ShapeReading, ShapeTarget, SilentPolicy, Status,
+    TipCommand, TipReading, TwistCommand,
 };
+use wholearm_core::kinematics::BackbonePoint;
 use wholearm_core::world::{Obstacle, ObstacleId, ObstacleSet, ObstacleShape};
 
 use crate::arrays::{ArrayIn, array_of, rotation3, vector3};
@@ -351,6 +353,13 @@ pub struct Controller {
     empty: ObstacleSet,
     /// Each status's name, interned once.
     statuses: Vec<Py<PyString>>,
+    /// Set when a panic was caught inside a tick: the controller's state is not trusted again (as the C ABI's
+    /// handle is poisoned); every later tick raises.
+    poisoned: bool,
+    /// Makes the next tick panic (tests of the panic guard only, as the C ABI's handle has).
+    panic_next: bool,
+    /// The tick's shape reading in the controller's form (sized once).
+    shape: [SensedPoint; MAX_SHAPE_POINTS],
 }
 
 impl Controller {
@@ -368,11 +377,64 @@ impl Controller {
         command: Option<&CoreCommand>,
         obstacles: Option<&ObstacleSet>,
     ) -> Status {
+        if std::mem::take(&mut self.panic_next) {
+            panic!("a panic injected by Controller._panic_next_tick (tests of the panic guard)");
+        }
         let command = command.unwrap_or(&self.command);
         let obstacles = obstacles.unwrap_or(&self.empty);
-        let sensors = Sensors { tip: stamp.tip, shape: None };
+        let shape = stamp.shape.map(|(time, k)| ShapeReading { points: &self.shape[..k], time });
+        let sensors = Sensors { tip: stamp.tip, shape };
         let input = Input::new(measured, dt, command, obstacles).at(stamp.time).elapsed(stamp.elapsed).sensors(sensors);
         self.controller.tick(&input, &mut self.output)
+    }
+
+    /// One tick under the panic guard; a caught panic poisons the controller.
+    fn guarded(
+        &mut self,
+        what: &str,
+        measured: &[f64],
+        dt: f64,
+        stamp: Stamp,
+        command: Option<&CoreCommand>,
+        obstacles: Option<&ObstacleSet>,
+    ) -> PyResult<Status> {
+        if self.poisoned {
+            return Err(wholearm(format!(
+                "{what}: this controller hit an internal error in an earlier tick and is not used again; build a new one"
+            )));
+        }
+        let r = guard(what, || Ok(self.step(measured, dt, stamp, command, obstacles)));
+        self.poisoned = r.is_err();
+        r
+    }
+
+    /// Copies a shape reading into the controller's fixed buffer (no allocation); returns its time and count.
+    fn shape_reading(&mut self, reading: Option<ShapeIn<'_>>) -> PyResult<Option<(f64, usize)>> {
+        let Some((time, at, positions)) = reading else { return Ok(None) };
+        let (at, p) = (
+            crate::arrays::rows(&at, &[2], "shape_reading at")?,
+            crate::arrays::rows(&positions, &[3], "shape_reading positions")?,
+        );
+        let k = at.count();
+        if p.count() != k || at.lead.len() > 1 || p.lead.len() > 1 {
+            return Err(value(format!(
+                "shape_reading: at has {k} rows and positions {}; give (k, 2) and (k, 3)",
+                p.count()
+            )));
+        }
+        if k > MAX_SHAPE_POINTS {
+            return Err(value(format!("shape_reading: {k} points, at most {MAX_SHAPE_POINTS}")));
+        }
+        let n = self.controller.robot().section_count();
+        for i in 0..k {
+            let (section, fraction) = (at.row(i)[0], at.row(i)[1]);
+            if section.fract() != 0.0 || !(0.0..n as f64).contains(&section) {
+                return Err(value(format!("shape_reading: point {i}: section {section} is not one of 0 to {}", n - 1)));
+            }
+            let at = BackbonePoint { section: section as usize, fraction };
+            self.shape[i] = SensedPoint { at, position: Vector3::from_column_slice(p.row(i)) };
+        }
+        Ok(Some((time, k)))
     }
 
     fn check_measured(&self, n: usize) -> PyResult<()> {
@@ -389,7 +451,12 @@ struct Stamp {
     time: f64,
     elapsed: f64,
     tip: Option<TipReading>,
+    /// The shape reading's time and its number of points (in `Controller::shape`).
+    shape: Option<(f64, usize)>,
 }
+
+/// A shape sensor's reading as the tick takes it: (time, at (k, 2) rows [section, fraction], positions (k, 3)).
+type ShapeIn<'py> = (f64, ArrayIn<'py>, ArrayIn<'py>);
 
 /// A tip tracker's reading `(time, pose)`: its measurement time on the caller's clock (s) and the tip pose it saw
 /// (4 × 4, base frame).
@@ -421,6 +488,10 @@ impl Controller {
             command: CoreCommand::default(),
             empty: ObstacleSet::new(),
             statuses,
+            poisoned: false,
+            panic_next: false,
+            shape: [SensedPoint { at: BackbonePoint { section: 0, fraction: 0.0 }, position: Vector3::zeros() };
+                MAX_SHAPE_POINTS],
         })
     }
 
@@ -442,6 +513,12 @@ impl Controller {
         self.command = command.command.clone();
     }
 
+    /// Makes the next tick panic inside Rust: for tests of the guard that keeps a panic from reaching Python.
+    #[pyo3(name = "_panic_next_tick")]
+    fn panic_next_tick(&mut self) {
+        self.panic_next = true;
+    }
+
     /// Clears latched faults (after the cause is gone).
     fn reset_faults(&mut self) {
         self.controller.reset_faults();
@@ -453,8 +530,11 @@ impl Controller {
     /// given), the status name (`wholearm.STATUS_NAMES`) and the telemetry (`wholearm.TELEMETRY_FIELDS` order;
     /// into `diagnostics` if given). A bad input value is status "invalid_input" with holding rates, as in Rust.
     /// `tip_reading` = (time, pose 4 × 4): the latest reading of a tip tracker, stamped on the clock of `time`
-    /// (pass the latest every tick; the controller compares it with its model at the reading's time).
-    #[pyo3(signature = (measured, dt, command = None, obstacles = None, *, time = 0.0, elapsed = 0.0, out = None, diagnostics = None, tip_reading = None))]
+    /// (pass the latest every tick; the controller compares it with its model at the reading's time);
+    /// `shape_reading` = (time, at, positions): a shape sensor's points, `at` (k, 2) rows [section, fraction]
+    /// from the base toward the tip, `positions` (k, 3) in the base frame, k ≤ 64. A reading the controller cannot
+    /// use (non-finite, from the future, disordered) is the fault `sensor_rejected`, not an exception.
+    #[pyo3(signature = (measured, dt, command = None, obstacles = None, *, time = 0.0, elapsed = 0.0, out = None, diagnostics = None, tip_reading = None, shape_reading = None))]
     #[allow(clippy::too_many_arguments)]
     fn tick<'py>(
         &mut self,
@@ -468,21 +548,17 @@ impl Controller {
         out: Option<Bound<'py, PyArray1<f64>>>,
         diagnostics: Option<Bound<'py, PyArray1<f64>>>,
         tip_reading: Option<(f64, ArrayIn<'py>)>,
+        shape_reading: Option<ShapeIn<'py>>,
     ) -> PyResult<(Bound<'py, PyAny>, Py<PyString>, Bound<'py, PyAny>)> {
         let tip = self::tip_reading(tip_reading)?;
+        let shape = self.shape_reading(shape_reading)?;
         let q = crate::arrays::rows(&measured, &[self.n_actuators()], "measured")?;
         if !q.lead.is_empty() {
             return Err(value(format!("measured: shape {:?} must be ({},)", measured.shape(), self.n_actuators())));
         }
-        let status = guard("Controller.tick", || {
-            Ok(self.step(
-                q.row(0),
-                dt,
-                Stamp { time, elapsed, tip },
-                command.as_ref().map(|c| &c.command),
-                obstacles.as_ref().map(|o| &o.set),
-            ))
-        })?;
+        let stamp = Stamp { time, elapsed, tip, shape };
+        let (command, obstacles) = (command.as_ref().map(|c| &c.command), obstacles.as_ref().map(|o| &o.set));
+        let status = self.guarded("Controller.tick", q.row(0), dt, stamp, command, obstacles)?;
         let rates = match out {
             Some(a) => {
                 copy_into(&a, &self.output.rates, "out")?;
@@ -509,7 +585,7 @@ impl Controller {
     /// The allocation-free tick: `measured` (float64, (m,)), the rates written into `out` (float64, (m,)) and the
     /// telemetry into `diagnostics` (float64, (len(TELEMETRY_FIELDS),)); returns the status name (an interned
     /// string). Nothing is allocated in Python or Rust. `tip_reading` as for `tick`.
-    #[pyo3(signature = (measured, dt, out, diagnostics, command = None, obstacles = None, *, time = 0.0, elapsed = 0.0, tip_reading = None))]
+    #[pyo3(signature = (measured, dt, out, diagnostics, command = None, obstacles = None, *, time = 0.0, elapsed = 0.0, tip_reading = None, shape_reading = None))]
     #[allow(clippy::too_many_arguments)]
     fn tick_into(
         &mut self,
@@ -523,19 +599,15 @@ impl Controller {
         time: f64,
         elapsed: f64,
         tip_reading: Option<(f64, ArrayIn<'_>)>,
+        shape_reading: Option<ShapeIn<'_>>,
     ) -> PyResult<Py<PyString>> {
         let tip = self::tip_reading(tip_reading)?;
+        let shape = self.shape_reading(shape_reading)?;
         let q = measured.as_slice().map_err(|_| value("measured must be a contiguous float64 array"))?;
         self.check_measured(q.len())?;
-        let status = guard("Controller.tick_into", || {
-            Ok(self.step(
-                q,
-                dt,
-                Stamp { time, elapsed, tip },
-                command.as_ref().map(|c| &c.command),
-                obstacles.as_ref().map(|o| &o.set),
-            ))
-        })?;
+        let stamp = Stamp { time, elapsed, tip, shape };
+        let (command, obstacles) = (command.as_ref().map(|c| &c.command), obstacles.as_ref().map(|o| &o.set));
+        let status = self.guarded("Controller.tick_into", q, dt, stamp, command, obstacles)?;
         copy_into(out, &self.output.rates, "out")?;
         let mut row = [0.0; FIELDS.len()];
         write_telemetry(&self.output, &mut row);

@@ -181,3 +181,38 @@ def test_hostile_arguments_are_errors_naming_them(octarm):
         wa.Controller(octarm, {"collision.capsules_per_section": 10**30})
     with pytest.raises(OverflowError):
         wa.Command().with_shape(-1)
+
+
+def test_a_panic_inside_rust_is_an_exception_and_poisons_the_controller(octarm):
+    ctl = wa.Controller(octarm)
+    q = octarm.home_actuators()
+    ctl.tick(q, 0.002)
+    ctl._panic_next_tick()
+    with pytest.raises(wa.WholearmError, match="internal error in wholearm"):
+        ctl.tick(q, 0.002)
+    out, diag = np.zeros(octarm.n_actuators), np.zeros(len(wa.TELEMETRY_FIELDS))
+    with pytest.raises(wa.WholearmError, match="not used again"):
+        ctl.tick_into(q, 0.002, out, diag)
+    # Another controller is untouched.
+    assert wa.Controller(octarm).tick(q, 0.002)[1] == "ok"
+
+
+def test_a_shape_sensor_reading_is_compared_with_the_model(octarm):
+    ctl = wa.Controller(octarm)
+    q = octarm.home_actuators()
+    at = np.array([[s, f] for s in range(3) for f in (0.5, 1.0)])
+    positions = np.stack([octarm.position(q, section=int(s), fraction=f) for s, f in at])
+    positions[:, 0] += 0.01
+    for k in range(100):
+        _, status, diag = ctl.tick(q, 0.002, time=k * 0.002, shape_reading=(k * 0.002, at, positions))
+    d = wa.diagnostics_dict(diag)
+    assert abs(d["shape_model_error"] - 0.01) < 1e-6 and d["shape_sensor_age"] == 0.0, d
+    out, dg = np.zeros(octarm.n_actuators), np.zeros(len(wa.TELEMETRY_FIELDS))
+    ctl.tick_into(q, 0.002, out, dg, time=1.0, shape_reading=(1.0, at, positions))
+    assert dg[wa.TELEMETRY_FIELDS.index("shape_sensor_age")] == 0.0
+    with pytest.raises(ValueError, match="at most 64"):
+        ctl.tick(q, 0.002, shape_reading=(0.0, np.zeros((65, 2)), np.zeros((65, 3))))
+    with pytest.raises(ValueError, match="section 5"):
+        ctl.tick(q, 0.002, shape_reading=(0.0, [[5, 0.5]], [[0, 0, 0]]))
+    with pytest.raises(ValueError, match="1 rows and positions 2"):
+        ctl.tick(q, 0.002, shape_reading=(0.0, [[0, 0.5]], np.zeros((2, 3))))

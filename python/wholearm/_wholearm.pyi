@@ -227,6 +227,7 @@ class Controller:
         out: Optional[Array] = None,
         diagnostics: Optional[Array] = None,
         tip_reading: Optional[Tuple[float, ArrayLike]] = None,
+        shape_reading: Optional[Tuple[float, ArrayLike, ArrayLike]] = None,
     ) -> Tuple[Array, str, Array]:
         """(rates (m,), status in STATUS_NAMES, telemetry in TELEMETRY_FIELDS order)."""
     def tick_into(
@@ -241,6 +242,7 @@ class Controller:
         time: float = 0.0,
         elapsed: float = 0.0,
         tip_reading: Optional[Tuple[float, ArrayLike]] = None,
+        shape_reading: Optional[Tuple[float, ArrayLike, ArrayLike]] = None,
     ) -> str:
         """The allocation-free tick: rates into out, telemetry into diagnostics; returns the status."""
     def diagnostics(self) -> Dict[str, float]: ...
