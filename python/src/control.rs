@@ -2,9 +2,10 @@
 //! Python, with the Rust API's guarantees (rates within the rate limits, inside the travel limits, never NaN; a
 //! bad input is a status, not an exception, once the arrays have the right shape).
 //!
-//! Per tick nothing is allocated in Rust (the core's tick allocates nothing) and, with `tick_into` and output
-//! arrays the caller keeps, nothing in Python either: the status is an interned string, the rates and the
-//! telemetry are written into the caller's arrays. `tick` is the convenient form that returns them.
+//! Per tick the core's tick allocates nothing and, with `tick_into` and output arrays the caller keeps, no Python
+//! object is made: the status is an interned string, the rates and the telemetry are written into the caller's
+//! arrays (numpy's borrow checks around them make a few small, freed Rust allocations). `tick` is the convenient
+//! form that returns new arrays.
 
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use numpy::{PyArray1, PyArrayDyn, PyArrayMethods, PyReadonlyArray1, PyUntypedArrayMethods};
@@ -100,7 +101,11 @@ fn config_of(dict: Option<&Bound<'_, PyDict>>) -> PyResult<ControllerConfig> {
             "collision.capsules_per_section" => c.collision.capsules_per_section = u()?,
             "collision.gain" => c.collision.gain = f()?,
             "solver.time_limit" => c.solver.time_limit = f()?,
-            "solver.max_iterations" => c.solver.max_iterations = u()? as u32,
+            "solver.max_iterations" => {
+                c.solver.max_iterations = v
+                    .extract::<u32>()
+                    .map_err(|_| value(format!("config: {key} = {v} must be an integer from 0 to {}", u32::MAX)))?
+            }
             "solver.tolerance" => c.solver.tolerance = f()?,
             "damping.sigma_threshold" => c.damping.sigma_threshold = f()?,
             "damping.max_damping" => c.damping.max_damping = f()?,
@@ -364,7 +369,18 @@ pub struct Controller {
 
 impl Controller {
     fn status(&self, py: Python<'_>, s: &Status) -> Py<PyString> {
-        let i = STATUS_NAMES.iter().position(|n| *n == s.name()).unwrap_or(STATUS_NAMES.len() - 1);
+        use wholearm_core::control::FallbackReason as F;
+        let i = match s {
+            Status::Ok => 0,
+            Status::LimitsActive => 1,
+            Status::Fallback(F::Infeasible) => 2,
+            Status::Fallback(F::IterationLimit) => 3,
+            Status::Fallback(F::TimeLimit) => 4,
+            Status::Fallback(F::SolverFailed) => 5,
+            Status::Fallback(F::NonFiniteSolution) => 6,
+            Status::InvalidInput(_) => 7,
+        };
+        debug_assert_eq!(STATUS_NAMES[i], s.name());
         self.statuses[i].clone_ref(py)
     }
 
@@ -556,6 +572,12 @@ impl Controller {
         if !q.lead.is_empty() {
             return Err(value(format!("measured: shape {:?} must be ({},)", measured.shape(), self.n_actuators())));
         }
+        if let Some(a) = &out {
+            check_writable(a, self.n_actuators(), "out")?;
+        }
+        if let Some(a) = &diagnostics {
+            check_writable(a, FIELDS.len(), "diagnostics")?;
+        }
         let stamp = Stamp { time, elapsed, tip, shape };
         let (command, obstacles) = (command.as_ref().map(|c| &c.command), obstacles.as_ref().map(|o| &o.set));
         let status = self.guarded("Controller.tick", q.row(0), dt, stamp, command, obstacles)?;
@@ -584,7 +606,9 @@ impl Controller {
 
     /// The allocation-free tick: `measured` (float64, (m,)), the rates written into `out` (float64, (m,)) and the
     /// telemetry into `diagnostics` (float64, (len(TELEMETRY_FIELDS),)); returns the status name (an interned
-    /// string). Nothing is allocated in Python or Rust. `tip_reading` as for `tick`.
+    /// string). No Python object is made (the core's tick allocates nothing; numpy's borrow checks make a few small
+    /// Rust allocations, freed at once). The outputs are checked before the tick. `tip_reading` and
+    /// `shape_reading` as for `tick`.
     #[pyo3(signature = (measured, dt, out, diagnostics, command = None, obstacles = None, *, time = 0.0, elapsed = 0.0, tip_reading = None, shape_reading = None))]
     #[allow(clippy::too_many_arguments)]
     fn tick_into(
@@ -605,6 +629,8 @@ impl Controller {
         let shape = self.shape_reading(shape_reading)?;
         let q = measured.as_slice().map_err(|_| value("measured must be a contiguous float64 array"))?;
         self.check_measured(q.len())?;
+        check_writable(out, self.n_actuators(), "out")?;
+        check_writable(diagnostics, FIELDS.len(), "diagnostics")?;
         let stamp = Stamp { time, elapsed, tip, shape };
         let (command, obstacles) = (command.as_ref().map(|c| &c.command), obstacles.as_ref().map(|o| &o.set));
         let status = self.guarded("Controller.tick_into", q, dt, stamp, command, obstacles)?;
@@ -627,6 +653,9 @@ impl Controller {
     /// Pose of the tip at actuator values `q`, as the controller's model has it (4 × 4).
     fn tip_pose<'py>(&self, py: Python<'py>, q: ArrayIn<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
         let r = crate::arrays::rows(&q, &[self.n_actuators()], "q")?;
+        if !r.lead.is_empty() {
+            return Err(value(format!("q: shape {:?} must be ({},): one state", q.shape(), self.n_actuators())));
+        }
         let mut state = self.controller.state().clone();
         state.set_actuators(self.controller.robot(), r.row(0)).map_err(|e| value(e.to_string()))?;
         let mut m = vec![0.0; 16];
@@ -637,6 +666,17 @@ impl Controller {
     fn __repr__(&self) -> String {
         format!("Controller({:?}, {} actuators)", self.controller.robot().name, self.n_actuators())
     }
+}
+
+/// Checks, before a tick, that `a` can take `len` values (writable, contiguous, that long), so that a tick is
+/// never taken whose rates cannot be handed back.
+fn check_writable(a: &Bound<'_, PyArray1<f64>>, len: usize, name: &str) -> PyResult<()> {
+    let mut w = a.try_readwrite().map_err(|e| value(format!("{name}: {e}")))?;
+    let s = w.as_slice_mut().map_err(|_| value(format!("{name} must be a contiguous float64 array")))?;
+    if s.len() != len {
+        return Err(value(format!("{name}: {} values, needs {len}", s.len())));
+    }
+    Ok(())
 }
 
 /// Copies `values` into a writable float64 array of the same length.

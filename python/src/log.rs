@@ -36,7 +36,7 @@ pub fn log_topics<'py>(py: Python<'py>, path: PathBuf) -> PyResult<(Bound<'py, P
 
 /// One topic of the log at `path` as a dict of numpy arrays: `log_time` (s), each numeric field (one value per
 /// message; nested fields as `a.b`), each repeated numeric field as a 2-D array (messages × width; a list of
-/// arrays when the width varies), each string field as a list; and `_ending` (`finished`, `truncated`, `bytes`).
+/// arrays when the width varies), each string field (and repeated string field) as a list; and `_ending` (`finished`, `truncated`, `bytes`).
 #[pyfunction]
 pub fn log_channel<'py>(py: Python<'py>, path: PathBuf, topic: String) -> PyResult<Bound<'py, PyDict>> {
     let c = guard("log_channel", || Ok(py.detach(|| read::columns(&path, &topic))))?.map_err(log_error)?;
@@ -58,6 +58,9 @@ pub fn log_channel<'py>(py: Python<'py>, path: PathBuf, topic: String) -> PyResu
         }
     }
     for (name, v) in c.strings {
+        d.set_item(name, v)?;
+    }
+    for (name, v) in c.string_lists {
         d.set_item(name, v)?;
     }
     d.set_item("_ending", ending(py, &c.ending)?)?;

@@ -22,9 +22,26 @@ pub struct Robot {
     pub(crate) robot: CoreRobot,
 }
 
-/// Most states `Robot.sample` draws in one call (10⁸: 7.2 GB of shapes for a 3-section arm); more is an error,
-/// not an allocation that fails and aborts the interpreter.
+/// Most states `Robot.sample` returns from one call (10⁸: 14 GB of shapes and actuator values for a 3-section
+/// arm); more is an error, and memory that cannot be had a `MemoryError`, never an abort. It draws at most 100
+/// shapes per state asked for.
 pub const MAX_SAMPLES: usize = 100_000_000;
+
+/// `count × width` zeros, or a `MemoryError` when that is more than can be had (never an abort).
+pub fn zeros(count: usize, width: usize) -> PyResult<Vec<f64>> {
+    let len = count
+        .checked_mul(width)
+        .ok_or_else(|| pyo3::exceptions::PyMemoryError::new_err(format!("{count} states × {width} values")))?;
+    let mut out = Vec::new();
+    out.try_reserve_exact(len).map_err(|_| {
+        pyo3::exceptions::PyMemoryError::new_err(format!(
+            "the output of {count} states × {width} values ({:.1} GB) cannot be allocated",
+            len as f64 * 8e-9
+        ))
+    })?;
+    out.resize(len, 0.0);
+    Ok(out)
+}
 
 /// A float64 array returned to Python.
 type Array<'py> = Bound<'py, PyArrayDyn<f64>>;
@@ -107,8 +124,8 @@ impl Robot {
         let width: usize = trailing.iter().product();
         let count = rows.count();
         let robot = &self.robot;
+        let mut out = zeros(count, width)?;
         let result = py.detach(|| {
-            let mut out = vec![0.0; count * width];
             let mut shapes = vec![Shape::default(); robot.section_count()];
             for (i, o) in out.chunks_exact_mut(width.max(1)).enumerate().take(count) {
                 let row = rows.row(i);
@@ -243,16 +260,16 @@ impl Robot {
         if count > MAX_SAMPLES {
             return Err(value(format!("sample: count = {count} is more than {MAX_SAMPLES} states at once")));
         }
+        let (mut shapes, mut actuators) = (zeros(count, 3 * self.n())?, zeros(count, self.m())?);
         if !(curvature.is_finite() && (0.0..=1.0).contains(&curvature)) {
             return Err(value(format!(
                 "curvature = {curvature} must be in [0, 1] (a fraction of each section's maximum)"
             )));
         }
         let (n, m, robot) = (self.n(), self.m(), &self.robot);
-        let draws = count.saturating_mul(1000).saturating_add(1000);
+        let draws = count.saturating_mul(100).saturating_add(1000);
         let found = py.detach(|| {
             let mut rng = wholearm_core::rng::SplitMix64::new(seed, 0);
-            let (mut shapes, mut actuators) = (Vec::with_capacity(count * 3 * n), Vec::with_capacity(count * m));
             let (mut sh, mut q) = (vec![Shape::default(); n], vec![0.0; m]);
             let mut kept = 0;
             for _ in 0..draws {
@@ -265,14 +282,16 @@ impl Robot {
                     *s = Shape::from_polar(rng.between(sec.length.min, sec.length.max), kappa, phi);
                 }
                 if robot.drive.actuators(&sh, &mut q).is_ok() && !robot.limits.outside_travel(&q) {
-                    shapes.extend(sh.iter().flat_map(|s| [s.s, s.kx, s.ky]));
-                    actuators.extend_from_slice(&q);
+                    for (o, s) in shapes[kept * 3 * n..(kept + 1) * 3 * n].chunks_exact_mut(3).zip(&sh) {
+                        o.copy_from_slice(&[s.s, s.kx, s.ky]);
+                    }
+                    actuators[kept * m..(kept + 1) * m].copy_from_slice(&q);
                     kept += 1;
                 }
             }
-            (shapes, actuators, kept)
+            kept
         });
-        let (shapes, actuators, kept) = found;
+        let kept = found;
         if kept < count {
             return Err(value(format!(
                 "sample: only {kept} of {draws} drawn shapes are states the robot can take (asked for {count})"

@@ -260,6 +260,9 @@ impl Plan {
         object_pose: Option<ArrayIn<'_>>,
     ) -> PyResult<&'static str> {
         let r = rows(&q, &[self.robot.actuator_count()], "q")?;
+        if !r.lead.is_empty() {
+            return Err(value(format!("q: one state of {} actuator values, not a batch", self.robot.actuator_count())));
+        }
         if !t.is_finite() {
             return Err(value(format!("t = {t} must be finite")));
         }
@@ -361,6 +364,9 @@ pub fn sweep<'py>(
             let dir = root.join(job.dir());
             std::fs::create_dir_all(&dir).map_err(|e| wholearm(format!("creating {}: {e}", dir.display())))?;
         }
+    }
+    if threads.is_some_and(|t| t > 1024) {
+        return Err(value(format!("threads = {}: at most 1024", threads.unwrap_or(0))));
     }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads.unwrap_or(0))

@@ -24,7 +24,8 @@ def within_limits(robot, q, rates, dt):
 
 
 def test_a_loop_reaches_its_target_and_keeps_clear_of_a_ball(octarm):
-    ctl = wa.Controller(octarm, {"collision": {"safe_distance": 0.01}})
+    # No solver time limit: the loop's result does not depend on the machine's load.
+    ctl = wa.Controller(octarm, {"collision": {"safe_distance": 0.01}, "solver.time_limit": float("inf")})
     obstacles = wa.Obstacles()
     obstacles.add_sphere(0.04, [0.10, 0.0, 0.75], name="ball")
     target = np.array([0.25, 0.0, 0.85])
@@ -83,6 +84,8 @@ def test_random_commands_and_states_never_leave_the_limits(octarm):
 
 
 def test_tick_into_allocates_nothing_in_python(octarm):
+    import tracemalloc
+
     ctl = wa.Controller(octarm)
     q = octarm.home_actuators()
     out = np.zeros(octarm.n_actuators)
@@ -90,16 +93,49 @@ def test_tick_into_allocates_nothing_in_python(octarm):
     command = wa.Command.position([0.2, 0.0, 0.9])
     for _ in range(50):  # warm up: the interned status strings, numpy's borrow tracking
         ctl.tick_into(q, 0.002, out, diag, command)
-        q += 0.002 * out
+        ctl.tick(q, 0.002, command)
+
+    def peak_growth(tick):
+        """How far above its start Python's traced memory rose over 200 ticks (an allocation freed again still
+        raises the peak)."""
+        tracemalloc.start()
+        tracemalloc.reset_peak()
+        start, _ = tracemalloc.get_traced_memory()
+        for _ in range(200):
+            tick()
+        _, peak = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+        return peak - start
+
+    loop = peak_growth(lambda: None)  # what the measuring loop itself costs
+    into = peak_growth(lambda: ctl.tick_into(q, 0.002, out, diag, command))
+    allocating = peak_growth(lambda: ctl.tick(q, 0.002, command))
+    # `tick` makes two arrays a tick (about 0.3 kB of data and their headers); `tick_into` none (a one-off few
+    # dozen bytes may appear as the tracer starts).
+    assert into <= loop + 64 and allocating >= loop + 200, (loop, into, allocating)
     before = sys.getallocatedblocks()
     for _ in range(2000):
         ctl.tick_into(q, 0.002, out, diag, command)
-        q += 0.002 * out
-    after = sys.getallocatedblocks()
-    # `q += ...` reuses q's buffer; a tick that allocated a Python object would leave 2000 more blocks.
-    assert after - before < 20, after - before
+    assert sys.getallocatedblocks() - before < 20
     with pytest.raises(ValueError, match="out: 3 values, needs 9"):
         ctl.tick_into(q, 0.002, np.zeros(3), diag, command)
+
+
+def test_outputs_are_checked_before_the_tick(octarm):
+    ctl = wa.Controller(octarm)
+    q = octarm.home_actuators()
+    diag = np.zeros(len(wa.TELEMETRY_FIELDS))
+    command = wa.Command.position([0.2, 0.0, 0.9])
+    ctl.tick(q, 0.002, command)
+    first = ctl.diagnostics()["tick_time"]  # measured inside Rust: a new tick would not repeat it to the ns
+    frozen = np.zeros(octarm.n_actuators)
+    frozen.flags.writeable = False
+    with pytest.raises(ValueError, match="out"):
+        ctl.tick(q, 0.002, command, out=frozen)
+    with pytest.raises(ValueError, match="out"):
+        ctl.tick_into(q, 0.002, q, diag, command)  # the measured array as the output: refused, not aliased
+    # No tick was taken: the last telemetry is still the first tick's.
+    assert ctl.diagnostics()["tick_time"] == first
 
 
 def test_the_tick_writes_into_given_arrays(octarm):
@@ -117,7 +153,7 @@ def test_a_pose_command_turns_the_tip(robots):
     ik = robot.inverse_kinematics([0.15, 0.1, 0.6], starts=4)
     assert ik.reached, ik.reason
     goal = robot.pose(ik.actuators)
-    ctl = wa.Controller(robot)
+    ctl = wa.Controller(robot, {"solver.time_limit": float("inf")})
     command = wa.Command.pose(goal[:3, 3], goal[:3, :3])
     assert command.kind == "pose"
     q = robot.home_actuators()

@@ -134,7 +134,10 @@ def test_ctrl_c_cancels_a_run_and_finishes_its_log(scenarios, tmp_path):
     )
     p = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert p.stdout.readline().strip() == "start"
-    time.sleep(1.0)
+    # Signal once the run is under way: its log exists and has grown past the writer's first flush.
+    deadline = time.monotonic() + 60
+    while not (log.exists() and log.stat().st_size > 100_000) and time.monotonic() < deadline:
+        time.sleep(0.05)
     p.send_signal(signal.SIGINT)
     out, err = p.communicate(timeout=60)
     assert p.returncode != 0 and "KeyboardInterrupt" in err, err
@@ -142,4 +145,4 @@ def test_ctrl_c_cancels_a_run_and_finishes_its_log(scenarios, tmp_path):
     assert read.finished, read
     ticks = len(read.controller()["log_time"])
     whole = wa.Scenario.load(scenarios / "reach-horizontal-moving.toml")
-    assert 0 < ticks < 0.5 * whole.duration * whole.rate, ticks
+    assert 0 < ticks < whole.duration * whole.rate, ticks

@@ -260,7 +260,8 @@ class Scenario:
     @property
     def description(self) -> str: ...
     @property
-    def path(self) -> str: ...
+    def path(self) -> "os.PathLike[str]":
+        """The scenario file (a pathlib.Path)."""
     @property
     def task(self) -> str: ...
     @property
@@ -290,7 +291,8 @@ class Plan:
     @property
     def note(self) -> Optional[str]: ...
     @property
-    def search(self) -> Optional[Dict[str, float]]: ...
+    def search(self) -> Optional[Dict[str, Union[int, float]]]:
+        """{"iterations": int, "violation": float, "time": float}, or None."""
 
 def run_scenario(scenario: Scenario, log: Optional[PathLike] = None) -> Dict[str, Any]: ...
 def sweep(

@@ -720,5 +720,25 @@ fn a_topic_reads_as_columns_of_every_message() {
     assert_eq!(counts.values().map(|(_, n)| n).sum::<usize>(), log.messages.len());
     assert_eq!(counts[topic::STATE], ("controllerstate.ControllerState".to_string(), summary.ticks));
     assert!(columns(&path, "/no/such/topic").unwrap().log_time.is_empty());
+    // Every topic's every column has one entry per message (repeated fields of any kind, empty lists included).
+    for topic in counts.keys() {
+        let c = columns(&path, topic).unwrap();
+        let n = c.log_time.len();
+        let lens = c.numbers.values().map(Vec::len).chain(c.lists.values().map(Vec::len));
+        let lens = lens.chain(c.strings.values().map(Vec::len)).chain(c.string_lists.values().map(Vec::len));
+        for len in lens {
+            assert_eq!(len, n, "{topic}");
+        }
+    }
+    // A record whose length field is corrupt (here the header's, 2⁶⁰ bytes) ends the reading with a reason; it
+    // does not make the reader try to allocate that much.
+    let mut bytes = std::fs::read(&path).unwrap();
+    bytes[9..17].copy_from_slice(&(1u64 << 60).to_le_bytes());
+    let corrupt = dir.join("corrupt.mcap");
+    std::fs::write(&corrupt, &bytes).unwrap();
+    let c = columns(&corrupt, topic::STATE).unwrap();
+    assert!(c.log_time.is_empty() && c.ending.truncated.is_some(), "{:?}", c.ending);
+    let contact = columns(&path, topic::CONTACT).unwrap();
+    assert!(contact.string_lists.contains_key(contact::OBSTACLE_NAMES), "{:?}", contact.string_lists.keys());
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -122,6 +122,16 @@ impl Log {
     }
 }
 
+/// The longest record (a chunk decompressed) a log of `bytes` may hold: a hundred times the file (our chunks
+/// compress a few times at most), at least 256 MiB, at most 4 GiB.
+fn record_length_limit(bytes: u64) -> usize {
+    let limit = bytes.saturating_mul(100).clamp(256 << 20, 4 << 30);
+    usize::try_from(limit).unwrap_or(usize::MAX)
+}
+
+/// Deepest nesting of messages `columns` flattens (a schema may contain itself).
+const MAX_DEPTH: usize = 8;
+
 /// One topic of a log as columns: a value per message for every numeric and string field (nested messages
 /// flattened into dotted names, `timestamp.sec`), and the repeated numeric fields as one list per message. What
 /// a reader in another language wants (the Python package turns each column into a numpy array).
@@ -135,6 +145,8 @@ pub struct Columns {
     pub numbers: BTreeMap<String, Vec<f64>>,
     /// Repeated numeric fields, one list per message.
     pub lists: BTreeMap<String, Vec<Vec<f64>>>,
+    /// Repeated string fields, one list per message.
+    pub string_lists: BTreeMap<String, Vec<Vec<String>>>,
     /// String and enum fields (enums by their value's name), one per message.
     pub strings: BTreeMap<String, Vec<String>>,
     /// How reading ended (a truncated file yields the messages before the cut).
@@ -147,24 +159,37 @@ pub fn columns(path: &Path, topic: &str) -> Result<Columns, ReadError> {
     out.ending = stream(path, |m| {
         if m.topic == topic {
             out.log_time.push(m.log_time);
-            flatten("", &m.message, &mut out);
+            flatten("", &m.message, 0, &mut out);
         }
     })?;
     Ok(out)
 }
 
-fn flatten(prefix: &str, message: &DynamicMessage, out: &mut Columns) {
+fn flatten(prefix: &str, message: &DynamicMessage, depth: usize, out: &mut Columns) {
+    use prost_reflect::Kind;
     for field in message.descriptor().fields() {
         let name = if prefix.is_empty() { field.name().to_string() } else { format!("{prefix}.{}", field.name()) };
         let value = message.get_field(&field);
         match &*value {
-            Value::Message(inner) => flatten(&name, inner, out),
-            Value::List(items) => {
-                let numbers: Vec<f64> = items.iter().filter_map(number).collect();
-                if numbers.len() == items.len() {
-                    out.lists.entry(name).or_default().push(numbers);
+            // Nested messages are flattened set or not (an unset one reads as its defaults, so every message
+            // has the same columns), but only so deep: a schema that contains itself would recurse without end.
+            Value::Message(inner) => {
+                if depth < MAX_DEPTH {
+                    flatten(&name, inner, depth + 1, out);
                 }
             }
+            // One row per message whatever its items (an empty list is still a row), by the field's kind.
+            Value::List(items) => match field.kind() {
+                Kind::String => {
+                    let texts = items.iter().filter_map(|v| v.as_str().map(str::to_string)).collect();
+                    out.string_lists.entry(name).or_default().push(texts);
+                }
+                Kind::Message(_) | Kind::Bytes => {}
+                _ => {
+                    let numbers = items.iter().map(|v| number(v).unwrap_or(f64::NAN)).collect();
+                    out.lists.entry(name).or_default().push(numbers);
+                }
+            },
             Value::String(s) => out.strings.entry(name).or_default().push(s.clone()),
             Value::EnumNumber(k) => {
                 let text = field
@@ -224,7 +249,9 @@ pub fn stream(path: &Path, mut each: impl FnMut(Decoded)) -> Result<Ending, Read
     file.rewind().map_err(io)?;
     let mut descriptors: HashMap<(u16, String), MessageDescriptor> = HashMap::new();
     let mut truncated = None;
-    for m in mcap::io::MessageReader::new(std::io::BufReader::new(file)) {
+    // A record's length is bounded, so a corrupt length field is an error, not an allocation of that size.
+    let options = mcap::sans_io::LinearReaderOptions::default().with_record_length_limit(record_length_limit(bytes));
+    for m in mcap::io::MessageReader::new_with_options(std::io::BufReader::new(file), options) {
         let m = match m {
             Ok(m) => m,
             Err(e) => {

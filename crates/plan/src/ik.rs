@@ -73,6 +73,8 @@ pub struct IkSolution {
     pub violation: f64,
     /// Whether the errors are within the tolerances and every limit holds.
     pub reached: bool,
+    /// The tolerances it was judged by (position m, rotation rad).
+    pub tolerances: (f64, f64),
     /// Starts tried.
     pub starts: usize,
     /// SQP iterations over all starts.
@@ -87,7 +89,7 @@ impl IkSolution {
         }
         Some(if self.violation > 1e-6 {
             format!("cannot reach: no start ended within the limits (constraint residual {:.2e})", self.violation)
-        } else if self.rotation_error > 0.0 && self.position_error < 1e-3 {
+        } else if self.position_error <= self.tolerances.0 {
             format!(
                 "cannot reach: within the limits the point comes to {:.4} m of the position with its frame {:.2}° \
                  off the rotation",
@@ -242,7 +244,18 @@ fn solution(program: &Program, z: &[f64], violation: f64, config: &IkConfig) -> 
     let violation = if mapped { violation } else { violation.max(1.0) };
     let reached =
         violation <= 1e-6 && position_error <= config.position_tolerance && rotation_error <= config.rotation_tolerance;
-    IkSolution { shapes, actuators, position_error, rotation_error, violation, reached, starts: 0, iterations: 0 }
+    let tolerances = (config.position_tolerance, config.rotation_tolerance);
+    IkSolution {
+        shapes,
+        actuators,
+        position_error,
+        rotation_error,
+        violation,
+        reached,
+        tolerances,
+        starts: 0,
+        iterations: 0,
+    }
 }
 
 #[cfg(test)]
