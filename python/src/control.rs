@@ -18,7 +18,7 @@ use wholearm_core::control::{
     TipCommand, TipReading, TwistCommand,
 };
 use wholearm_core::kinematics::BackbonePoint;
-use wholearm_core::world::{Obstacle, ObstacleId, ObstacleSet, ObstacleShape};
+use wholearm_core::world::{CloudId, CloudSettings, Obstacle, ObstacleId, ObstacleSet, ObstacleShape, PointCloud};
 
 use crate::arrays::{ArrayIn, array_of, rotation3, vector3};
 use crate::errors::{guard, value, wholearm};
@@ -245,9 +245,21 @@ impl Command {
 #[derive(Default)]
 pub struct Obstacles {
     pub(crate) set: ObstacleSet,
+    /// Per point cloud of the set, a spare frame of the same capacity: `set_cloud` fills it and swaps it in.
+    spares: Vec<PointCloud>,
 }
 
 impl Obstacles {
+    /// A set built elsewhere (a scenario's), with a spare frame for each of its clouds.
+    pub(crate) fn of(set: ObstacleSet) -> PyResult<Obstacles> {
+        let spares = set
+            .clouds()
+            .iter()
+            .map(|c| PointCloud::with_capacity(c.name(), c.capacity(), *c.settings()).map_err(|e| value(e.to_string())))
+            .collect::<PyResult<_>>()?;
+        Ok(Obstacles { set, spares })
+    }
+
     fn push(
         &mut self,
         name: Option<String>,
@@ -319,6 +331,48 @@ impl Obstacles {
         self.push(name, ObstacleShape::Capsule { radius, half_length }, &position, rotation.as_ref())
     }
 
+    /// Adds a point cloud (a depth sensor's points, (k, 3), base frame) the controller keeps its safe distance
+    /// from, as from a surface of balls of `point_radius`; returns its index among the clouds (at most 8).
+    /// `capacity` (default k) is the most points a later frame (`set_cloud`) may have: every buffer is sized
+    /// here. Non-finite points are skipped (`cloud_skipped`).
+    #[pyo3(signature = (points, *, capacity = None, point_radius = 0.005, cell_size = 0.1, name = None))]
+    fn add_cloud(
+        &mut self,
+        points: ArrayIn<'_>,
+        capacity: Option<usize>,
+        point_radius: f64,
+        cell_size: f64,
+        name: Option<String>,
+    ) -> PyResult<usize> {
+        let r = crate::arrays::rows(&points, &[3], "points")?;
+        let name = name.unwrap_or_else(|| format!("cloud {}", self.spares.len()));
+        let settings = CloudSettings { point_radius, cell_size, ..CloudSettings::default() };
+        let capacity = capacity.unwrap_or(r.count().max(1));
+        let make = || PointCloud::with_capacity(&name, capacity, settings).map_err(|e| value(e.to_string()));
+        let (mut cloud, spare) = (make()?, make()?);
+        cloud.set_xyz(&r.data).map_err(|e| value(e.to_string()))?;
+        let id = self.set.add_cloud(cloud).map_err(|e| value(e.to_string()))?;
+        self.spares.push(spare);
+        Ok(id.0)
+    }
+
+    /// Replaces cloud `index`'s points with a new frame ((k, 3), k ≤ its capacity): filled into the spare frame
+    /// and swapped in, so it allocates nothing.
+    fn set_cloud(&mut self, index: usize, points: ArrayIn<'_>) -> PyResult<()> {
+        let r = crate::arrays::rows(&points, &[3], "points")?;
+        let n = self.spares.len();
+        let spare =
+            self.spares.get_mut(index).ok_or_else(|| value(format!("index = {index}: there are {n} clouds")))?;
+        spare.set_xyz(&r.data).map_err(|e| value(e.to_string()))?;
+        self.set.swap_cloud(CloudId(index), spare).map_err(|e| value(e.to_string()))
+    }
+
+    /// Points of cloud `index` now held, and how many of its last frame were skipped as not finite.
+    fn cloud_len(&self, index: usize) -> PyResult<(usize, usize)> {
+        let c = self.set.clouds().get(index).ok_or_else(|| value(format!("index = {index}: no such cloud")))?;
+        Ok((c.len(), c.skipped()))
+    }
+
     /// Moves obstacle `index` to `position` (and `rotation`), e.g. every tick as it moves.
     #[pyo3(signature = (index, position, rotation = None))]
     fn set_pose(&mut self, index: usize, position: ArrayIn<'_>, rotation: Option<ArrayIn<'_>>) -> PyResult<()> {
@@ -341,7 +395,7 @@ impl Obstacles {
     }
 
     fn __repr__(&self) -> String {
-        format!("Obstacles({} obstacles)", self.set.len())
+        format!("Obstacles({} obstacles, {} point clouds)", self.set.len(), self.set.clouds().len())
     }
 }
 

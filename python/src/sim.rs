@@ -212,7 +212,7 @@ impl Scenario {
     #[pyo3(signature = (objects = true))]
     fn obstacles(&self, objects: bool) -> PyResult<Obstacles> {
         let set = self.scenario.obstacle_set(objects).map_err(|e| value(e.to_string()))?;
-        Ok(Obstacles { set })
+        Obstacles::of(set)
     }
 
     /// The plan for the scenario's task, checked before the arm moves; raises `CannotDo` (with the reason) when

@@ -252,3 +252,51 @@ def test_a_shape_sensor_reading_is_compared_with_the_model(octarm):
         ctl.tick(q, 0.002, shape_reading=(0.0, [[5, 0.5]], [[0, 0, 0]]))
     with pytest.raises(ValueError, match="1 rows and positions 2"):
         ctl.tick(q, 0.002, shape_reading=(0.0, [[0, 0.5]], np.zeros((2, 3))))
+
+
+def sphere_points(centre, radius, count, seed=0):
+    rng = np.random.default_rng(seed)
+    d = rng.normal(size=(count, 3))
+    return np.asarray(centre) + radius * d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def test_a_point_cloud_is_kept_clear_of_and_refreshed_in_place(octarm):
+    """A depth sensor's view of a ball as 2000 points: the arm keeps its safe distance from the points as from the
+    ball; a new frame (the ball moved away) is swapped in without allocating, and frames beyond the capacity or
+    with non-finite points are refused or counted."""
+    ctl = wa.Controller(octarm, {"collision": {"safe_distance": 0.01}, "solver.time_limit": float("inf")})
+    obstacles = wa.Obstacles()
+    k = obstacles.add_cloud(sphere_points([0.10, 0.0, 0.75], 0.04, 2000), capacity=4000, name="depth")
+    assert k == 0 and obstacles.cloud_len(0) == (2000, 0) and "1 point clouds" in repr(obstacles)
+    target = np.array([0.25, 0.0, 0.85])
+    command = wa.Command.position(target)
+    q = octarm.home_actuators()
+    clearance = []
+    for _ in range(3000):
+        rates, status, diag = ctl.tick(q, 0.002, command, obstacles)
+        d = wa.diagnostics_dict(diag)
+        if np.isfinite(d["min_clearance"]):
+            clearance.append(d["min_clearance"])
+        q = q + 0.002 * rates
+    assert np.linalg.norm(octarm.position(q) - target) < 0.01
+    assert clearance and min(clearance) > 0.0095, min(clearance)
+    # At the end every backbone point is clear of every cloud point by its section's body radius and the point
+    # radius (5 mm): the model's surface does not touch the cloud's balls.
+    pts = sphere_points([0.10, 0.0, 0.75], 0.04, 2000)
+    body = octarm.backbone(q, per_section=20)[1:]
+    radius = np.repeat(octarm.body_radii, 20)
+    gap = np.linalg.norm(body[:, None, :] - pts[None, :, :], axis=-1).min(axis=1) - radius - 0.005
+    assert gap.min() > 0.0, gap.min()
+    far = sphere_points([2.0, 2.0, 2.0], 0.04, 3000, seed=1)
+    obstacles.set_cloud(0, far)
+    assert obstacles.cloud_len(0) == (3000, 0)
+    ctl.tick(q, 0.002, command, obstacles)
+    assert not np.isfinite(ctl.diagnostics()["min_clearance"]), "nothing near once the ball has moved away"
+    with pytest.raises(ValueError, match="4000"):
+        obstacles.set_cloud(0, np.zeros((4001, 3)))
+    bad = far.copy()
+    bad[:5] = np.nan
+    obstacles.set_cloud(0, bad)
+    assert obstacles.cloud_len(0) == (2995, 5)
+    with pytest.raises(ValueError, match="index = 1"):
+        obstacles.set_cloud(1, far)

@@ -201,6 +201,20 @@ class Obstacles:
         *,
         name: Optional[str] = None,
     ) -> int: ...
+    def add_cloud(
+        self,
+        points: ArrayLike,
+        *,
+        capacity: Optional[int] = None,
+        point_radius: float = 0.005,
+        cell_size: float = 0.1,
+        name: Optional[str] = None,
+    ) -> int:
+        """A point cloud (k, 3) kept clear of like a surface of balls; capacity bounds later frames."""
+    def set_cloud(self, index: int, points: ArrayLike) -> None:
+        """A new frame for cloud index (no allocation)."""
+    def cloud_len(self, index: int) -> Tuple[int, int]:
+        """(points held, points of the last frame skipped as not finite)."""
     def set_pose(self, index: int, position: ArrayLike, rotation: Optional[ArrayLike] = None) -> None: ...
     @property
     def names(self) -> List[str]: ...
