@@ -7,6 +7,7 @@ use std::borrow::Cow;
 use nalgebra::{IsometryMatrix3, Matrix3, Rotation3, Translation3, Vector3};
 use numpy::{AllowTypeChange, PyArray1, PyArrayDyn, PyArrayLikeDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
+use wholearm_core::kinematics::rotation;
 
 use crate::errors::value;
 
@@ -120,8 +121,7 @@ pub fn rotation3(a: &ArrayIn<'_>, name: &str) -> PyResult<Matrix3<f64>> {
         return Err(value(format!("{name}: shape {:?} must be (3, 3)", a.shape())));
     }
     let m = Matrix3::from_row_slice(r.row(0));
-    let orthonormal = (m.transpose() * m - Matrix3::identity()).norm() < 1e-6 && m.determinant() > 0.0;
-    if !(m.iter().all(|x| x.is_finite()) && orthonormal) {
+    if !rotation::is_proper(&m) {
         return Err(value(format!("{name} must be a proper rotation matrix (orthonormal, determinant +1)")));
     }
     Ok(m)
@@ -138,9 +138,8 @@ pub fn pose4(a: &ArrayIn<'_>, name: &str) -> PyResult<IsometryMatrix3<f64>> {
         return Err(value(format!("{name}: the last row {:?} must be [0, 0, 0, 1]", &m[12..16])));
     }
     let rot = Matrix3::new(m[0], m[1], m[2], m[4], m[5], m[6], m[8], m[9], m[10]);
-    let orthonormal = (rot.transpose() * rot - Matrix3::identity()).norm() < 1e-6 && rot.determinant() > 0.0;
     let t = Vector3::new(m[3], m[7], m[11]);
-    if !(m.iter().all(|x| x.is_finite()) && orthonormal) {
+    if !(t.iter().all(|x| x.is_finite()) && rotation::is_proper(&rot)) {
         return Err(value(format!("{name} must be a finite rigid transform (its rotation orthonormal, det +1)")));
     }
     Ok(IsometryMatrix3::from_parts(Translation3::from(t), Rotation3::from_matrix_unchecked(rot)))

@@ -7,10 +7,11 @@
 //! arrays (numpy's borrow checks around them make a few small, freed Rust allocations). `tick` is the convenient
 //! form that returns new arrays.
 
-use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
-use numpy::{PyArray1, PyArrayDyn, PyArrayMethods, PyReadonlyArray1, PyUntypedArrayMethods};
+use nalgebra::{Isometry3, IsometryMatrix3, Matrix3, Rotation3, Translation3, Vector3};
+use numpy::{PyArray1, PyArrayDyn, PyArrayMethods, PyReadonlyArray1, PyReadwriteArray1, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyDictMethods, PyString};
+use wholearm_core::actuation::Actuation;
 use wholearm_core::control::telemetry::{FIELDS, Telemetry};
 use wholearm_core::control::{
     Command as CoreCommand, Controller as CoreController, ControllerConfig, FallbackPolicy, Input, MAX_SHAPE_POINTS,
@@ -18,6 +19,7 @@ use wholearm_core::control::{
     TipCommand, TipReading, TwistCommand,
 };
 use wholearm_core::kinematics::BackbonePoint;
+use wholearm_core::world::convert::to_isometry;
 use wholearm_core::world::{CloudId, CloudSettings, Obstacle, ObstacleId, ObstacleSet, ObstacleShape, PointCloud};
 
 use crate::arrays::{ArrayIn, array_of, rotation3, vector3};
@@ -158,8 +160,7 @@ pub struct Command {
 }
 
 fn pose_of(position: Vector3<f64>, rotation: Matrix3<f64>) -> Isometry3<f64> {
-    let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(rotation));
-    Isometry3::from_parts(Translation3::from(position), q)
+    to_isometry(&IsometryMatrix3::from_parts(Translation3::from(position), Rotation3::from_matrix_unchecked(rotation)))
 }
 
 #[pymethods]
@@ -532,9 +533,8 @@ type ShapeIn<'py> = (f64, ArrayIn<'py>, ArrayIn<'py>);
 /// (4 × 4, base frame).
 fn tip_reading(reading: Option<(f64, ArrayIn<'_>)>) -> PyResult<Option<TipReading>> {
     let Some((time, pose)) = reading else { return Ok(None) };
-    let m = crate::arrays::pose4(&pose, "tip_reading pose")?;
-    let q = UnitQuaternion::from_rotation_matrix(&m.rotation);
-    Ok(Some(TipReading { pose: Isometry3::from_parts(m.translation, q), time }))
+    let pose = to_isometry(&crate::arrays::pose4(&pose, "tip_reading pose")?);
+    Ok(Some(TipReading { pose, time }))
 }
 
 fn write_telemetry(output: &Output, out: &mut [f64]) {
@@ -626,29 +626,24 @@ impl Controller {
         if !q.lead.is_empty() {
             return Err(value(format!("measured: shape {:?} must be ({},)", measured.shape(), self.n_actuators())));
         }
-        if let Some(a) = &out {
-            check_writable(a, self.n_actuators(), "out")?;
-        }
-        if let Some(a) = &diagnostics {
-            check_writable(a, FIELDS.len(), "diagnostics")?;
-        }
+        let mut out_w = out.as_ref().map(|a| output(a, self.n_actuators(), "out")).transpose()?;
+        let mut diag_w = diagnostics.as_ref().map(|a| output(a, FIELDS.len(), "diagnostics")).transpose()?;
         let stamp = Stamp { time, elapsed, tip, shape };
         let (command, obstacles) = (command.as_ref().map(|c| &c.command), obstacles.as_ref().map(|o| &o.set));
         let status = self.guarded("Controller.tick", q.row(0), dt, stamp, command, obstacles)?;
+        if let Some(w) = &mut out_w {
+            slice(w).copy_from_slice(&self.output.rates);
+        }
+        if let Some(w) = &mut diag_w {
+            write_telemetry(&self.output, slice(w));
+        }
+        drop((out_w, diag_w));
         let rates = match out {
-            Some(a) => {
-                copy_into(&a, &self.output.rates, "out")?;
-                a.into_any()
-            }
+            Some(a) => a.into_any(),
             None => PyArray1::from_slice(py, &self.output.rates).into_any(),
         };
         let diag = match diagnostics {
-            Some(a) => {
-                let mut row = [0.0; FIELDS.len()];
-                write_telemetry(&self.output, &mut row);
-                copy_into(&a, &row, "diagnostics")?;
-                a.into_any()
-            }
+            Some(a) => a.into_any(),
             None => {
                 let mut row = vec![0.0; FIELDS.len()];
                 write_telemetry(&self.output, &mut row);
@@ -683,15 +678,13 @@ impl Controller {
         let shape = self.shape_reading(shape_reading)?;
         let q = measured.as_slice().map_err(|_| value("measured must be a contiguous float64 array"))?;
         self.check_measured(q.len())?;
-        check_writable(out, self.n_actuators(), "out")?;
-        check_writable(diagnostics, FIELDS.len(), "diagnostics")?;
+        let (mut out, mut diagnostics) =
+            (output(out, self.n_actuators(), "out")?, output(diagnostics, FIELDS.len(), "diagnostics")?);
         let stamp = Stamp { time, elapsed, tip, shape };
         let (command, obstacles) = (command.as_ref().map(|c| &c.command), obstacles.as_ref().map(|o| &o.set));
         let status = self.guarded("Controller.tick_into", q, dt, stamp, command, obstacles)?;
-        copy_into(out, &self.output.rates, "out")?;
-        let mut row = [0.0; FIELDS.len()];
-        write_telemetry(&self.output, &mut row);
-        copy_into(diagnostics, &row, "diagnostics")?;
+        slice(&mut out).copy_from_slice(&self.output.rates);
+        write_telemetry(&self.output, slice(&mut diagnostics));
         Ok(self.status(py, &status))
     }
 
@@ -710,10 +703,12 @@ impl Controller {
         if !r.lead.is_empty() {
             return Err(value(format!("q: shape {:?} must be ({},): one state", q.shape(), self.n_actuators())));
         }
-        let mut state = self.controller.state().clone();
-        state.set_actuators(self.controller.robot(), r.row(0)).map_err(|e| value(e.to_string()))?;
+        let robot = self.controller.robot();
+        let mut shapes = vec![wholearm_core::kinematics::Shape::default(); robot.section_count()];
+        robot.drive.shapes(r.row(0), &mut shapes).map_err(|e| value(e.to_string()))?;
+        let tip = wholearm_core::kinematics::point_pose(&shapes, BackbonePoint::tip(shapes.len()));
         let mut m = vec![0.0; 16];
-        crate::arrays::write_pose(state.chain().tip(), &mut m);
+        crate::arrays::write_pose(&tip, &mut m);
         array_of(py, m, vec![4, 4])
     }
 
@@ -722,24 +717,18 @@ impl Controller {
     }
 }
 
-/// Checks, before a tick, that `a` can take `len` values (writable, contiguous, that long), so that a tick is
-/// never taken whose rates cannot be handed back.
-fn check_writable(a: &Bound<'_, PyArray1<f64>>, len: usize, name: &str) -> PyResult<()> {
+/// Borrows an output array for a tick, checked first (writable, contiguous, `len` long), so that a tick is never
+/// taken whose results cannot be handed back; the tick then writes into it through the one borrow.
+fn output<'py>(a: &Bound<'py, PyArray1<f64>>, len: usize, name: &str) -> PyResult<PyReadwriteArray1<'py, f64>> {
     let mut w = a.try_readwrite().map_err(|e| value(format!("{name}: {e}")))?;
-    let s = w.as_slice_mut().map_err(|_| value(format!("{name} must be a contiguous float64 array")))?;
-    if s.len() != len {
-        return Err(value(format!("{name}: {} values, needs {len}", s.len())));
+    let n = w.as_slice_mut().map_err(|_| value(format!("{name} must be a contiguous float64 array")))?.len();
+    if n != len {
+        return Err(value(format!("{name}: {n} values, needs {len}")));
     }
-    Ok(())
+    Ok(w)
 }
 
-/// Copies `values` into a writable float64 array of the same length.
-fn copy_into(a: &Bound<'_, PyArray1<f64>>, values: &[f64], name: &str) -> PyResult<()> {
-    let mut w = a.try_readwrite().map_err(|e| value(format!("{name}: {e}")))?;
-    let s = w.as_slice_mut().map_err(|_| value(format!("{name} must be a contiguous float64 array")))?;
-    if s.len() != values.len() {
-        return Err(value(format!("{name}: {} values, needs {}", s.len(), values.len())));
-    }
-    s.copy_from_slice(values);
-    Ok(())
+/// The slice of an output array `output` checked (contiguous, so this cannot fail while it is borrowed).
+fn slice<'a>(w: &'a mut PyReadwriteArray1<'_, f64>) -> &'a mut [f64] {
+    w.as_slice_mut().unwrap_or_default()
 }

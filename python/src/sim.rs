@@ -268,11 +268,7 @@ impl Plan {
         }
         self.state.set_actuators(&self.robot, r.row(0)).map_err(|e| value(e.to_string()))?;
         let object = match &object_pose {
-            Some(p) => {
-                let m = crate::arrays::pose4(p, "object_pose")?;
-                let q = nalgebra::UnitQuaternion::from_rotation_matrix(&m.rotation);
-                Some(nalgebra::Isometry3::from_parts(m.translation, q))
-            }
+            Some(p) => Some(wholearm_core::world::convert::to_isometry(&crate::arrays::pose4(p, "object_pose")?)),
             None => None,
         };
         let observation = Observation { t, state: &self.state, object, estimate: None };

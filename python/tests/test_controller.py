@@ -300,3 +300,12 @@ def test_a_point_cloud_is_kept_clear_of_and_refreshed_in_place(octarm):
     assert obstacles.cloud_len(0) == (2995, 5)
     with pytest.raises(ValueError, match="index = 1"):
         obstacles.set_cloud(1, far)
+
+
+def test_the_controllers_tip_pose_is_the_robots(octarm):
+    q = octarm.sample(3, seed=4)[1]
+    ctl = wa.Controller(octarm)
+    for row in q:
+        np.testing.assert_array_equal(ctl.tip_pose(row), octarm.pose(row))
+    with pytest.raises(ValueError, match="one state"):
+        ctl.tip_pose(q)

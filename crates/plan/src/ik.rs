@@ -160,11 +160,10 @@ fn check(robot: &Robot, target: &IkTarget, start: Option<&[Shape]>, config: &IkC
     if !target.position.iter().all(|v| v.is_finite()) {
         return invalid(format!("position {:?} must be finite", target.position.as_slice()));
     }
-    if let Some(r) = &target.rotation {
-        let orthonormal = (r.transpose() * r - Matrix3::identity()).norm() < 1e-6 && r.determinant() > 0.0;
-        if !r.iter().all(|v| v.is_finite()) || !orthonormal {
-            return invalid(format!("rotation {:?} must be a finite proper rotation matrix", r.as_slice()));
-        }
+    if let Some(r) = &target.rotation
+        && !rotation::is_proper(r)
+    {
+        return invalid(format!("rotation {:?} must be a finite proper rotation matrix", r.as_slice()));
     }
     if let Some(start) = start
         && (start.len() != n || !start.iter().all(Shape::is_finite))

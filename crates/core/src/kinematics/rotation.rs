@@ -26,6 +26,12 @@ pub fn log(r: &Matrix3<f64>) -> Vector3<f64> {
     axis * angle
 }
 
+/// Whether `r` is a proper rotation matrix: finite, orthonormal (RᵀR = I to 1e-6) and of determinant +1. What a
+/// rotation given by a user (a target, a tracker's pose) must be.
+pub fn is_proper(r: &Matrix3<f64>) -> bool {
+    r.iter().all(|v| v.is_finite()) && (r.transpose() * r - Matrix3::identity()).norm() < 1e-6 && r.determinant() > 0.0
+}
+
 /// The orientation error from `current` to `target` (both in one frame): log(R* Rᵀ), the rotation vector, in that
 /// frame, that turns `current` into `target`. What an orientation task drives to zero.
 pub fn error(target: &Matrix3<f64>, current: &Matrix3<f64>) -> Vector3<f64> {
@@ -35,6 +41,17 @@ pub fn error(target: &Matrix3<f64>, current: &Matrix3<f64>) -> Vector3<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Rotations are proper; reflections, scaled matrices and non-finite ones are not.
+    #[test]
+    fn proper_rotations_are_told_from_other_matrices() {
+        let r = nalgebra::Rotation3::from_euler_angles(0.3, -1.2, 2.5).into_inner();
+        assert!(is_proper(&r) && is_proper(&Matrix3::identity()));
+        assert!(!is_proper(&(r * 1.01)) && !is_proper(&Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, -1.0))));
+        let mut bad = r;
+        bad[(1, 2)] = f64::NAN;
+        assert!(!is_proper(&bad));
+    }
     use nalgebra::Rotation3;
 
     #[test]
