@@ -34,6 +34,11 @@
  * from the sensor on any thread (wa_cloud_set_points or wa_cloud_set_voxels), then between two ticks wa_swap_cloud (O(1)): the
  * controller ticks on the new frame and the caller's handle holds the old one, to be filled next.
  *
+ * Live view (a library built with `cargo build --release -p wholearm-ffi --features live`; define WHOLEARM_LIVE before
+ * including this header): wa_live_start serves the controller's ticks over the Foxglove WebSocket protocol (open
+ * ws://host:port in Foxglove) until wa_live_stop; a tick only copies a record into a bounded queue (full: dropped and
+ * counted) and never waits on a viewer. Both allocate: call them outside the real-time section.
+ *
  * Thread safety: a controller handle is not thread-safe. Use each handle from one thread at a time (it may move
  * between threads, e.g. created on one and ticked on the real-time thread); different handles are independent
  * and may be used concurrently. wa_config_default, wa_abi_version and wa_version are thread-safe. The error text
@@ -117,6 +122,11 @@
  * A planner refused its task before the arm moved (the error text says `cannot do: <reason>`).
  */
 #define WA_ERR_CANNOT_DO -9
+
+/**
+ * An address could not be served (the live view's: taken, or not this machine's; see `wa_last_error`).
+ */
+#define WA_ERR_IO -10
 
 /**
  * Most obstacles [`wa_set_obstacles`] takes (a larger `count` is `WA_ERR_SIZE`, and the obstacles are left as they
@@ -1101,6 +1111,56 @@ int32_t wa_add_cloud(struct WaController *controller,
 int32_t wa_swap_cloud(struct WaController *controller,
                       uintptr_t index,
                       struct WaCloud *frame);
+
+#if defined(WHOLEARM_LIVE)
+/**
+ * Serves `controller`'s loop live over the Foxglove WebSocket protocol at `addr` ("host:port", NUL-terminated;
+ * NULL: 127.0.0.1:8765; port 0: any free port) until [`wa_live_stop`]: open `ws://host:port` in Foxglove or
+ * Lichtblick. `dt` is the loop's period (s; it sets the 3-D frames' rate, about 50 Hz). `port` may be NULL, else
+ * it receives the port served. From then on every `wa_tick` is shown (its time the sum of the ticks' `dt`), with
+ * the robot at the origin and the obstacles set at this call (those the caller moves, up to 8, where they are at
+ * each tick). A tick copies its record into a bounded queue of
+ * a quarter of a second of ticks and never waits: a full queue drops the record and counts it. A viewer that
+ * stalls loses its oldest messages and stays connected. Starting again replaces the view.
+ *
+ * Returns `WA_OK`; `WA_ERR_NULL` (null handle), `WA_ERR_INVALID` (an address that is not "host:port" with an IP
+ * host, or `dt` not finite and positive), `WA_ERR_IO` (the address cannot be served: taken, or not this
+ * machine's), each with a text in `wa_last_error`. Allocates and starts threads: call it outside the real-time section.
+ *
+ * # Safety
+ * `controller` must be null or a live handle, `addr` null or a NUL-terminated string, `port` null or writable.
+ */
+int32_t wa_live_start(struct WaController *controller,
+                      const char *addr,
+                      double dt,
+                      uint16_t *port);
+#endif
+
+#if defined(WHOLEARM_LIVE)
+/**
+ * Waits until a viewer of `controller`'s live view has subscribed to the ticks, at most `seconds` (finite, ≥ 0):
+ * 1 if one has, 0 if none did in time or there is no live view; `WA_ERR_NULL`, or `WA_ERR_INVALID` for `seconds`.
+ * Blocks: call it before the real-time section (ticks before a viewer subscribes are not shown to it).
+ *
+ * # Safety
+ * `controller` must be null or a live handle.
+ */
+int32_t wa_live_wait_viewer(struct WaController *controller,
+                            double seconds);
+#endif
+
+#if defined(WHOLEARM_LIVE)
+/**
+ * Stops `controller`'s live view (if it has one): the viewers get what is queued for them (for at most two
+ * seconds), then are disconnected. `dropped` may be NULL, else it receives the ticks dropped at the full queue.
+ * Returns `WA_OK` or `WA_ERR_NULL`. Call it outside the real-time section.
+ *
+ * # Safety
+ * `controller` must be null or a live handle, `dropped` null or writable.
+ */
+int32_t wa_live_stop(struct WaController *controller,
+                     uint64_t *dropped);
+#endif
 
 /**
  * Creates a reach planner for the robot of `controller` (it reserves room in the controller's command; allocates).

@@ -14,9 +14,10 @@ fn root() -> PathBuf {
 const CRATES: &[(&str, &[&str])] = &[
     ("wholearm-core", &[]),
     ("wholearm-plan", &["wholearm-core"]),
-    ("wholearm-ffi", &["wholearm-core", "wholearm-plan"]),
     ("wholearm-outcome", &["wholearm-core"]),
     ("wholearm-log", &["wholearm-core", "wholearm-outcome"]),
+    // The log only for the live view (feature `live`, off by default).
+    ("wholearm-ffi", &["wholearm-core", "wholearm-plan", "wholearm-log"]),
     ("wholearm-sim", &["wholearm-core", "wholearm-plan", "wholearm-outcome", "wholearm-log"]),
     ("wholearm-python", &["wholearm-core", "wholearm-plan", "wholearm-outcome", "wholearm-log", "wholearm-sim"]),
 ];
@@ -28,7 +29,7 @@ const CORE_EXTERNAL: &[&str] = &["clarabel", "nalgebra", "parry3d-f64", "serde",
 const MODULES: &[(&str, &[&str])] = &[
     ("crates/core/src", &["file", "rng", "stats", "kinematics", "actuation", "robot", "world", "control"]),
     ("crates/plan/src", &["planner", "task", "sqp", "arm", "ik", "reach", "explore", "grasp"]),
-    ("crates/log/src", &["messages", "scene", "record", "read", "provenance", "writer", "review"]),
+    ("crates/log/src", &["messages", "scene", "record", "read", "provenance", "live", "writer", "review"]),
     ("crates/sim/src", &["bench", "scenario", "plan", "scene", "sensors", "plant", "probe", "run", "sweep", "soak"]),
     ("python/src", &["errors", "arrays", "robot", "control", "sim", "log"]),
 ];
@@ -286,4 +287,28 @@ fn the_python_crate_is_a_member_but_not_a_default_member() {
     let features = python["features"]["extension-module"].as_array().unwrap();
     assert_eq!(features[0].as_str(), Some("pyo3/extension-module"), "the feature maturin turns on");
     assert!(python.get("features").and_then(|f| f.get("default")).is_none(), "extension-module must not be default");
+}
+
+/// `cargo tree` of `package` (normal dependencies, the features given): one crate name per line.
+fn tree(package: &str, features: &[&str]) -> String {
+    let mut cmd = std::process::Command::new(env!("CARGO"));
+    cmd.args(["tree", "-q", "-p", package, "-e", "normal", "--prefix", "none", "--format", "{p}"]);
+    if !features.is_empty() {
+        cmd.args(["--features", &features.join(",")]);
+    }
+    let out = cmd.current_dir(root()).output().expect("cargo tree");
+    assert!(out.status.success(), "cargo tree -p {package}: {}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8(out.stdout).unwrap()
+}
+
+/// The live view's server runs on tokio: the C ABI and the log carry it only when their `live` feature is asked
+/// for, so a real-time library built as documented has no async runtime in it.
+#[test]
+fn the_real_time_libraries_carry_no_async_runtime_unless_asked() {
+    let has_tokio = |t: &str| t.lines().any(|l| l.starts_with("tokio v"));
+    for package in ["wholearm-ffi", "wholearm-log"] {
+        assert!(!has_tokio(&tree(package, &[])), "{package} pulls in tokio without the live feature");
+        assert!(has_tokio(&tree(package, &["live"])), "{package} with the live feature has no server (tokio)?");
+    }
+    assert!(!has_tokio(&tree("wholearm-core", &[])));
 }

@@ -449,6 +449,38 @@ fn the_c_abi_real_time_calls_do_not_allocate() {
     unsafe { wa_controller_free(c) };
 }
 
+/// Through the C ABI with a live view attached (`wa_live_start`, no viewer): a tick that queues its record for the
+/// view allocates nothing either.
+#[test]
+fn the_c_abi_tick_with_a_live_view_does_not_allocate() {
+    use wholearm::ffi::*;
+    let c = c_controller();
+    let m = unsafe { wa_actuator_count(c) } as usize;
+    let mut q = vec![0.0; m];
+    unsafe { wa_home_actuators(c, q.as_mut_ptr(), m) };
+    let addr = std::ffi::CString::new("127.0.0.1:0").unwrap();
+    assert_eq!(unsafe { wa_live_start(c, addr.as_ptr(), 0.002, std::ptr::null_mut()) }, WA_OK);
+    let target = [0.1, 0.05, 0.9];
+    assert_eq!(unsafe { wa_set_tip_position(c, target.as_ptr()) }, WA_OK);
+    let mut rates = vec![0.0; m];
+    for k in 0..600 {
+        ALLOCATIONS.store(0, Ordering::Relaxed);
+        COUNTING.with(|c| c.set(true));
+        let code = unsafe {
+            wa_tick(c, q.as_ptr(), m, 0.0, 0.002, 0.002, std::ptr::null(), rates.as_mut_ptr(), m, std::ptr::null_mut())
+        };
+        COUNTING.with(|c| c.set(false));
+        let n = ALLOCATIONS.load(Ordering::Relaxed);
+        assert_eq!(n, 0, "tick {k} (code {code}) allocated {n} times");
+        for (qi, r) in q.iter_mut().zip(&rates) {
+            *qi += r * 0.002;
+        }
+    }
+    let mut dropped = 0;
+    assert_eq!(unsafe { wa_live_stop(c, &mut dropped) }, WA_OK);
+    unsafe { wa_controller_free(c) };
+}
+
 /// Through the C ABI: three obstacles of each C kind overlapping the arm at once, moved through it every tick with
 /// `wa_set_obstacle_pose`; no `wa_tick` allocates.
 #[test]

@@ -9,7 +9,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::path::{Path, PathBuf};
 
-use nalgebra::{Isometry3, Vector3};
+use nalgebra::Vector3;
 use wholearm::control::{Diagnostics, MAX_ACTUATORS};
 use wholearm::kinematics::Shape;
 use wholearm::log::record::{ContactRecord, TipTarget};
@@ -68,18 +68,11 @@ fn synthetic_log(dir: &Path, ticks: u64) -> PathBuf {
     let robot = Robot::from_file(concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/robots/octarm.toml")).unwrap();
     let path = dir.join(format!("log-{ticks}.mcap"));
     let recorder = Recorder::start(LogSetup {
-        path: path.clone(),
+        path: Some(path.clone()),
         scenario: "synthetic".into(),
-        robot: robot.clone(),
-        base: Isometry3::identity(),
-        obstacles: vec![],
-        objects: vec![],
-        dt: 0.002,
-        moving: vec![],
-        scene_every: 10,
         queue: 64,
         backpressure: Backpressure::Wait,
-        provenance: None,
+        ..LogSetup::new(robot.clone(), 0.002)
     })
     .unwrap();
     let home = robot.home_shapes();

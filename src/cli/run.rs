@@ -1,13 +1,16 @@
 //! `wholearm run`: one scenario, checked in the physics scene, with a human summary on stdout and `summary.json`
 //! in the output directory.
 
+use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
 
 use wholearm::scenario;
 
 use anyhow::Context;
+use wholearm::log::{LiveSetup, LogStats, Recorder};
 use wholearm::outcome::Summary;
-use wholearm::run::{Cancel, run, run_logged};
+use wholearm::run::{Cancel, log_setup, run, run_recorded};
 use wholearm::scenario::Scenario;
 
 /// Arguments of `wholearm run`.
@@ -32,6 +35,19 @@ pub struct RunArgs {
     /// Do not write log.mcap.
     #[arg(long)]
     pub no_log: bool,
+    /// Serve the run live over the Foxglove WebSocket protocol at ADDR (default 127.0.0.1:8765; port 0: any free
+    /// port, printed), with the log's channels: in Foxglove, Open connection → Foxglove WebSocket → ws://ADDR. Put
+    /// it after the scenario (`run SCENARIO --live`), or give ADDR.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = wholearm::log::live::DEFAULT_ADDR)]
+    pub live: Option<SocketAddr>,
+    /// With --live: wait at most SECONDS for a viewer to subscribe before the run starts (an offline run may
+    /// otherwise be over before anyone connects).
+    #[arg(long, value_name = "SECONDS", requires = "live")]
+    pub wait_viewer: Option<f64>,
+    /// Pace the run to real time (one second of run a second of wall time), to watch it live as the robot would
+    /// move.
+    #[arg(long)]
+    pub realtime: bool,
 }
 
 /// The human summary of a run.
@@ -189,10 +205,10 @@ pub fn run_command(args: &RunArgs, cancel: &Cancel) -> anyhow::Result<bool> {
     let out = args.out.clone().unwrap_or(default_out);
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let context = || format!("running {origin}");
-    let (summary, log) = if args.no_log {
+    let (summary, log) = if args.no_log && args.live.is_none() && !args.realtime {
         (run(&scenario, cancel).with_context(context)?, None)
     } else {
-        let (s, stats) = run_logged(&scenario, &out.join("log.mcap"), cancel).with_context(context)?;
+        let (s, stats) = run_watched(&scenario, args, &out, cancel).with_context(context)?;
         (s, Some(stats))
     };
     if let Some((k, drawn)) = &scenario.instance {
@@ -205,7 +221,7 @@ pub fn run_command(args: &RunArgs, cancel: &Cancel) -> anyhow::Result<bool> {
         ))?;
     }
     super::emit(summary_text(&summary).trim_end())?;
-    if let Some(stats) = log {
+    if let Some(stats) = log.filter(|_| !args.no_log) {
         super::emit(&format!(
             "  log                       {} ({:.0} kB, {:.1} kB per second of run, {} records dropped)",
             out.join("log.mcap").display(),
@@ -219,6 +235,45 @@ pub fn run_command(args: &RunArgs, cancel: &Cancel) -> anyhow::Result<bool> {
         .with_context(|| format!("writing {}", path.display()))?;
     super::emit(&format!("  summary                   {}", path.display()))?;
     Ok(!summary.unexpected)
+}
+
+/// A run into its log file, its live view or both (as `args` says), paced to real time with `--realtime`.
+fn run_watched(s: &Scenario, args: &RunArgs, out: &Path, cancel: &Cancel) -> anyhow::Result<(Summary, LogStats)> {
+    let mut setup = log_setup(s, &out.join("log.mcap"));
+    if args.no_log {
+        setup.path = None;
+    }
+    setup.live = args.live.map(LiveSetup::at);
+    let recorder = Recorder::start(setup)?;
+    if let Some(addr) = recorder.live_addr() {
+        super::emit(&format!(
+            "live view at ws://{addr} (Foxglove: Open connection → Foxglove WebSocket; layout: \
+             results/foxglove-layout.json)"
+        ))?;
+    }
+    if let Some(wait) = args.wait_viewer {
+        let wait = Duration::try_from_secs_f64(wait)
+            .map_err(|_| anyhow::anyhow!("--wait-viewer {wait}: not a number of seconds ≥ 0"))?;
+        let seen = recorder.wait_for_viewer(wait);
+        super::emit(if seen { "  a viewer subscribed: running" } else { "  no viewer subscribed: running anyway" })?;
+    }
+    let pace = args.realtime.then(Instant::now);
+    let summary = run_recorded(s, &recorder, cancel, |v| {
+        if let Some(start) = pace {
+            pace_to(start, v.t, cancel);
+        }
+    })?;
+    let stats = recorder.finish(Some(&summary))?;
+    Ok((summary, stats))
+}
+
+/// Sleeps until `t` s of wall time after `start` (in steps, so that a cancel is seen).
+fn pace_to(start: Instant, t: f64, cancel: &Cancel) {
+    let due = Duration::try_from_secs_f64(t).unwrap_or_default();
+    while !cancel.is_cancelled() {
+        let Some(left) = due.checked_sub(start.elapsed()) else { return };
+        std::thread::sleep(left.min(Duration::from_millis(50)));
+    }
 }
 
 /// The scenario a log recorded ([`wholearm::log::provenance`]), and a note on stdout of what recorded it, with a

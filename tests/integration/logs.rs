@@ -357,19 +357,13 @@ fn a_full_disk_is_one_error_with_its_os_reason() {
 /// The setup of a synthetic log of the OctArm at 500 Hz, 3-D frames every 10 ticks, at the origin, with nothing
 /// around it, nothing dropped.
 fn synthetic_setup(path: &std::path::Path, scenario: &str) -> wholearm::log::LogSetup {
+    let robot = wholearm::robot::Robot::from_file("scenarios/robots/octarm.toml").unwrap();
     wholearm::log::LogSetup {
-        path: path.to_path_buf(),
+        path: Some(path.to_path_buf()),
         scenario: scenario.into(),
-        robot: wholearm::robot::Robot::from_file("scenarios/robots/octarm.toml").unwrap(),
-        base: nalgebra::Isometry3::identity(),
-        obstacles: vec![],
-        objects: vec![],
-        dt: 0.002,
-        moving: vec![],
-        scene_every: 10,
         queue: 64,
         backpressure: wholearm::log::Backpressure::Wait,
-        provenance: None,
+        ..wholearm::log::LogSetup::new(robot, 0.002)
     }
 }
 

@@ -13,6 +13,7 @@ mod ffi_planner;
 mod ffi_sensors;
 mod grasps;
 mod jacobians;
+mod live;
 mod logs;
 mod poses;
 mod provenance;

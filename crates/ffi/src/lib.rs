@@ -85,6 +85,8 @@ pub const WA_ERR_INPUT: i32 = -7;
 pub const WA_ERR_VERSION: i32 = -8;
 /// A planner refused its task before the arm moved (the error text says `cannot do: <reason>`).
 pub const WA_ERR_CANNOT_DO: i32 = -9;
+/// An address could not be served (the live view's: taken, or not this machine's; see `wa_last_error`).
+pub const WA_ERR_IO: i32 = -10;
 
 /// A pose: position (m) and unit quaternion (x, y, z, w).
 #[repr(C)]
@@ -473,6 +475,9 @@ pub struct WaController {
     shape: [SensedPoint; MAX_SHAPE_POINTS],
     /// Makes the next tick panic (tests of the panic guard only).
     panic_next: bool,
+    /// The live view, if one is attached ([`wa_live_start`]).
+    #[cfg(feature = "live")]
+    live: Option<Box<live::Live>>,
 }
 
 thread_local! {
@@ -584,6 +589,8 @@ fn create(robot: Result<Robot, String>, config: Option<&WaConfig>, out: *mut *mu
         error: [0; 512],
         error_len: 0,
         poisoned: false,
+        #[cfg(feature = "live")]
+        live: None,
     });
     unsafe { *out = Box::into_raw(handle) };
     WA_OK
@@ -1105,6 +1112,16 @@ pub unsafe extern "C" fn wa_tick(
         let checks = Checks { fits: out.is_some(), null: rates.is_null(), diagnostics: diagnostics_size.err() };
         let input = TickInput { measured, count, time, dt, elapsed, sensors };
         match catch_unwind(AssertUnwindSafe(|| tick(c, &input, checks))) {
+            #[cfg(feature = "live")]
+            Ok(code) if code >= 0 || code == WA_ERR_INPUT => {
+                if let Some(mut live) = c.live.take() {
+                    // A panic in the view loses the view, not the tick.
+                    if catch_unwind(AssertUnwindSafe(|| live.record(c, dt))).is_ok() {
+                        c.live = Some(live);
+                    }
+                }
+                code
+            }
             Ok(code) => code,
             Err(_) => {
                 c.poisoned = true;
@@ -1327,6 +1344,10 @@ const _: () = {
 };
 
 mod cloud;
+#[cfg(feature = "live")]
+mod live;
 mod planner;
 pub use cloud::*;
+#[cfg(feature = "live")]
+pub use live::*;
 pub use planner::*;

@@ -27,10 +27,12 @@
 //! Why the official Foxglove SDK (`foxglove` crate, default features off, `derive` and `zstd` on): it provides the
 //! well-known schemas exactly as Foxglove expects them (no hand-maintained copies to drift), embeds each
 //! channel's schema in the file, derives schemas for wholearm's own structs, and writes through the same `mcap`
-//! crate that [`read`] uses to read files back. Its WebSocket server is left out (it pulls in tokio).
+//! crate that [`read`] uses to read files back. Its WebSocket server serves the same channels live ([`live`]),
+//! behind this crate's `live` feature (it pulls in tokio).
 
 #![deny(missing_docs)]
 
+pub mod live;
 pub mod messages;
 pub mod provenance;
 pub mod read;
@@ -39,5 +41,6 @@ pub mod review;
 pub mod scene;
 pub mod writer;
 
+pub use live::LiveSetup;
 pub use record::TickRecord;
 pub use writer::{Backpressure, LogError, LogSetup, LogStats, Recorder};

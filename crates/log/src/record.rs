@@ -5,9 +5,10 @@ use nalgebra::{Isometry3, Vector3};
 
 use wholearm_core::control::sensing::MAX_SHAPE_POINTS;
 use wholearm_core::control::{
-    Command, Diagnostics, MAX_ACTUATORS, SensedPoint, Sensors, Status, TipCommand, TipReading,
+    Command, Diagnostics, MAX_ACTUATORS, Output, SensedPoint, Sensors, Status, TipCommand, TipReading,
 };
 use wholearm_core::kinematics::{BackbonePoint, Body, Shape};
+use wholearm_core::robot::ArmState;
 use wholearm_core::robot::file::MAX_SECTIONS;
 use wholearm_outcome::{ContactForces, PhaseTimeout, TickView};
 
@@ -279,12 +280,6 @@ impl TickRecord {
     /// Copies a tick of the run loop; `base` places the robot in the world.
     pub fn new(v: &TickView, base: &Isometry3<f64>) -> Self {
         let mut r = TickRecord {
-            t: v.t,
-            phase: v.phase,
-            status: v.output.status,
-            diagnostics: v.output.diagnostics,
-            m: v.output.rates.len().min(MAX_ACTUATORS),
-            n: v.state.shapes().len().min(MAX_SECTIONS),
             objects_len: v.objects.len().min(MAX_OBJECTS),
             penetration: v.penetration,
             moving_len: v.moving.len().min(MAX_OBJECTS),
@@ -294,14 +289,38 @@ impl TickRecord {
             contact: ContactRecord::new(v.contact),
             body: BodyRecord::new(v.body),
             sensors: SensorsRecord::new(&v.sensors),
-            ..TickRecord::default()
+            ..TickRecord::of_controller(v.t, v.phase, v.state, v.output, v.command, base)
         };
         r.moving[..r.moving_len].copy_from_slice(&v.moving[..r.moving_len]);
-        r.actuators[..r.m].copy_from_slice(&v.state.actuators()[..r.m]);
-        r.rates[..r.m].copy_from_slice(&v.output.rates[..r.m]);
-        r.shapes[..r.n].copy_from_slice(&v.state.shapes()[..r.n]);
         r.objects[..r.objects_len].copy_from_slice(&v.objects[..r.objects_len]);
-        r.set_command(v.command, base);
+        r
+    }
+
+    /// The controller's part of a tick, for a loop without a physics scene (a user's own real-time loop): at time
+    /// `t` (s), in `phase`, the actuator `state` after the tick, the controller's `output` and the `command` it
+    /// followed; `base` places the robot in the world. The arm is drawn as its constant-curvature shape. No
+    /// allocation.
+    pub fn of_controller(
+        t: f64,
+        phase: &'static str,
+        state: &ArmState,
+        output: &Output,
+        command: &Command,
+        base: &Isometry3<f64>,
+    ) -> Self {
+        let mut r = TickRecord {
+            t,
+            phase,
+            status: output.status,
+            diagnostics: output.diagnostics,
+            m: output.rates.len().min(state.actuators().len()).min(MAX_ACTUATORS),
+            n: state.shapes().len().min(MAX_SECTIONS),
+            ..TickRecord::default()
+        };
+        r.actuators[..r.m].copy_from_slice(&state.actuators()[..r.m]);
+        r.rates[..r.m].copy_from_slice(&output.rates[..r.m]);
+        r.shapes[..r.n].copy_from_slice(&state.shapes()[..r.n]);
+        r.set_command(command, base);
         r
     }
 

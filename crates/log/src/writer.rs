@@ -37,6 +37,7 @@ use wholearm_core::robot::Robot;
 use wholearm_core::world::{GraspObject, Obstacle};
 use wholearm_outcome::{Provenance, Summary};
 
+use super::live::{Latch, LiveSetup};
 use super::messages::{
     ActuatorLimits, CommandState, ContactForces, ControllerState, RunResult, SensorShape, SensorTip, topic,
 };
@@ -71,6 +72,15 @@ pub enum LogError {
         /// What failed.
         message: String,
     },
+    /// The live view could not be served (the address is taken or not this machine's, or the library was built
+    /// without the `live` feature).
+    #[error("live view at {addr}: {message}")]
+    Live {
+        /// The address asked for.
+        addr: String,
+        /// Why not.
+        message: String,
+    },
 }
 
 /// What to do when the queue to the writer is full.
@@ -85,8 +95,10 @@ pub enum Backpressure {
 /// What the log describes: the run's fixed context.
 #[derive(Clone)]
 pub struct LogSetup {
-    /// The MCAP file to write (replaced if it exists).
-    pub path: PathBuf,
+    /// The MCAP file to write (replaced if it exists); `None`: no file (a live view only).
+    pub path: Option<PathBuf>,
+    /// Serve the run live over the Foxglove WebSocket protocol ([`crate::live`]; needs the `live` feature).
+    pub live: Option<LiveSetup>,
     /// Scenario name.
     pub scenario: String,
     /// The robot.
@@ -113,6 +125,41 @@ pub struct LogSetup {
     pub provenance: Option<Provenance>,
 }
 
+impl LogSetup {
+    /// The log of a loop that is not a scenario run (a user's real-time loop, say): `robot` at the world's origin
+    /// ticking every `dt` s, no file and no live view yet (set [`LogSetup::path`], [`LogSetup::live`]), an empty
+    /// scene, 3-D frames at about 50 Hz, a queue of a quarter of a second, and full-queue records dropped and
+    /// counted ([`Backpressure::Drop`]: the loop never waits).
+    pub fn new(robot: Robot, dt: f64) -> LogSetup {
+        let dt = if dt.is_finite() && dt > 0.0 { dt } else { 0.01 };
+        let rate = 1.0 / dt;
+        LogSetup {
+            path: None,
+            live: None,
+            scenario: robot.name.clone(),
+            robot,
+            base: Isometry3::identity(),
+            obstacles: Vec::new(),
+            objects: Vec::new(),
+            dt,
+            moving: Vec::new(),
+            scene_every: (rate / 50.0).round().max(1.0) as usize,
+            queue: (rate / 4.0).ceil().max(16.0) as usize,
+            backpressure: Backpressure::Drop,
+            provenance: None,
+        }
+    }
+
+    /// What the log is called in errors: its file, or the live view's address.
+    fn name(&self) -> String {
+        match (&self.path, &self.live) {
+            (Some(p), _) => p.display().to_string(),
+            (None, Some(l)) => format!("live view at {}", l.addr),
+            (None, None) => "(a log with neither file nor live view)".into(),
+        }
+    }
+}
+
 /// Sizes of a finished log.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct LogStats {
@@ -137,27 +184,85 @@ pub struct Recorder {
     dropped: Arc<AtomicU64>,
     backpressure: Backpressure,
     thread: Option<JoinHandle<Result<LogStats, LogError>>>,
-    path: PathBuf,
+    path: Option<PathBuf>,
+    name: String,
+    #[cfg(feature = "live")]
+    live: Option<crate::live::Server>,
 }
 
 impl Recorder {
-    /// Creates the file and starts the writer thread.
+    /// Creates the file, starts the live view if asked, and starts the writer thread.
     pub fn start(setup: LogSetup) -> Result<Recorder, LogError> {
-        let path = setup.path.clone();
-        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir)
-                .map_err(|error| LogError::Create { path: path.display().to_string(), error })?;
+        let (path, name) = (setup.path.clone(), setup.name());
+        let file = match &path {
+            Some(path) => Some(create(path)?),
+            None => None,
+        };
+        let ctx = Context::new();
+        // Every channel before the live view starts: a viewer is then told of all of them in one advertisement,
+        // never of each in a message of its own (which a small backlog would not hold).
+        let channels = Channels::open(&ctx);
+        let latch = Arc::new(Latch::default());
+        #[cfg(feature = "live")]
+        let live = match &setup.live {
+            Some(l) => Some(crate::live::Server::start(&ctx, l, Arc::clone(&latch))?),
+            None => None,
+        };
+        #[cfg(not(feature = "live"))]
+        if let Some(l) = &setup.live {
+            return Err(LogError::Live {
+                addr: l.addr.to_string(),
+                message: "this build of wholearm has no live view (build it with the `live` feature)".into(),
+            });
         }
-        let file = File::create(&path).map_err(|error| LogError::Create { path: path.display().to_string(), error })?;
         let (tx, rx) = sync_channel(setup.queue.max(1));
         let dropped = Arc::new(AtomicU64::new(0));
         let counter = Arc::clone(&dropped);
         let backpressure = setup.backpressure;
+        let sinks = Sinks { ctx, channels, file, latch };
         let thread = std::thread::Builder::new()
             .name("wholearm-log".into())
-            .spawn(move || write(setup, file, rx, counter))
-            .map_err(|error| LogError::Create { path: path.display().to_string(), error })?;
-        Ok(Recorder { tx: Some(tx), dropped, backpressure, thread: Some(thread), path })
+            .spawn(move || write(setup, sinks, rx, counter))
+            .map_err(|error| LogError::Create { path: name.clone(), error })?;
+        Ok(Recorder {
+            tx: Some(tx),
+            dropped,
+            backpressure,
+            thread: Some(thread),
+            path,
+            name,
+            #[cfg(feature = "live")]
+            live,
+        })
+    }
+
+    /// The live view's address (the port taken, for port 0), if the log has one.
+    pub fn live_addr(&self) -> Option<std::net::SocketAddr> {
+        #[cfg(feature = "live")]
+        return self.live.as_ref().map(|l| l.addr());
+        #[cfg(not(feature = "live"))]
+        None
+    }
+
+    /// Viewers of the live view connected now (0 without one).
+    pub fn viewers(&self) -> usize {
+        #[cfg(feature = "live")]
+        return self.live.as_ref().map_or(0, |l| l.connected());
+        #[cfg(not(feature = "live"))]
+        0
+    }
+
+    /// Waits until a viewer of the live view has subscribed to the per-tick state (`/controller/state`), at most
+    /// `timeout`; whether one has (at once `false` without a live view). For an offline run, which may otherwise
+    /// be over before anyone connects.
+    pub fn wait_for_viewer(&self, timeout: Duration) -> bool {
+        #[cfg(feature = "live")]
+        return self.live.as_ref().is_some_and(|l| l.wait_for_viewer(timeout));
+        #[cfg(not(feature = "live"))]
+        {
+            let _ = timeout;
+            false
+        }
     }
 
     /// Queues one tick: a copy into a slot of the bounded queue, no allocation. Never blocks with
@@ -181,9 +286,9 @@ impl Recorder {
         self.dropped.load(Ordering::Relaxed)
     }
 
-    /// The file being written.
-    pub fn path(&self) -> &Path {
-        &self.path
+    /// The file being written, if any.
+    pub fn path(&self) -> Option<&Path> {
+        self.path.as_deref()
     }
 
     /// Writes the verdict, finishes the file and waits for the writer.
@@ -195,15 +300,18 @@ impl Recorder {
         if let Some(tx) = self.tx.take() {
             let _ = tx.send(Event::Finish(summary));
         }
-        match self.thread.take() {
+        let stats = match self.thread.take() {
             Some(t) => t.join().unwrap_or_else(|_| {
-                Err(LogError::Write {
-                    path: self.path.display().to_string(),
-                    message: "the writer thread panicked".into(),
-                })
+                Err(LogError::Write { path: self.name.clone(), message: "the writer thread panicked".into() })
             }),
             None => Ok(LogStats::default()),
+        };
+        // After the writer's last message (the verdict), so that viewers can still get it during the linger.
+        #[cfg(feature = "live")]
+        if let Some(live) = self.live.take() {
+            live.stop();
         }
+        stats
     }
 }
 
@@ -211,6 +319,24 @@ impl Drop for Recorder {
     fn drop(&mut self) {
         let _ = self.close(None);
     }
+}
+
+/// Creates the log file (and its directory).
+fn create(path: &Path) -> Result<File, LogError> {
+    let error = |error| LogError::Create { path: path.display().to_string(), error };
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(error)?;
+    }
+    File::create(path).map_err(error)
+}
+
+/// Where the writer's messages go: a context whose sinks are the file (if any) and the live view's viewers (if
+/// any), and the latch of messages written once.
+struct Sinks {
+    ctx: Arc<Context>,
+    channels: Channels,
+    file: Option<File>,
+    latch: Arc<Latch>,
 }
 
 /// The writer flushes at least this often, in run time and in wall time.
@@ -262,27 +388,32 @@ const ZSTD_LEVEL: u32 = 1;
 
 /// The writer thread: the fixed context, then each tick as it comes, then the verdict. It stops at the first I/O
 /// error and reports that one.
-fn write(setup: LogSetup, file: File, rx: Receiver<Event>, dropped: Arc<AtomicU64>) -> Result<LogStats, LogError> {
-    let path = setup.path.clone();
+fn write(setup: LogSetup, sinks: Sinks, rx: Receiver<Event>, dropped: Arc<AtomicU64>) -> Result<LogStats, LogError> {
+    let name = setup.name();
     let first = Arc::new(Mutex::new(None));
     let io_error = || first.lock().ok().and_then(|mut e| e.take());
     // An error of the MCAP writer is reported as the file's first I/O error if there was one.
     let fail = |e: &dyn std::fmt::Display| match io_error() {
-        Some(error) => LogError::Io { path: path.display().to_string(), error },
-        None => LogError::Write { path: path.display().to_string(), message: e.to_string() },
+        Some(error) => LogError::Io { path: name.clone(), error },
+        None => LogError::Write { path: name.clone(), message: e.to_string() },
     };
-    let ctx = Context::new();
+    let Sinks { ctx, channels, file, latch } = sinks;
     let options = McapWriteOptions::new()
         .compression(Some(McapCompression::Zstd))
         .compression_level(ZSTD_LEVEL)
         .compression_threads(0)
         .chunk_size(Some(256 * 1024));
-    let watched = Watched { file, first: Arc::clone(&first) };
-    let handle =
-        McapWriter::with_options(options).context(&ctx).create(BufWriter::new(watched)).map_err(|e| fail(&e))?;
-    let mut w = Writer::new(&setup, Channels::open(&ctx));
-    if let Some(p) = &setup.provenance {
-        crate::provenance::write(&handle, p, w.at(0.0)).map_err(|e| fail(&e))?;
+    let handle = match file {
+        Some(file) => {
+            let watched = Watched { file, first: Arc::clone(&first) };
+            let writer = McapWriter::with_options(options).context(&ctx).create(BufWriter::new(watched));
+            Some(writer.map_err(|e| fail(&e))?)
+        }
+        None => None,
+    };
+    let mut w = Writer::new(&setup, channels, latch);
+    if let (Some(p), Some(handle)) = (&setup.provenance, &handle) {
+        crate::provenance::write(handle, p, w.at(0.0)).map_err(|e| fail(&e))?;
     }
     w.static_scene();
     let mut summary = None;
@@ -308,23 +439,27 @@ fn write(setup: LogSetup, file: File, rx: Receiver<Event>, dropped: Arc<AtomicU6
         // second of its log readable (and the queue: see the module's docs).
         let wall_due = last_flush.elapsed() >= FLUSH_EVERY;
         if unflushed && (w.ticks.is_multiple_of(w.per_second) || wall_due) {
-            handle.flush().map_err(|e| fail(&e))?;
+            if let Some(handle) = &handle {
+                handle.flush().map_err(|e| fail(&e))?;
+            }
             (last_flush, unflushed) = (Instant::now(), false);
         } else if wall_due {
             last_flush = Instant::now();
         }
         // The Foxglove sink drops the errors of logging calls: stop at the file's first one.
         if let Some(error) = io_error() {
-            return Err(LogError::Io { path: path.display().to_string(), error });
+            return Err(LogError::Io { path: name, error });
         }
     }
     let lost = dropped.load(Ordering::Relaxed);
     w.result(summary.as_deref(), lost);
-    handle.close().map_err(|e| fail(&e))?;
-    if let Some(error) = io_error() {
-        return Err(LogError::Io { path: path.display().to_string(), error });
+    if let Some(handle) = handle {
+        handle.close().map_err(|e| fail(&e))?;
     }
-    let bytes = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
+    if let Some(error) = io_error() {
+        return Err(LogError::Io { path: name, error });
+    }
+    let bytes = setup.path.as_ref().and_then(|p| std::fs::metadata(p).ok()).map_or(0, |m| m.len());
     Ok(LogStats { ticks: w.ticks, dropped: lost, bytes })
 }
 
@@ -374,8 +509,8 @@ impl TipPath {
 struct Channels {
     state: Channel<ControllerState>,
     command: Channel<CommandState>,
-    limits: Channel<ActuatorLimits>,
-    obstacles: Channel<SceneUpdate>,
+    limits: Arc<Channel<ActuatorLimits>>,
+    obstacles: Arc<Channel<SceneUpdate>>,
     objects: Channel<SceneUpdate>,
     arm: Channel<SceneUpdate>,
     target_markers: Channel<SceneUpdate>,
@@ -394,8 +529,8 @@ impl Channels {
         Channels {
             state: ctx.channel_builder(topic::STATE).build(),
             command: ctx.channel_builder(topic::COMMAND).build(),
-            limits: ctx.channel_builder(topic::LIMITS).build(),
-            obstacles: ctx.channel_builder(topic::OBSTACLES).build(),
+            limits: Arc::new(ctx.channel_builder(topic::LIMITS).build()),
+            obstacles: Arc::new(ctx.channel_builder(topic::OBSTACLES).build()),
             objects: ctx.channel_builder(topic::OBJECTS).build(),
             arm: ctx.channel_builder(topic::ARM).build(),
             target_markers: ctx.channel_builder(topic::TARGET_MARKERS).build(),
@@ -415,6 +550,8 @@ impl Channels {
 struct Writer<'a> {
     setup: &'a LogSetup,
     ch: Channels,
+    /// The messages written once, kept for the live view's late viewers.
+    latch: Arc<Latch>,
     /// Wall-clock time of the run's start, ns: log times are this plus the simulated time.
     start_ns: u64,
     /// Ticks written.
@@ -445,12 +582,13 @@ struct Writer<'a> {
 }
 
 impl<'a> Writer<'a> {
-    fn new(setup: &'a LogSetup, ch: Channels) -> Writer<'a> {
+    fn new(setup: &'a LogSetup, ch: Channels, latch: Arc<Latch>) -> Writer<'a> {
         let start_ns =
             std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64);
         Writer {
             setup,
             ch,
+            latch,
             start_ns,
             ticks: 0,
             per_second: (1.0 / setup.dt).round().max(1.0) as u64,
@@ -492,22 +630,23 @@ impl<'a> Writer<'a> {
     /// The fixed context, at time 0: limits, static obstacles, and what the run is.
     fn static_scene(&self) {
         let (setup, robot, ns) = (self.setup, &self.setup.robot, self.at(0.0));
-        self.ch.limits.log_with_time(
-            &ActuatorLimits {
-                kind: robot.kind().name().into(),
-                unit: robot.kind().unit().into(),
-                min: robot.limits.travel.iter().map(|r| r.min).collect(),
-                max: robot.limits.travel.iter().map(|r| r.max).collect(),
-                max_rate: robot.limits.max_rate.clone(),
-            },
-            ns,
-        );
+        let limits = ActuatorLimits {
+            kind: robot.kind().name().into(),
+            unit: robot.kind().unit().into(),
+            min: robot.limits.travel.iter().map(|r| r.min).collect(),
+            max: robot.limits.travel.iter().map(|r| r.max).collect(),
+            max_rate: robot.limits.max_rate.clone(),
+        };
+        self.ch.limits.log_with_time(&limits, ns);
+        self.latch.keep(&self.ch.limits, limits, ns);
         let entities = setup
             .obstacles
             .iter()
             .map(|o| scene::shape_entity(&o.name, &o.shape, &o.pose, color(0.55, 0.6, 0.7, 0.6), ns))
             .collect();
-        self.ch.obstacles.log_with_time(&SceneUpdate { deletions: vec![], entities }, ns);
+        let obstacles = SceneUpdate { deletions: vec![], entities };
+        self.ch.obstacles.log_with_time(&obstacles, ns);
+        self.latch.keep(&self.ch.obstacles, obstacles, ns);
         self.event(
             ns,
             Level::Info,
@@ -967,18 +1106,11 @@ mod tests {
         let robot =
             Robot::from_file(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/robots/octarm.toml")).unwrap();
         LogSetup {
-            path: path.to_path_buf(),
+            path: Some(path.to_path_buf()),
             scenario: "synthetic".into(),
-            robot,
-            base: Isometry3::identity(),
-            obstacles: vec![],
-            objects: vec![],
-            dt: 0.002,
-            moving: vec![],
-            scene_every: 10,
             queue,
             backpressure: Backpressure::Wait,
-            provenance: None,
+            ..LogSetup::new(robot, 0.002)
         }
     }
 

@@ -110,17 +110,28 @@ pub fn run_logged_with(
     s: &Scenario,
     log: &std::path::Path,
     cancel: &Cancel,
-    mut observe: impl FnMut(&TickView),
+    observe: impl FnMut(&TickView),
 ) -> Result<(Summary, wholearm_log::LogStats), RunError> {
-    use wholearm_log::{Recorder, TickRecord};
-    let recorder = Recorder::start(log_setup(s, log))?;
-    let base = s.base;
-    let summary = run_with(s, cancel, |v| {
-        recorder.record(&TickRecord::new(v, &base));
-        observe(v);
-    })?;
+    let recorder = wholearm_log::Recorder::start(log_setup(s, log))?;
+    let summary = run_recorded(s, &recorder, cancel, observe)?;
     let stats = recorder.finish(Some(&summary))?;
     Ok((summary, stats))
+}
+
+/// Runs a scenario into a log the caller started (a file, a live view, or both: `log_setup` and the fields of
+/// [`LogSetup`]), calling `observe` every tick after the log has it. The caller finishes the log with the summary
+/// (dropping the recorder finishes it without one, as on an error).
+pub fn run_recorded(
+    s: &Scenario,
+    recorder: &wholearm_log::Recorder,
+    cancel: &Cancel,
+    mut observe: impl FnMut(&TickView),
+) -> Result<Summary, RunError> {
+    let base = s.base;
+    run_with(s, cancel, |v| {
+        recorder.record(&wholearm_log::TickRecord::new(v, &base));
+        observe(v);
+    })
 }
 
 /// The log of a scenario run at `path`: its robot, scene and moving obstacles, 3-D channels at about 50 Hz, and
@@ -129,18 +140,15 @@ pub fn run_logged_with(
 /// writer's last second (see `wholearm_log::writer`).
 pub fn log_setup(s: &Scenario, path: &std::path::Path) -> LogSetup {
     LogSetup {
-        path: path.to_path_buf(),
+        path: Some(path.to_path_buf()),
         scenario: s.name.clone(),
-        robot: s.robot.clone(),
         base: s.base,
         obstacles: s.obstacles.clone(),
         objects: s.objects.clone(),
-        dt: 1.0 / s.rate,
         moving: s.faults.moving.iter().map(|m| m.obstacle).collect(),
-        scene_every: (s.rate / 50.0).round().max(1.0) as usize,
-        queue: (s.rate / 4.0).ceil().max(16.0) as usize,
         backpressure: Backpressure::Wait,
         provenance: Some(s.provenance()),
+        ..LogSetup::new(s.robot.clone(), 1.0 / s.rate)
     }
 }
 
