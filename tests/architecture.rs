@@ -12,6 +12,7 @@ fn root() -> PathBuf {
 
 /// Each workspace crate and the workspace crates it may depend on (directly). Order: bottom to top.
 const CRATES: &[(&str, &[&str])] = &[
+    ("wholearm-unify", &[]),
     ("wholearm-core", &[]),
     ("wholearm-plan", &["wholearm-core"]),
     ("wholearm-outcome", &["wholearm-core"]),
@@ -19,7 +20,10 @@ const CRATES: &[(&str, &[&str])] = &[
     // The log only for the live view (feature `live`, off by default).
     ("wholearm-ffi", &["wholearm-core", "wholearm-plan", "wholearm-log"]),
     ("wholearm-sim", &["wholearm-core", "wholearm-plan", "wholearm-outcome", "wholearm-log"]),
-    ("wholearm-python", &["wholearm-core", "wholearm-plan", "wholearm-outcome", "wholearm-log", "wholearm-sim"]),
+    (
+        "wholearm-python",
+        &["wholearm-unify", "wholearm-core", "wholearm-plan", "wholearm-outcome", "wholearm-log", "wholearm-sim"],
+    ),
 ];
 
 /// The only external crates the core may use: a real-time user links nothing else.
@@ -311,4 +315,47 @@ fn the_real_time_libraries_carry_no_async_runtime_unless_asked() {
         assert!(has_tokio(&tree(package, &["live"])), "{package} with the live feature has no server (tokio)?");
     }
     assert!(!has_tokio(&tree("wholearm-core", &[])));
+}
+
+/// Each package's enabled features in `cargo tree` with `args` (normal, build and dev edges): name and version →
+/// features.
+fn features(args: &[&str]) -> BTreeMap<String, BTreeSet<String>> {
+    let out = std::process::Command::new(env!("CARGO"))
+        .args(["tree", "-q", "-e", "normal,build,dev", "--prefix", "none", "--format", "{p}|{f}"])
+        .args(args)
+        .current_dir(root())
+        .output()
+        .expect("cargo tree");
+    assert!(out.status.success(), "cargo tree {args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    let mut map: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
+    for line in String::from_utf8(out.stdout).unwrap().lines() {
+        let line = line.replace(" (*)", "");
+        let Some((package, features)) = line.split_once('|') else { continue };
+        // "name vX.Y.Z" without the path of a workspace member.
+        let package = package.split_whitespace().take(2).collect::<Vec<_>>().join(" ");
+        let set = map.entry(package).or_default();
+        set.extend(features.split(',').map(str::trim).filter(|f| !f.is_empty()).map(str::to_string));
+    }
+    map
+}
+
+/// maturin builds the Python package on its own, and Cargo resolves features per build: every shared dependency
+/// must get the same features in that build as in `cargo test`'s, or it is compiled again (with syn, every proc
+/// macro and all that uses one). `crates/unify` asks for the union; this names any new difference.
+#[test]
+fn the_python_build_resolves_the_features_the_test_build_does() {
+    let tests = features(&["--workspace", "--exclude", "wholearm-python"]);
+    let python = features(&["-p", "wholearm-python", "--features", "extension-module"]);
+    let differ: Vec<String> = python
+        .iter()
+        .filter_map(|(package, f)| {
+            let t = tests.get(package)?;
+            (t != f).then(|| {
+                let only = |a: &BTreeSet<String>, b: &BTreeSet<String>| a.difference(b).cloned().collect::<Vec<_>>();
+                format!("{package}: tests only {:?}, Python only {:?}", only(t, f), only(f, t))
+            })
+        })
+        .collect();
+    assert!(differ.is_empty(), "add these features to crates/unify/Cargo.toml:\n{}", differ.join("\n"));
+    assert!(python.len() > 100 && tests.len() > python.len() / 2, "cargo tree listed too little");
 }
