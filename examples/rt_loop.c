@@ -20,9 +20,11 @@
  * Build (from the repository root, after `cargo build --release`):
  *   cc -O2 -std=c11 examples/rt_loop.c -Iinclude target/release/libwholearm_ffi.a -lpthread -ldl -lm -o rt_loop
  * Run:
- *   ./rt_loop [robot.toml] [ticks] [rate_hz] [--fifo]
+ *   ./rt_loop [robot.toml] [ticks] [rate_hz] [--fifo] [--live ADDR]
  * (defaults: scenarios/robots/octarm.toml, 2500 ticks, 500 Hz). --fifo asks for SCHED_FIFO priority 80 and locked
- * memory, as a real-time deployment would (needs CAP_SYS_NICE; the loop runs without it otherwise).
+ * memory, as a real-time deployment would (needs CAP_SYS_NICE; the loop runs without it otherwise). --live ADDR
+ * (e.g. 127.0.0.1:8765) serves the loop to Foxglove while it runs: it needs the library built with
+ * `cargo build --release -p wholearm-ffi --features live` and this file compiled with -DWHOLEARM_LIVE.
  *
  * Exit status: 0 if the true tip converged (within 2 mm of the goal, while the sag at the goal is over 1 cm and the
  * controller's estimate of it within 1 mm) with no error code from any call, 1 otherwise, 2 on bad arguments or a
@@ -85,9 +87,12 @@ int main(int argc, char **argv) {
     long ticks = 2500;
     double rate = 500.0;
     int fifo = 0, positional = 0;
+    const char *live = NULL;
     for (int i = 1; i < argc; i++) {
         if (strcmp(argv[i], "--fifo") == 0) {
             fifo = 1;
+        } else if (strcmp(argv[i], "--live") == 0 && i + 1 < argc) {
+            live = argv[++i];
         } else if (positional == 0) {
             robot = argv[i], positional++;
         } else if (positional == 1) {
@@ -95,7 +100,7 @@ int main(int argc, char **argv) {
         } else if (positional == 2) {
             rate = strtod(argv[i], NULL), positional++;
         } else {
-            fprintf(stderr, "usage: %s [robot.toml] [ticks] [rate_hz] [--fifo]\n", argv[0]);
+            fprintf(stderr, "usage: %s [robot.toml] [ticks] [rate_hz] [--fifo] [--live ADDR]\n", argv[0]);
             return 2;
         }
     }
@@ -116,6 +121,23 @@ int main(int argc, char **argv) {
     int n = 0;
     WaController *c = example_controller("rt_loop", robot, &n);
     if (c == NULL) return 2;
+    if (live != NULL) {
+#ifdef WHOLEARM_LIVE
+        /* Outside the real-time section: it allocates and starts the server's threads. */
+        uint16_t port = 0;
+        if (wa_live_start(c, live, 1.0 / rate, &port) != WA_OK) {
+            wa_last_error(c, error, sizeof error);
+            fprintf(stderr, "rt_loop: --live %s: %s\n", live, error);
+            wa_controller_free(c);
+            return 2;
+        }
+        printf("live view at port %u (Foxglove: Open connection -> Foxglove WebSocket)\n", (unsigned)port);
+#else
+        fprintf(stderr, "rt_loop: --live needs this file compiled with -DWHOLEARM_LIVE\n");
+        wa_controller_free(c);
+        return 2;
+#endif
+    }
 
     /* The plant starts at home. The goal: the tip of the shape where the first actuator of every section has
      * gone 4 % of the way from home to its upper travel limit (a bend), so it is reachable by construction. */
@@ -233,6 +255,13 @@ int main(int argc, char **argv) {
     printf("final tip error %.6f m\n", e);
     free(latency);
     free(jitter);
+#ifdef WHOLEARM_LIVE
+    if (live != NULL) {
+        uint64_t dropped = 0;
+        errors += wa_live_stop(c, &dropped) != WA_OK;
+        printf("live view: %llu ticks dropped at its queue\n", (unsigned long long)dropped);
+    }
+#endif
     wa_controller_free(c);
     /* Converged on the true tip, against a sag large enough to matter, which the controller measured. */
     int converged = e < 0.002 && sag > 0.01 && fabs(d.tip_model_error - sag) < 0.001;

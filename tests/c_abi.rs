@@ -17,13 +17,19 @@ fn library_dir() -> PathBuf {
 
 /// Compiles examples/`name`.c against the static library; returns the executable.
 fn compile(name: &str) -> PathBuf {
+    compile_with(name, &[], name)
+}
+
+/// Compiles examples/`name`.c with the preprocessor `defines` into `exe_name`.
+fn compile_with(name: &str, defines: &[&str], exe_name: &str) -> PathBuf {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let lib = library_dir().join("libwholearm_ffi.a");
     assert!(lib.exists(), "{} was not built (the crate's staticlib)", lib.display());
-    let exe = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let exe = Path::new(env!("CARGO_TARGET_TMPDIR")).join(exe_name);
     let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
     let build = Command::new(&cc)
         .args(["-O2", "-std=c11", "-Wall", "-Wextra", "-Werror"])
+        .args(defines.iter().map(|d| format!("-D{d}")))
         .arg(root.join(format!("examples/{name}.c")))
         .arg("-I")
         .arg(root.join("include"))
@@ -74,6 +80,30 @@ fn the_c_example_loop_links_runs_and_converges() {
     let bad = Command::new(&exe).current_dir(root).arg("no/such/robot.toml").output().expect("running rt_loop");
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("no/such/robot.toml"));
+}
+
+/// The same loop with a live view (the library built with the `live` feature, the header's WHOLEARM_LIVE part):
+/// it serves, still converges, and says how many ticks its view dropped; compiled without the define, `--live` is
+/// refused with a reason.
+#[test]
+fn the_c_example_loop_serves_itself_live() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let exe = compile_with("rt_loop", &["WHOLEARM_LIVE"], "rt_loop_live");
+    let args = ["scenarios/robots/octarm.toml", "1000", "500", "--live", "127.0.0.1:0"];
+    let run = Command::new(&exe).current_dir(root).args(args).output().expect("running rt_loop_live");
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(run.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&run.stderr));
+    assert!(stdout.contains("live view at port ") && stdout.contains("ticks dropped at its queue"), "{stdout}");
+    assert!(stdout.contains("errors 0"), "{stdout}");
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = taken.local_addr().unwrap().to_string();
+    let busy = Command::new(&exe).current_dir(root).args([args[0], "10", "500", "--live", &addr]).output().unwrap();
+    assert_eq!(busy.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&busy.stderr).contains(&addr), "{}", String::from_utf8_lossy(&busy.stderr));
+    let plain = compile_with("rt_loop", &[], "rt_loop_plain");
+    let refused = Command::new(&plain).current_dir(root).args(args).output().unwrap();
+    assert_eq!(refused.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("WHOLEARM_LIVE"));
 }
 
 #[test]
