@@ -1,6 +1,8 @@
 //! Reading logs back, independently of how they were written: the `mcap` crate reads the records, and every
 //! message is decoded with the schema embedded in the file (protobuf file descriptor sets, decoded by
-//! `prost-reflect`), never with wholearm's own types.
+//! `prost-reflect`), never with wholearm's own types. Each message keeps its bytes too, so that a reader of one of
+//! Foxglove's well-known messages (the scene's `foxglove.SceneUpdate`) can decode it straight into the SDK's type
+//! ([`Decoded::decode`], the schema's name checked) rather than walk its fields by name.
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
@@ -56,6 +58,8 @@ pub struct Decoded {
     pub log_time: u64,
     /// The decoded message.
     pub message: DynamicMessage,
+    /// The message as the file holds it, encoded with its schema (for [`Decoded::decode`]).
+    pub data: Vec<u8>,
 }
 
 impl Decoded {
@@ -67,6 +71,16 @@ impl Decoded {
     /// A string field, if present.
     pub fn str(&self, field: &str) -> Option<String> {
         self.message.get_field_by_name(field).and_then(|v| v.as_str().map(str::to_string))
+    }
+
+    /// The message decoded as `T` (one of Foxglove's well-known messages, `foxglove::messages`), straight from its
+    /// bytes, if its schema is `T`'s; else, or if the bytes are not one, an error saying why.
+    pub fn decode<T: foxglove::Decode + foxglove::Encode>(&self) -> Result<T, String> {
+        let name = T::get_schema().map(|s| s.name).unwrap_or_default();
+        if self.schema != name {
+            return Err(format!("its schema is {}, not {name}", self.schema));
+        }
+        T::decode(self.data.as_slice()).map_err(|e| e.to_string())
     }
 
     /// A repeated number field as f64s.
@@ -292,6 +306,7 @@ pub fn stream(path: &Path, mut each: impl FnMut(Decoded)) -> Result<Ending, Read
             message_encoding: m.channel.message_encoding.clone(),
             log_time: m.log_time,
             message,
+            data: m.data.into_owned(),
         });
     }
     Ok(Ending { finished, truncated, bytes })
@@ -317,4 +332,31 @@ fn has_summary(file: &mut std::fs::File, bytes: u64) -> bool {
         }
     }
     reader.finish().is_some()
+}
+
+/// A message as [`stream`] hands it out, made in memory: `message` encoded with its type's schema and decoded
+/// back with it (for the tests of what reads messages).
+#[cfg(test)]
+pub(crate) fn decoded<T: foxglove::Encode>(topic: &str, log_time: u64, message: &T) -> Decoded {
+    thread_local! {
+        /// Each schema's message, decoded once (as `stream` does).
+        static DESCRIPTORS: std::cell::RefCell<HashMap<String, MessageDescriptor>> = Default::default();
+    }
+    let schema = T::get_schema().expect("a protobuf schema");
+    let descriptor = DESCRIPTORS.with_borrow_mut(|known| {
+        let pool = || DescriptorPool::decode(schema.data.as_ref()).expect("the schema decodes");
+        let descriptor = || pool().get_message_by_name(&schema.name).expect("the schema names its message");
+        known.entry(schema.name.to_string()).or_insert_with(descriptor).clone()
+    });
+    let mut bytes = Vec::new();
+    message.encode(&mut bytes).expect("the message encodes");
+    Decoded {
+        topic: topic.into(),
+        schema: schema.name.to_string(),
+        schema_encoding: "protobuf".into(),
+        message_encoding: "protobuf".into(),
+        log_time,
+        message: DynamicMessage::decode(descriptor, bytes.as_slice()).expect("the message decodes"),
+        data: bytes,
+    }
 }

@@ -1319,23 +1319,8 @@ mod tests {
 
     /// A `/controller/state` message with the telemetry of `d` at `t`.
     fn state(t: f64, d: &wholearm_core::control::Diagnostics) -> Decoded {
-        use foxglove::Encode;
-        use prost_reflect::{DescriptorPool, DynamicMessage};
         let record = crate::record::TickRecord { t, phase: "reach", diagnostics: *d, ..Default::default() };
-        let message = crate::writer::controller_state(&record);
-        let schema = crate::messages::ControllerState::get_schema().unwrap();
-        let pool = DescriptorPool::decode(schema.data.as_ref()).unwrap();
-        let mut bytes = Vec::new();
-        message.encode(&mut bytes).unwrap();
-        let message = DynamicMessage::decode(pool.get_message_by_name(&schema.name).unwrap(), bytes.as_slice());
-        Decoded {
-            topic: topic::STATE.into(),
-            schema: schema.name.to_string(),
-            schema_encoding: "protobuf".into(),
-            message_encoding: "protobuf".into(),
-            log_time: (t * 1e9) as u64,
-            message: message.unwrap(),
-        }
+        crate::read::decoded(topic::STATE, (t * 1e9) as u64, &crate::writer::controller_state(&record))
     }
 
     /// The review's sensing figures come from the ticks a sensor was used on: the largest model errors and when,

@@ -1,5 +1,6 @@
 //! Foxglove's well-known 3-D messages for wholearm's geometry: obstacles, objects, the arm's backbone and capsules,
-//! targets, and the frames of the base, the section ends and the tip.
+//! targets, and the frames of the base, the section ends and the tip; and what readers take back from them (a pose
+//! as an isometry, where an entity is), beside the code that writes them.
 
 use foxglove::messages::{
     Color, CubePrimitive, CylinderPrimitive, FrameTransform, LinePrimitive, Point3, Pose, Quaternion, SceneEntity,
@@ -21,6 +22,13 @@ pub const TIP_SENSED: &str = "tip_sensed";
 /// The controller's estimate of the tip (child of [`BASE`]): the model's tip moved by the sensed offset, in the
 /// model's orientation; in logs of runs with sensors.
 pub const TIP_ESTIMATED: &str = "tip_estimated";
+
+/// The arm's entity on `/scene/arm`: its true body (or its constant-curvature shape where the log has no other).
+pub const ARM_ENTITY: &str = "arm";
+/// The controller's model of the arm on `/scene/arm`: its backbone line.
+pub const MODEL_ENTITY: &str = "model";
+/// What the sensors say of the arm on `/scene/arm`, in logs of runs with sensors.
+pub const SENSED_ENTITY: &str = "sensed";
 
 fn v3(v: &Vector3<f64>) -> FVector3 {
     FVector3 { x: v.x, y: v.y, z: v.z }
@@ -164,7 +172,7 @@ fn backbone_line(base: &Isometry3<f64>, chain: &ChainState, thickness: f64, c: C
 /// The arm as an entity (`arm`) when its true shape is its constant-curvature one: its backbone as a line and its
 /// collision capsules, in the world frame.
 pub fn arm_entity(base: &Isometry3<f64>, chain: &ChainState, capsules: &[Capsule], ns: u64) -> SceneEntity {
-    let mut e = arm("arm", ns);
+    let mut e = arm(ARM_ENTITY, ns);
     e.lines.push(backbone_line(base, chain, 0.004, color(0.1, 0.1, 0.1, 1.0)));
     for cap in capsules {
         let a = (base * NPoint3::from(cap.a)).coords;
@@ -184,7 +192,7 @@ pub fn body_entity(
     radii: &[f64],
     ns: u64,
 ) -> SceneEntity {
-    let mut e = arm("arm", ns);
+    let mut e = arm(ARM_ENTITY, ns);
     let world: Vec<Vector3<f64>> = points.iter().map(|p| (base * NPoint3::from(*p)).coords).collect();
     e.lines.push(line(world.iter().map(point).collect(), 0.004, color(0.1, 0.1, 0.1, 1.0)));
     let section = |k: usize| sections.get(k).copied().unwrap_or(0) as usize;
@@ -205,7 +213,7 @@ pub fn body_entity(
 /// The controller's constant-curvature model of the arm as an entity (`model`): its backbone as a thin blue line,
 /// apart from the `arm` where the true shape departs from it (a compliant arm's sag).
 pub fn model_entity(base: &Isometry3<f64>, chain: &ChainState, ns: u64) -> SceneEntity {
-    let mut e = arm("model", ns);
+    let mut e = arm(MODEL_ENTITY, ns);
     e.lines.push(backbone_line(base, chain, 0.002, color(0.15, 0.35, 0.9, 0.9)));
     e
 }
@@ -219,7 +227,7 @@ pub fn sensed_entity(
     tip: Option<&Vector3<f64>>,
     ns: u64,
 ) -> SceneEntity {
-    let mut e = arm("sensed", ns);
+    let mut e = arm(SENSED_ENTITY, ns);
     let c = color(0.1, 0.75, 0.3, 0.95);
     if !points.is_empty() {
         let line_points = std::iter::once(Vector3::zeros()).chain(points.iter().copied());
@@ -268,4 +276,43 @@ pub fn transforms(base: &Isometry3<f64>, chain: &ChainState, tip: &Isometry3<f64
     }
     out.push(frame(BASE, TIP.into(), tip, ns));
     out
+}
+
+/// A Foxglove pose read back as an isometry: no position is the origin, no orientation (or one of zero length, as
+/// a writer's default leaves it) the identity; `None` if a number is not finite.
+pub fn isometry(pose: Option<&Pose>) -> Option<Isometry3<f64>> {
+    let Some(pose) = pose else { return Some(Isometry3::identity()) };
+    let t = pose.position.map_or(Vector3::zeros(), |p| Vector3::new(p.x, p.y, p.z));
+    let q =
+        pose.orientation.map_or(nalgebra::Quaternion::identity(), |q| nalgebra::Quaternion::new(q.w, q.x, q.y, q.z));
+    if !t.iter().chain(q.coords.iter()).all(|v| v.is_finite()) {
+        return None;
+    }
+    let rotation = if q.norm() > 1e-9 { UnitQuaternion::from_quaternion(q) } else { UnitQuaternion::identity() };
+    Some(Isometry3::from_parts(t.into(), rotation))
+}
+
+/// Where an entity written here is, read back: the mean of its primitives' positions (a sphere's, box's or
+/// cylinder's centre; the mean of a line's or triangle list's points, placed by its pose), in its frame; `None` if
+/// it has no primitive with a position (a line without points has none) or a number is not finite. An object's is
+/// its centre: `shape_entity` draws a shape about its pose, symmetric (a capsule's cylinder and caps, too), or as a
+/// mesh of its points.
+pub fn entity_position(e: &SceneEntity) -> Option<Vector3<f64>> {
+    let at = |pose: &Option<Pose>| isometry(pose.as_ref()).map(|iso| iso.translation.vector);
+    let placed = |pose: &Option<Pose>, points: &[Point3]| {
+        let iso = isometry(pose.as_ref()).filter(|_| !points.is_empty())?;
+        let sum: Vector3<f64> = points.iter().map(|p| (iso * NPoint3::new(p.x, p.y, p.z)).coords).sum();
+        Some(sum / points.len() as f64)
+    };
+    let positions: Vec<Vector3<f64>> = e
+        .spheres
+        .iter()
+        .map(|s| at(&s.pose))
+        .chain(e.cubes.iter().map(|c| at(&c.pose)))
+        .chain(e.cylinders.iter().map(|c| at(&c.pose)))
+        .chain(e.lines.iter().map(|l| placed(&l.pose, &l.points)))
+        .chain(e.triangles.iter().map(|t| placed(&t.pose, &t.points)))
+        .collect::<Option<_>>()?;
+    let mean = positions.iter().sum::<Vector3<f64>>() / positions.len() as f64;
+    (!positions.is_empty() && mean.iter().all(|v| v.is_finite())).then_some(mean)
 }
