@@ -289,7 +289,7 @@ fn overviews(report: &sweep::Report, root: &Path, plots: &Path, cancel: &wholear
         }
         let dir = root.join(&l.dir);
         let overview = dir.join("overview.png");
-        wholearm::review::overview(&dir.join("log.mcap"), &overview)?;
+        wholearm::review::overview_plot(&wholearm::review::figures(&dir.join("log.mcap"))?, &overview)?;
         if l.family.is_none() {
             std::fs::create_dir_all(plots).with_context(|| format!("creating {}", plots.display()))?;
             let copy = plots.join(format!("{}.png", l.scenario));

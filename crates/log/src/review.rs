@@ -11,6 +11,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use serde::Serialize;
 
@@ -351,12 +352,26 @@ fn clearance_of(m: &Decoded) -> Option<f64> {
     m.f64(MIN_CLEARANCE.log_name).filter(|c| near && c.is_finite())
 }
 
+/// The phases of a run, gathered from its states one tick at a time: each phase's name with the time of its first
+/// and its last tick, s, in the order they ran (a phase entered again is a new entry).
+#[derive(Clone, Debug, Default)]
+struct Phases(Vec<(String, f64, f64)>);
+
+impl Phases {
+    fn add(&mut self, phase: String, t: f64) {
+        match self.0.last_mut() {
+            Some(p) if p.0 == phase => p.2 = t,
+            _ => self.0.push((phase, t, t)),
+        }
+    }
+}
+
 /// A review built one message at a time ([`Reviewer::add`]), keeping only its figures: the phases, the extremes,
 /// the counts, one f64 per tick (the tick times, for their exact percentiles), and per contact-force series a
 /// histogram bounded by the forces' range (for their p99) — never the messages.
 #[derive(Clone, Debug, Default)]
 pub struct Reviewer {
-    phases: Vec<(String, f64, f64)>,
+    phases: Phases,
     min_clearance: Option<(f64, f64)>,
     max_penetration: (f64, f64),
     fallbacks: usize,
@@ -397,11 +412,7 @@ impl Reviewer {
         }
         let t = m.f64(state::T).unwrap_or(0.0);
         self.duration = t;
-        let phase = m.str(state::PHASE).unwrap_or_default();
-        match self.phases.last_mut() {
-            Some(p) if p.0 == phase => p.2 = t,
-            _ => self.phases.push((phase, t, t)),
-        }
+        self.phases.add(m.str(state::PHASE).unwrap_or_default(), t);
         if let Some(c) = clearance_of(m)
             && self.min_clearance.is_none_or(|(min, _)| c < min)
         {
@@ -453,7 +464,7 @@ impl Reviewer {
             verdict,
             duration: self.duration,
             ticks,
-            phases: self.phases,
+            phases: self.phases.0,
             timeouts: self.timeouts,
             min_clearance: self.min_clearance,
             max_penetration: self.max_penetration,
@@ -723,7 +734,7 @@ pub fn sensors_csv(f: &Figures, path: &Path) -> Result<(), ReviewError> {
 }
 
 /// Loads a system font for plot labels, once; plots lose their text if none is found.
-fn font() -> bool {
+pub(crate) fn font() -> bool {
     static LOADED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
     *LOADED.get_or_init(|| {
         let candidates = std::env::var("WHOLEARM_FONT").into_iter().chain(
@@ -751,8 +762,8 @@ fn font() -> bool {
 /// The per-tick series the plots draw, gathered one message at a time ([`Figures::add`]): a few f64s per tick
 /// (time, two task errors, clearance, penetration, tick time, and each actuator's fraction of travel; with contact
 /// forces, their time, each obstacle's force, the objects' total and the largest segment force; with a tip target,
-/// the true tip error at each 3-D frame, and with sensors the model error at each reading, 16 bytes a sample), so
-/// O(ticks) but small — about 8 × (6 + actuators + 3 + obstacles) bytes a tick, 50 MB for 300 000 ticks of a
+/// the true tip error at each 3-D frame, with sensors the model error at each reading, 16 bytes a sample, and with
+/// objects their heights at each 3-D frame; and the phases' times), so O(ticks) but small — about 8 × (6 + actuators + 3 + obstacles) bytes a tick, 50 MB for 300 000 ticks of a
 /// nine-actuator arm among three obstacles — and never the messages.
 #[derive(Clone, Debug, Default)]
 pub struct Figures {
@@ -780,6 +791,13 @@ pub struct Figures {
     true_tip_error: Vec<(usize, f64)>,
     tip_model_error: Vec<(usize, f64)>,
     shape_model_error: Vec<(usize, f64)>,
+    /// The phases (their bands on the plots).
+    phases: Phases,
+    /// The objects' rise (empty without objects): the time of each `/scene/objects` message (its tick's), and per
+    /// object, in the order first seen, its name, its first height (its position's z, m) and its height above that
+    /// at each of those times (NaN where the message does not have it).
+    object_t: Vec<f64>,
+    objects: Vec<(String, f64, Vec<f64>)>,
 }
 
 impl Figures {
@@ -788,6 +806,10 @@ impl Figures {
     pub fn add(&mut self, m: &Decoded) {
         if m.topic == topic::CONTACT {
             self.contact(m);
+            return;
+        }
+        if m.topic == topic::OBJECTS {
+            self.object_heights(m);
             return;
         }
         // A tick's messages follow its state: the sensors and the frames belong to the last state's tick.
@@ -824,6 +846,7 @@ impl Figures {
         let Some(t) = m.f64(state::T) else { return };
         let nan = f64::NAN;
         self.t.push(t);
+        self.phases.add(m.str(state::PHASE).unwrap_or_default(), t);
         self.position_error.push(m.f64(POSITION_ERROR.log_name).unwrap_or(nan));
         self.point_error.push(m.f64(POINT_ERROR.log_name).unwrap_or(nan));
         self.clearance.push(clearance_of(m).unwrap_or(nan));
@@ -870,6 +893,31 @@ impl Figures {
     /// Contact-force samples gathered (0 for a log without them).
     pub fn contact_ticks(&self) -> usize {
         self.contact_t.len()
+    }
+
+    /// The objects' heights from a `/scene/objects` message, at its tick's time (a message that does not read as a
+    /// `foxglove.SceneUpdate`, or has no object, adds nothing).
+    fn object_heights(&mut self, m: &Decoded) {
+        let Ok(update) = m.decode::<foxglove::messages::SceneUpdate>() else { return };
+        let heights: Vec<(&str, f64)> =
+            update.entities.iter().filter_map(|e| Some((e.id.as_str(), scene::entity_position(e)?.z))).collect();
+        if heights.is_empty() {
+            return;
+        }
+        for (id, z) in &heights {
+            if !self.objects.iter().any(|(name, _, _)| name == id) {
+                self.objects.push((id.to_string(), *z, vec![f64::NAN; self.object_t.len()]));
+            }
+        }
+        self.object_t.push(self.t.last().copied().unwrap_or(0.0));
+        for (name, start, rise) in &mut self.objects {
+            rise.push(heights.iter().find(|(id, _)| id == name).map_or(f64::NAN, |(_, z)| z - *start));
+        }
+    }
+
+    /// Objects seen (0 for a log without: no object figure).
+    pub fn objects_seen(&self) -> usize {
+        self.objects.len()
     }
 
     fn contact(&mut self, m: &Decoded) {
@@ -953,7 +1001,7 @@ fn segments<'a>(x: &'a [f64], y: &'a [f64]) -> impl Iterator<Item = Vec<(f64, f6
     })
 }
 
-/// A line chart of series over a shared time axis `x`.
+/// A line chart of series over a shared time axis `x`, on the bands of `phases`.
 fn line_chart<DB: DrawingBackend>(
     area: &DrawingArea<DB, plotters::coord::Shift>,
     title: &str,
@@ -961,21 +1009,72 @@ fn line_chart<DB: DrawingBackend>(
     x: &[f64],
     data: &Series,
     bounds: Option<(f64, f64)>,
+    phases: &[(String, f64, f64)],
 ) -> Result<(), String>
 where
     DB::ErrorType: 'static,
 {
     let lines: Lines = data.iter().map(|(name, s)| (name.clone(), x, *s)).collect();
-    lines_chart(area, title, y_label, &lines, bounds)
+    lines_chart(area, title, y_label, &lines, bounds, phases)
 }
 
-/// A line chart of series, each over its own time axis; `bounds` drawn as horizontal lines.
+/// The colours of the phases' bands on the time-series plots, alternating.
+const PHASE_BANDS: [RGBColor; 2] = [RGBColor(226, 234, 250), RGBColor(250, 240, 220)];
+
+/// Each phase's band over the time axis `x0..x1`: from its first tick to the next phase's first tick (the last to
+/// its own last tick), clipped to the axis; empty bands left out.
+fn bands(phases: &[(String, f64, f64)], (x0, x1): (f64, f64)) -> Vec<(&str, f64, f64)> {
+    let ends = phases.iter().skip(1).map(|p| p.1).chain(phases.last().map(|p| p.2));
+    phases
+        .iter()
+        .zip(ends)
+        .map(|((name, start, _), end)| (name.as_str(), start.max(x0), end.min(x1)))
+        .filter(|(_, a, b)| a.is_finite() && b.is_finite() && b > a)
+        .collect()
+}
+
+/// Draws `bands` on `chart` over its height `y` (bottom, top), alternating colours, each named at its top (with
+/// `text`) where it is wide enough.
+fn draw_bands<DB: DrawingBackend>(
+    chart: &mut ChartContext<DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    bands: &[(&str, f64, f64)],
+    y: (f64, f64),
+    text: bool,
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let band = |(i, (_, a, b)): (usize, &(&str, f64, f64))| {
+        Rectangle::new([(*a, y.0), (*b, y.1)], PHASE_BANDS[i % 2].filled())
+    };
+    chart.draw_series(bands.iter().enumerate().map(band)).map_err(|e| e.to_string())?;
+    if !text {
+        return Ok(());
+    }
+    let style = ("sans-serif", 11).into_font().color(&RGBColor(90, 90, 90));
+    let wide: Vec<&(&str, f64, f64)> = bands
+        .iter()
+        .filter(|(name, a, b)| {
+            let width = chart.backend_coord(&(*b, y.1)).0 - chart.backend_coord(&(*a, y.1)).0;
+            width > 7 * name.chars().count() as i32 + 8
+        })
+        .collect();
+    let label = |(name, a, _): &(&str, f64, f64)| {
+        EmptyElement::at((*a, y.1)) + Text::new(name.to_string(), (4, 3), style.clone())
+    };
+    chart.draw_series(wide.into_iter().map(label)).map_err(|e| e.to_string())?;
+    Ok(())
+}
+
+/// A line chart of series, each over its own time axis, on the bands of `phases` (alternating colours, each named
+/// at its top where it is wide enough); `bounds` drawn as horizontal lines.
 fn lines_chart<DB: DrawingBackend>(
     area: &DrawingArea<DB, plotters::coord::Shift>,
     title: &str,
     y_label: &str,
     data: &Lines,
     bounds: Option<(f64, f64)>,
+    phases: &[(String, f64, f64)],
 ) -> Result<(), String>
 where
     DB::ErrorType: 'static,
@@ -993,7 +1092,10 @@ where
         (y0, y1) = (y0.min(a), y1.max(b));
     }
     if !x0.is_finite() {
-        (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
+        // No data: the phases' time, if any.
+        let span = phases.first().zip(phases.last()).map(|(a, b)| (a.1, b.2)).filter(|(a, b)| b > a);
+        let (a, b) = span.unwrap_or((0.0, 1.0));
+        (x0, x1, y0, y1) = (a, b, 0.0, 1.0);
     }
     let pad = ((y1 - y0) * 0.05).max(1e-9);
     let mut builder = ChartBuilder::on(area);
@@ -1003,6 +1105,7 @@ where
     }
     let mut chart =
         builder.build_cartesian_2d(x0..x1.max(x0 + 1e-9), (y0 - pad)..(y1 + pad)).map_err(|e| e.to_string())?;
+    draw_bands(&mut chart, &bands(phases, (x0, x1.max(x0 + 1e-9))), (y0 - pad, y1 + pad), text)?;
     let mut mesh = chart.configure_mesh();
     mesh.light_line_style(TRANSPARENT);
     if text {
@@ -1107,7 +1210,8 @@ where
     Ok(())
 }
 
-fn draw(
+/// Draws a PNG of `size` at `path` with `f`, on white.
+pub(crate) fn draw(
     path: &Path,
     size: (u32, u32),
     f: impl FnOnce(&DrawingArea<BitMapBackend, plotters::coord::Shift>) -> Result<(), String>,
@@ -1223,55 +1327,77 @@ pub fn rate_grid_plot(
 }
 
 /// Renders `tip_error.png`, `clearance.png`, `actuators.png`, `tick_latency.png`, when the log has contact
-/// forces `contact.png`, and when it has sensor readings `sensors.png` (the true tip error, the controller's measured
-/// one and its estimated model errors) into `dir`.
+/// forces `contact.png`, when it has sensor readings `sensors.png` (the true tip error, the controller's measured
+/// one and its estimated model errors), and when it has objects `object.png` (their rise and the contact force on
+/// them) into `dir`; the time series on bands of the run's phases.
 pub fn plot(f: &Figures, dir: &Path) -> Result<Vec<PathBuf>, ReviewError> {
     std::fs::create_dir_all(dir).map_err(write_err(dir))?;
     let size = (900, 500);
     let files = ["tip_error.png", "clearance.png", "actuators.png", "tick_latency.png"].map(|n| dir.join(n));
-    let t = &f.t;
-    draw(&files[0], size, |a| line_chart(a, "task errors", "m", t, &errors(f), None))?;
-    draw(&files[1], size, |a| line_chart(a, "clearance and penetration", "m", t, &clearance(f), None))?;
+    let (t, phases) = (&f.t, &f.phases.0[..]);
+    draw(&files[0], size, |a| line_chart(a, "task errors", "m", t, &errors(f), None, phases))?;
+    draw(&files[1], size, |a| line_chart(a, "clearance and penetration", "m", t, &clearance(f), None, phases))?;
     draw(&files[2], size, |a| {
-        line_chart(a, "actuators against their travel", "fraction of travel", t, &actuators(f), Some((0.0, 1.0)))
+        let title = "actuators against their travel";
+        line_chart(a, title, "fraction of travel", t, &actuators(f), Some((0.0, 1.0)), phases)
     })?;
     draw(&files[3], size, |a| latency(a, f))?;
     let mut files = files.to_vec();
     if f.contact_ticks() > 0 {
         let path = dir.join("contact.png");
-        draw(&path, size, |a| line_chart(a, "contact forces", "N", &f.contact_t, &contact_forces(f), None))?;
+        draw(&path, size, |a| line_chart(a, "contact forces", "N", &f.contact_t, &contact_forces(f), None, phases))?;
         files.push(path);
     }
     if f.sensor_readings() > 0 {
         let path = dir.join("sensors.png");
         let series = f.sensor_series();
         let lines: Lines = series.iter().map(|(name, x, y)| (name.to_string(), &x[..], &y[..])).collect();
-        draw(&path, size, |a| lines_chart(a, "tip errors with sensors", "m", &lines, None))?;
+        draw(&path, size, |a| lines_chart(a, "tip errors with sensors", "m", &lines, None, phases))?;
+        files.push(path);
+    }
+    if f.objects_seen() > 0 {
+        let path = dir.join("object.png");
+        draw(&path, (900, 700), |a| object_chart(a, f))?;
         files.push(path);
     }
     Ok(files)
 }
 
-/// One overview figure of a run, from its log (streamed): the four plots in a 2 × 2 grid.
-pub fn overview(log: &Path, path: &Path) -> Result<(), ReviewError> {
-    let f = figures(log)?;
+/// The objects' figure: each object's rise (its height above where it started) and, where the log has contact
+/// forces, the total contact force on the objects (the squeeze) under it, on one time axis.
+fn object_chart<DB: DrawingBackend>(area: &DrawingArea<DB, plotters::coord::Shift>, f: &Figures) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let phases = &f.phases.0[..];
+    let rise: Lines = f
+        .objects
+        .iter()
+        .map(|(name, _, rise)| (format!("{name}: height above its start (m)"), &f.object_t[..], &rise[..]))
+        .collect();
+    if f.contact_ticks() == 0 {
+        return lines_chart(area, "object rise", "m", &rise, None, phases);
+    }
+    let (top, bottom) = area.split_vertically(area.dim_in_pixel().1 / 2);
+    lines_chart(&top, "object rise", "m", &rise, None, phases)?;
+    let force: Series = vec![("on the objects, total (N)".into(), &f.object_force)];
+    line_chart(&bottom, "contact force on the objects", "N", &f.contact_t, &force, None, phases)
+}
+
+/// One overview figure of a run, from its plots' series: the task errors, the clearance, the actuators and the
+/// tick latency in a 2 × 2 grid, the line charts on the phases' bands.
+pub fn overview_plot(f: &Figures, path: &Path) -> Result<(), ReviewError> {
     if let Some(dir) = path.parent() {
         std::fs::create_dir_all(dir).map_err(write_err(dir))?;
     }
-    let t = &f.t;
+    let (t, phases) = (&f.t, &f.phases.0[..]);
     draw(path, (1000, 640), |root| {
         let areas = root.split_evenly((2, 2));
-        line_chart(&areas[0], "task errors", "m", t, &errors(&f), None)?;
-        line_chart(&areas[1], "clearance and penetration", "m", t, &clearance(&f), None)?;
-        line_chart(
-            &areas[2],
-            "actuators against their travel",
-            "fraction of travel",
-            t,
-            &actuators(&f),
-            Some((0.0, 1.0)),
-        )?;
-        latency(&areas[3], &f)
+        line_chart(&areas[0], "task errors", "m", t, &errors(f), None, phases)?;
+        line_chart(&areas[1], "clearance and penetration", "m", t, &clearance(f), None, phases)?;
+        let title = "actuators against their travel";
+        line_chart(&areas[2], title, "fraction of travel", t, &actuators(f), Some((0.0, 1.0)), phases)?;
+        latency(&areas[3], f)
     })
 }
 
@@ -1321,6 +1447,69 @@ mod tests {
     fn state(t: f64, d: &wholearm_core::control::Diagnostics) -> Decoded {
         let record = crate::record::TickRecord { t, phase: "reach", diagnostics: *d, ..Default::default() };
         crate::read::decoded(topic::STATE, (t * 1e9) as u64, &crate::writer::controller_state(&record))
+    }
+
+    /// A state at `t` in `phase` with a tip error.
+    fn phase_state(t: f64, phase: &'static str) -> Decoded {
+        let mut record = crate::record::TickRecord { t, phase, ..Default::default() };
+        record.diagnostics.errors.position = 0.01 * t;
+        crate::read::decoded(topic::STATE, (t * 1e9) as u64, &crate::writer::controller_state(&record))
+    }
+
+    /// The colours of a row of a PNG: how many pixels have each band's colour.
+    fn band_pixels(path: &Path, row: u32) -> [usize; 2] {
+        let png = image::open(path).unwrap().to_rgb8();
+        PHASE_BANDS.map(|RGBColor(r, g, b)| (0..png.width()).filter(|&x| png.get_pixel(x, row).0 == [r, g, b]).count())
+    }
+
+    /// The time-series plots shade each phase in a band of alternating colour over its time: two phases of equal
+    /// length, two bands of equal width; one phase, one colour.
+    #[test]
+    fn the_plots_shade_the_phases() {
+        let dir = std::env::temp_dir().join(format!("wholearm-bands-{}", std::process::id()));
+        for (name, phases) in [("two", ["approach", "wrap"]), ("one", ["approach", "approach"])] {
+            let mut f = Figures::default();
+            for k in 0..=1000 {
+                let t = 0.01 * k as f64;
+                f.add(&phase_state(t, if t < 5.0 { phases[0] } else { phases[1] }));
+            }
+            let files = plot(&f, &dir.join(name)).unwrap();
+            for file in files.iter().filter(|p| !p.ends_with("tick_latency.png")) {
+                let [first, second] = band_pixels(file, 400);
+                if name == "two" {
+                    let share = first as f64 / (first + second) as f64;
+                    assert!(first > 200 && (share - 0.5).abs() < 0.03, "{file:?}: {first} and {second} pixels");
+                } else {
+                    assert!(first > 400 && second == 0, "{file:?}: {first} and {second} pixels");
+                }
+            }
+            assert_eq!(band_pixels(&files[3], 400), [0, 0], "no bands on the latency histogram");
+        }
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    /// An object's rise is its height above where it was first logged, at the times of its tick; a log with
+    /// objects gets the object figure.
+    #[test]
+    fn the_figures_follow_the_objects_rise() {
+        use wholearm_core::world::ObstacleShape;
+        let mut f = Figures::default();
+        let can = ObstacleShape::Cylinder { radius: 0.04, half_length: 0.06 };
+        for (k, z) in [0.1, 0.1, 0.12, 0.16].into_iter().enumerate() {
+            let t = 0.02 * k as f64;
+            f.add(&phase_state(t, "lift"));
+            let pose = nalgebra::Isometry3::translation(0.4, 0.1, z);
+            let entity = scene::shape_entity("can", &can, &pose, scene::color(0.2, 0.6, 0.9, 0.9), 0);
+            let update = foxglove::messages::SceneUpdate { deletions: vec![], entities: vec![entity] };
+            f.add(&crate::read::decoded(topic::OBJECTS, 0, &update));
+        }
+        assert_eq!((f.objects_seen(), &f.object_t[..]), (1, &[0.0, 0.02, 0.04, 0.06][..]));
+        let rise = &f.objects[0].2;
+        assert!(rise.iter().zip([0.0, 0.0, 0.02, 0.06]).all(|(a, b)| (a - b).abs() < 1e-12), "{rise:?}");
+        let dir = std::env::temp_dir().join(format!("wholearm-rise-{}", std::process::id()));
+        let files = plot(&f, &dir).unwrap();
+        assert!(files.last().unwrap().ends_with("object.png"), "{files:?}");
+        std::fs::remove_dir_all(&dir).ok();
     }
 
     /// The review's sensing figures come from the ticks a sensor was used on: the largest model errors and when,
