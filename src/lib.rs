@@ -19,7 +19,7 @@
 pub use wholearm_core::{actuation, control, file, kinematics, rng, robot, stats, world};
 pub use wholearm_ffi as ffi;
 pub use wholearm_log as log;
-pub use wholearm_log::review;
+pub use wholearm_log::{render, review};
 pub use wholearm_outcome as outcome;
 pub use wholearm_plan as plan;
 /// The bridge from a scenario's task to a plan (wholearm-sim).

@@ -28,7 +28,7 @@ const CORE_EXTERNAL: &[&str] = &["clarabel", "nalgebra", "parry3d-f64", "serde",
 const MODULES: &[(&str, &[&str])] = &[
     ("crates/core/src", &["file", "rng", "stats", "kinematics", "actuation", "robot", "world", "control"]),
     ("crates/plan/src", &["planner", "task", "sqp", "arm", "ik", "reach", "explore", "grasp"]),
-    ("crates/log/src", &["messages", "scene", "record", "read", "provenance", "writer", "review"]),
+    ("crates/log/src", &["messages", "scene", "record", "read", "provenance", "writer", "review", "render"]),
     ("crates/sim/src", &["bench", "scenario", "plan", "scene", "sensors", "plant", "probe", "run", "sweep", "soak"]),
     ("python/src", &["errors", "arrays", "robot", "control", "sim", "log"]),
 ];

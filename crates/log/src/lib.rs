@@ -24,6 +24,9 @@
 //! table `wholearm_core::control::telemetry` (its [`Field::log_name`](wholearm_core::control::telemetry::Field)s),
 //! and the state's other fields are named in [`messages::state`]: writer, reader, review and tests use those names.
 //!
+//! The 3-D channels are drawn without Foxglove too: [`render`] turns them into pictures of the arm (a review's at
+//! each phase and its animation of the run, a sweep's contact sheet of every run's final state).
+//!
 //! Why the official Foxglove SDK (`foxglove` crate, default features off, `derive` and `zstd` on): it provides the
 //! well-known schemas exactly as Foxglove expects them (no hand-maintained copies to drift), embeds each
 //! channel's schema in the file, derives schemas for wholearm's own structs, and writes through the same `mcap`
@@ -35,6 +38,7 @@ pub mod messages;
 pub mod provenance;
 pub mod read;
 pub mod record;
+pub mod render;
 pub mod review;
 pub mod scene;
 pub mod writer;
