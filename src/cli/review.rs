@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use wholearm::review;
+use wholearm::{render, review};
 
 /// Arguments of `wholearm review`.
 #[derive(clap::Args)]
@@ -13,20 +13,22 @@ pub struct ReviewArgs {
     /// Write the per-tick channels as CSV into this directory.
     #[arg(long)]
     pub csv: Option<PathBuf>,
-    /// Render PNG plots into this directory.
+    /// Render PNG plots into this directory, with pictures of the scene at each phase change and at the end
+    /// (scene-NN-<phase>.png) and the run as an animation (run.gif).
     #[arg(long)]
     pub plot: Option<PathBuf>,
 }
 
 pub fn review(args: &ReviewArgs) -> anyhow::Result<()> {
-    // One streaming pass for the summary (and the plots' series), one more for the CSV's columns and one for its
-    // rows: memory stays bounded by what the review keeps, whatever the log's size.
+    // One streaming pass for the summary (and the plots' series and the pictures' scenes), one more for the CSV's
+    // columns and one for its rows: memory stays bounded by what the review keeps, whatever the log's size.
     let mut reviewer = review::Reviewer::default();
-    let mut figures = args.plot.as_ref().map(|_| review::Figures::default());
+    let mut figures = args.plot.as_ref().map(|_| (review::Figures::default(), render::Pictures::default()));
     let end = wholearm::log::read::stream(&args.log, |m| {
         reviewer.add(&m);
-        if let Some(f) = figures.as_mut() {
+        if let Some((f, p)) = figures.as_mut() {
             f.add(&m);
+            p.add(&m);
         }
     })?;
     super::emit(review::text(&reviewer.finish(&end)).trim_end())?;
@@ -47,8 +49,20 @@ pub fn review(args: &ReviewArgs) -> anyhow::Result<()> {
             super::emit(&format!("  wrote {}", f.display()))?;
         }
     }
-    if let (Some(dir), Some(f)) = (&args.plot, &figures) {
-        for f in review::plot(f, dir)? {
+    if let (Some(dir), Some((f, pictures))) = (&args.plot, figures) {
+        let mut files = review::plot(&f, dir)?;
+        if let Some((n, topic, error)) = pictures.unreadable() {
+            let first = format!("the first on {topic}: {error}");
+            super::emit(&format!(
+                "  {n} scene messages are not foxglove.SceneUpdate ({first}); the pictures leave them out"
+            ))?;
+        }
+        if pictures.unpictured() > 0 {
+            let (n, most) = (pictures.unpictured(), render::MAX_PHASE_PICTURES);
+            super::emit(&format!("  {n} later phase changes not pictured (at most {most} phases are)"))?;
+        }
+        files.extend(pictures.write(dir)?);
+        for f in files {
             super::emit(&format!("  wrote {}", f.display()))?;
         }
     }

@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
+use wholearm::render;
 use wholearm::sweep::{self, Report};
 
 /// Arguments of `wholearm sweep`.
@@ -31,7 +32,8 @@ pub struct SweepArgs {
     #[arg(long, value_enum, default_value = "all")]
     pub logs: LogsArg,
     /// Overview plot of each run with a log (runs/.../overview.png; read back from its log, so about as long as
-    /// the log took to write): all, or none.
+    /// the log took to write) and the contact sheet of every run's final state (plots/contact-sheet.png): all, or
+    /// none.
     #[arg(long, value_enum, default_value = "all")]
     pub overviews: Overviews,
 }
@@ -280,23 +282,43 @@ fn family_plots(report: &sweep::Report, plots: &Path, cancel: &wholearm::run::Ca
     Ok(())
 }
 
-/// One overview plot per run with a log, beside it (in parallel); for stand-alone scenarios also in plots/.
+/// One overview plot per run with a log, beside it, and the contact sheet of every run's final state
+/// (`plots/contact-sheet.png`; a sweep of more than [`render::SHEET_TILES`] runs pages it, `contact-sheet-2.png`
+/// and on); each log is read once, the runs of a page in parallel, so a sheet's pictures are all that is held.
 fn overviews(report: &sweep::Report, root: &Path, plots: &Path, cancel: &wholearm::run::Cancel) -> anyhow::Result<()> {
     use rayon::prelude::*;
-    report.runs.par_iter().filter(|l| l.log && !l.dir.is_empty()).try_for_each(|l| -> anyhow::Result<()> {
+    std::fs::create_dir_all(plots).with_context(|| format!("creating {}", plots.display()))?;
+    for (page, runs) in report.runs.chunks(render::SHEET_TILES).enumerate() {
+        let tiles = runs.par_iter().map(|l| run_tile(l, root, plots, cancel)).collect::<anyhow::Result<Vec<_>>>()?;
         if cancel.is_cancelled() {
             return Ok(());
         }
+        let name = if page == 0 { "contact-sheet.png".to_string() } else { format!("contact-sheet-{}.png", page + 1) };
+        render::contact_sheet(&plots.join(name), &tiles)?;
+    }
+    Ok(())
+}
+
+/// A run's tile of the contact sheet; for a run with a log, its overview plot beside the log (for stand-alone
+/// scenarios also in plots/), from the same pass over the log as the tile's picture.
+fn run_tile(
+    l: &sweep::RunLine,
+    root: &Path,
+    plots: &Path,
+    cancel: &wholearm::run::Cancel,
+) -> anyhow::Result<render::SheetTile> {
+    let mut picture = None;
+    if l.log && !l.dir.is_empty() && !cancel.is_cancelled() {
         let dir = root.join(&l.dir);
         let overview = dir.join("overview.png");
-        wholearm::review::overview_plot(&wholearm::review::figures(&dir.join("log.mcap"))?, &overview)?;
+        picture = Some(render::overview_and_tile(&dir.join("log.mcap"), &overview)?);
         if l.family.is_none() {
-            std::fs::create_dir_all(plots).with_context(|| format!("creating {}", plots.display()))?;
             let copy = plots.join(format!("{}.png", l.scenario));
             std::fs::copy(&overview, &copy).with_context(|| format!("writing {}", copy.display()))?;
         }
-        Ok(())
-    })
+    }
+    let colour = render::Verdict::of(&l.verdict, l.unexpected);
+    Ok(render::SheetTile { name: l.scenario.clone(), verdict: l.verdict.clone(), colour, picture })
 }
 
 /// Most bytes of one report `merge` reads: a sweep's report is some hundreds of bytes a run, so this holds

@@ -356,7 +356,7 @@ fn a_full_disk_is_one_error_with_its_os_reason() {
 
 /// The setup of a synthetic log of the OctArm at 500 Hz, 3-D frames every 10 ticks, at the origin, with nothing
 /// around it, nothing dropped.
-fn synthetic_setup(path: &std::path::Path, scenario: &str) -> wholearm::log::LogSetup {
+pub(crate) fn synthetic_setup(path: &std::path::Path, scenario: &str) -> wholearm::log::LogSetup {
     wholearm::log::LogSetup {
         path: path.to_path_buf(),
         scenario: scenario.into(),

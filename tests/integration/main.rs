@@ -14,6 +14,7 @@ mod ffi_sensors;
 mod grasps;
 mod jacobians;
 mod logs;
+mod pictures;
 mod poses;
 mod provenance;
 mod robot_files;

@@ -215,6 +215,18 @@ fn logs_are_kept_as_asked_and_the_index_lists_every_run() {
         assert_eq!(r["failed"].is_empty(), !failed, "{r:?}");
         assert!(r["drawn"].starts_with("criteria.position_tolerance="), "{r:?}");
     }
+    // The contact sheet: a tile per run in the report's order, row by row (4 to a row), framed green for a pass and
+    // red for a failure; a passed run kept no log, so its tile is grey inside.
+    let sheet = image::open(t.path("f/plots/contact-sheet.png")).unwrap().to_rgb8();
+    let (cell, tile) = (wholearm::render::SHEET_CELL, wholearm::render::TILE);
+    assert_eq!(sheet.dimensions(), (4 * cell.0, 3 * cell.1));
+    for (k, r) in rows.iter().enumerate() {
+        let (x, y) = ((k % 4) as u32 * cell.0, (k / 4) as u32 * cell.1);
+        let frame = if r["passed"] == "true" { [40, 160, 60] } else { [210, 40, 40] };
+        assert_eq!(sheet.get_pixel(x + 1, y + tile.1 / 2).0, frame, "tile {k}: {r:?}");
+        let inside = sheet.get_pixel(x + cell.0 / 2 + 25, y + tile.1 / 2 - 30).0;
+        assert_eq!(inside == [225, 225, 225], r["log"] == "false", "tile {k}: {inside:?}, {r:?}");
+    }
     // The family's rate against each drawn field and the pair, and its interval and failures in the report.
     for plot in [
         "rate-criteria-position_tolerance.png",
@@ -235,6 +247,7 @@ fn logs_are_kept_as_asked_and_the_index_lists_every_run() {
     let (code, out, err) = wholearm_in(&cwd, &["sweep", &t.str("in"), "--logs", "none", "--out", &t.str("n/sweep")]);
     assert_eq!(code, 0, "{out}{err}");
     assert!(index(&t.path("n/sweep.csv")).iter().all(|r| r["log"] == "false"));
+    assert!(t.path("n/plots/contact-sheet.png").is_file(), "a sheet of runs without logs");
     let logs: Vec<_> = walk(&t.path("n"))
         .into_iter()
         .filter(|p| p.extension().is_some_and(|e| e == "mcap" || e == "png") && !p.starts_with(t.path("n/plots")))
