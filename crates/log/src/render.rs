@@ -165,7 +165,7 @@ pub enum Layer {
 }
 
 impl Layer {
-    /// The scene topics, in the order of their layers' key.
+    /// The scene topics: an entity's key in a [`Scene`] is its topic's index here and its id.
     const TOPICS: [&'static str; 4] = [topic::OBSTACLES, topic::OBJECTS, topic::ARM, topic::TARGET_MARKERS];
 
     /// The layer of entity `id` on the scene topic with index `k` of [`Layer::TOPICS`].
