@@ -15,6 +15,7 @@ mod grasps;
 mod jacobians;
 mod live;
 mod logs;
+mod pictures;
 mod poses;
 mod provenance;
 mod robot_files;
