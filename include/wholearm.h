@@ -37,7 +37,8 @@
  * Live view (a library built with `cargo build --release -p wholearm-ffi --features live`; define WHOLEARM_LIVE before
  * including this header): wa_live_start serves the controller's ticks over the Foxglove WebSocket protocol (open
  * ws://host:port in Foxglove) until wa_live_stop; a tick only copies a record into a bounded queue (full: dropped and
- * counted) and never waits on a viewer. Both allocate: call them outside the real-time section.
+ * counted; no allocation, a brief lock shared with the view's writer thread) and never waits on a viewer. Starting
+ * and stopping allocate: call them outside the real-time section.
  *
  * Thread safety: a controller handle is not thread-safe. Use each handle from one thread at a time (it may move
  * between threads, e.g. created on one and ticked on the real-time thread); different handles are independent
@@ -873,7 +874,8 @@ int32_t wa_controller_new_from_toml(uint32_t abi_version,
                                     struct WaController **out);
 
 /**
- * Frees a controller (null is allowed).
+ * Frees a controller (null is allowed). With a live view attached it stops the view first, as `wa_live_stop`
+ * does (it may block up to two seconds while viewers get what is queued for them).
  */
 void wa_controller_free(struct WaController *controller);
 
@@ -1009,7 +1011,8 @@ int32_t wa_clear_command(struct WaController *controller);
  * Returns `WA_OK`, `WA_LIMITS_ACTIVE` or `WA_FALLBACK` (rates valid, within the rate limits, keeping the travel),
  * `WA_ERR_INPUT` (input rejected: the rates hold the safe hold command), or another negative code (the rates are
  * zeros if the buffer could be written). After `WA_ERR_PANIC` every later tick of the handle returns it with zero
- * rates. Allocates nothing and takes no lock.
+ * rates. Allocates nothing and takes no lock; with a live view attached (`wa_live_start`) it also queues the
+ * tick's record, which allocates nothing but shares a brief lock with the view's writer thread (and may wake it).
  */
 int32_t wa_tick(struct WaController *controller,
                 const double *measured,
@@ -1121,7 +1124,9 @@ int32_t wa_swap_cloud(struct WaController *controller,
  * the robot at the origin and the obstacles set at this call (those the caller moves, up to 8, where they are at
  * each tick). A tick copies its record into a bounded queue of
  * a quarter of a second of ticks and never waits: a full queue drops the record and counts it. A viewer that
- * stalls loses its oldest messages and stays connected. Starting again replaces the view.
+ * stalls loses its oldest messages and stays connected. A tick that queues its record allocates nothing but
+ * shares a brief lock with the view's writer thread. Starting again replaces the view (on the same address the
+ * old server may hold the port a moment longer: `WA_ERR_IO`, try again).
  *
  * Returns `WA_OK`; `WA_ERR_NULL` (null handle), `WA_ERR_INVALID` (an address that is not "host:port" with an IP
  * host, or `dt` not finite and positive), `WA_ERR_IO` (the address cannot be served: taken, or not this

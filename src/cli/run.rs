@@ -254,7 +254,16 @@ fn run_watched(s: &Scenario, args: &RunArgs, out: &Path, cancel: &Cancel) -> any
     if let Some(wait) = args.wait_viewer {
         let wait = Duration::try_from_secs_f64(wait)
             .map_err(|_| anyhow::anyhow!("--wait-viewer {wait}: not a number of seconds ≥ 0"))?;
-        let seen = recorder.wait_for_viewer(wait);
+        // In steps, so that a stop signal ends the wait.
+        let until = Instant::now() + wait;
+        let mut seen = false;
+        while !seen && !cancel.is_cancelled() {
+            let left = until.saturating_duration_since(Instant::now());
+            seen = recorder.wait_for_viewer(left.min(Duration::from_millis(100)));
+            if left.is_zero() {
+                break;
+            }
+        }
         super::emit(if seen { "  a viewer subscribed: running" } else { "  no viewer subscribed: running anyway" })?;
     }
     let pace = args.realtime.then(Instant::now);

@@ -291,18 +291,22 @@ fn a_stalled_or_vanished_viewer_neither_blocks_the_run_nor_costs_the_log() {
     assert!(times.windows(2).all(|w| w[0] < w[1]), "in order, none twice");
 }
 
-/// An address that is taken is an error naming it, not a panic or a silent run without a view.
+/// An address that is taken is an error naming it, not a panic or a silent run without a view, and the log file
+/// an earlier run left where the new one would go is left as it was.
 #[test]
 fn a_taken_address_is_an_error_naming_it() {
     let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
     let addr: SocketAddr = taken.local_addr().unwrap();
-    let mut setup = live_setup(None, 16, Backpressure::Drop);
+    let earlier = tempdir("live-taken").join("log.mcap");
+    std::fs::write(&earlier, b"an earlier run's log").unwrap();
+    let mut setup = live_setup(Some(&earlier), 16, Backpressure::Drop);
     setup.live = Some(LiveSetup::at(addr));
     match Recorder::start(setup) {
         Err(e @ LogError::Live { .. }) => assert!(e.to_string().contains(&addr.to_string()), "{e}"),
         Err(e) => panic!("another error: {e}"),
         Ok(_) => panic!("served on a taken address"),
     }
+    assert_eq!(std::fs::read(&earlier).unwrap(), b"an earlier run's log");
 }
 
 /// `wholearm run SCENARIO --live 127.0.0.1:0 --wait-viewer 60 --realtime`: prints the address, waits for the viewer,

@@ -478,6 +478,10 @@ pub struct WaController {
     /// The live view, if one is attached ([`wa_live_start`]).
     #[cfg(feature = "live")]
     live: Option<Box<live::Live>>,
+    /// A live view that panicked inside a tick: kept, not dropped there (its drop joins a thread and lingers),
+    /// until `wa_live_stop` or `wa_controller_free`.
+    #[cfg(feature = "live")]
+    retired: Option<Box<live::Live>>,
 }
 
 thread_local! {
@@ -591,6 +595,8 @@ fn create(robot: Result<Robot, String>, config: Option<&WaConfig>, out: *mut *mu
         poisoned: false,
         #[cfg(feature = "live")]
         live: None,
+        #[cfg(feature = "live")]
+        retired: None,
     });
     unsafe { *out = Box::into_raw(handle) };
     WA_OK
@@ -668,7 +674,8 @@ fn create_with(
     })
 }
 
-/// Frees a controller (null is allowed).
+/// Frees a controller (null is allowed). With a live view attached it stops the view first, as `wa_live_stop`
+/// does (it may block up to two seconds while viewers get what is queued for them).
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn wa_controller_free(controller: *mut WaController) {
     let _ = catch_unwind(AssertUnwindSafe(|| {
@@ -1083,7 +1090,8 @@ pub unsafe extern "C" fn wa_clear_command(controller: *mut WaController) -> i32 
 /// Returns `WA_OK`, `WA_LIMITS_ACTIVE` or `WA_FALLBACK` (rates valid, within the rate limits, keeping the travel),
 /// `WA_ERR_INPUT` (input rejected: the rates hold the safe hold command), or another negative code (the rates are
 /// zeros if the buffer could be written). After `WA_ERR_PANIC` every later tick of the handle returns it with zero
-/// rates. Allocates nothing and takes no lock.
+/// rates. Allocates nothing and takes no lock; with a live view attached (`wa_live_start`) it also queues the
+/// tick's record, which allocates nothing but shares a brief lock with the view's writer thread (and may wake it).
 #[unsafe(no_mangle)]
 #[allow(clippy::too_many_arguments)]
 pub unsafe extern "C" fn wa_tick(
@@ -1115,9 +1123,11 @@ pub unsafe extern "C" fn wa_tick(
             #[cfg(feature = "live")]
             Ok(code) if code >= 0 || code == WA_ERR_INPUT => {
                 if let Some(mut live) = c.live.take() {
-                    // A panic in the view loses the view, not the tick.
+                    // A panic in the view loses the view, not the tick (nor its time: it is freed later).
                     if catch_unwind(AssertUnwindSafe(|| live.record(c, dt))).is_ok() {
                         c.live = Some(live);
+                    } else {
+                        c.retired = Some(live);
                     }
                 }
                 code

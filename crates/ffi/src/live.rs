@@ -46,7 +46,9 @@ impl Live {
 /// the robot at the origin and the obstacles set at this call (those the caller moves, up to 8, where they are at
 /// each tick). A tick copies its record into a bounded queue of
 /// a quarter of a second of ticks and never waits: a full queue drops the record and counts it. A viewer that
-/// stalls loses its oldest messages and stays connected. Starting again replaces the view.
+/// stalls loses its oldest messages and stays connected. A tick that queues its record allocates nothing but
+/// shares a brief lock with the view's writer thread. Starting again replaces the view (on the same address the
+/// old server may hold the port a moment longer: `WA_ERR_IO`, try again).
 ///
 /// Returns `WA_OK`; `WA_ERR_NULL` (null handle), `WA_ERR_INVALID` (an address that is not "host:port" with an IP
 /// host, or `dt` not finite and positive), `WA_ERR_IO` (the address cannot be served: taken, or not this
@@ -80,6 +82,7 @@ pub unsafe extern "C" fn wa_live_start(
         }
         // The old view first: the address may be the same.
         drop(c.live.take());
+        drop(c.retired.take());
         let robot = c.controller.robot().clone();
         let setup = LogSetup {
             live: Some(LiveSetup::at(addr)),
@@ -131,6 +134,7 @@ pub unsafe extern "C" fn wa_live_wait_viewer(controller: *mut WaController, seco
 pub unsafe extern "C" fn wa_live_stop(controller: *mut WaController, dropped: *mut u64) -> i32 {
     guard(|| {
         let Some(c) = (unsafe { controller.as_mut() }) else { return WA_ERR_NULL };
+        drop(c.retired.take());
         let lost = match c.live.take() {
             Some(live) => {
                 let lost = live.recorder.dropped();

@@ -60,6 +60,12 @@ pub use raster::Canvas;
 /// across) is dropped, as one with a number that is not finite, so that the scene's bounds stay drawable.
 pub const MAX_COORDINATE: f64 = 1.0e4;
 
+/// The most points or indices one line or triangle list may have: a list beyond it is dropped (as an unusable
+/// one), so that a small but hostile log (zstd packs repeated indices into nothing) cannot make the review
+/// allocate gigabytes or rasterise for hours. The lists a wholearm log writes (a tunnel's wall mesh the longest)
+/// are far shorter.
+pub const MAX_LIST_POINTS: usize = 1_000_000;
+
 /// A colour, each channel and the opacity from 0 to 1.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Colour {
@@ -379,6 +385,9 @@ fn half_size(size: Option<&foxglove::messages::Vector3>) -> Option<Vector3<f64>>
 
 /// Points of a line or triangle list, placed by the primitive's pose, if every one is usable.
 fn placed(pose: &Isometry3<f64>, points: &[foxglove::messages::Point3]) -> Option<Vec<Point3<f64>>> {
+    if points.len() > MAX_LIST_POINTS {
+        return None;
+    }
     points
         .iter()
         .map(|p| [p.x, p.y, p.z].iter().all(|v| usable(*v)).then(|| pose * Point3::new(p.x, p.y, p.z)))
@@ -390,6 +399,9 @@ fn placed(pose: &Isometry3<f64>, points: &[foxglove::messages::Point3]) -> Optio
 fn indexed(points: Vec<Point3<f64>>, indices: &[u32]) -> Option<Vec<Point3<f64>>> {
     if indices.is_empty() {
         return Some(points);
+    }
+    if indices.len() > MAX_LIST_POINTS {
+        return None;
     }
     indices.iter().map(|&i| points.get(i as usize).copied()).collect()
 }
@@ -595,6 +607,13 @@ mod tests {
         let mut far = e.triangles[0].clone();
         far.points[3].z = 2.0 * MAX_COORDINATE;
         assert!(mesh(&far).is_none(), "a point beyond MAX_COORDINATE");
+        let mut long = e.triangles[0].clone();
+        long.indices = vec![0; MAX_LIST_POINTS + 1];
+        assert!(mesh(&long).is_none(), "more indices than MAX_LIST_POINTS");
+        long.indices = vec![0; 3];
+        assert!(mesh(&long).is_some(), "the same mesh with few indices is drawn");
+        long.points = vec![long.points[0]; MAX_LIST_POINTS + 1];
+        assert!(mesh(&long).is_none(), "more points than MAX_LIST_POINTS");
         let bad = SceneEntity {
             spheres: vec![SpherePrimitive { pose: shifted, size: Some(V { x: -1.0, y: 1.0, z: 1.0 }), color: None }],
             ..e.clone()

@@ -188,16 +188,15 @@ pub struct Recorder {
     name: String,
     #[cfg(feature = "live")]
     live: Option<crate::live::Server>,
+    /// The context, held until the live view has stopped: the server and its viewers hold it weakly, and its drop
+    /// unadvertises every channel to them.
+    ctx: Option<Arc<Context>>,
 }
 
 impl Recorder {
     /// Creates the file, starts the live view if asked, and starts the writer thread.
     pub fn start(setup: LogSetup) -> Result<Recorder, LogError> {
         let (path, name) = (setup.path.clone(), setup.name());
-        let file = match &path {
-            Some(path) => Some(create(path)?),
-            None => None,
-        };
         let ctx = Context::new();
         // Every channel before the live view starts: a viewer is then told of all of them in one advertisement,
         // never of each in a message of its own (which a small backlog would not hold).
@@ -215,15 +214,34 @@ impl Recorder {
                 message: "this build of wholearm has no live view (build it with the `live` feature)".into(),
             });
         }
-        let (tx, rx) = sync_channel(setup.queue.max(1));
-        let dropped = Arc::new(AtomicU64::new(0));
-        let counter = Arc::clone(&dropped);
-        let backpressure = setup.backpressure;
-        let sinks = Sinks { ctx, channels, file, latch };
-        let thread = std::thread::Builder::new()
-            .name("wholearm-log".into())
-            .spawn(move || write(setup, sinks, rx, counter))
-            .map_err(|error| LogError::Create { path: name.clone(), error })?;
+        // The file after the server, so that an address that cannot be served leaves an earlier log as it was;
+        // if what follows fails, the server is stopped (a server never stopped would hold its port).
+        let started = (|| {
+            let file = match &path {
+                Some(path) => Some(create(path)?),
+                None => None,
+            };
+            let (tx, rx) = sync_channel(setup.queue.max(1));
+            let dropped = Arc::new(AtomicU64::new(0));
+            let counter = Arc::clone(&dropped);
+            let backpressure = setup.backpressure;
+            let sinks = Sinks { ctx: Arc::clone(&ctx), channels, file, latch };
+            let thread = std::thread::Builder::new()
+                .name("wholearm-log".into())
+                .spawn(move || write(setup, sinks, rx, counter))
+                .map_err(|error| LogError::Create { path: name.clone(), error })?;
+            Ok((tx, dropped, backpressure, thread))
+        })();
+        let (tx, dropped, backpressure, thread) = match started {
+            Ok(started) => started,
+            Err(e) => {
+                #[cfg(feature = "live")]
+                if let Some(live) = live {
+                    live.stop();
+                }
+                return Err(e);
+            }
+        };
         Ok(Recorder {
             tx: Some(tx),
             dropped,
@@ -233,6 +251,7 @@ impl Recorder {
             name,
             #[cfg(feature = "live")]
             live,
+            ctx: Some(ctx),
         })
     }
 
@@ -311,6 +330,7 @@ impl Recorder {
         if let Some(live) = self.live.take() {
             live.stop();
         }
+        self.ctx.take();
         stats
     }
 }

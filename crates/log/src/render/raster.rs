@@ -27,6 +27,9 @@ const DEPTH_DIM: f64 = 0.25;
 const CAP_BEHIND: f64 = 1e-9;
 /// The smallest radius a disc and half width a line are drawn with, pixels (a far target still shows).
 const MIN_RADIUS: f64 = 0.75;
+/// The widest a stroke is drawn, half width in pixels: a line thicker on the screen (a hostile log's, or one seen
+/// from very close) is drawn this wide, so that painting it stays cheap.
+const MAX_STROKE_RADIUS: f64 = 32.0;
 
 /// An RGB image, 8 bits a channel, rows top to bottom.
 #[derive(Clone, Debug, PartialEq)]
@@ -258,7 +261,7 @@ fn stroke(camera: &Camera, points: &[Point3<f64>], width: Width, rgb: [f64; 3], 
             r * camera.pixels_per_metre(mean)
         }
     };
-    Stroke { runs, half_width: half_width.max(MIN_RADIUS), colour: rgb, alpha }
+    Stroke { runs, half_width: half_width.clamp(MIN_RADIUS, MAX_STROKE_RADIUS), colour: rgb, alpha }
 }
 
 /// The signed area test of pixel centre `p` against edge u → v, with the rule that a centre on an edge belongs to
