@@ -20,7 +20,7 @@ use std::fs::File;
 use std::io::{BufWriter, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError, sync_channel};
+use std::sync::mpsc::{Receiver, SyncSender, TryRecvError, TrySendError, sync_channel};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -362,6 +362,28 @@ struct Sinks {
 /// The writer flushes at least this often, in run time and in wall time.
 const FLUSH_EVERY: Duration = Duration::from_secs(1);
 
+/// How long the writer sleeps when it finds its queue empty.
+///
+/// The writer drains the queue, then sleeps, rather than blocking on it: a writer blocked on an empty queue is
+/// woken by every record, a futex wake-up and a context switch per tick that the *sender* (the control loop) pays,
+/// and on one core the two threads then alternate at every tick. Sleeping, it drains the records of 2 ms in one
+/// go and a sender finds nobody to wake. Measured: results/scene-speed.md, *The writer's wake-ups*. The queue
+/// holds a quarter of a second of run, so at the offline runs' 20–50× real time it does not fill in 2 ms.
+const IDLE_SLEEP: Duration = Duration::from_millis(2);
+
+/// The next event, or `None` after sleeping [`IDLE_SLEEP`] (at most `wait`) on an empty queue; `Err` once every
+/// sender is gone.
+fn next_event(rx: &Receiver<Event>, wait: Duration) -> Result<Option<Event>, TryRecvError> {
+    match rx.try_recv() {
+        Ok(event) => Ok(Some(event)),
+        Err(TryRecvError::Empty) => {
+            std::thread::sleep(IDLE_SLEEP.min(wait));
+            Ok(None)
+        }
+        Err(e) => Err(e),
+    }
+}
+
 /// The file under the MCAP writer, keeping its first I/O error (see the module's docs).
 struct Watched {
     file: File,
@@ -438,12 +460,7 @@ fn write(setup: LogSetup, sinks: Sinks, rx: Receiver<Event>, dropped: Arc<Atomic
     w.static_scene();
     let mut summary = None;
     let (mut last_flush, mut unflushed) = (Instant::now(), false);
-    loop {
-        let event = match rx.recv_timeout(FLUSH_EVERY.saturating_sub(last_flush.elapsed())) {
-            Ok(event) => Some(event),
-            Err(RecvTimeoutError::Timeout) => None,
-            Err(RecvTimeoutError::Disconnected) => break,
-        };
+    while let Ok(event) = next_event(&rx, FLUSH_EVERY.saturating_sub(last_flush.elapsed())) {
         match event {
             Some(Event::Tick(r)) => {
                 w.tick(&r);

@@ -146,8 +146,10 @@ impl QpSolver {
         let clock = Instant::now();
         let deadline_ns = Arc::new(AtomicU64::new(u64::MAX));
         let deadline = Arc::clone(&deadline_ns);
+        // Without a time limit the deadline stays u64::MAX and the clock is not read (every iteration calls this).
         solver.set_termination_callback(move |_info: &clarabel::solver::DefaultInfo<f64>| {
-            clock.elapsed().as_nanos() as u64 > deadline.load(Ordering::Relaxed)
+            let deadline = deadline.load(Ordering::Relaxed);
+            deadline != u64::MAX && clock.elapsed().as_nanos() as u64 > deadline
         });
         solver.solve();
         let limit_ns = if config.time_limit.is_finite() { (config.time_limit * 1e9) as u64 } else { u64::MAX };
@@ -195,8 +197,11 @@ impl QpSolver {
         if updated.is_err() {
             return QpOutcome::Failed;
         }
-        let now = self.clock.elapsed().as_nanos() as u64;
-        self.deadline_ns.store(now.saturating_add(self.limit_ns), Ordering::Relaxed);
+        let deadline = match self.limit_ns {
+            u64::MAX => u64::MAX,
+            limit => (self.clock.elapsed().as_nanos() as u64).saturating_add(limit).min(u64::MAX - 1),
+        };
+        self.deadline_ns.store(deadline, Ordering::Relaxed);
         self.solver.solve();
         match self.solver.solution.status {
             SolverStatus::Solved | SolverStatus::AlmostSolved => QpOutcome::Solved,
