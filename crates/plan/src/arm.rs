@@ -229,6 +229,24 @@ pub(crate) struct Clearances {
     /// that the clearance is the one the tick's rows keep) or the body's alone (a chord of the wrap may then touch
     /// the object it curves around).
     as_controller: bool,
+    /// Per capsule (by index), the distances measured for it at the last evaluation.
+    measured: RefCell<Vec<Measured>>,
+}
+
+/// A capsule's distances from the obstacles and the object, kept with the capsule they were measured for.
+///
+/// The SQP's central differences perturb one variable at a time, and a shape variable of section k moves only the
+/// capsules of sections k and beyond: the capsules before it are the same, bit for bit, as at the evaluation before,
+/// and their distances (a pure function of the capsule and the obstacle) are reused rather than measured again.
+/// The results are the same as measuring every time; only the exact queries (GJK on the support maps) are saved.
+#[derive(Default)]
+struct Measured {
+    /// The capsule's ends and radius.
+    key: Option<(Vector3<f64>, Vector3<f64>, f64)>,
+    /// Its distance from each obstacle, in order.
+    obstacles: Vec<f64>,
+    /// Its distance from the object, once asked.
+    object: Option<f64>,
 }
 
 impl Clearances {
@@ -248,6 +266,7 @@ impl Clearances {
             query: RefCell::new(ProximityQuery::new()),
             capsules: RefCell::new(Vec::new()),
             as_controller: false,
+            measured: RefCell::new(Vec::new()),
         })
     }
 
@@ -272,13 +291,23 @@ impl Clearances {
     ) {
         let mut capsules = self.capsules.borrow_mut();
         backbone::capsules(chain, radii, PIECES, &mut capsules);
-        for c in capsules.iter() {
+        let mut measured = self.measured.borrow_mut();
+        measured.resize_with(capsules.len(), Measured::default);
+        for (c, m) in capsules.iter().zip(measured.iter_mut()) {
             let (i, r) = (c.section, if self.as_controller { c.radius } else { radii[c.section] });
-            for (e, safe) in &self.obstacles {
-                visit(i, e, false, Some(self.distance(&c.a, &c.b, r, e) - safe));
+            let key = Some((c.a, c.b, r));
+            if m.key != key {
+                m.key = key;
+                m.obstacles.clear();
+                m.obstacles.extend(self.obstacles.iter().map(|(e, _)| self.distance(&c.a, &c.b, r, e)));
+                m.object = None;
+            }
+            for ((e, safe), d) in self.obstacles.iter().zip(&m.obstacles) {
+                visit(i, e, false, Some(d - safe));
             }
             if let Some(e) = &self.object {
-                visit(i, e, true, object_clear(i).map(|clear| self.distance(&c.a, &c.b, r, e) - clear));
+                let mut distance = || *m.object.get_or_insert_with(|| self.distance(&c.a, &c.b, r, e));
+                visit(i, e, true, object_clear(i).map(|clear| distance() - clear));
             }
         }
     }
@@ -399,5 +428,56 @@ impl<T: ShapeProgram> Nlp for T {
     fn bounds(&self) -> (&[f64], &[f64]) {
         let layout = self.parts().1;
         (&layout.lower, &layout.upper)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use wholearm_core::world::ObstacleShape;
+
+    fn clearances() -> Clearances {
+        let block = Obstacle {
+            name: "block".into(),
+            shape: ObstacleShape::Box { half_extents: Vector3::new(0.05, 0.05, 0.05) },
+            pose: Isometry3::translation(0.12, 0.0, 0.4),
+        };
+        let ball = Obstacle {
+            name: "ball".into(),
+            shape: ObstacleShape::Sphere { radius: 0.04 },
+            pose: Isometry3::translation(-0.1, 0.05, 0.5),
+        };
+        Clearances::new(&[block], Some(&ball), &Isometry3::identity(), 0.01).unwrap()
+    }
+
+    fn gaps(c: &Clearances, shapes: &[Shape]) -> Vec<Option<f64>> {
+        let mut out = Vec::new();
+        let object = |i: usize| (i > 0).then_some(0.005);
+        c.each(&ChainState::new(shapes), &[0.02, 0.018, 0.015], &object, |_, _, _, g| out.push(g));
+        out
+    }
+
+    /// The distances kept from one evaluation are the ones measured afresh: moving the distal section (as a
+    /// central difference does) changes its gaps and leaves the others' as they were, and a clearance that has
+    /// seen other shapes reports what a new one does, bit for bit.
+    #[test]
+    fn kept_distances_are_the_measured_ones() {
+        let before = [
+            Shape { s: 0.2, kx: 1.5, ky: 0.0 },
+            Shape { s: 0.2, kx: -2.0, ky: 1.0 },
+            Shape { s: 0.15, kx: 0.0, ky: 3.0 },
+        ];
+        let mut after = before;
+        after[2].kx += 1e-4;
+        let kept = clearances();
+        let first = gaps(&kept, &before);
+        let second = gaps(&kept, &after);
+        assert_eq!(second, gaps(&clearances(), &after));
+        assert_eq!(first, gaps(&clearances(), &before));
+        assert_eq!(gaps(&kept, &before), first);
+        let per_section = first.len() / 3;
+        assert_eq!(first[..2 * per_section], second[..2 * per_section]);
+        assert_ne!(first[2 * per_section..], second[2 * per_section..]);
+        assert!(first.iter().any(|g| g.is_none()) && first.iter().all(|g| g.is_none_or(f64::is_finite)));
     }
 }
