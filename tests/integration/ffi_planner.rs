@@ -627,7 +627,7 @@ fn a_sensed_exploration_through_the_c_abi_keeps_the_sensing_margin() {
     let sensed = WaExploreTask { sensed: 1, ..explore };
     assert_eq!(unsafe { wa_planner_explore(c, &sensed, &mut p) }, WA_ERR_CANNOT_DO);
     let e = creation_error();
-    assert!(e.contains("13.0 mm of room") && e.contains("the sensing margin 5.0 mm"), "{e}");
+    assert!(e.contains("13.00 mm of room") && e.contains("the sensing margin 5.0 mm"), "{e}");
     assert!(p.is_null());
     for bad in [WaExploreTask { sensed: 2, ..explore }, WaExploreTask { sag: 7, ..explore }] {
         assert_eq!(unsafe { wa_planner_explore(c, &bad, &mut p) }, WA_ERR_INVALID);

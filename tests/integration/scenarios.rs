@@ -7,7 +7,7 @@ use std::path::Path;
 
 use wholearm::outcome::Summary;
 use wholearm::run::{Cancel, run};
-use wholearm::scenario::{Expect, Scenario, instance, instances};
+use wholearm::scenario::{Expect, START_OVERLAP, Scenario, instance, instances};
 use wholearm::sweep;
 
 fn run_file(path: &str) -> Summary {
@@ -681,4 +681,107 @@ fn the_contact_force_criterion_is_judged_on_the_summary_figures() {
     let c = exempt.criteria.iter().find(|c| c.name == "max_contact_force").unwrap();
     assert_eq!((c.value, c.pass, c.detail.as_deref()), (0.0, true, None));
     assert_eq!(exempt.max_contact_force, summary.max_contact_force, "the summary reports every obstacle");
+}
+
+/// A physical arm cannot begin inside a solid: a start that overlaps an obstacle or an object by more than a
+/// millimetre is refused before the run, naming the file, the start's field and the solid; a touch is not.
+#[test]
+fn a_start_inside_a_solid_is_refused_naming_file_field_and_solid() {
+    let path = "scenarios/reach-pillar.toml";
+    let text = std::fs::read_to_string(path).unwrap();
+    let s = Scenario::from_toml(&text, path).unwrap();
+    // The tendon arm stands straight up from the origin: the pillar (z 0.50–0.95 m) beside its distal section,
+    // `gap` from its body.
+    let body = s.robot.body_radii()[1];
+    let beside = |gap: f64| {
+        let x = body + 0.025 + gap;
+        let moved = text.replacen("position = [0.22, 0.015, 0.725]", &format!("position = [{x}, 0.0, 0.725]"), 1);
+        Scenario::from_toml(&moved, path).unwrap()
+    };
+    for gap in [-0.03, -0.002] {
+        let e = run(&beside(gap), &Cancel::new()).unwrap_err();
+        assert!(matches!(e, wholearm::run::RunError::StartInside(_)), "{e:?}");
+        let e = e.to_string();
+        assert!(e.starts_with("scenarios/reach-pillar.toml:"), "{e}");
+        assert!(e.contains("start.shapes = [[0.35, 0.0, 0.0], [0.35, 0.0, 0.0]]"), "{e}");
+        assert!(e.contains(&format!("lies {:.1} mm inside obstacle \"pillar\"", -gap * 1e3)), "{e}");
+    }
+    assert!(beside(-0.0005).start_clear().is_ok(), "a touch of half a millimetre is a start");
+    // An object the arm starts in: the can moved onto the horizontal arm.
+    let path = "scenarios/grasp-cylinder.toml";
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut s = Scenario::from_toml(&text, path).unwrap();
+    s.objects[0].body.pose.translation.vector = nalgebra::Vector3::new(0.3, 0.0, 0.3);
+    let e = s.start_clear().unwrap_err().to_string();
+    assert!(e.contains("inside object \"can\"") && e.contains("start.shapes"), "{e}");
+}
+
+/// Every shipped scenario, each family instance included, starts the arm outside every solid.
+#[test]
+fn no_shipped_scenario_starts_inside_a_solid() {
+    let mut files: Vec<_> = std::fs::read_dir("scenarios")
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    assert!(files.len() > 20, "{files:?}");
+    let mut inside = Vec::new();
+    for f in &files {
+        for s in instances(f).unwrap_or_else(|e| panic!("{e}")) {
+            if let Err(e) = s.start_clear() {
+                inside.push(format!("{}: {e}", s.name));
+            }
+        }
+    }
+    assert!(inside.is_empty(), "{inside:#?}");
+}
+
+/// A family's ranges are of physical setups: a draw that starts the arm inside a solid is drawn again from that
+/// instance's own stream, so every instance starts clear and the other instances are as first drawn; where every
+/// draw would be inside, the instance is the first draw and its run refuses it, naming the solid.
+#[test]
+fn family_draws_that_start_inside_a_solid_are_drawn_again() {
+    let path = "scenarios/reach-pillar.toml";
+    let text = std::fs::read_to_string(path).unwrap();
+    let body = Scenario::from_toml(&text, path).unwrap().robot.body_radii()[1];
+    // The pillar (0.015 m off the arm's plane) drawn across the straight arm's distal section: about half the
+    // draws overlap it.
+    let family = |range: [f64; 2]| {
+        format!(
+            "{text}\n[family]\ncount = 12\nseed = 5\nmin_success = 0.0\n\n[family.vary]\n\"obstacles[0].position[0]\" \
+             = [{}, {}]\n",
+            range[0], range[1]
+        )
+    };
+    let dir = crate::common::TempDir::new("redraws");
+    let file = dir.path("pillar-family.toml");
+    std::fs::copy("scenarios/robots/air-octor.toml", dir.path("air-octor.toml")).unwrap();
+    let write =
+        |range| std::fs::write(&file, family(range).replace("robots/air-octor.toml", "air-octor.toml")).unwrap();
+    write([-0.15, 0.15]);
+    let all = instances(&file).unwrap();
+    let clear = body + 0.025 - START_OVERLAP;
+    for s in &all {
+        s.start_clear().unwrap_or_else(|e| panic!("{}: {e}", s.name));
+        let x = s.instance.as_ref().unwrap().1[0].1;
+        assert!(x.hypot(0.015) >= clear - 1e-9 && x.abs() <= 0.15, "{}: pillar at {x}", s.name);
+    }
+    // An instance whose first draw is clear keeps it, whatever the others redrew: each draws from its own stream.
+    let first_draws: Vec<f64> = (0..12).map(|k| wholearm::rng::SplitMix64::new(5, k).between(-0.15, 0.15)).collect();
+    let redrawn = first_draws.iter().filter(|x| x.hypot(0.015) < clear).count();
+    assert!((3..=10).contains(&redrawn), "{first_draws:?}");
+    for (s, first) in all.iter().zip(&first_draws) {
+        let x = s.instance.as_ref().unwrap().1[0].1;
+        if first.hypot(0.015) >= clear {
+            assert_eq!(x, *first, "{}", s.name);
+        } else {
+            assert_ne!(x, *first, "{}", s.name);
+        }
+    }
+    // Every draw inside: the instance is the first draw, and its run refuses it.
+    write([-0.001, 0.001]);
+    let s = instance(&file, 0).unwrap();
+    let e = run(&s, &Cancel::new()).unwrap_err().to_string();
+    assert!(e.contains("inside obstacle \"pillar\""), "{e}");
 }

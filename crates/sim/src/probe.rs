@@ -587,19 +587,10 @@ impl TrueClearance {
     /// The true `body` at `t` against the entries of `set` (same frame) that `counts` (by index).
     pub fn observe(&mut self, t: f64, body: &Body, set: &ObstacleSet, counts: impl Fn(usize) -> bool) {
         let TrueClearance { radii, reach, query, min, t: when, obstacle } = self;
-        for (section, a, b) in body.chords() {
-            let r = radii.get(section).or(radii.last()).copied().unwrap_or(0.0);
-            let aabb = (a.inf(&b).add_scalar(-r), a.sup(&b).add_scalar(r));
-            set.each_near(&aabb, *reach, |i, entry| {
-                if !counts(i) {
-                    return;
-                }
-                if let Some(p) = query.capsule(&a, &b, r, entry, *reach)
-                    && p.distance < *min
-                {
-                    (*min, *when, *obstacle) = (p.distance, t, Some(i));
-                }
-            });
+        if let Some((d, i)) = set.body_clearance(query, body, radii, *reach, counts)
+            && d < *min
+        {
+            (*min, *when, *obstacle) = (d, t, Some(i));
         }
     }
 }

@@ -25,8 +25,7 @@ use crate::sensors::SensorSuite;
 
 pub use crate::probe::SLIP_DROP;
 
-/// Capsules per section in the physics scene.
-pub const SCENE_PIECES: usize = 6;
+pub use crate::scenario::SCENE_PIECES;
 
 /// Why a run could not be carried out (a run that fails its criteria is not an error).
 #[derive(Debug, thiserror::Error)]
@@ -44,6 +43,9 @@ pub enum RunError {
     /// The start state is not physical.
     #[error("start state: {0}")]
     Start(wholearm_core::actuation::ActuationError),
+    /// The scenario puts the arm's start inside a solid ([`Scenario::start_clear`]).
+    #[error(transparent)]
+    StartInside(wholearm_core::file::FileError),
     /// The planner refused the task before the arm moved.
     #[error(transparent)]
     CannotDo(#[from] CannotDo),
@@ -397,6 +399,7 @@ impl<'s> Harness<'s> {
         let controller = Controller::new(robot.clone(), s.controller.clone())?;
         let mut state = ArmState::new(robot)?;
         state.set_actuators(robot, &s.start)?;
+        s.start_clear().map_err(RunError::StartInside)?;
         let scene = scene_for(s, &state)?;
         let plant = ScenePlant::new(robot, &s.start, scene, s.ticks_per_step, SETTLE_TIME)?;
         let mut body = Body::default();

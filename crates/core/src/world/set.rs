@@ -7,6 +7,8 @@ use nalgebra::{Isometry3, Vector3};
 use super::broad::Bvh;
 use super::cloud::{CloudError, CloudId, PointCloud};
 use super::obstacle::{Aabb3, ContactBound, Obstacle, ObstacleEntry, ObstacleError, ObstacleId, may_be_near};
+use super::proximity::ProximityQuery;
+use crate::kinematics::Body;
 
 /// Most obstacles one [`ObstacleSet`] holds (and a C caller's `count`, `WA_MAX_OBSTACLES`): a bound against a
 /// garbage count. The broad phase makes the tick's cost grow with the obstacles near the arm only (the tree's depth,
@@ -246,6 +248,38 @@ impl ObstacleSet {
                 visit(index, entry);
             }
         }
+    }
+}
+
+impl ObstacleSet {
+    /// The smallest clearance of `body` (each chord a capsule of its section's radius in `radii`, the last one
+    /// beyond them) from the entries that `counts` (by index), measured by `query` up to `reach` (an entry farther
+    /// is not measured), and that entry's index; `None` if nothing is within `reach`. A run's true clearance and a
+    /// scenario's check of its start measure the body with this.
+    pub fn body_clearance(
+        &self,
+        query: &mut ProximityQuery,
+        body: &Body,
+        radii: &[f64],
+        reach: f64,
+        counts: impl Fn(usize) -> bool,
+    ) -> Option<(f64, usize)> {
+        let mut closest: Option<(f64, usize)> = None;
+        for (section, a, b) in body.chords() {
+            let r = radii.get(section).or(radii.last()).copied().unwrap_or(0.0);
+            let aabb = (a.inf(&b).add_scalar(-r), a.sup(&b).add_scalar(r));
+            self.each_near(&aabb, reach, |i, entry| {
+                if !counts(i) {
+                    return;
+                }
+                if let Some(p) = query.capsule(&a, &b, r, entry, reach)
+                    && closest.is_none_or(|(d, _)| p.distance < d)
+                {
+                    closest = Some((p.distance, i));
+                }
+            });
+        }
+        closest
     }
 }
 

@@ -184,7 +184,7 @@ impl Planner for ExplorePlanner {
         if task.depth > frame.deepest() {
             return Err(CannotDo::new(format!(
                 "the depth {} m is beyond the end of tunnel \"{}\" ({:.4} m from its entrance)",
-                task.depth,
+                short(task.depth),
                 task.tunnel.name,
                 frame.deepest()
             )));
@@ -244,9 +244,18 @@ fn plan_insertion(
     Insertion::plan(&arm, &passage, span, &start, &insertion::SQP, c.least_clearance).map_err(|b| {
         CannotDo::new(format!(
             "cannot reach depth {} m in tunnel \"{}\": at {:.3} m {}",
-            task.depth, task.tunnel.name, b.depth, b.why
+            short(task.depth),
+            task.tunnel.name,
+            b.depth,
+            b.why
         ))
     })
+}
+
+/// A length as a message shows it: to 0.1 mm, no trailing zeros (a drawn 0.16661638 m reads 0.1666 m, a written
+/// 0.16 m as written).
+fn short(metres: f64) -> f64 {
+    (metres * 1e4).round() / 1e4
 }
 
 /// Refuses a depth the arm cannot reach whatever its shape: its backbone, at its longest, is shorter than the
@@ -270,7 +279,7 @@ fn reachable_depth(
         return Err(CannotDo::new(format!(
             "cannot reach depth {} m in tunnel \"{}\": the arm is at most {longest:.3} m long and the entrance is \
              {to_entrance:.3} m from its base, so its tip reaches at most {:.3} m in",
-            task.depth,
+            short(task.depth),
             task.tunnel.name,
             reach.max(0.0)
         )));
@@ -282,11 +291,11 @@ fn reachable_depth(
         if room < safe {
             return Err(CannotDo::new(format!(
                 "cannot reach depth {} m in tunnel \"{}\": section {i}'s body (radius {} m) must enter its passage \
-                 (radius {} m), which leaves it {:.1} mm of room, less than {}",
-                task.depth,
+                 (radius {} m), which leaves it {:.2} mm of room, less than {}",
+                short(task.depth),
                 task.tunnel.name,
-                s.body_radius,
-                frame.radius(),
+                short(s.body_radius),
+                short(frame.radius()),
                 room * 1e3,
                 c.describe_kept_distance()
             )));
@@ -538,6 +547,11 @@ mod tests {
         let err = planner.plan(&far, &robot).unwrap_err().to_string();
         assert!(err.contains("cannot reach depth 0.1 m") && err.contains(&format!("{longest:.3} m long")), "{err}");
         assert!(err.contains("reaches at most 0.050 m in"), "{err}");
+        // A drawn depth reads to 0.1 mm, not to its last digit.
+        far.depth = 0.10006638301677512;
+        let err = planner.plan(&far, &robot).unwrap_err().to_string();
+        assert!(err.contains("cannot reach depth 0.1001 m in"), "{err}");
+        far.depth = 0.1;
         // Within it (less the 2 % of each range the planned insertion keeps from the limits): planned.
         far.depth = 0.035;
         assert!(planner.plan(&far, &robot).is_ok());
@@ -549,7 +563,7 @@ mod tests {
         let ObstacleShape::Tunnel(t) = &mut far.tunnel.shape else { unreachable!() };
         t.radius = 0.035;
         let err = planner.plan(&far, &robot).unwrap_err().to_string();
-        assert!(err.contains("3.0 mm of room, less than the safe distance 10.0 mm"), "{err}");
+        assert!(err.contains("3.00 mm of room, less than the safe distance 10.0 mm"), "{err}");
         let lax = ExplorePlanner { config: ExploreConfig { safe_distance: 0.002, ..ExploreConfig::default() } };
         assert!(lax.plan(&far, &robot).is_ok(), "a smaller safe distance lets it in");
         // With sensors in the loop the tick keeps their margin too: 3 mm of room against 2 + 2 mm.
@@ -557,7 +571,7 @@ mod tests {
         let err = ExplorePlanner { config: sensed }.plan(&far, &robot).unwrap_err().to_string();
         assert!(
             err.contains(
-                "3.0 mm of room, less than the 4.0 mm the controller keeps with sensors in the loop (the safe \
+                "3.00 mm of room, less than the 4.0 mm the controller keeps with sensors in the loop (the safe \
                           distance 2.0 mm and the sensing margin 2.0 mm)"
             ),
             "{err}"

@@ -358,7 +358,8 @@ impl GraspPlanner {
             if let Some(why) = too_small {
                 small.get_or_insert(why);
             } else if angle < self.config.min_wrap_angle {
-                large.get_or_insert(format!(
+                // The most sections that still go too little of the way round: the closest the arm comes.
+                large = Some(format!(
                     "the {k} distal section(s) go at most {:.0}° around it, less than {:.0}°",
                     angle.to_degrees(),
                     self.config.min_wrap_angle.to_degrees()
@@ -369,7 +370,12 @@ impl GraspPlanner {
         }
         if ok.is_empty() {
             return Err(CannotDo::new(match (large, small) {
-                (Some(why), _) => format!("cannot grasp \"{name}\": too large to wrap: {why}"),
+                // Some counts of wrapping sections are too few to go round it, the others bend too tight.
+                (Some(few), Some(tight)) => format!(
+                    "cannot grasp \"{name}\": no number of wrapping sections fits it: too large to wrap with some \
+                     ({few}), too small to wrap with the others ({tight})"
+                ),
+                (Some(why), None) => format!("cannot grasp \"{name}\": too large to wrap: {why}"),
                 (None, Some(why)) => format!("cannot grasp \"{name}\": too small to wrap: {why}"),
                 (None, None) => format!("cannot grasp \"{name}\": no section can wrap it"),
             }));
@@ -1245,6 +1251,17 @@ mod tests {
         assert!(e.to_string().contains("cannot grasp \"can\": too large to wrap"), "{e}");
         let e = GraspPlanner::default().plan(&task(can(0.02, at), vec![]), &robot("octarm")).unwrap_err();
         assert!(e.to_string().contains("too small to wrap"), "{e}");
+    }
+
+    /// A can between the sizes of the arm's wraps (on octarm4, R = 7 cm: too large for the distal section alone to
+    /// go round, too small for section 2 to bend about) is refused with both reasons, not only the first.
+    #[test]
+    fn a_can_between_wrap_sizes_is_refused_with_both_reasons() {
+        let e = GraspPlanner::default().plan(&task(can(0.07, Vector3::new(0.6, 0.3, 0.3)), vec![]), &robot("octarm4"));
+        let e = e.unwrap_err().to_string();
+        assert!(e.contains("no number of wrapping sections fits it"), "{e}");
+        assert!(e.contains("the 1 distal section(s) go at most 168° around it, less than 200°"), "{e}");
+        assert!(e.contains("section 2 would bend to 9.615 1/m around it, beyond its 9.000 1/m"), "{e}");
     }
 
     /// Beyond the arm's length: out of reach.

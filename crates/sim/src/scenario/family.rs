@@ -104,19 +104,20 @@ fn lookup<'a>(table: &'a mut toml::Table, path: &str) -> Option<&'a mut toml::Va
     Some(current)
 }
 
-/// The TOML table of instance `k`: the file's `table` (its `text` parsed) with every varied field drawn from its
-/// range, every linked field set from the field it follows, and no `[family]`; and the values drawn (field path,
-/// value), in `fam.vary` order, then the linked fields' values, in `fam.link` order.
+/// The TOML table of instance `k`'s draw `redraw` (0: its first): the file's `table` (its `text` parsed) with
+/// every varied field drawn from its range, every linked field set from the field it follows, and no `[family]`;
+/// and the values drawn (field path, value), in `fam.vary` order, then the linked fields' values, in `fam.link`
+/// order. A redraw ([`SplitMix64::redraw`]) changes no other instance.
 pub(super) fn instance(
     table: &toml::Table,
     text: &str,
     fam: &Family,
-    k: usize,
+    (k, redraw): (usize, usize),
     origin: &str,
 ) -> Result<(toml::Table, Vec<(String, f64)>), FileError> {
     let mut table = table.clone();
     table.remove("family");
-    let mut rng = SplitMix64::new(fam.seed, k);
+    let mut rng = if redraw == 0 { SplitMix64::new(fam.seed, k) } else { SplitMix64::redraw(fam.seed, k, redraw) };
     let mut drawn = Vec::with_capacity(fam.vary.len());
     for (path, min, max) in &fam.vary {
         let value = rng.between(*min, *max);
@@ -169,7 +170,7 @@ mod tests {
         let fam = Family { count: 8, seed: 5, min_success: 1.0, vary, link: Vec::new() };
         let mut drawn = Vec::new();
         for k in 0..8 {
-            let (t, values) = instance(&table, text, &fam, k, "f.toml").unwrap();
+            let (t, values) = instance(&table, text, &fam, (k, 0), "f.toml").unwrap();
             let shape = t["sensors"]["shape"].as_table().unwrap();
             let points = shape["points"].as_integer().unwrap();
             assert!((2..=9).contains(&points) && values[0].1 == points as f64, "{values:?}");
@@ -195,7 +196,7 @@ mod tests {
         let fam = Family { count: 4, seed: 9, min_success: 1.0, vary, link };
         let mut xs = Vec::new();
         for k in 0..4 {
-            let (t, values) = instance(&table, text, &fam, k, "f.toml").unwrap();
+            let (t, values) = instance(&table, text, &fam, (k, 0), "f.toml").unwrap();
             let at = |key: &str, i: usize| t[key].as_array().unwrap()[0]["position"][i].as_float().unwrap();
             let x = at("objects", 0);
             assert!((0.6..0.8).contains(&x) && x != 0.7);

@@ -23,10 +23,12 @@ use raw::{RawBend, RawScenario, RawShape};
 use wholearm_core::actuation::Actuation;
 use wholearm_core::control::{ControllerConfig, SolverConfig};
 use wholearm_core::file::{self, FileError};
-use wholearm_core::kinematics::Shape;
+use wholearm_core::kinematics::{Body, ChainState, Shape};
 use wholearm_core::robot::Robot;
 use wholearm_core::world::obstacle::check_size;
-use wholearm_core::world::{Bend, ContactBound, GraspObject, Obstacle, ObstacleSet, ObstacleShape, Tunnel};
+use wholearm_core::world::{
+    Bend, ContactBound, GraspObject, Obstacle, ObstacleSet, ObstacleShape, ProximityQuery, Tunnel,
+};
 use wholearm_outcome::Provenance;
 
 /// Whether a scenario is meant to succeed.
@@ -182,6 +184,12 @@ pub const COMPLIANT_PHYSICS_RATE: f64 = 100.0;
 pub fn compliant_ticks_per_step(rate: f64) -> usize {
     (rate / COMPLIANT_PHYSICS_RATE).floor().max(1.0) as usize
 }
+/// Capsules per section in the physics scene (and in the body a start is checked as).
+pub const SCENE_PIECES: usize = 6;
+
+/// How far the arm at a scenario's start may overlap an obstacle or an object, m: a touch, as the penetration
+/// criterion's default allows, but not a start inside a solid.
+pub const START_OVERLAP: f64 = 0.001;
 /// Rigid segments per section of a compliant plant when a scenario does not say (the compliant scene's default:
 /// why 6, in `CompliantConfig`'s `Default` and results/compliant-arm.md).
 pub const DEFAULT_SEGMENTS: usize = 6;
@@ -317,6 +325,50 @@ impl Scenario {
     fn parse(text: &str, path: &Path, robot_text: Option<&str>) -> Result<Scenario, FileError> {
         let raw: RawScenario = file::parse(text, &path.display().to_string())?;
         Validator { path, text, origin: path.display().to_string(), robot_text }.scenario(raw)
+    }
+
+    /// Whether the arm may start where the scenario puts it: a physical arm cannot begin inside a solid, so the
+    /// arm at its start may overlap an obstacle or an object (at their poses at the start) by at most
+    /// [`START_OVERLAP`]. The measure is the run's own true clearance ([`ObstacleSet::body_clearance`]) of the
+    /// body the ideal plant begins with ([`SCENE_PIECES`] chords a section). The error names the file and the start's field (a family's instance: the
+    /// family's file; the run names the instance).
+    pub fn start_clear(&self) -> Result<(), FileError> {
+        let robot = &self.robot;
+        let mut shapes = robot.home_shapes();
+        if robot.drive.shapes(&self.start, &mut shapes).is_err() {
+            return Ok(()); // not physical: refused where the run sets the actuators
+        }
+        let body = Body::of_chain(&ChainState::new(&shapes), SCENE_PIECES);
+        let solids: Vec<&Obstacle> = self.obstacles.iter().chain(self.objects.iter().map(|o| &o.body)).collect();
+        let inv = self.base.inverse();
+        let mut set = ObstacleSet::new();
+        for o in &solids {
+            // One the set cannot take is reported where the run builds its world.
+            if set.add(Obstacle { pose: inv * o.pose, ..(*o).clone() }).is_err() {
+                return Ok(());
+            }
+        }
+        let mut query = ProximityQuery::new();
+        let Some((d, i)) = set.body_clearance(&mut query, &body, &robot.body_radii(), START_OVERLAP, |_| true) else {
+            return Ok(());
+        };
+        if d >= -START_OVERLAP {
+            return Ok(());
+        }
+        let text = &self.source.text;
+        let field = if file::written(text, "start.actuators").is_some() { "start.actuators" } else { "start.shapes" };
+        let kind = if i < self.obstacles.len() { "obstacle" } else { "object" };
+        let origin = self.path.display().to_string();
+        Err(file::Fields { origin: &origin, text }.invalid_as_written(
+            field,
+            format!(
+                "the arm there lies {:.1} mm inside {kind} \"{}\" (more than the {:.0} mm it may overlap): a physical \
+                 arm cannot start inside a solid; move the base, the start or the {kind}",
+                -d * 1e3,
+                solids[i].name,
+                START_OVERLAP * 1e3
+            ),
+        ))
     }
 
     /// Every seed of the scenario by where it is written: `family.seed` (an instance's), `faults.seed` (used only
@@ -499,9 +551,28 @@ impl FamilyFile {
         self.instance(fam, k)
     }
 
-    /// Instance `k` of `fam`: named `name#k`, with its family's name and the values it drew.
+    /// Instance `k` of `fam`: named `name#k`, with its family's name and the values it drew. A draw that puts the
+    /// arm's start inside a solid ([`Scenario::start_clear`]: a start no physical arm can have, such as a yawed
+    /// box whose corner reaches the straight arm) is drawn again from the instance's own stream, up to
+    /// [`MAX_REDRAWS`] times; the ranges a family states are of physical setups. If every draw is inside, the
+    /// first is the instance (its run refuses it, naming the solid).
     pub fn instance(&self, fam: &Family, k: usize) -> Result<Scenario, FileError> {
-        let (table, drawn) = family::instance(&self.parsed, &self.text, fam, k, &self.origin)?;
+        let first = self.draw(fam, k, 0)?;
+        if first.start_clear().is_ok() {
+            return Ok(first);
+        }
+        for redraw in 1..=MAX_REDRAWS {
+            let s = self.draw(fam, k, redraw)?;
+            if s.start_clear().is_ok() {
+                return Ok(s);
+            }
+        }
+        Ok(first)
+    }
+
+    /// Draw `redraw` of instance `k` of `fam` (see [`FamilyFile::instance`]).
+    fn draw(&self, fam: &Family, k: usize, redraw: usize) -> Result<Scenario, FileError> {
+        let (table, drawn) = family::instance(&self.parsed, &self.text, fam, (k, redraw), &self.origin)?;
         let as_run = toml::to_string(&table).unwrap_or_default();
         let raw: RawScenario = table.try_into().map_err(|e: toml::de::Error| FileError::Syntax {
             path: self.origin.clone(),
@@ -524,6 +595,9 @@ impl FamilyFile {
         Ok(s)
     }
 }
+
+/// Most times a family instance is drawn again when its draw starts the arm inside a solid.
+pub const MAX_REDRAWS: usize = 100;
 
 /// Longest scenario name, in characters.
 pub const MAX_NAME: usize = 100;
