@@ -191,11 +191,13 @@ fn a_viewer_gets_every_tick_decoded_with_the_advertised_schemas() {
     assert_eq!(of(&received, topic::COMMAND).len(), ticks);
     assert_eq!(of(&received, topic::ARM).len(), ticks / 10, "a 3-D frame every tenth tick at 500 Hz");
     let limits = of(&received, topic::LIMITS);
-    assert_eq!(limits.len(), 1, "the limits, logged before the viewer came, are sent to it once");
+    // Latched: sent to a viewer that came after them, at least once (twice if it subscribed just as they were
+    // logged: crates/log/src/live.rs).
+    assert!((1..=2).contains(&limits.len()), "the limits reach the viewer: {}", limits.len());
     let max = limits[0].message.get_field_by_name("max").unwrap();
     assert_eq!(max.as_list().unwrap().len(), robot.actuator_count());
     let obstacles = of(&received, topic::OBSTACLES);
-    assert_eq!(obstacles.len(), 1, "so are the obstacles");
+    assert!((1..=2).contains(&obstacles.len()), "so do the obstacles: {}", obstacles.len());
     let entities = obstacles[0].message.get_field_by_name("entities").unwrap();
     let id = entities.as_list().unwrap()[0].as_message().unwrap().get_field_by_name("id").unwrap();
     assert_eq!(id.as_str(), Some("pillar"));
@@ -348,7 +350,8 @@ fn the_cli_serves_a_run_live() {
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     let result = of(&received, topic::RESULT)[0];
     assert_eq!(result.message.get_field_by_name("verdict").unwrap().as_str(), summary["verdict"].as_str());
-    assert_eq!(of(&received, topic::OBSTACLES).len(), 1);
+    // Latched: at least once, twice if the viewer subscribed just as the run logged them (crates/log/src/live.rs).
+    assert!((1..=2).contains(&of(&received, topic::OBSTACLES).len()), "{}", of(&received, topic::OBSTACLES).len());
     assert!(!of(&received, topic::STATE).is_empty() && !of(&received, topic::ARM).is_empty());
     let (sim, wall) = (summary["sim_time"].as_f64().unwrap(), summary["wall_time"].as_f64().unwrap());
     assert!(wall >= 0.95 * sim, "paced to real time: {wall} s of wall time for {sim} s of run");

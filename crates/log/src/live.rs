@@ -16,7 +16,9 @@
 //! - **Messages logged once are latched.** WebSocket channels do not keep their last message, so a viewer that
 //!   subscribes after `/robot/limits` and `/scene/obstacles` were logged would never see the obstacles. The writer
 //!   keeps those messages ([`Latch`]) and the server sends them again to each viewer, and to it alone, when it
-//!   subscribes.
+//!   subscribes. They are kept before they are logged, so a viewer gets each at least once: twice if its
+//!   subscription lands between the two (the server registers it before it calls back), which a viewer shows
+//!   as the same scene; never not at all, as it could when they were logged first.
 //! - **Behind the `live` feature**, off by default: the server runs on tokio, which a real-time library that links
 //!   the log should not carry unless asked. Without the feature a [`LiveSetup`] is refused with a reason.
 

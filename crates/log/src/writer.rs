@@ -674,16 +674,18 @@ impl<'a> Writer<'a> {
             max: robot.limits.travel.iter().map(|r| r.max).collect(),
             max_rate: robot.limits.max_rate.clone(),
         };
+        // Kept before it is logged: a viewer that subscribes between the two then gets it from the latch (or, if
+        // its subscription lands just before the log, twice), never not at all.
+        self.latch.keep(&self.ch.limits, limits.clone(), ns);
         self.ch.limits.log_with_time(&limits, ns);
-        self.latch.keep(&self.ch.limits, limits, ns);
         let entities = setup
             .obstacles
             .iter()
             .map(|o| scene::shape_entity(&o.name, &o.shape, &o.pose, color(0.55, 0.6, 0.7, 0.6), ns))
             .collect();
         let obstacles = SceneUpdate { deletions: vec![], entities };
+        self.latch.keep(&self.ch.obstacles, obstacles.clone(), ns);
         self.ch.obstacles.log_with_time(&obstacles, ns);
-        self.latch.keep(&self.ch.obstacles, obstacles, ns);
         self.event(
             ns,
             Level::Info,
