@@ -330,8 +330,8 @@ impl Scenario {
     /// Whether the arm may start where the scenario puts it: a physical arm cannot begin inside a solid, so the
     /// arm at its start may overlap an obstacle or an object (at their poses at the start) by at most
     /// [`START_OVERLAP`]. The measure is the run's own true clearance ([`ObstacleSet::body_clearance`]) of the
-    /// body the ideal plant begins with ([`SCENE_PIECES`] chords a section). The error names the file and the start's field (a family's instance: the
-    /// family's file; the run names the instance).
+    /// body the ideal plant begins with ([`SCENE_PIECES`] chords a section). The error names the file and the
+    /// start's field (a family's instance: the family's file; the run names the instance).
     pub fn start_clear(&self) -> Result<(), FileError> {
         let robot = &self.robot;
         let mut shapes = robot.home_shapes();
@@ -553,8 +553,8 @@ impl FamilyFile {
 
     /// Instance `k` of `fam`: named `name#k`, with its family's name and the values it drew. A draw that puts the
     /// arm's start inside a solid ([`Scenario::start_clear`]: a start no physical arm can have, such as a yawed
-    /// box whose corner reaches the straight arm) is drawn again from the instance's own stream, up to
-    /// [`MAX_REDRAWS`] times; the ranges a family states are of physical setups. If every draw is inside, the
+    /// box whose corner reaches the straight arm) is drawn again, each time from a stream of its own
+    /// ([`wholearm_core::rng::SplitMix64::redraw`]), up to [`MAX_REDRAWS`] times; the ranges a family states are of physical setups. If every draw is inside, the
     /// first is the instance (its run refuses it, naming the solid).
     pub fn instance(&self, fam: &Family, k: usize) -> Result<Scenario, FileError> {
         let first = self.draw(fam, k, 0)?;
