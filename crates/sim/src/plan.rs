@@ -2,7 +2,6 @@
 //! the plan for it, with the planner settings a scenario run uses. The planners themselves live in
 //! [`wholearm_plan`]: they know nothing of scenario files, so that a user's own loop (Rust or C) runs the same plans.
 
-use wholearm_core::actuation::Actuation;
 use wholearm_plan::{
     CannotDo, ExploreConfig, ExplorePlanner, ExploreTask, GraspConfig, GraspPlanner, GraspTask, OutOfReach, Plan,
     Planner, ReachConfig, ReachPlanner, ReachTask, TunnelFrame,
@@ -23,12 +22,6 @@ pub enum TaskSpec {
     Grasp(GraspTask, usize, Option<f64>, bool),
 }
 
-/// The shapes of `s`'s start state (`None` if its actuators map to none, which loading has ruled out).
-fn start_shapes(s: &Scenario) -> Option<Vec<wholearm_core::kinematics::Shape>> {
-    let mut shapes = s.robot.home_shapes();
-    s.robot.drive.shapes(&s.start, &mut shapes).ok().map(|_| shapes)
-}
-
 impl TaskSpec {
     /// The description of `s`'s task.
     pub fn of(s: &Scenario) -> TaskSpec {
@@ -46,7 +39,7 @@ impl TaskSpec {
                     object: s.objects[object].clone(),
                     obstacles: s.obstacles.clone(),
                     sections,
-                    start: start_shapes(s),
+                    start: s.start_shapes(),
                     squeeze,
                     lift,
                     hold,

@@ -551,7 +551,6 @@ mod tests {
         far.depth = 0.10006638301677512;
         let err = planner.plan(&far, &robot).unwrap_err().to_string();
         assert!(err.contains("cannot reach depth 0.1001 m in"), "{err}");
-        far.depth = 0.1;
         // Within it (less the 2 % of each range the planned insertion keeps from the limits): planned.
         far.depth = 0.035;
         assert!(planner.plan(&far, &robot).is_ok());

@@ -333,23 +333,13 @@ impl Scenario {
     /// body the ideal plant begins with ([`SCENE_PIECES`] chords a section). The error names the file and the
     /// start's field (a family's instance: the family's file; the run names the instance).
     pub fn start_clear(&self) -> Result<(), FileError> {
-        let robot = &self.robot;
-        let mut shapes = robot.home_shapes();
-        if robot.drive.shapes(&self.start, &mut shapes).is_err() {
-            return Ok(()); // not physical: refused where the run sets the actuators
-        }
+        // A start with no shape is refused where the run sets the actuators, a world the set cannot take where the
+        // run builds it.
+        let (Some(shapes), Ok(set)) = (self.start_shapes(), self.world_set(true)) else { return Ok(()) };
         let body = Body::of_chain(&ChainState::new(&shapes), SCENE_PIECES);
-        let solids: Vec<&Obstacle> = self.obstacles.iter().chain(self.objects.iter().map(|o| &o.body)).collect();
-        let inv = self.base.inverse();
-        let mut set = ObstacleSet::new();
-        for o in &solids {
-            // One the set cannot take is reported where the run builds its world.
-            if set.add(Obstacle { pose: inv * o.pose, ..(*o).clone() }).is_err() {
-                return Ok(());
-            }
-        }
         let mut query = ProximityQuery::new();
-        let Some((d, i)) = set.body_clearance(&mut query, &body, &robot.body_radii(), START_OVERLAP, |_| true) else {
+        let radii = self.robot.body_radii();
+        let Some((d, i)) = set.body_clearance(&mut query, &body, &radii, START_OVERLAP, |_| true) else {
             return Ok(());
         };
         if d >= -START_OVERLAP {
@@ -365,10 +355,16 @@ impl Scenario {
                 "the arm there lies {:.1} mm inside {kind} \"{}\" (more than the {:.0} mm it may overlap): a physical \
                  arm cannot start inside a solid; move the base, the start or the {kind}",
                 -d * 1e3,
-                solids[i].name,
+                set.entries()[i].obstacle().name,
                 START_OVERLAP * 1e3
             ),
         ))
+    }
+
+    /// The shapes of the start state (`None` if its actuators map to none, which loading has ruled out).
+    pub fn start_shapes(&self) -> Option<Vec<Shape>> {
+        let mut shapes = self.robot.home_shapes();
+        self.robot.drive.shapes(&self.start, &mut shapes).ok().map(|_| shapes)
     }
 
     /// Every seed of the scenario by where it is written: `family.seed` (an instance's), `faults.seed` (used only
@@ -554,8 +550,9 @@ impl FamilyFile {
     /// Instance `k` of `fam`: named `name#k`, with its family's name and the values it drew. A draw that puts the
     /// arm's start inside a solid ([`Scenario::start_clear`]: a start no physical arm can have, such as a yawed
     /// box whose corner reaches the straight arm) is drawn again, each time from a stream of its own
-    /// ([`wholearm_core::rng::SplitMix64::redraw`]), up to [`MAX_REDRAWS`] times; the ranges a family states are of physical setups. If every draw is inside, the
-    /// first is the instance (its run refuses it, naming the solid).
+    /// ([`wholearm_core::rng::SplitMix64::redraw`]), up to [`MAX_REDRAWS`] times; the ranges a family states are
+    /// of physical setups. If every draw is inside, the first is the instance (its run refuses it, naming the
+    /// solid).
     pub fn instance(&self, fam: &Family, k: usize) -> Result<Scenario, FileError> {
         let first = self.draw(fam, k, 0)?;
         if first.start_clear().is_ok() {
