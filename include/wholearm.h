@@ -645,6 +645,17 @@ typedef struct WaExploreTask {
    * is `WA_ERR_INVALID`).
    */
   uint32_t sensed;
+  /**
+   * The arm's actuator values when the exploration begins (`start_count` values, m or Pa, converted to section
+   * shapes by the robot's drive; read during `wa_planner_explore` only): the planner checks the approach from
+   * there to the align shape and routes it round the block where the straight move is blocked (or refuses it).
+   * Null with `start_count` 0: the robot's home shape (`wa_home_actuators`).
+   */
+  const double *start;
+  /**
+   * Number of values at `start`: the actuator count (else `WA_ERR_SIZE`), or 0 with a null `start`.
+   */
+  uintptr_t start_count;
 } WaExploreTask;
 
 /**
@@ -1180,9 +1191,12 @@ int32_t wa_planner_reach(struct WaController *controller,
  * Creates an exploration planner (as [`wa_planner_reach`]). `WA_ERR_CANNOT_DO`: the centreline does not make a
  * tunnel, the depth is beyond its end or beyond the arm's reach, a section that must enter has less room than the
  * controller keeps (its safe distance, plus the sensing margin with `sensed` 1), or no sequence of shapes inside
- * the passage reaches the depth. `WA_ERR_INVALID`: `sag` or `sensed` not 0 or 1, or numbers not finite. The
- * controller is not given the tunnel as an obstacle by this call. The struct grew under `WA_ABI_VERSION` 2: a
- * caller built against its first layout (up to `max_speed`) is still accepted, `sag` and `sensed` 0.
+ * the passage reaches the depth, or the approach from the start to the align shape is blocked (also round the
+ * block). `WA_ERR_INVALID`: `sag` or `sensed` not 0 or 1, numbers not finite, or `start` values not finite or
+ * without a physical shape. `WA_ERR_NULL`: `start` null with a count. `WA_ERR_SIZE`: `start_count` not the
+ * actuator count. The controller is not given the tunnel as an obstacle by this call. The struct grew under
+ * `WA_ABI_VERSION` 2: a caller built against an earlier layout (up to `max_speed`, or up to `sensed`) is still
+ * accepted, the later fields taking their defaults (`sag` and `sensed` 0, the home shape).
  */
 int32_t wa_planner_explore(struct WaController *controller,
                            const struct WaExploreTask *task,

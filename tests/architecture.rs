@@ -32,7 +32,7 @@ const CORE_EXTERNAL: &[&str] = &["clarabel", "nalgebra", "parry3d-f64", "serde",
 /// Top-level modules of each crate's source directory, bottom to top: a module may use only those before it.
 const MODULES: &[(&str, &[&str])] = &[
     ("crates/core/src", &["file", "rng", "stats", "kinematics", "actuation", "robot", "world", "control"]),
-    ("crates/plan/src", &["planner", "task", "sqp", "arm", "ik", "reach", "explore", "grasp"]),
+    ("crates/plan/src", &["planner", "task", "sqp", "arm", "path", "ik", "reach", "explore", "grasp"]),
     ("crates/log/src", &["messages", "scene", "record", "read", "provenance", "live", "writer", "review", "render"]),
     ("crates/sim/src", &["bench", "scenario", "plan", "scene", "sensors", "plant", "probe", "run", "sweep", "soak"]),
     ("python/src", &["errors", "arrays", "robot", "control", "sim", "log"]),

@@ -639,3 +639,67 @@ fn a_sensed_exploration_through_the_c_abi_keeps_the_sensing_margin() {
     unsafe { wa_planner_free(p) };
     unsafe { wa_controller_free(c) };
 }
+
+/// The exploration's start through the ABI (`start`, `start_count`: actuator values): the planner checks the
+/// approach from it. A hole in a block's underside that the straight arm's tip stands above (`probe-hole.toml`'s
+/// instance 10) begins with the approach round the block; one it cannot come round to is refused naming what
+/// blocks it; a straight hole above the tip is aligned straight. A count that is not the actuator count, a null
+/// array with a count and values that are not finite are refused; a caller of the second layout (up to `sensed`)
+/// starts from the home shape.
+#[test]
+fn an_exploration_through_the_c_abi_checks_the_approach_from_its_start() {
+    let first_phase = |s: &Scenario, with_start: bool, size: Option<usize>| -> Result<u32, (i32, String)> {
+        let (mut explore, _centreline) = explore_task(s);
+        if with_start {
+            (explore.start, explore.start_count) = (s.start.as_ptr(), s.start.len());
+        }
+        if let Some(size) = size {
+            explore.size = size as u32;
+        }
+        let c = controller(&s.robot_path);
+        let mut p = null_mut();
+        let code = unsafe { wa_planner_explore(c, &explore, &mut p) };
+        let out = if code == WA_OK {
+            let mut step = WaPlanStep::default();
+            let q = &s.start;
+            assert_eq!(unsafe { wa_planner_update(p, c, 0.0, q.as_ptr(), q.len(), null(), &mut step) }, WA_OK);
+            unsafe { wa_planner_free(p) };
+            Ok(step.phase)
+        } else {
+            Err((code, creation_error()))
+        };
+        unsafe { wa_controller_free(c) };
+        out
+    };
+    let under = wholearm::scenario::instance("scenarios/probes/probe-hole.toml", 10).unwrap();
+    assert_eq!(first_phase(&under, true, None), Ok(WA_PHASE_APPROACH));
+    let second = std::mem::offset_of!(WaExploreTask, start);
+    assert_eq!(first_phase(&under, false, Some(second)), Ok(WA_PHASE_APPROACH), "from the home shape, the same");
+    let blocked = wholearm::scenario::instance("scenarios/probes/probe-hole.toml", 23).unwrap();
+    let (code, e) = first_phase(&blocked, true, None).unwrap_err();
+    assert_eq!(code, WA_ERR_CANNOT_DO);
+    assert!(e.contains("blocked: the approach from the start to the align shape"), "{e}");
+    let straight = Scenario::from_file("scenarios/hole-straight.toml").unwrap();
+    assert_eq!(first_phase(&straight, true, None), Ok(WA_PHASE_ALIGN));
+
+    let (explore, _centreline) = explore_task(&under);
+    let c = controller(&under.robot_path);
+    let mut p = null_mut();
+    let q = under.start.clone();
+    let short = WaExploreTask { start: q.as_ptr(), start_count: q.len() - 1, ..explore };
+    assert_eq!(unsafe { wa_planner_explore(c, &short, &mut p) }, WA_ERR_SIZE);
+    assert!(
+        creation_error().contains("WaExploreTask.start_count = 8: the robot has 9 actuators"),
+        "{}",
+        creation_error()
+    );
+    let null_start = WaExploreTask { start: null(), start_count: q.len(), ..explore };
+    assert_eq!(unsafe { wa_planner_explore(c, &null_start, &mut p) }, WA_ERR_NULL);
+    let mut nan = q.clone();
+    nan[4] = f64::NAN;
+    let bad = WaExploreTask { start: nan.as_ptr(), start_count: nan.len(), ..explore };
+    assert_eq!(unsafe { wa_planner_explore(c, &bad, &mut p) }, WA_ERR_INVALID);
+    assert!(creation_error().contains("WaExploreTask.start"), "{}", creation_error());
+    assert!(p.is_null());
+    unsafe { wa_controller_free(c) };
+}

@@ -137,6 +137,25 @@ fn tunnel_bent() {
 /// around the distal body, the entrance 1.50 m up where the 1.52 m arm has little length to spare), where the tick
 /// alone stalled 6 cm short with the distal section at the end of its travel: the planned insertion shares the
 /// advance, and the tip reaches the depth without touching the wall.
+/// A hole in a block's underside that the straight arm's tip stands above (`probe-hole.toml`'s instances 10, 17
+/// and 28: tilted 7–17°, 0.41–0.59 m out): the align's own way would take the body into the block, where the
+/// tick stalls (before the approach was planned, each aligned for 8 s against the block and aborted). The plan
+/// comes round the block through other shapes, then aligns and explores to the depth, and the body keeps clear
+/// of the block throughout.
+#[test]
+fn a_hole_in_a_blocks_underside_is_approached_round_the_block() {
+    for k in [10, 17, 28] {
+        let s = instance("scenarios/probes/probe-hole.toml", k).unwrap();
+        let summary = run(&s, &Cancel::new()).unwrap();
+        let phases: Vec<&str> = summary.phases.iter().map(|p| p.name).take(3).collect();
+        assert_eq!(phases, ["approach", "align", "insert"], "#{k}");
+        let depth = summary.criteria.iter().find(|c| c.name == "max_depth").unwrap();
+        assert!(depth.pass, "#{k}: {depth:?}");
+        assert!(summary.timeouts.is_empty(), "#{k}: {:?}", summary.timeouts);
+        assert!(summary.min_true_clearance.unwrap() > 0.005 && summary.max_penetration == 0.0, "#{k}");
+    }
+}
+
 #[test]
 fn a_tight_bent_tunnel_is_explored_to_its_depth() {
     let s = instance("scenarios/tunnel-tight-family.toml", 1).unwrap();

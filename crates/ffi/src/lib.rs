@@ -32,7 +32,8 @@
 //! telemetry) grew. A caller built against version 1 is refused at creation ([`WA_ERR_VERSION`]) and must be
 //! rebuilt against this header: pass `time` (or 0 if it has no clock and no sensor) and `NULL` sensors to keep
 //! its old behaviour. Within version 2, `WaGraspTask` grew (the object's mass and friction, a place target, the
-//! start): its first layout is still accepted, with those fields at their defaults.
+//! start, the sag) and `WaExploreTask` grew (the sag and the sensors, then the start): their earlier layouts are
+//! still accepted, with those fields at their defaults.
 
 #![allow(clippy::missing_safety_doc)]
 

@@ -19,6 +19,7 @@ use std::io::Write;
 
 use nalgebra::{Isometry3, Vector3};
 use wholearm_core::actuation::Actuation;
+use wholearm_core::kinematics::Shape;
 use wholearm_core::robot::{ArmState, Robot};
 use wholearm_core::world::{GraspObject, Obstacle, ObstacleSet, ObstacleShape, Tunnel};
 use wholearm_plan::{
@@ -110,6 +111,13 @@ pub struct WaExploreTask {
     /// planned, or refused, for that (`wholearm_plan::ExploreConfig::sensing_margin`); 0: no sensors (another value
     /// is `WA_ERR_INVALID`).
     pub sensed: u32,
+    /// The arm's actuator values when the exploration begins (`start_count` values, m or Pa, converted to section
+    /// shapes by the robot's drive; read during `wa_planner_explore` only): the planner checks the approach from
+    /// there to the align shape and routes it round the block where the straight move is blocked (or refuses it).
+    /// Null with `start_count` 0: the robot's home shape (`wa_home_actuators`).
+    pub start: *const f64,
+    /// Number of values at `start`: the actuator count (else `WA_ERR_SIZE`), or 0 with a null `start`.
+    pub start_count: usize,
 }
 
 /// A grasp: wrap the distal sections around an object, lift it, hold it and, if `use_place` is 1, set it down at
@@ -167,10 +175,11 @@ pub struct WaGraspTask {
 // pointer the caller owns, for which any bit pattern read over a null default is what the caller wrote. The grasp
 // task's first layout ended at `max_speed`; `mass`, an f64, begins right after it, so its offset is that layout's
 // size, a prefix of this one. Its second ended at `start_count` (a usize, so the layout's size is its end), where
-// `sag` begins. The explore task's first layout ended at `max_speed` (an f64), where `sag` begins.
+// `sag` begins. The explore task's first layout ended at `max_speed` (an f64), where `sag` begins; its second at
+// `sensed` (two u32 after an f64: the layout's size is its end), where `start` begins.
 sized_structs!(
     WaReachTask,
-    WaExploreTask[std::mem::offset_of!(WaExploreTask, sag)],
+    WaExploreTask[std::mem::offset_of!(WaExploreTask, sag), std::mem::offset_of!(WaExploreTask, start)],
     WaGraspTask[std::mem::offset_of!(WaGraspTask, mass), std::mem::offset_of!(WaGraspTask, sag)],
     WaGraspReport
 );
@@ -209,6 +218,8 @@ impl Default for WaExploreTask {
             max_speed: 0.05,
             sag: 0,
             sensed: 0,
+            start: std::ptr::null(),
+            start_count: 0,
         }
     }
 }
@@ -443,6 +454,26 @@ fn create<T: SizedStruct>(
     })
 }
 
+/// A task's start (`count` actuator values at `start`) as section shapes; `None` for a null `start` and 0.
+/// `task` names the struct in a refusal.
+fn start_shapes(robot: &Robot, start: *const f64, count: usize, task: &str) -> Result<Option<Vec<Shape>>, Refused> {
+    match (start.is_null(), count) {
+        (true, 0) => Ok(None),
+        (true, _) => Err(Refused::Null),
+        (false, n) if n != robot.actuator_count() => {
+            let m = robot.actuator_count();
+            Err(Refused::Size(format!("{task}.start_count = {n}: the robot has {m} actuators")))
+        }
+        (false, n) => {
+            // SAFETY: non-null, and the caller's array holds `start_count` values (its contract).
+            let q = unsafe { std::slice::from_raw_parts(start, n) };
+            let mut shapes = robot.home_shapes();
+            robot.drive.shapes(q, &mut shapes).map_err(|e| format!("{task}.start: {e}"))?;
+            Ok(Some(shapes))
+        }
+    }
+}
+
 fn base(p: &WaPose) -> Result<nalgebra::Isometry3<f64>, String> {
     pose(p).ok_or_else(|| "base: pose not finite, or a zero quaternion".to_string())
 }
@@ -473,9 +504,12 @@ pub unsafe extern "C" fn wa_planner_reach(
 /// Creates an exploration planner (as [`wa_planner_reach`]). `WA_ERR_CANNOT_DO`: the centreline does not make a
 /// tunnel, the depth is beyond its end or beyond the arm's reach, a section that must enter has less room than the
 /// controller keeps (its safe distance, plus the sensing margin with `sensed` 1), or no sequence of shapes inside
-/// the passage reaches the depth. `WA_ERR_INVALID`: `sag` or `sensed` not 0 or 1, or numbers not finite. The
-/// controller is not given the tunnel as an obstacle by this call. The struct grew under `WA_ABI_VERSION` 2: a
-/// caller built against its first layout (up to `max_speed`) is still accepted, `sag` and `sensed` 0.
+/// the passage reaches the depth, or the approach from the start to the align shape is blocked (also round the
+/// block). `WA_ERR_INVALID`: `sag` or `sensed` not 0 or 1, numbers not finite, or `start` values not finite or
+/// without a physical shape. `WA_ERR_NULL`: `start` null with a count. `WA_ERR_SIZE`: `start_count` not the
+/// actuator count. The controller is not given the tunnel as an obstacle by this call. The struct grew under
+/// `WA_ABI_VERSION` 2: a caller built against an earlier layout (up to `max_speed`, or up to `sensed`) is still
+/// accepted, the later fields taking their defaults (`sag` and `sensed` 0, the home shape).
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn wa_planner_explore(
     controller: *mut WaController,
@@ -502,6 +536,7 @@ pub unsafe extern "C" fn wa_planner_explore(
             depth: t.depth,
             speed: t.speed,
             standoff: t.standoff,
+            start: start_shapes(c.controller.robot(), t.start, t.start_count, "WaExploreTask")?,
         };
         let (sag, sensed) = (flag(t.sag, "WaExploreTask.sag")?, flag(t.sensed, "WaExploreTask.sensed")?);
         let config = ExploreConfig { max_speed: t.max_speed, sag, ..ExploreConfig::default() }
@@ -569,21 +604,7 @@ fn grasp_task(t: &WaGraspTask, robot: &Robot, obstacles: &ObstacleSet) -> Result
         true if t.place.iter().all(|v| v.is_finite()) => Some(Vector3::from(t.place)),
         true => return Err(format!("WaGraspTask.place = {:?}: must be finite", t.place).into()),
     };
-    let start = match (t.start.is_null(), t.start_count) {
-        (true, 0) => None,
-        (true, _) => return Err(Refused::Null),
-        (false, n) if n != robot.actuator_count() => {
-            let m = robot.actuator_count();
-            return Err(Refused::Size(format!("WaGraspTask.start_count = {n}: the robot has {m} actuators")));
-        }
-        (false, n) => {
-            // SAFETY: non-null, and the caller's array holds `start_count` values (its contract).
-            let q = unsafe { std::slice::from_raw_parts(t.start, n) };
-            let mut shapes = robot.home_shapes();
-            robot.drive.shapes(q, &mut shapes).map_err(|e| format!("WaGraspTask.start: {e}"))?;
-            Some(shapes)
-        }
-    };
+    let start = start_shapes(robot, t.start, t.start_count, "WaGraspTask")?;
     let object_in_base = base.inverse() * body.pose;
     let obstacles = obstacles
         .entries()

@@ -312,6 +312,18 @@ impl Clearances {
         }
     }
 
+    /// The smallest clearance of the body as capsules between consecutive `points` (the k-th of radius
+    /// `radii[k]`) from the obstacles, less each one's required distance.
+    pub(crate) fn worst_polyline(&self, points: &[Vector3<f64>], radii: &[f64]) -> f64 {
+        let mut worst = f64::INFINITY;
+        for (w, r) in points.windows(2).zip(radii) {
+            for (e, safe) in &self.obstacles {
+                worst = worst.min(self.distance(&w[0], &w[1], *r, e) - safe);
+            }
+        }
+        worst
+    }
+
     /// Constraints of every body chord: clearance from the obstacles, and from the object of `object_clear(i)`
     /// for section i (`None`: the object may be touched or is carried).
     pub(crate) fn write(

@@ -41,6 +41,7 @@ mod arm;
 pub mod explore;
 pub mod grasp;
 pub mod ik;
+mod path;
 pub mod planner;
 pub mod reach;
 mod sqp;

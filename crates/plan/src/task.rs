@@ -61,6 +61,10 @@ pub struct ExploreTask {
     pub speed: f64,
     /// Distance before the entrance at which to align, m.
     pub standoff: f64,
+    /// The arm's shape when the exploration begins (base first); `None`: the robot's home shape. The planner
+    /// checks the approach from it to the align shape and, where the straight move is blocked (a hole in a
+    /// block's underside, the start above it), routes it through other shapes or refuses it.
+    pub start: Option<Vec<Shape>>,
 }
 
 /// Wrap distal sections around an object, lift it, hold it and, if asked, set it down somewhere else and let go.

@@ -30,9 +30,14 @@ impl TaskSpec {
             Task::Reach { position, rotation, motion } => {
                 TaskSpec::Reach(ReachTask { base, position, rotation, motion })
             }
-            Task::Explore { tunnel, depth, speed, standoff } => {
-                TaskSpec::Explore(ExploreTask { base, tunnel: s.obstacles[tunnel].clone(), depth, speed, standoff })
-            }
+            Task::Explore { tunnel, depth, speed, standoff } => TaskSpec::Explore(ExploreTask {
+                base,
+                tunnel: s.obstacles[tunnel].clone(),
+                depth,
+                speed,
+                standoff,
+                start: s.start_shapes(),
+            }),
             Task::Grasp { object, sections, place, squeeze, lift, hold, ring_weight, sag } => TaskSpec::Grasp(
                 GraspTask {
                     base,

@@ -109,6 +109,8 @@ pub(crate) struct Blocked {
 #[derive(Clone, Debug)]
 pub(crate) struct Insertion {
     frames: Vec<Keyframe>,
+    /// The first keyframe's planned shapes (its `shapes` are what is commanded for them).
+    first: Vec<Shape>,
     report: InsertionReport,
 }
 
@@ -278,6 +280,7 @@ impl Insertion {
         let count = ((to - from) / KEYFRAME_SPACING).ceil().max(1.0) as usize;
         let mut frames = Vec::with_capacity(count + 1);
         let mut report = InsertionReport { clearance: f64::INFINITY, ..InsertionReport::default() };
+        let mut first = Vec::new();
         // The first keyframe is reached from farther out, in steps, so that its search starts near it: far from the
         // passage the tip's box is easily met, and each step moves it little.
         for k in (1..=APPROACH_STEPS).rev() {
@@ -331,10 +334,57 @@ impl Insertion {
             let sag = commanded.tip().translation.vector - chain.tip().translation.vector;
             let turn = UnitQuaternion::rotation_between(&planned_axis, &axis).unwrap_or_else(UnitQuaternion::identity);
             frames.push(Keyframe { depth, points: points(&commanded), axis, sag, turn, shapes: command });
+            if first.is_empty() {
+                first = best.shapes;
+            }
             x = best.x;
         }
         report.time = began.elapsed().as_secs_f64();
-        Ok(Insertion { frames, report })
+        Ok(Insertion { frames, first, report })
+    }
+
+    /// Shapes with the tip on the passage's axis `backs` (m, increasing) farther out than the first keyframe, each
+    /// searched from the one before and kept if it meets the constraints: ways to come at the entrance along its
+    /// axis, for an approach whose straight move to the first keyframe is blocked. The search's time and
+    /// iterations count in the report.
+    pub(crate) fn backed_off(
+        &mut self,
+        arm: &Arm,
+        passage: &Passage,
+        backs: &[f64],
+        sqp: &SqpConfig,
+    ) -> Vec<Vec<Shape>> {
+        let began = std::time::Instant::now();
+        let from = self.first_depth();
+        let mut x = vec![0.0; 3 * arm.sections()];
+        arm.scale(&self.first, &mut x);
+        let mut found = Vec::new();
+        for back in backs {
+            let reference = x.clone();
+            let s = solve_keyframe(arm, (passage, passage.clear), from - back, (&x, &reference), sqp);
+            self.report.iterations += s.iterations;
+            if s.reached() {
+                found.push(s.shapes);
+                x = s.x;
+            }
+        }
+        self.report.time += began.elapsed().as_secs_f64();
+        found
+    }
+
+    /// The first keyframe's depth, m (negative: in front of the entrance).
+    pub(crate) fn first_depth(&self) -> f64 {
+        self.frames.first().map_or(0.0, |f| f.depth)
+    }
+
+    /// The first keyframe's planned shapes: where the align brings the arm.
+    pub(crate) fn first_planned(&self) -> &[Shape] {
+        &self.first
+    }
+
+    /// The first keyframe's commanded shapes.
+    pub(crate) fn first_command(&self) -> &[Shape] {
+        self.frames.first().map_or(&[], |f| &f.shapes)
     }
 
     /// How the search went.

@@ -4,8 +4,17 @@
 //! each depth before the arm moved ([`insertion`]: the advance shared among the sections, every body the safe
 //! distance from the wall): the align goes to the first of them, the shape the insertion starts from.
 //!
+//! Before them, if the way there is blocked, an *approach*: the align's own way (the tick's tasks pull every
+//! backbone point straight toward the first shape's) is checked from the task's start, and where it would take
+//! the body into the block (a hole in a block's underside whose edge stands between the straight arm's tip and the
+//! mouth) the tick, whose QP is local, would stall against the block; the planner then routes the arm through one
+//! or two other shapes (the start or the align shape retracted, the align shape backed off along the passage's
+//! axis), each leg a straight move in shape space checked with the controller's proximity queries
+//! (`path.rs`), and the approach tracks those legs before the align.
+//!
 //! Before the arm moves the planner refuses a depth it cannot reach: beyond the arm's length, past a section too
-//! thick for the passage, or where the insertion search finds no shape inside the passage ("cannot reach depth d").
+//! thick for the passage, where the insertion search finds no shape inside the passage, or whose approach no route
+//! it tries keeps clear of the block ("cannot reach depth d").
 
 mod insertion;
 
@@ -13,11 +22,12 @@ pub use insertion::InsertionReport;
 
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
 use wholearm_core::control::{Command, ControllerConfig, PointTarget, PoseTarget, ShapeTarget, TipCommand};
-use wholearm_core::kinematics::BackbonePoint;
-use wholearm_core::robot::Robot;
+use wholearm_core::kinematics::{BackbonePoint, ChainState, Shape};
+use wholearm_core::robot::{ArmState, Robot, SectionSpec};
 use wholearm_core::world::convert::to_isometry;
 
 use crate::arm::{Arm, Clearances};
+use crate::path::{self, MoveCheck, ease, lerp};
 use crate::planner::{
     CannotDo, Decision, Observation, Phase, Plan, Planner, SearchReport, Stage, Step, TimedOut, not_negative, positive,
 };
@@ -29,6 +39,12 @@ use insertion::{Insertion, POINT_FRACTIONS, Passage};
 pub struct ExploreConfig {
     /// Largest tip speed commanded, m/s. Default 0.05.
     pub max_speed: f64,
+    /// An approach leg (from the start, through a shape that goes round the block, to the align shape) ends when
+    /// its time is up and every section end of the model is this close to the leg's, m. Default 0.01.
+    pub approach_tolerance: f64,
+    /// … or this long after its time is up (reported, [`TimedOut`], and the plan goes on to the next leg and
+    /// the align, which judges the tip), s. Default 4.
+    pub approach_overtime: f64,
     /// Align ends when the tip is this close to the point in front of the entrance, m. Default 0.003.
     pub align_position_tolerance: f64,
     /// … and its z axis this close to the centreline's direction, rad. Default 3°.
@@ -88,6 +104,8 @@ impl Default for ExploreConfig {
     fn default() -> Self {
         ExploreConfig {
             max_speed: 0.05,
+            approach_tolerance: 0.01,
+            approach_overtime: 4.0,
             align_position_tolerance: 0.003,
             align_angle_tolerance: 3f64.to_radians(),
             align_timeout: 8.0,
@@ -161,6 +179,82 @@ pub struct ExplorePlan {
     room: f64,
     /// The planned shapes, from the align point to the depth.
     insertion: Insertion,
+    /// The way from the start to the align shape where the straight move is blocked (no legs: the align goes
+    /// there straight).
+    approach: Approach,
+}
+
+/// The approach: moves in shape space from the start through shapes that go round the block to the align shape
+/// (the first keyframe), each eased over its duration and tracked as the backbone's points and the tip's pose.
+#[derive(Clone, Debug)]
+struct Approach {
+    legs: Vec<Leg>,
+    /// The leg under way.
+    current: usize,
+    /// When it began, s (`None`: at the first update).
+    since: Option<f64>,
+    /// The commanded shapes the leg starts from.
+    from: Vec<Shape>,
+    /// The shapes commanded now and their chain (kept: an update allocates nothing).
+    reference: Vec<Shape>,
+    chain: ChainState,
+}
+
+/// One move of the approach.
+#[derive(Clone, Debug)]
+struct Leg {
+    /// The shapes commanded at its end (on an arm that sags, what sags into the planned ones).
+    command: Vec<Shape>,
+    /// Their section ends, base frame (the arrival check).
+    ends: Vec<Vector3<f64>>,
+    /// How long it takes, s.
+    duration: f64,
+}
+
+/// How far beyond the align point (m, along the passage's axis) the approach's backed-off shapes put the tip.
+const BACKS: [f64; 3] = [0.1, 0.2, 0.3];
+
+/// How deep into the block the align's own way (see [`approach_vias`]) may take the body before the planner
+/// routes the approach instead, m: the tick's rows turn the body aside from a corner it would graze, but not from
+/// a block across its way (its QP is local, and stalls there).
+const RUB: f64 = 0.01;
+
+/// A leg is timed for its farthest-moving point to go at this times the plan's `max_speed` on average: the eased
+/// profile's peak (1.5 × the mean) then asks a little more than the tick's speed limit, which clamps it, and the
+/// arm, lagging at mid-leg, arrives as the reference slows down. Timed for the peak instead (1), the approaches of
+/// `scenarios/probes/probe-hole.toml` took 13–20 s of their 20 s; at 1.5, 8–12 s (2.5 saved 1–1.5 s more).
+const LEG_SPEEDUP: f64 = 1.5;
+
+/// Pieces of a leg along which its duration is measured.
+const LEG_STEPS: usize = 8;
+
+impl Approach {
+    /// The legs from `start` (commanded) through `vias` (planned) to `goal` (commanded) on `arm`, at `speed`; no
+    /// legs for `None` (the align goes straight to the goal).
+    fn new(arm: &Arm, start: &[Shape], vias: Option<&[Vec<Shape>]>, goal: &[Shape], speed: f64) -> Approach {
+        let mut legs: Vec<Leg> = Vec::new();
+        let mut from = start.to_vec();
+        if let Some(vias) = vias {
+            let commands = vias.iter().map(|v| {
+                let mut command = Vec::new();
+                arm.fitted_command(v, &mut command);
+                command
+            });
+            for command in commands.chain(std::iter::once(goal.to_vec())) {
+                let duration = path::duration(&from, &command, |_| LEG_SPEEDUP * speed, LEG_STEPS);
+                legs.push(Leg { ends: path::section_ends(&command), duration, command: command.clone() });
+                from = command;
+            }
+        }
+        Approach {
+            legs,
+            current: 0,
+            since: None,
+            from: start.to_vec(),
+            reference: start.to_vec(),
+            chain: ChainState::new(start),
+        }
+    }
 }
 
 /// The rotation that turns the tip's z axis onto `dir` by the smallest angle, applied to the tip's orientation:
@@ -198,29 +292,32 @@ impl Planner for ExplorePlanner {
         let tunnel_to_base = world_to_base * *frame.pose();
         not_negative("limit_margin", c.limit_margin, "")?;
         not_negative("least_clearance", c.least_clearance, " m")?;
-        let insertion = plan_insertion(task, &frame, robot, tunnel_to_base, &c)?;
+        let (insertion, approach) = plan_insertion(task, &frame, robot, tunnel_to_base, &c)?;
+        let first = if approach.legs.is_empty() { Phase::Align } else { Phase::Approach };
         Ok(ExplorePlan {
             config: c,
             tunnel_to_base,
             frame,
             base_to_world: world_to_base.inverse(),
             task: task.clone(),
-            stage: Stage::new(Phase::Align),
+            stage: Stage::new(first),
             depth: -task.standoff,
             room,
             insertion,
+            approach,
         })
     }
 }
 
-/// The insertion's shapes from the align point to the depth, or "cannot reach depth d" where the search stopped.
+/// The insertion's shapes from the align point to the depth and the approach to them from the start, or "cannot
+/// reach depth d" where the search stopped or the approach is blocked.
 fn plan_insertion(
     task: &ExploreTask,
     frame: &TunnelFrame,
     robot: &Robot,
     tunnel_to_base: Isometry3<f64>,
     c: &ExploreConfig,
-) -> Result<Insertion, CannotDo> {
+) -> Result<(Insertion, Approach), CannotDo> {
     let world_to_base = task.base.inverse();
     let arm = Arm::new(robot, &world_to_base).with_margin(c.limit_margin.min(0.45)).sagging(c.sag, None);
     let clearances = |d: f64| {
@@ -235,21 +332,97 @@ fn plan_insertion(
         .map(|s| (0.5 * (frame.radius() - s.body_radius - c.kept_distance())).clamp(0.0, insertion::SPARE))
         .collect();
     let passage = Passage { frame, tunnel_to_base, base_to_world: task.base, clear: &clear, closest: &closest, spare };
-    let start: Vec<_> = robot
-        .sections
-        .iter()
-        .map(|s| wholearm_core::kinematics::Shape { s: s.length.mid(), kx: 0.0, ky: 0.0 })
-        .collect();
+    let n = robot.section_count();
+    let start = match &task.start {
+        Some(s) if s.len() == n && s.iter().all(Shape::is_finite) => s.clone(),
+        Some(s) if s.len() == n => return Err(CannotDo::new("the start's shapes must be finite")),
+        Some(s) => return Err(CannotDo::new(format!("the start has {} shapes for {n} sections", s.len()))),
+        None => robot.home_shapes(),
+    };
+    let search_start: Vec<_> = robot.sections.iter().map(|s| Shape::straight(s.length.mid())).collect();
     let span = (-task.standoff, task.depth);
-    Insertion::plan(&arm, &passage, span, &start, &insertion::SQP, c.least_clearance).map_err(|b| {
+    let cannot = |depth: f64, why: &str| {
         CannotDo::new(format!(
-            "cannot reach depth {} m in tunnel \"{}\": at {:.3} m {}",
+            "cannot reach depth {} m in tunnel \"{}\": at {depth:.3} m {why}",
             short(task.depth),
             task.tunnel.name,
-            b.depth,
-            b.why
         ))
-    })
+    };
+    let mut insertion = Insertion::plan(&arm, &passage, span, &search_start, &insertion::SQP, c.least_clearance)
+        .map_err(|b| cannot(b.depth, &b.why))?;
+    let vias = approach_vias(&arm, &passage, &mut insertion, robot, &start, c).map_err(|why| {
+        CannotDo::new(format!("cannot reach depth {} m in tunnel \"{}\": {why}", short(task.depth), task.tunnel.name))
+    })?;
+    let approach = Approach::new(&arm, &start, vias.as_deref(), insertion.first_command(), c.max_speed);
+    Ok((insertion, approach))
+}
+
+/// How far into its range (fraction) a retracted shape keeps each section's length: outside the tick's limit
+/// influence margin ([`wholearm_core::control::config::LimitConfig::influence_fraction`], 0.05 by default), where
+/// the tick would slow the section before it arrives.
+const RETRACTED: f64 = 0.1;
+
+/// How the approach from `start` goes to the insertion's first keyframe: `None` if the straight move in shape
+/// space keeps the clearance the tick keeps (or, from a start already nearer, comes no nearer), or if the align's
+/// own way (every sampled point straight to its place in space) takes the body no deeper than [`RUB`] into the
+/// block: the align goes there itself, the tick choosing the way. Else the quickest of the ways the check passes: through one or two of the start
+/// retracted (every section short, a fifth of its curvature), the align shape retracted, and the align shape
+/// backed off along the passage's axis ([`BACKS`]), keeping that clearance; or the straight move itself, tracked,
+/// if it keeps the least clearance. `Some`: the shapes to pass through (none: the straight move, tracked).
+/// `Err`: why none does.
+fn approach_vias(
+    arm: &Arm,
+    passage: &Passage,
+    insertion: &mut Insertion,
+    robot: &Robot,
+    start: &[Shape],
+    c: &ExploreConfig,
+) -> Result<Option<Vec<Vec<Shape>>>, String> {
+    let goal = insertion.first_planned().to_vec();
+    let (at_start, _) = passage.clear.worst(&ChainState::new(start), &arm.radii, &|_| None);
+    let floor = at_start.min(0.0);
+    let check = MoveCheck { clear: passage.clear, radii: &arm.radii, object_clear: &|_| None, floor };
+    let Err((d, what)) = check.check(start, &goal, false) else {
+        return Ok(None);
+    };
+    // The align's own way (every sampled point on its straight line to the goal's, as its tasks ask) need only
+    // keep out of the block: within the safe distance the tick's rows slide the body along the surface.
+    if check.straight_in_space(start, &goal) >= -c.kept_distance() - RUB {
+        return Ok(None);
+    }
+    let retracted = |s: &Shape, sec: &SectionSpec, k: f64| Shape {
+        s: sec.length.min + RETRACTED.max(c.limit_margin) * (sec.length.max - sec.length.min),
+        kx: k * s.kx,
+        ky: k * s.ky,
+    };
+    let sections = &robot.sections;
+    let mut vias: Vec<Vec<Shape>> = vec![
+        start.iter().zip(sections).map(|(s, sec)| retracted(s, sec, 0.2)).collect(),
+        goal.iter().zip(sections).map(|(s, sec)| retracted(s, sec, 1.0)).collect(),
+    ];
+    vias.extend(insertion.backed_off(arm, passage, &BACKS, &insertion::SQP));
+    let speed = c.max_speed;
+    let time = |route: &[usize]| {
+        let stops: Vec<&[Shape]> =
+            std::iter::once(start).chain(route.iter().map(|&i| vias[i].as_slice())).chain([goal.as_slice()]).collect();
+        stops.windows(2).map(|w| path::duration(w[0], w[1], |_| speed, LEG_STEPS)).sum::<f64>()
+    };
+    let mut routes = check.routes(start, &goal, &vias, 2);
+    let least = MoveCheck { clear: passage.closest, ..check };
+    if least.check(start, &goal, false).is_ok() {
+        routes.push(Vec::new());
+    }
+    let quickest = routes.into_iter().map(|r| (time(&r), r)).min_by(|a, b| a.0.total_cmp(&b.0));
+    let Some((_, route)) = quickest else {
+        return Err(format!(
+            "blocked: the approach from the start to the align shape ({} m before the entrance) brings {what} \
+             {:.1} mm inside {}, also through a retracted or a backed-off shape",
+            short(-insertion.first_depth()),
+            (floor - d) * 1e3,
+            c.describe_kept_distance()
+        ));
+    };
+    Ok(Some(route.into_iter().map(|i| vias[i].clone()).collect()))
 }
 
 /// A length as a message shows it: to 0.1 mm, no trailing zeros (a drawn 0.16661638 m reads 0.1666 m, a written
@@ -345,6 +518,74 @@ impl ExplorePlan {
     }
 }
 
+impl ExplorePlan {
+    /// Moves the approach on when its leg's time is up and the model's section ends are at the leg's (or it is
+    /// overdue: reported, and the next leg starts from where the arm is); after the last leg, the align. The
+    /// overdue leg, if one was.
+    fn approach_arrived(&mut self, state: &ArmState, t: f64) -> Option<TimedOut> {
+        let c = self.config;
+        let a = &mut self.approach;
+        let since = *a.since.get_or_insert(t);
+        let leg = &a.legs[a.current];
+        let in_leg = t - since;
+        if in_leg < leg.duration {
+            return None;
+        }
+        let chain = state.chain();
+        let worst = (0..leg.ends.len())
+            .map(|i| (chain.frame(i + 1).translation.vector - leg.ends[i]).norm())
+            .fold(0.0, f64::max);
+        let overdue = in_leg > leg.duration + c.approach_overtime;
+        if worst >= c.approach_tolerance && !overdue {
+            return None;
+        }
+        let timed_out = (worst >= c.approach_tolerance).then_some(TimedOut {
+            phase: Phase::Approach,
+            after: in_leg,
+            quantity: "the largest distance of a section end from the approach leg's",
+            unit: "m",
+            value: worst,
+            tolerance: c.approach_tolerance,
+            decision: Decision::GoOn,
+        });
+        a.from.clone_from(&leg.command);
+        a.current += 1;
+        a.since = Some(t);
+        if a.current == a.legs.len() {
+            self.stage.enter(Phase::Align, t);
+        }
+        timed_out
+    }
+
+    /// The approach's command at `t`: the leg's shapes eased from its start to its end, as the backbone's points
+    /// (every section's middle and end), the tip's pose and every section's length.
+    fn approach_command(&mut self, t: f64, command: &mut Command) {
+        let c = self.config;
+        let a = &mut self.approach;
+        let leg = &a.legs[a.current];
+        let tau = ease((t - a.since.unwrap_or(t)) / leg.duration);
+        lerp(&a.from, &leg.command, tau, &mut a.reference);
+        a.chain.update(&a.reference);
+        command.tip = TipCommand::Pose(PoseTarget {
+            max_speed: c.max_speed,
+            orientation_weight: c.orientation_weight,
+            ..PoseTarget::new(to_isometry(a.chain.tip()))
+        });
+        let per = POINT_FRACTIONS.len();
+        for j in 0..a.reference.len() * per - 1 {
+            let at = BackbonePoint { section: j / per, fraction: POINT_FRACTIONS[j % per] };
+            command.points.push(PointTarget {
+                weight: c.follow_weight,
+                max_speed: c.max_speed,
+                ..PointTarget::new(at, a.chain.point(at).translation.vector)
+            });
+        }
+        for (i, shape) in a.reference.iter().enumerate() {
+            command.shapes.push(ShapeTarget::new(i).length(shape.s));
+        }
+    }
+}
+
 impl Plan for ExplorePlan {
     fn search(&self) -> Option<SearchReport> {
         let r = self.insertion.report();
@@ -366,6 +607,7 @@ impl Plan for ExplorePlan {
         };
         let mut timed_out = None;
         match self.stage.phase {
+            Phase::Approach => timed_out = self.approach_arrived(state, t),
             Phase::Align => {
                 self.depth = -standoff;
                 let (p, d) = self.commanded_at(-standoff);
@@ -428,6 +670,10 @@ impl Plan for ExplorePlan {
                 }
             }
             _ => {}
+        }
+        if self.stage.phase == Phase::Approach {
+            self.approach_command(t, command);
+            return Step { phase: self.stage.phase, objects_are_obstacles: true, timed_out };
         }
         // In front of the entrance the tip's axis along the centreline; inside, the planned one (the shapes that
         // keep the body clear need not point the tip exactly along the passage).
@@ -505,6 +751,7 @@ mod tests {
             depth: 0.08,
             speed: 0.02,
             standoff,
+            start: None,
         }
     }
 
@@ -764,5 +1011,96 @@ mod tests {
         moved.set_shapes(&robot, &shapes).unwrap();
         plan.update(&Observation { t: 3.0, state: &moved, object: None, estimate: None }, &mut command);
         assert!((plan.commanded_depth() - (-hole.standoff + 0.02 + leash)).abs() < 1e-6, "{}", plan.commanded_depth());
+    }
+
+    /// A hole in the underside of a block that the straight arm's tip stands above (as `probe-hole.toml`'s
+    /// instance 10 draws it): the align's own way takes the body into the block, so the approach is routed
+    /// through other shapes, every leg keeping the clearance the tick keeps; an arm that follows the legs arrives
+    /// at the align shape and the align is then done at once. A hole beside the straight arm's tip is aligned
+    /// straight, and an approach that no route clears is refused naming what blocks it.
+    #[test]
+    fn a_hole_behind_the_edge_of_its_block_is_approached_round_it() {
+        let robot = octarm();
+        let tunnel = Tunnel {
+            block_half_extents: Vector3::new(0.2, 0.2, 0.08),
+            centreline: vec![Vector3::new(0.0, 0.0, -0.15), Vector3::new(0.0, 0.0, 0.15)],
+            radius: 0.054,
+        };
+        let pose = Isometry3::new(Vector3::new(0.407, 0.063, 0.97), Vector3::new(0.0, 8.227f64.to_radians(), 0.0));
+        let task = ExploreTask {
+            base: Isometry3::new(Vector3::zeros(), Vector3::new(0.0, 0.0, 310.68f64.to_radians())),
+            tunnel: Obstacle { name: "underside".into(), shape: ObstacleShape::Tunnel(tunnel), pose },
+            depth: 0.032,
+            speed: 0.02,
+            standoff: 0.03,
+            start: None,
+        };
+        let c = ExploreConfig { max_speed: 0.06, ..ExploreConfig::default() };
+        let mut plan = ExplorePlanner { config: c }.plan(&task, &robot).unwrap();
+        assert_eq!(plan.phase(), Phase::Approach);
+        let legs = plan.approach.legs.clone();
+        assert!(!legs.is_empty());
+        // Why: the align's own way goes deep into the block.
+        let world_to_base = task.base.inverse();
+        let clear = Clearances::new(std::slice::from_ref(&task.tunnel), None, &world_to_base, c.kept_distance())
+            .unwrap()
+            .measured_as_controller();
+        let radii = robot.body_radii();
+        let check = MoveCheck { clear: &clear, radii: &radii, object_clear: &|_| None, floor: 0.0 };
+        let home = robot.home_shapes();
+        let goal = plan.insertion.first_command().to_vec();
+        assert!(check.straight_in_space(&home, &goal) < -c.kept_distance() - RUB);
+        // Every leg keeps the tick's clearance (the least clearance where the route is the straight move).
+        let least = Clearances::new(std::slice::from_ref(&task.tunnel), None, &world_to_base, c.least_clearance)
+            .unwrap()
+            .measured_as_controller();
+        let leg_check = MoveCheck { clear: if legs.len() == 1 { &least } else { &clear }, ..check };
+        let mut from = home.clone();
+        for leg in &legs {
+            assert!(leg_check.check(&from, &leg.command, false).is_ok());
+            from = leg.command.clone();
+        }
+        assert_eq!(from, goal, "the last leg ends at the align shape");
+        // An arm that is where the command asks arrives: leg after leg, then the align, then the insertion.
+        let mut state = ArmState::new(&robot).unwrap();
+        let mut command = Command::default();
+        let (mut t, mut phases) = (0.0, vec![Phase::Approach]);
+        while t < 60.0 && plan.phase() != Phase::Insert {
+            let step = plan.update(&Observation { t, state: &state, object: None, estimate: None }, &mut command);
+            assert!(step.timed_out.is_none(), "{:?}", step.timed_out);
+            if phases.last() != Some(&step.phase) {
+                phases.push(step.phase);
+            }
+            if step.phase == Phase::Approach {
+                state.set_shapes(&robot, &plan.approach.reference).unwrap();
+            }
+            t += 0.01;
+        }
+        assert_eq!(phases, [Phase::Approach, Phase::Align, Phase::Insert]);
+        let expected: f64 = legs.iter().map(|l| l.duration).sum();
+        assert!(t >= expected && t < expected + 0.1, "{t} s for legs of {expected} s");
+
+        // Beside the straight arm's tip: straight to the align.
+        let beside = hole_beside(&ArmState::new(&robot).unwrap(), 0.0, 0.03);
+        assert_eq!(ExplorePlanner::default().plan(&beside, &robot).unwrap().phase(), Phase::Align);
+
+        // Lower and nearer (as `probe-hole.toml`'s instance 23): no way found; refused before the arm moves.
+        let ObstacleShape::Tunnel(mut lower) = task.tunnel.shape.clone() else { unreachable!() };
+        lower.radius = 0.052;
+        let pose = Isometry3::new(Vector3::new(0.452, -0.019, 0.852), Vector3::new(0.0, 9.368f64.to_radians(), 0.0));
+        let blocked = ExploreTask {
+            base: Isometry3::new(Vector3::zeros(), Vector3::new(0.0, 0.0, 19.229f64.to_radians())),
+            tunnel: Obstacle { shape: ObstacleShape::Tunnel(lower), pose, ..task.tunnel.clone() },
+            depth: 0.048,
+            ..task.clone()
+        };
+        let err = ExplorePlanner { config: c }.plan(&blocked, &robot).unwrap_err().to_string();
+        assert!(
+            err.contains(
+                "blocked: the approach from the start to the align shape (0.03 m before the entrance) brings \
+                          section 2"
+            ) && err.contains("inside the safe distance 10.0 mm, also through a retracted or a backed-off shape"),
+            "{err}"
+        );
     }
 }

@@ -36,6 +36,7 @@ use wholearm_core::control::{Command, PointTarget, ShapeTarget, TipCommand};
 use wholearm_core::kinematics::{BackbonePoint, ChainState, Shape};
 use wholearm_core::robot::{Payload, Robot};
 
+use crate::path::{self, MoveCheck, ease, lerp};
 use crate::planner::{
     CannotDo, Decision, Observation, Phase, Plan, Planner, SearchReport, Stage, Step, TimedOut, not_negative, positive,
 };
@@ -46,8 +47,7 @@ use shape::{Arm, Clearances, GraspShape, ShapeSearch, Surface};
 /// Where on each wrapping section the wrap's point targets are (fractions).
 const WRAP_POINTS: [f64; 2] = [0.5, 1.0];
 
-/// Points at which each straight move in shape space is checked for clearance.
-pub const PATH_SAMPLES: usize = 16;
+pub use crate::path::PATH_SAMPLES;
 
 /// Settings of the grasp planner: the wrap's geometry, the program and the phases.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -219,12 +219,8 @@ impl Move {
         if command != self.to {
             self.duration = self.duration.max(duration(prev.1, &command, first, speed, COMMAND_STEPS));
         }
-        let ends = |shapes: &[Shape]| {
-            let chain = ChainState::new(shapes);
-            (0..shapes.len()).map(|i| chain.frame(i + 1).translation.vector).collect()
-        };
-        self.ends = ends(&self.to);
-        self.command_ends = ends(&command);
+        self.ends = path::section_ends(&self.to);
+        self.command_ends = path::section_ends(&command);
         self.command = command;
     }
 }
@@ -262,44 +258,14 @@ pub struct GraspPlan {
     grip: Vec<f64>,
 }
 
-/// The lerp of two shape lists.
-fn lerp(a: &[Shape], b: &[Shape], t: f64, out: &mut Vec<Shape>) {
-    out.clear();
-    out.extend(a.iter().zip(b).map(|(a, b)| Shape {
-        s: a.s + t * (b.s - a.s),
-        kx: a.kx + t * (b.kx - a.kx),
-        ky: a.ky + t * (b.ky - a.ky),
-    }));
-}
-
 /// How much faster than [`GraspConfig::max_speed`] the wrap's own points may move (its sections curl and open
 /// quickly; the sections below carry the arm).
 const WRAP_SPEEDUP: f64 = 2.0;
 
 /// Duration of the move from `a` to `b` (wrap from section `first`) at `speed` for any sampled backbone point
-/// below the wrap and [`WRAP_SPEEDUP`] × that for the wrap's, s (at least 0.5): along the straight line in shape
-/// space, measured over `steps` pieces of it (1: the points' straight distance).
+/// below the wrap and [`WRAP_SPEEDUP`] × that for the wrap's, s (at least 0.5; [`path::duration`]).
 fn duration(a: &[Shape], b: &[Shape], first: usize, speed: f64, steps: usize) -> f64 {
-    let steps = steps.max(1);
-    let mut chains = (ChainState::new(a), ChainState::new(a));
-    let mut between = Vec::with_capacity(a.len());
-    let mut path = vec![0.0_f64; 5 * a.len()];
-    for step in 1..=steps {
-        lerp(a, b, step as f64 / steps as f64, &mut between);
-        chains.1.update(&between);
-        for (j, d) in path.iter_mut().enumerate() {
-            let at = BackbonePoint { section: j / 5, fraction: (j % 5) as f64 / 4.0 };
-            *d += (chains.0.point(at).translation.vector - chains.1.point(at).translation.vector).norm();
-        }
-        std::mem::swap(&mut chains.0, &mut chains.1);
-    }
-    let d = path
-        .iter()
-        .enumerate()
-        .map(|(j, d)| d / if j / 5 < first { speed } else { WRAP_SPEEDUP * speed })
-        .fold(0.0_f64, f64::max);
-    // The eased profile's peak speed is 1.5 × the mean.
-    (1.5 * d).max(0.5)
+    path::duration(a, b, |i| if i < first { speed } else { WRAP_SPEEDUP * speed }, steps)
 }
 
 /// Pieces of a commanded move on a sagging arm along which its duration is measured (its points' paths bend).
@@ -423,8 +389,7 @@ fn longest_at(robot: &Robot, i: usize, kappa: f64) -> Option<f64> {
     best
 }
 
-/// Checks the straight move `a` → `b` in shape space; `Err` names the closest pair where a sample comes nearer
-/// than required.
+/// Checks the straight move `a` → `b` in shape space ([`MoveCheck::check`], nothing nearer than required).
 fn check_move(
     a: &[Shape],
     b: &[Shape],
@@ -433,17 +398,7 @@ fn check_move(
     object_clear: &dyn Fn(usize) -> Option<f64>,
     skip_last: bool,
 ) -> Result<(), (f64, String)> {
-    let mut shapes = Vec::new();
-    let last = if skip_last { PATH_SAMPLES - 1 } else { PATH_SAMPLES };
-    // The first sample is where the move starts: the arm is there already.
-    for k in 1..=last {
-        lerp(a, b, k as f64 / PATH_SAMPLES as f64, &mut shapes);
-        let (d, what) = clear.worst(&ChainState::new(&shapes), radii, object_clear);
-        if d < -1e-4 {
-            return Err((d, what));
-        }
-    }
-    Ok(())
+    MoveCheck { clear, radii, object_clear, floor: 0.0 }.check(a, b, skip_last)
 }
 
 impl Planner for GraspPlanner {
@@ -701,12 +656,8 @@ impl GraspPlanner {
             };
             let candidates =
                 [retract, standoff.clone(), mixed(&prewrap, &start), mixed(&start, &prewrap), mixed(&standoff, &start)];
-            let via = candidates.into_iter().find(|via| {
-                check_move(&start, via, clear, &radii, &obj_all, false)
-                    .and_then(|_| check_move(via, &prewrap, clear, &radii, &obj_all, false))
-                    .is_ok()
-            });
-            let Some(via) = via else {
+            let check = MoveCheck { clear, radii: &radii, object_clear: &obj_all, floor: 0.0 };
+            let Some(route) = check.routes(&start, &prewrap, &candidates, 1).into_iter().next() else {
                 return Err(CannotDo::new(format!(
                     "cannot grasp \"{name}\": blocked: the approach from the start to the pre-wrap brings {what} {:.1} \
                      mm too close, also through a retracted or a backed-off shape",
@@ -714,7 +665,9 @@ impl GraspPlanner {
                 )));
             };
             retracted = true;
-            moves.insert(0, Move::new(Phase::Approach, via, 0.0, true));
+            for &i in route.iter().rev() {
+                moves.insert(0, Move::new(Phase::Approach, candidates[i].clone(), 0.0, true));
+            }
         }
         // Closing the wrap: the sections below it keep clear of the object; the wrap touches it only at the end.
         let below = |i: usize| (i < first).then_some(0.0);
@@ -922,12 +875,6 @@ impl Aim<'_, '_> {
         }
         commanded + (sensed - model) + *correction
     }
-}
-
-/// Eases a move: 0 → 1 with zero speed at both ends.
-fn ease(t: f64) -> f64 {
-    let t = t.clamp(0.0, 1.0);
-    t * t * (3.0 - 2.0 * t)
 }
 
 impl Plan for GraspPlan {
