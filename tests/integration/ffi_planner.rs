@@ -598,8 +598,11 @@ fn an_exploration_through_the_c_abi_goes_through_its_phases_to_the_end() {
     let mut p = null_mut();
     assert_eq!(unsafe { wa_planner_explore(c, &explore, &mut p) }, WA_OK, "{}", creation_error());
     let q = s.start.clone();
-    for k in 0..(9.0 / DT) as usize {
+    for k in 0..(30.0 / DT) as usize {
         assert_eq!(unsafe { wa_planner_update(p, c, k as f64 * DT, q.as_ptr(), q.len(), null(), &mut step) }, WA_OK);
+        if step.done == 1 {
+            break;
+        }
     }
     assert_eq!((step.phase, step.done), (WA_PHASE_DONE, 1));
     assert_eq!(unsafe { wa_planner_timeouts(p, &mut last) }, 1);

@@ -71,9 +71,10 @@ fn hole_straight() {
 }
 
 /// A hole whose entrance faces down just above the arm's base is within the arm's length, but no shape turns the
-/// tip down there: the planned insertion refuses it before the arm moves. The shipped hole with a controller too
-/// slow to get there in time (1 cm/s): the align runs out of time far from the entrance, and the plan aborts before
-/// the tip goes in. The timeout is in the summary (phase, shortfall, decision) and its criterion fails the run; the
+/// tip down there: the planned insertion refuses it before the arm moves. The shipped hole on an arm whose valves
+/// are too slow for the plan's speed (a 75th of octarm's pressure rate): the align, given the time its way
+/// takes at the plan's speed and 8 s more, runs out of time more than half the passage's room from the point in
+/// front of the entrance, and the plan aborts before the tip goes in. The timeout is in the summary (phase, shortfall, decision) and its criterion fails the run; the
 /// log's `/log` carries it as an event, and the log's review lists it.
 #[test]
 fn an_align_that_runs_out_of_time_far_off_aborts_and_is_reported() {
@@ -91,11 +92,17 @@ fn an_align_that_runs_out_of_time_far_off_aborts_and_is_reported() {
     let s = Scenario::from_file(&file).unwrap();
     let err = run(&s, &Cancel::new()).unwrap_err().to_string();
     assert!(err.contains("cannot reach depth 0.08 m in tunnel \"tilted block\": at -0.030 m no shape"), "{err}");
+    let robots = std::env::current_dir().unwrap().join("scenarios/robots/");
+    let slow_robot = t.path("octarm-slow-valves.toml");
+    let octarm = std::fs::read_to_string(robots.join("octarm.toml")).unwrap();
+    assert_eq!(octarm.matches("pressure_rate = 3.0e5").count(), 3);
+    std::fs::write(&slow_robot, octarm.replace("pressure_rate = 3.0e5", "pressure_rate = 4.0e3")).unwrap();
     let file = t.path("hole-slow.toml");
+    let shipped_robot = format!("{}octarm.toml", robots.display());
     crate::common::scenario_copy(
         "hole-straight.toml",
         &file,
-        &[("name = \"hole-straight\"", "name = \"hole-slow\""), ("max_speed = 0.06", "max_speed = 0.01")],
+        &[("name = \"hole-straight\"", "name = \"hole-slow\""), (&shipped_robot, slow_robot.to_str().unwrap())],
     );
     let s = Scenario::from_file(&file).unwrap();
     let log = t.path("log.mcap");
@@ -103,7 +110,7 @@ fn an_align_that_runs_out_of_time_far_off_aborts_and_is_reported() {
     assert_eq!(summary.timeouts.len(), 1, "{:?}", summary.timeouts);
     let x = &summary.timeouts[0];
     assert_eq!((x.phase, x.decision, x.unit), ("align", "aborted", "m"));
-    assert!(x.value > 0.1 && x.after >= 8.0, "{x:?}");
+    assert!(x.value > 0.01 && x.after >= 8.0, "{x:?}");
     let names: Vec<_> = summary.phases.iter().map(|p| p.name).collect();
     assert_eq!(names, ["align", "done"], "never inserted");
     let aborted = summary.criteria.iter().find(|c| c.name == "aborted").expect("an aborted criterion");

@@ -49,8 +49,11 @@ pub struct ExploreConfig {
     pub align_position_tolerance: f64,
     /// … and its z axis this close to the centreline's direction, rad. Default 3°.
     pub align_angle_tolerance: f64,
-    /// Align ends after this long in any case, s. Default 8. A timed-out align is reported ([`TimedOut`]) and goes
-    /// on to insert only if the tip is within `align_go_on` of the passage's radial room (its radius less the
+    /// Align ends after this long beyond the time its way takes (the tip's distance from the point in front of
+    /// the entrance when the align begins, at `max_speed`) in any case, s. Default 8: a far hole's align is not
+    /// cut short while it closes in (`probe-hole.toml`'s holes 0.58–0.59 m out were aborted at 8 s, 3–6 cm off
+    /// and closing at the speed limit, when the limit did not count the way). A timed-out align is reported
+    /// ([`TimedOut`]) and goes on to insert only if the tip is within `align_go_on` of the passage's radial room (its radius less the
     /// distal body's) from the point in front of the entrance and its axis within three times the angle
     /// tolerance; otherwise the exploration is aborted before the tip goes in.
     pub align_timeout: f64,
@@ -182,6 +185,8 @@ pub struct ExplorePlan {
     /// The way from the start to the align shape where the straight move is blocked (no legs: the align goes
     /// there straight).
     approach: Approach,
+    /// How long the align may take, s: set when it begins ([`ExploreConfig::align_timeout`]).
+    align_limit: Option<f64>,
 }
 
 /// The approach: moves in shape space from the start through shapes that go round the block to the align shape
@@ -213,11 +218,6 @@ struct Leg {
 
 /// How far beyond the align point (m, along the passage's axis) the approach's backed-off shapes put the tip.
 const BACKS: [f64; 3] = [0.1, 0.2, 0.3];
-
-/// How deep into the block the align's own way (see [`approach_vias`]) may take the body before the planner
-/// routes the approach instead, m: the tick's rows turn the body aside from a corner it would graze, but not from
-/// a block across its way (its QP is local, and stalls there).
-const RUB: f64 = 0.01;
 
 /// A leg is timed for its farthest-moving point to go at this times the plan's `max_speed` on average: the eased
 /// profile's peak (1.5 × the mean) then asks a little more than the tick's speed limit, which clamps it, and the
@@ -305,6 +305,7 @@ impl Planner for ExplorePlanner {
             room,
             insertion,
             approach,
+            align_limit: None,
         })
     }
 }
@@ -364,8 +365,9 @@ const RETRACTED: f64 = 0.1;
 
 /// How the approach from `start` goes to the insertion's first keyframe: `None` if the straight move in shape
 /// space keeps the clearance the tick keeps (or, from a start already nearer, comes no nearer), or if the align's
-/// own way (every sampled point straight to its place in space) takes the body no deeper than [`RUB`] into the
-/// block: the align goes there itself, the tick choosing the way. Else the quickest of the ways the check passes: through one or two of the start
+/// own way (every sampled point straight to its place in space) keeps the body out of the block (within the safe
+/// distance the tick's rows slide it along the surface; into the block, its local QP stalls there): the align goes
+/// there itself, the tick choosing the way. Else the quickest of the ways the check passes: through one or two of the start
 /// retracted (every section short, a fifth of its curvature), the align shape retracted, and the align shape
 /// backed off along the passage's axis ([`BACKS`]), keeping that clearance; or the straight move itself, tracked,
 /// if it keeps the least clearance. `Some`: the shapes to pass through (none: the straight move, tracked).
@@ -386,8 +388,9 @@ fn approach_vias(
         return Ok(None);
     };
     // The align's own way (every sampled point on its straight line to the goal's, as its tasks ask) need only
-    // keep out of the block: within the safe distance the tick's rows slide the body along the surface.
-    if check.straight_in_space(start, &goal) >= -c.kept_distance() - RUB {
+    // keep out of the block (or, from a start inside it, go no deeper): within the safe distance the tick's rows
+    // slide the body along the surface.
+    if check.straight_in_space(start, &goal) >= (-c.kept_distance()).min(at_start) - 1e-4 {
         return Ok(None);
     }
     let retracted = |s: &Shape, sec: &SectionSpec, k: f64| Shape {
@@ -615,7 +618,7 @@ impl Plan for ExplorePlan {
                 let angle = (tip.rotation * Vector3::z()).angle(&d);
                 if off < c.align_position_tolerance && angle < c.align_angle_tolerance {
                     self.stage.enter(Phase::Insert, t);
-                } else if in_phase > c.align_timeout {
+                } else if in_phase > *self.align_limit.get_or_insert(c.align_timeout + off / c.max_speed) {
                     let go_on = off <= c.align_go_on * self.room && angle < 3.0 * c.align_angle_tolerance;
                     let decision = if go_on { Decision::GoOn } else { Decision::Abort };
                     // The larger miss, position or angle, as a fraction of its tolerance names the shortfall.
@@ -836,11 +839,13 @@ mod tests {
         // Within the go-on share of the room (but beyond the align tolerance): reported, then insert.
         let near = hole_beside(&state, 0.6 * c.align_go_on * room, 0.03);
         let mut plan = ExplorePlanner::default().plan(&near, &robot).unwrap();
-        let insert_ends = c.align_timeout + (near.depth + near.standoff) / near.speed + c.insert_overtime;
+        // The align's limit counts its way: the tip's distance from the align point at the plan's speed.
+        let align_ends = c.align_timeout + 0.6 * c.align_go_on * room / c.max_speed;
+        let insert_ends = align_ends + (near.depth + near.standoff) / near.speed + c.insert_overtime;
         let got = timeouts(&mut plan, &state, insert_ends + 1.0);
         assert_eq!(got.len(), 2, "{got:?}");
         let (t, align, phase) = got[0];
-        assert!((t - c.align_timeout).abs() <= 0.011, "{t}");
+        assert!((t - align_ends).abs() <= 0.011, "{t} against {align_ends}");
         assert_eq!(
             (align.phase, align.decision, phase, align.unit),
             (Phase::Align, Decision::GoOn, Phase::Insert, "m")
@@ -849,7 +854,7 @@ mod tests {
             (align.value - 0.6 * c.align_go_on * room).abs() < 1e-6 && align.tolerance == c.align_position_tolerance
         );
         let (t, insert, phase) = got[1];
-        assert!((t - insert_ends).abs() <= 0.011, "{t} against {insert_ends}");
+        assert!((t - insert_ends).abs() <= 0.021, "{t} against {insert_ends}");
         assert_eq!((insert.phase, insert.decision, phase), (Phase::Insert, Decision::GoOn, Phase::Dwell));
         // The arm never moved: it came short by the whole depth and the standoff.
         assert!((insert.value - (near.depth + near.standoff)).abs() < 1e-6, "{insert:?}");
@@ -1049,7 +1054,7 @@ mod tests {
         let check = MoveCheck { clear: &clear, radii: &radii, object_clear: &|_| None, floor: 0.0 };
         let home = robot.home_shapes();
         let goal = plan.insertion.first_command().to_vec();
-        assert!(check.straight_in_space(&home, &goal) < -c.kept_distance() - RUB);
+        assert!(check.straight_in_space(&home, &goal) < -c.kept_distance());
         // Every leg keeps the tick's clearance (the least clearance where the route is the straight move).
         let least = Clearances::new(std::slice::from_ref(&task.tunnel), None, &world_to_base, c.least_clearance)
             .unwrap()
