@@ -21,9 +21,10 @@ mod insertion;
 pub use insertion::InsertionReport;
 
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
+use wholearm_core::actuation::Actuation;
 use wholearm_core::control::{Command, ControllerConfig, PointTarget, PoseTarget, ShapeTarget, TipCommand};
 use wholearm_core::kinematics::{BackbonePoint, ChainState, Shape};
-use wholearm_core::robot::{ArmState, Robot, SectionSpec};
+use wholearm_core::robot::{ArmState, Robot};
 use wholearm_core::world::convert::to_isometry;
 
 use crate::arm::{Arm, Clearances};
@@ -358,20 +359,43 @@ fn plan_insertion(
     Ok((insertion, approach))
 }
 
-/// How far into its range (fraction) a retracted shape keeps each section's length: outside the tick's limit
-/// influence margin ([`wholearm_core::control::config::LimitConfig::influence_fraction`], 0.05 by default), where
-/// the tick would slow the section before it arrives.
-const RETRACTED: f64 = 0.1;
+/// How far from either end of its travel (fraction) a retracted shape keeps every actuator: just outside the tick's
+/// limit influence margin ([`wholearm_core::control::config::LimitConfig::influence_fraction`], 0.05 by default),
+/// inside which the tick slows a rate toward the limit and the arm would arrive late. (At 0.1, `probe-hole`'s
+/// instance 3 found no route: octarm's length is not linear in its pressure.)
+const RETRACTED: f64 = 0.06;
+
+/// `shapes` with every section as short as its actuators allow at its curvature and bending direction, keeping
+/// [`RETRACTED`] of their travel from either end (so that the tick, which slows a rate inside its limit margin,
+/// still arrives there); `None` if some section cannot be bent so at any length.
+fn shortened(robot: &Robot, shapes: &[Shape]) -> Option<Vec<Shape>> {
+    const STEPS: usize = 32;
+    let mut out: Vec<Shape> = robot.sections.iter().map(|s| Shape::straight(s.length.mid())).collect();
+    let mut actuators = vec![0.0; robot.actuator_count()];
+    for (i, (sec, shape)) in robot.sections.iter().zip(shapes).enumerate() {
+        let polar = shape.to_polar();
+        (0..=STEPS).find(|&j| {
+            let s = sec.length.min + (sec.length.max - sec.length.min) * j as f64 / STEPS as f64;
+            out[i] = Shape::from_polar(s, polar.kappa, polar.phi);
+            robot.drive.actuators(&out, &mut actuators).is_ok()
+                && actuators.iter().zip(&robot.limits.travel).all(|(a, r)| {
+                    let u = (a - r.min) / (r.max - r.min);
+                    (RETRACTED..=1.0 - RETRACTED).contains(&u)
+                })
+        })?;
+    }
+    Some(out)
+}
 
 /// How the approach from `start` goes to the insertion's first keyframe: `None` if the straight move in shape
 /// space keeps the clearance the tick keeps (or, from a start already nearer, comes no nearer), or if the align's
 /// own way (every sampled point straight to its place in space) keeps the body out of the block (within the safe
 /// distance the tick's rows slide it along the surface; into the block, its local QP stalls there): the align goes
-/// there itself, the tick choosing the way. Else the quickest of the ways the check passes: through one or two of the start
-/// retracted (every section short, a fifth of its curvature), the align shape retracted, and the align shape
-/// backed off along the passage's axis ([`BACKS`]), keeping that clearance; or the straight move itself, tracked,
-/// if it keeps the least clearance. `Some`: the shapes to pass through (none: the straight move, tracked).
-/// `Err`: why none does.
+/// there itself, the tick choosing the way. Else the quickest of the ways the check passes through one or two of:
+/// the start and the align shape retracted (the start with a fifth of its curvature; [`shortened`]), and the align
+/// shape backed off along the passage's axis ([`BACKS`]), every leg keeping that clearance; or the straight move
+/// itself, tracked, if it keeps the least clearance. `Some`: the shapes to pass through (none: the straight move,
+/// tracked). `Err`: why none does.
 fn approach_vias(
     arm: &Arm,
     passage: &Passage,
@@ -393,16 +417,11 @@ fn approach_vias(
     if check.straight_in_space(start, &goal) >= (-c.kept_distance()).min(at_start) - 1e-4 {
         return Ok(None);
     }
-    let retracted = |s: &Shape, sec: &SectionSpec, k: f64| Shape {
-        s: sec.length.min + RETRACTED.max(c.limit_margin) * (sec.length.max - sec.length.min),
-        kx: k * s.kx,
-        ky: k * s.ky,
-    };
-    let sections = &robot.sections;
-    let mut vias: Vec<Vec<Shape>> = vec![
-        start.iter().zip(sections).map(|(s, sec)| retracted(s, sec, 0.2)).collect(),
-        goal.iter().zip(sections).map(|(s, sec)| retracted(s, sec, 1.0)).collect(),
-    ];
+    // Retracted: the start with a fifth of its curvature and the align shape, each as short as the actuators
+    // allow (a shape they cannot take is no way the arm goes).
+    let fifth: Vec<Shape> = start.iter().map(|s| Shape { s: s.s, kx: 0.2 * s.kx, ky: 0.2 * s.ky }).collect();
+    let mut vias: Vec<Vec<Shape>> =
+        [fifth.as_slice(), goal.as_slice()].into_iter().filter_map(|s| shortened(robot, s)).collect();
     vias.extend(insertion.backed_off(arm, passage, &BACKS, &insertion::SQP));
     let speed = c.max_speed;
     let time = |route: &[usize]| {
@@ -1061,8 +1080,12 @@ mod tests {
             .measured_as_controller();
         let leg_check = MoveCheck { clear: if legs.len() == 1 { &least } else { &clear }, ..check };
         let mut from = home.clone();
+        let mut actuators = vec![0.0; robot.actuator_count()];
         for leg in &legs {
             assert!(leg_check.check(&from, &leg.command, false).is_ok());
+            // Every stop is a shape the actuators can take.
+            robot.drive.actuators(&leg.command, &mut actuators).unwrap();
+            assert!(actuators.iter().zip(&robot.limits.travel).all(|(a, r)| r.contains(*a)), "{actuators:?}");
             from = leg.command.clone();
         }
         assert_eq!(from, goal, "the last leg ends at the align shape");
