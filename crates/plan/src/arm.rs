@@ -218,6 +218,16 @@ impl Arm {
     }
 }
 
+/// Whether `robot`'s drive has actuator values for `shapes` (written into `actuators`) with every one at least
+/// `margin` of its travel (fraction) from either end.
+pub(crate) fn inside_travel(robot: &Robot, shapes: &[Shape], actuators: &mut [f64], margin: f64) -> bool {
+    robot.drive.actuators(shapes, actuators).is_ok()
+        && actuators.iter().zip(&robot.limits.travel).all(|(a, r)| {
+            let u = (a - r.min) / (r.max - r.min);
+            (margin..=1.0 - margin).contains(&u)
+        })
+}
+
 /// The obstacles and the object, base frame, for the clearance constraints.
 pub(crate) struct Clearances {
     obstacles: Vec<(ObstacleEntry, f64)>,

@@ -5,6 +5,7 @@
 use nalgebra::Isometry3;
 use wholearm_core::control::Command;
 use wholearm_core::control::sensing::Estimate;
+use wholearm_core::kinematics::Shape;
 use wholearm_core::robot::{ArmState, Robot};
 
 /// Why a planner refuses a task, found before the arm moves. Displays as `cannot do: <reason>`.
@@ -260,5 +261,16 @@ pub(crate) fn not_negative(name: &str, v: f64, unit: &str) -> Result<(), CannotD
         Ok(())
     } else {
         Err(CannotDo::new(format!("{name} {v}{unit} must be finite and not negative")))
+    }
+}
+
+/// A task's start: the shapes given (one finite shape per section of `robot`), or `None`: the robot's home shape.
+pub(crate) fn start_shapes(start: Option<&[Shape]>, robot: &Robot) -> Result<Vec<Shape>, CannotDo> {
+    let n = robot.section_count();
+    match start {
+        Some(s) if s.len() != n => Err(CannotDo::new(format!("the start has {} shapes for {n} sections", s.len()))),
+        Some(s) if !s.iter().all(Shape::is_finite) => Err(CannotDo::new("the start's shapes must be finite")),
+        Some(s) => Ok(s.to_vec()),
+        None => Ok(robot.home_shapes()),
     }
 }

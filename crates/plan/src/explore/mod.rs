@@ -21,16 +21,16 @@ mod insertion;
 pub use insertion::InsertionReport;
 
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
-use wholearm_core::actuation::Actuation;
 use wholearm_core::control::{Command, ControllerConfig, PointTarget, PoseTarget, ShapeTarget, TipCommand};
 use wholearm_core::kinematics::{BackbonePoint, ChainState, Shape};
 use wholearm_core::robot::{ArmState, Robot};
 use wholearm_core::world::convert::to_isometry;
 
-use crate::arm::{Arm, Clearances};
+use crate::arm::{Arm, Clearances, inside_travel};
 use crate::path::{self, MoveCheck, ease, lerp};
 use crate::planner::{
     CannotDo, Decision, Observation, Phase, Plan, Planner, SearchReport, Stage, Step, TimedOut, not_negative, positive,
+    start_shapes,
 };
 use crate::task::{ExploreTask, TunnelFrame};
 use insertion::{Insertion, POINT_FRACTIONS, Passage};
@@ -334,13 +334,7 @@ fn plan_insertion(
         .map(|s| (0.5 * (frame.radius() - s.body_radius - c.kept_distance())).clamp(0.0, insertion::SPARE))
         .collect();
     let passage = Passage { frame, tunnel_to_base, base_to_world: task.base, clear: &clear, closest: &closest, spare };
-    let n = robot.section_count();
-    let start = match &task.start {
-        Some(s) if s.len() == n && s.iter().all(Shape::is_finite) => s.clone(),
-        Some(s) if s.len() == n => return Err(CannotDo::new("the start's shapes must be finite")),
-        Some(s) => return Err(CannotDo::new(format!("the start has {} shapes for {n} sections", s.len()))),
-        None => robot.home_shapes(),
-    };
+    let start = start_shapes(task.start.as_deref(), robot)?;
     let search_start: Vec<_> = robot.sections.iter().map(|s| Shape::straight(s.length.mid())).collect();
     let span = (-task.standoff, task.depth);
     let cannot = |depth: f64, why: &str| {
@@ -377,11 +371,7 @@ fn shortened(robot: &Robot, shapes: &[Shape]) -> Option<Vec<Shape>> {
         (0..=STEPS).find(|&j| {
             let s = sec.length.min + (sec.length.max - sec.length.min) * j as f64 / STEPS as f64;
             out[i] = Shape::from_polar(s, polar.kappa, polar.phi);
-            robot.drive.actuators(&out, &mut actuators).is_ok()
-                && actuators.iter().zip(&robot.limits.travel).all(|(a, r)| {
-                    let u = (a - r.min) / (r.max - r.min);
-                    (RETRACTED..=1.0 - RETRACTED).contains(&u)
-                })
+            inside_travel(robot, &out, &mut actuators, RETRACTED)
         })?;
     }
     Some(out)
@@ -743,6 +733,7 @@ impl Plan for ExplorePlan {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use wholearm_core::actuation::Actuation;
     use wholearm_core::kinematics::ChainState;
     use wholearm_core::robot::ArmState;
     use wholearm_core::world::{Obstacle, ObstacleShape, Tunnel};

@@ -36,9 +36,11 @@ use wholearm_core::control::{Command, PointTarget, ShapeTarget, TipCommand};
 use wholearm_core::kinematics::{BackbonePoint, ChainState, Shape};
 use wholearm_core::robot::{Payload, Robot};
 
+use crate::arm::inside_travel;
 use crate::path::{self, MoveCheck, ease, lerp};
 use crate::planner::{
     CannotDo, Decision, Observation, Phase, Plan, Planner, SearchReport, Stage, Step, TimedOut, not_negative, positive,
+    start_shapes,
 };
 use crate::sqp::SqpConfig;
 use crate::task::GraspTask;
@@ -359,13 +361,8 @@ fn longest_at(robot: &Robot, i: usize, kappa: f64) -> Option<f64> {
     let section = &robot.sections[i];
     let mut shapes = robot.home_shapes();
     let mut actuators = vec![0.0; robot.actuator_count()];
-    let inside = |shapes: &[Shape], actuators: &mut [f64]| {
-        robot.drive.actuators(shapes, actuators).is_ok()
-            && actuators.iter().zip(&robot.limits.travel).all(|(a, r)| {
-                let u = (a - r.min) / (r.max - r.min);
-                (shape::TRAVEL_MARGIN..=1.0 - shape::TRAVEL_MARGIN).contains(&u)
-            })
-    };
+    let inside =
+        |shapes: &[Shape], actuators: &mut [f64]| inside_travel(robot, shapes, actuators, shape::TRAVEL_MARGIN);
     let mut best: Option<f64> = None;
     for k in 0..24 {
         let phi = k as f64 * std::f64::consts::TAU / 24.0;
@@ -422,7 +419,6 @@ impl Planner for GraspPlanner {
         {
             return Err(CannotDo::new(format!("the place target {p:?} must be finite")));
         }
-        let n = robot.section_count();
         let name = task.object.body.name.clone();
         let world_to_base = task.base.inverse();
         let radii = robot.body_radii();
@@ -432,11 +428,7 @@ impl Planner for GraspPlanner {
         let arm = Arm::new(robot, &world_to_base).sagging(c.sag, None);
         let clear = Clearances::new(&task.obstacles, Some(&task.object.body), &world_to_base, c.obstacle_clearance)
             .map_err(CannotDo::new)?;
-        let start = match &task.start {
-            Some(s) if s.len() == n && s.iter().all(Shape::is_finite) => s.clone(),
-            Some(s) => return Err(CannotDo::new(format!("the start has {} shapes for {n} sections", s.len()))),
-            None => robot.home_shapes(),
-        };
+        let start = start_shapes(task.start.as_deref(), robot)?;
         let search = self.search();
         // Wrap counts in order (more sections below the wrap first: they lift the ring level); for each, starts
         // until GOOD_ENOUGH of them meet the surface within the constraints, and the best of those that makes a
